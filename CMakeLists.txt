@@ -1,0 +1,86 @@
+cmake_minimum_required(VERSION 3.22)
+project(tiltopt VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+option(TILTOPT_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(TILTOPT_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
+
+# Warnings for our own targets only (never for third-party headers, included as SYSTEM).
+add_library(tiltopt_warnings INTERFACE)
+target_compile_options(tiltopt_warnings INTERFACE -Wall -Wextra)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(yaml-cpp 0.7 REQUIRED)
+find_package(nlohmann_json 3.11 REQUIRED)
+find_package(CLI11 REQUIRED)
+if(TARGET yaml-cpp::yaml-cpp)
+  set(TILTOPT_YAML yaml-cpp::yaml-cpp)
+else()
+  set(TILTOPT_YAML yaml-cpp)
+endif()
+
+# ---- core: Eigen only (model, gaits, controller, references, integrator, metrics, conditions)
+file(GLOB TILTOPT_CORE_SRC CONFIGURE_DEPENDS src/core/*.cc)
+add_library(tiltopt_core STATIC ${TILTOPT_CORE_SRC})
+target_include_directories(tiltopt_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(tiltopt_core PUBLIC Eigen3::Eigen PRIVATE tiltopt_warnings)
+
+# ---- io: YAML config, results (yaml-cpp and json kept out of the public headers)
+file(GLOB TILTOPT_IO_SRC CONFIGURE_DEPENDS src/io/*.cc)
+add_library(tiltopt_io STATIC ${TILTOPT_IO_SRC})
+target_link_libraries(tiltopt_io PUBLIC tiltopt_core
+                      PRIVATE ${TILTOPT_YAML} nlohmann_json::nlohmann_json tiltopt_warnings)
+
+# ---- the command
+file(GLOB TILTOPT_CLI_SRC CONFIGURE_DEPENDS src/cli/*.cc)
+add_executable(tiltopt ${TILTOPT_CLI_SRC})
+target_link_libraries(tiltopt PRIVATE tiltopt_io CLI11::CLI11 tiltopt_warnings)
+
+if(TILTOPT_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  # Shared test utilities (never part of the public headers).
+  file(GLOB TILTOPT_TEST_SUPPORT_SRC CONFIGURE_DEPENDS tests/support/*.cc)
+  list(REMOVE_ITEM TILTOPT_TEST_SUPPORT_SRC ${CMAKE_CURRENT_SOURCE_DIR}/tests/support/test_support_anchor.cc)
+  add_library(tiltopt_test_support STATIC ${TILTOPT_TEST_SUPPORT_SRC}
+              ${CMAKE_CURRENT_SOURCE_DIR}/tests/support/test_support_anchor.cc)
+  target_include_directories(tiltopt_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tests)
+  target_link_libraries(tiltopt_test_support PUBLIC tiltopt_core GTest::gtest
+                        PRIVATE tiltopt_warnings)
+  target_compile_definitions(tiltopt_test_support PUBLIC
+      TILTOPT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+      TILTOPT_BINARY="$<TARGET_FILE:tiltopt>")
+
+  # One test executable per library layer; one CTest entry per TEST.
+  foreach(layer core io cli)
+    file(GLOB layer_src CONFIGURE_DEPENDS tests/${layer}/*.cc)
+    if(layer_src)
+      add_executable(test_${layer} ${layer_src})
+      target_link_libraries(test_${layer} PRIVATE tiltopt_test_support tiltopt_io
+                            GTest::gtest_main GTest::gmock tiltopt_warnings)
+      if(layer STREQUAL "cli")
+        add_dependencies(test_${layer} tiltopt)
+      endif()
+      gtest_discover_tests(test_${layer} TEST_PREFIX "${layer}." DISCOVERY_TIMEOUT 60
+                           WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+    endif()
+  endforeach()
+endif()
+
+if(TILTOPT_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  file(GLOB TILTOPT_BENCH_SRC CONFIGURE_DEPENDS bench/*.cc)
+  foreach(src ${TILTOPT_BENCH_SRC})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(${name} ${src})
+    target_link_libraries(${name} PRIVATE tiltopt_io benchmark::benchmark tiltopt_warnings)
+  endforeach()
+endif()

@@ -1,0 +1,161 @@
+// The paper's controller (section 3): position PD (28), attitude-position decoupler
+// (conventional (7)-(8) or modified (9)-(11), (29)-(30)), third-order PD (26)-(27) and
+// feedback linearization (18)-(19), with the conventions of NOTES.md:
+//  - attitude rows use body rates: y'(1..3) := omega_B, y''(1..3) := omega_B' =
+//    I_B^-1 tau(alpha) w, so the attitude rows of the decoupling matrix are
+//    I_B^-1 tau(alpha) 2 diag|varpi|; the altitude row is exact, with the drift term Ma;
+//  - the references phi_r, theta_r come from the decoupler and their derivatives are zero;
+//  - K_f is not applied twice in (11) and (18).
+#pragma once
+
+#include <Eigen/LU>
+#include <cmath>
+#include <string>
+
+#include "tiltopt/core/config.h"
+#include "tiltopt/core/reference.h"
+#include "tiltopt/core/types.h"
+#include "tiltopt/core/vehicle.h"
+
+namespace tiltopt {
+
+enum class DecouplerType { kConventional, kModified };
+
+DecouplerType ParseDecouplerType(const std::string& name);  // throws std::invalid_argument
+
+template <class T>
+struct ControllerParams {
+  DecouplerType decoupler = DecouplerType::kModified;
+  bool acceleration_feedforward = false;
+  T yaw_reference = T(0);  // psi_r [rad]
+  Vec3<T> attitude_k1, attitude_k2, attitude_k3;  // diagonals of K_P1, K_P2, K_P3 (26)
+  T altitude_k1, altitude_k2, altitude_k3;        // K_PZ1, K_PZ2, K_PZ3 (27)
+  Vec2<T> position_k1, position_k2;               // (K_X1, K_Y1), (K_X2, K_Y2) (28)
+
+  static ControllerParams FromConfig(const ControllerConfig& c, const ReferenceConfig& r) {
+    ControllerParams p;
+    p.decoupler = ParseDecouplerType(c.decoupler);
+    p.acceleration_feedforward = r.acceleration_feedforward;
+    p.yaw_reference = T(c.yaw_reference);
+    p.attitude_k1 = c.attitude.k1.cast<T>();
+    p.attitude_k2 = c.attitude.k2.cast<T>();
+    p.attitude_k3 = c.attitude.k3.cast<T>();
+    p.altitude_k1 = T(c.altitude.k1);
+    p.altitude_k2 = T(c.altitude.k2);
+    p.altitude_k3 = T(c.altitude.k3);
+    p.position_k1 = c.position.k1.cast<T>();
+    p.position_k2 = c.position.k2.cast<T>();
+    return p;
+  }
+};
+
+// Everything that depends on the tilt angles only; constant for a fixed gait, so the
+// closed loop computes it once there.
+template <class T>
+struct TiltTerms {
+  Vec4<T> alpha;
+  Mat34<T> thrust;              // F(alpha), eq. (3)
+  Mat34<T> torque_per_inertia;  // I_B^-1 tau(alpha), eqs. (4)-(5)
+  Vec2<T> hover_lateral_force;  // (F_X, F_Y) of (11) [N]
+
+  static TiltTerms Compute(const Vehicle<T>& v, const Vec4<T>& alpha) {
+    TiltTerms r;
+    r.alpha = alpha;
+    const TiltTrig<T> trig = TiltTrig<T>::Of(alpha);
+    r.thrust = ThrustMatrix(v, trig);
+    const Mat34<T> torque = TorqueMatrix(v, trig);
+    for (int i = 0; i < 3; ++i) r.torque_per_inertia.row(i) = torque.row(i) / v.inertia[i];
+    // (11) as NOTES reads it: w* is the hover thrust vector, I_B^-1 tau w* = 0 and
+    // [0 0 1] F w* / m = g; (F_X, F_Y) are the first two rows of F w*.
+    const Mat4<T> d = HoverDecouplingMatrix(v, r.thrust, torque);
+    const Vec4<T> rhs(T(0), T(0), T(0), v.gravity);
+    const Vec4<T> w_hover = d.partialPivLu().solve(rhs);
+    r.hover_lateral_force = r.thrust.template topRows<2>() * w_hover;
+    return r;
+  }
+};
+
+// The plant quantities the controller reads.
+template <class T>
+struct PlantView {
+  Vec3<T> position, velocity;  // world frame
+  Mat3<T> R_WB;                // body to world
+  Vec3<T> euler;               // roll, pitch, yaw of R_WB (Z-Y-X)
+  Vec3<T> omega_B;             // body rates
+  Vec3<T> omega_B_dot;         // I_B^-1 tau(alpha) w, eq. (4)
+  Vec3<T> acceleration;        // P'' of eq. (1)
+  Vec3<T> thrust_B;            // F(alpha) w, body-frame force
+  Vec4<T> rotor_speed;         // signed varpi
+};
+
+template <class T>
+struct ControlOutput {
+  Vec4<T> rotor_acceleration;  // U = varpi', eq. (19)
+  Vec2<T> attitude_reference;  // (phi_r, theta_r), eqs. (29)-(30)
+  T determinant;               // det of the decoupling matrix Delta of (18)
+};
+
+// One evaluation of the control law. The decoupling matrix is inverted by partial-pivot LU,
+// which works for any scalar; its determinant is returned so the caller can stop a run
+// that approaches a singularity.
+template <class T>
+ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& k,
+                                const TiltTerms<T>& tilt, const PlantView<T>& x,
+                                const ReferencePoint<T>& ref) {
+  using std::abs;
+  using std::atan2;
+  using std::cos;
+  using std::sin;
+  ControlOutput<T> out;
+
+  // Position PD (28); the acceleration is fed forward only on request (section 6.3).
+  const Vec2<T> accel_ff = k.acceleration_feedforward ? Vec2<T>(ref.acceleration.template head<2>())
+                                                      : Vec2<T>::Zero();
+  const Vec2<T> accel_d =
+      accel_ff +
+      k.position_k1.cwiseProduct(ref.velocity.template head<2>() - x.velocity.template head<2>()) +
+      k.position_k2.cwiseProduct(ref.position.template head<2>() - x.position.template head<2>());
+
+  // Decoupler: (7)-(8), plus (F_Y, -F_X)/(m g) for the modified one (9)-(10), (29)-(30).
+  const T s_psi = sin(k.yaw_reference), c_psi = cos(k.yaw_reference);
+  T phi_r = (accel_d[0] * s_psi - accel_d[1] * c_psi) / v.gravity;
+  T theta_r = (accel_d[0] * c_psi + accel_d[1] * s_psi) / v.gravity;
+  if (k.decoupler == DecouplerType::kModified) {
+    const T mg = v.mass * v.gravity;
+    phi_r += tilt.hover_lateral_force[1] / mg;
+    theta_r -= tilt.hover_lateral_force[0] / mg;
+  }
+  out.attitude_reference << phi_r, theta_r;
+
+  // Third-order PD (26) on (phi, theta, psi); reference derivatives are zero. The yaw error
+  // is wrapped to (-pi, pi] without a branch.
+  const T yaw_diff = k.yaw_reference - x.euler[2];
+  const Vec3<T> angle_error(phi_r - x.euler[0], theta_r - x.euler[1],
+                            atan2(sin(yaw_diff), cos(yaw_diff)));
+  Vec4<T> v_desired;
+  v_desired.template head<3>() = -k.attitude_k1.cwiseProduct(x.omega_B_dot) -
+                                 k.attitude_k2.cwiseProduct(x.omega_B) +
+                                 k.attitude_k3.cwiseProduct(angle_error);
+  // (27) on Z, with Z_r''' = 0 for the references of section 6.
+  v_desired[3] = k.altitude_k1 * (ref.acceleration[2] - x.acceleration[2]) +
+                 k.altitude_k2 * (ref.velocity[2] - x.velocity[2]) +
+                 k.altitude_k3 * (ref.position[2] - x.position[2]);
+
+  // Decoupling matrix and drift of (18). w_i' = 2 |varpi_i| varpi_i' (16).
+  Vec4<T> two_abs_speed;
+  for (int i = 0; i < 4; ++i) two_abs_speed[i] = T(2) * abs(x.rotor_speed[i]);
+  Mat4<T> delta;
+  delta.template topRows<3>() = tilt.torque_per_inertia * two_abs_speed.asDiagonal();
+  const Eigen::Matrix<T, 1, 3> r_row3 = x.R_WB.row(2) / v.mass;
+  delta.row(3) = (r_row3 * tilt.thrust) * two_abs_speed.asDiagonal();
+  // Ma = [0 0 1] R omega^ F w / m (the alpha' = 0 assumption (17) drops the rest).
+  const T drift = r_row3.dot(x.omega_B.cross(x.thrust_B));
+  v_desired[3] -= drift;
+
+  const Eigen::PartialPivLU<Mat4<T>> lu(delta);
+  out.determinant = lu.determinant();
+  out.rotor_acceleration = lu.solve(v_desired);
+  return out;
+}
+
+}  // namespace tiltopt

@@ -1,0 +1,191 @@
+// The templated run loop: integrates a ClosedLoop<T> from an initial state to the end of
+// the flight, ending steps at every breakpoint (gait switches and kinks, settle_time),
+// accumulating the metrics and stopping on faults with a status instead of throwing.
+//
+// Simulate() in simulate.h is the double instance behind `tiltopt simulate`; an optimizer
+// instantiates RunClosedLoop with ceres::Jet to get exact gradients of the metrics.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "tiltopt/core/closed_loop.h"
+#include "tiltopt/core/config.h"
+#include "tiltopt/core/integrator.h"
+#include "tiltopt/core/simulate.h"
+
+namespace tiltopt {
+
+enum class IntegratorType { kRk4, kDopri5 };
+IntegratorType ParseIntegratorType(const std::string& name);  // throws std::invalid_argument
+
+// Numerical settings of a run (sim.* of the config).
+struct RunOptions {
+  double duration = 100.0;
+  IntegratorType integrator = IntegratorType::kRk4;
+  double step = 0.005;
+  double rtol = 1e-9, atol = 1e-9, max_step = 0.05;
+  double max_attitude = 1.2;
+  double max_position_error = 1000.0;
+  double min_decoupling_margin = 1e-3;
+  // Test hook: when false, steps ignore the breakpoints (only to show what aligning them buys).
+  bool align_breakpoints = true;
+
+  static RunOptions FromConfig(const SimConfig& c);
+};
+
+template <class T>
+struct RunResult {
+  RunStatus status = RunStatus::kOk;
+  std::string cause;
+  double t_end = 0.0;
+  ClosedLoopState<T> final_state;
+  Vec3<T> final_error;
+  T sup_error = T(0);  // planar, over t >= settle_time, at step ends
+  T ise = T(0), iae = T(0), effort = T(0);
+  double min_decoupling_margin = std::numeric_limits<double>::infinity();
+  double max_rotor_speed = 0.0;
+  double max_attitude = 0.0;
+  long rhs_evaluations = 0;
+  long steps = 0;
+  long rejected_steps = 0;
+};
+
+// Calls `observer(t, x)` at t = 0 and after every accepted step (with the normalized state);
+// the observer may evaluate the model itself if it needs controller diagnostics.
+template <class T, class Observer>
+RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>& x0,
+                           const RunOptions& opt, Observer&& observer) {
+  using State = ClosedLoopState<T>;
+  RunResult<T> r;
+  ClosedLoopWorkspace<T> ws;
+  State x = x0;
+  double t = 0.0;
+  const double settle = model.settle_time();
+
+  // Per-step bookkeeping on double values; returns false when the run must stop.
+  auto after_step = [&](double t_new, const State& x_new) -> bool {
+    const bool finite = Values(x_new).allFinite();
+    r.min_decoupling_margin = std::min(r.min_decoupling_margin, ws.min_margin);
+    const ReferencePoint<T> ref = model.reference().At(t_new);
+    const State& x_kept = finite ? x_new : x;
+    const Vec3<T> e = ref.position - x_kept.template segment<3>(StateIndex::kPosition);
+    r.t_end = t_new;
+    r.final_state = x_kept;
+    r.final_error = e;
+    if (!finite) {
+      r.status = RunStatus::kDiverged;
+      r.cause = "non-finite state";
+      return false;
+    }
+    if (ws.min_margin < opt.min_decoupling_margin) {
+      r.status = RunStatus::kSingular;
+      r.cause = "decoupling matrix near singular (normalized |det| " +
+                std::to_string(ws.min_margin) + ")";
+      return false;
+    }
+    const Vec4<T> speed = x_new.template segment<4>(StateIndex::kRotorSpeed);
+    for (int i = 0; i < 4; ++i) {
+      // Eq. (16) needs varpi_1,3 < 0 and varpi_2,4 > 0 throughout.
+      const double signed_speed = (i % 2 == 0 ? -1.0 : 1.0) * Value(speed[i]);
+      r.max_rotor_speed = std::max(r.max_rotor_speed, std::abs(Value(speed[i])));
+      if (signed_speed <= 0.0) {
+        r.status = RunStatus::kDiverged;
+        r.cause = "rotor " + std::to_string(i + 1) + " speed crossed zero";
+        return false;
+      }
+    }
+    const Vec3<double> rpy =
+        EulerFromRotation(RotationFromQuaternion<double>(Values(Vec4<T>(
+            x_new.template segment<4>(StateIndex::kQuaternion)))));
+    const double tilt = std::max(std::abs(rpy[0]), std::abs(rpy[1]));
+    r.max_attitude = std::max(r.max_attitude, tilt);
+    if (tilt > opt.max_attitude) {
+      r.status = RunStatus::kDiverged;
+      r.cause = "attitude beyond sim.max_attitude (|roll| or |pitch| " + std::to_string(tilt) +
+                " rad)";
+      return false;
+    }
+    const double e_norm = Values(e).norm();
+    if (e_norm > opt.max_position_error) {
+      r.status = RunStatus::kDiverged;
+      r.cause = "position error beyond sim.max_position_error (" + std::to_string(e_norm) +
+                " m)";
+      return false;
+    }
+    if (t_new >= settle) {
+      using std::sqrt;
+      const T planar = sqrt(e[0] * e[0] + e[1] * e[1]);
+      if (Value(planar) > Value(r.sup_error)) r.sup_error = planar;
+    }
+    return true;
+  };
+
+  observer(t, x);
+  bool running = after_step(0.0, x);
+  double h_adaptive = opt.step;
+  State x_new;
+  while (running && t < opt.duration) {
+    double t_break = opt.duration;
+    if (opt.align_breakpoints) t_break = std::min(t_break, model.NextBreakpoint(t));
+    if (opt.integrator == IntegratorType::kRk4) {
+      // Equal steps no longer than opt.step that end exactly at the breakpoint.
+      const double t0 = t;
+      const double span = t_break - t0;
+      const long n = std::max(1L, static_cast<long>(std::ceil(span / opt.step - 1e-9)));
+      const double h = span / static_cast<double>(n);
+      for (long i = 1; i <= n && running; ++i) {
+        const double t_next = (i == n) ? t_break : t0 + static_cast<double>(i) * h;
+        Rk4Step(model, t, t_next - t, x, &x_new, &ws);
+        ClosedLoop<T>::Normalize(&x_new);
+        ++r.steps;
+        running = after_step(t_next, x_new);
+        if (running) {
+          x = x_new;
+          t = t_next;
+          observer(t, x);
+        }
+      }
+    } else {
+      while (running && t < t_break) {
+        double h = std::min({h_adaptive, opt.max_step, t_break - t});
+        // Do not leave a sliver before the breakpoint.
+        if (t_break - (t + h) < 1e-3 * h) h = t_break - t;
+        const double err = Dopri5Step(model, t, h, x, &x_new, &ws, opt.rtol, opt.atol);
+        if (err <= 1.0) {
+          ClosedLoop<T>::Normalize(&x_new);
+          ++r.steps;
+          const double t_next = (h == t_break - t) ? t_break : t + h;
+          running = after_step(t_next, x_new);
+          if (running) {
+            x = x_new;
+            t = t_next;
+            observer(t, x);
+          }
+          h_adaptive = NextDopri5Step(h, err, true);
+        } else {
+          ++r.rejected_steps;
+          h_adaptive = NextDopri5Step(h, err, false);
+          if (h_adaptive < 1e-12 * std::max(1.0, t)) {
+            r.status = RunStatus::kDiverged;
+            r.cause = "step size underflow";
+            r.t_end = t;
+            running = false;
+          }
+        }
+      }
+    }
+  }
+  r.rhs_evaluations = ws.evaluations;
+  if (r.min_decoupling_margin == std::numeric_limits<double>::infinity()) {
+    r.min_decoupling_margin = ws.min_margin;
+  }
+  r.ise = r.final_state[StateIndex::kIse];
+  r.iae = r.final_state[StateIndex::kIae];
+  r.effort = r.final_state[StateIndex::kEffort];
+  return r;
+}
+
+}  // namespace tiltopt

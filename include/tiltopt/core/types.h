@@ -1,0 +1,55 @@
+// Scalar-generic helpers shared by the templated model, controller and integrator.
+//
+// Every function of the closed loop is templated on the scalar T so that forward-mode
+// automatic differentiation (ceres::Jet) can flow through a whole simulation. Decisions
+// that must be made on numbers (step acceptance, fault detection, which gait segment a
+// step lies in) are taken on Value(x), the plain double part, never inside the dynamics.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>  // cross()
+#include <cmath>
+
+namespace tiltopt {
+
+template <class T>
+using Vec2 = Eigen::Matrix<T, 2, 1>;
+template <class T>
+using Vec3 = Eigen::Matrix<T, 3, 1>;
+template <class T>
+using Vec4 = Eigen::Matrix<T, 4, 1>;
+template <class T>
+using Mat3 = Eigen::Matrix<T, 3, 3>;
+template <class T>
+using Mat4 = Eigen::Matrix<T, 4, 4>;
+template <class T>
+using Mat34 = Eigen::Matrix<T, 3, 4>;
+
+// The double value of a scalar. The generic case reads member `a`, the value part of
+// ceres::Jet, so core needs no Ceres header; double is the identity.
+template <class T>
+struct ScalarTraits {
+  static double Value(const T& x) { return x.a; }
+};
+template <>
+struct ScalarTraits<double> {
+  static double Value(double x) { return x; }
+};
+template <class T>
+inline double Value(const T& x) {
+  return ScalarTraits<T>::Value(x);
+}
+template <class T, int R, int C>
+inline Eigen::Matrix<double, R, C> Values(const Eigen::Matrix<T, R, C>& m) {
+  return m.unaryExpr([](const T& x) { return Value(x); });
+}
+
+// Skew-symmetric matrix: Hat(a) * b == a.cross(b) (the "hat" of eq. (6)).
+template <class T>
+inline Mat3<T> Hat(const Vec3<T>& a) {
+  Mat3<T> m;
+  m << T(0), -a[2], a[1], a[2], T(0), -a[0], -a[1], a[0], T(0);
+  return m;
+}
+
+}  // namespace tiltopt

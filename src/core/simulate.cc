@@ -1,0 +1,136 @@
+#include "tiltopt/core/simulate.h"
+
+#include <chrono>
+#include <stdexcept>
+
+#include "tiltopt/core/simulation.h"
+
+namespace tiltopt {
+
+const char* RunStatusName(RunStatus s) {
+  switch (s) {
+    case RunStatus::kOk:
+      return "ok";
+    case RunStatus::kDiverged:
+      return "diverged";
+    case RunStatus::kSingular:
+      return "singular";
+  }
+  return "unknown";
+}
+
+GaitType ParseGaitType(const std::string& name) {
+  if (name == "fixed") return GaitType::kFixed;
+  if (name == "cat_trot_instant") return GaitType::kCatTrotInstant;
+  if (name == "cat_trot_continuous") return GaitType::kCatTrotContinuous;
+  throw std::invalid_argument("unknown gait type '" + name + "'");
+}
+
+ReferenceType ParseReferenceType(const std::string& name) {
+  if (name == "setpoint") return ReferenceType::kSetpoint;
+  if (name == "line") return ReferenceType::kLine;
+  if (name == "circle") return ReferenceType::kCircle;
+  throw std::invalid_argument("unknown reference type '" + name + "'");
+}
+
+DecouplerType ParseDecouplerType(const std::string& name) {
+  if (name == "conventional") return DecouplerType::kConventional;
+  if (name == "modified") return DecouplerType::kModified;
+  throw std::invalid_argument("unknown decoupler '" + name + "'");
+}
+
+IntegratorType ParseIntegratorType(const std::string& name) {
+  if (name == "rk4") return IntegratorType::kRk4;
+  if (name == "dopri5") return IntegratorType::kDopri5;
+  throw std::invalid_argument("unknown integrator '" + name + "'");
+}
+
+RunOptions RunOptions::FromConfig(const SimConfig& c) {
+  RunOptions o;
+  o.duration = c.duration;
+  o.integrator = ParseIntegratorType(c.integrator);
+  o.step = c.step;
+  o.rtol = c.rtol;
+  o.atol = c.atol;
+  o.max_step = c.max_step;
+  o.max_attitude = c.max_attitude;
+  o.max_position_error = c.max_position_error;
+  o.min_decoupling_margin = c.min_decoupling_margin;
+  return o;
+}
+
+namespace {
+
+TrajectorySample MakeSample(const ClosedLoop<double>& model, double t,
+                            const ClosedLoopState<double>& x, ClosedLoopWorkspace<double>* ws) {
+  ClosedLoopState<double> xdot;
+  model.Derivative(t, t, x, &xdot, ws);
+  TrajectorySample s;
+  s.t = t;
+  s.position = ws->plant.position;
+  s.velocity = ws->plant.velocity;
+  s.attitude = ws->plant.euler;
+  s.omega_B = ws->plant.omega_B;
+  s.rotor_speed = ws->plant.rotor_speed;
+  s.tilt = ws->alpha;
+  s.reference = ws->reference.position;
+  s.error = ws->reference.position - ws->plant.position;
+  s.attitude_reference = ws->control.attitude_reference;
+  s.decoupling_margin = ws->decoupling_margin;
+  return s;
+}
+
+}  // namespace
+
+RunSummary Simulate(const Config& config, const TrajectorySink& sink) {
+  const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(config);
+  const RunOptions options = RunOptions::FromConfig(config.sim);
+  const ClosedLoopState<double> x0 = model.InitialState(config.initial);
+
+  ClosedLoopWorkspace<double> sample_ws;
+  const double interval = config.output.interval;
+  double next_sample = 0.0;
+  double last_sample = -1.0;
+  // Time spent in the sink (file output) is not the simulation's own wall time.
+  std::chrono::steady_clock::duration sink_time{0};
+  auto observer = [&](double t, const ClosedLoopState<double>& x) {
+    if (!sink || t < next_sample - 1e-9 * std::max(1.0, t)) return;
+    const TrajectorySample sample = MakeSample(model, t, x, &sample_ws);
+    const auto sink_start = std::chrono::steady_clock::now();
+    sink(sample);
+    sink_time += std::chrono::steady_clock::now() - sink_start;
+    last_sample = t;
+    // Rows on the multiples of the interval (or at every step when it is 0).
+    while (interval > 0.0 && next_sample <= t + 1e-9 * std::max(1.0, t)) next_sample += interval;
+  };
+
+  const auto start = std::chrono::steady_clock::now();
+  const RunResult<double> r = RunClosedLoop(model, x0, options, observer);
+  const auto stop = std::chrono::steady_clock::now();
+  if (sink && r.t_end != last_sample && r.final_state.allFinite()) {
+    sink(MakeSample(model, r.t_end, r.final_state, &sample_ws));
+  }
+
+  RunSummary s;
+  s.status = r.status;
+  s.cause = r.cause;
+  s.t_end = r.t_end;
+  s.final_error = r.final_error;
+  s.sup_error = r.sup_error;
+  s.ise = r.ise;
+  s.iae = r.iae;
+  s.effort = r.effort;
+  s.min_decoupling_margin = r.min_decoupling_margin;
+  s.max_rotor_speed = r.max_rotor_speed;
+  s.max_attitude = r.max_attitude;
+  s.wall_time_s = std::chrono::duration<double>(stop - start - sink_time).count();
+  s.rhs_evaluations = r.rhs_evaluations;
+  s.steps = r.steps;
+  s.rejected_steps = r.rejected_steps;
+  return s;
+}
+
+// The double instance is compiled here once; other translation units include the templates.
+template class ClosedLoop<double>;
+
+}  // namespace tiltopt
