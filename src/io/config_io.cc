@@ -1,0 +1,322 @@
+#include "tiltopt/io/config_io.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <sstream>
+#include <utility>
+
+#include "yaml_archive.h"
+
+namespace tiltopt::io {
+namespace {
+
+using internal::Describe;
+using internal::JoinPath;
+using internal::LineOf;
+using internal::LoadContext;
+using internal::Origin;
+
+constexpr char kOverrideSource[] = "--set";
+constexpr char kDefaultsSource[] = "<defaults>";
+
+ConfigError MakeError(std::string file, int line, std::string key, std::string message) {
+  return ConfigError{std::move(file), line, std::move(key), std::move(message)};
+}
+
+std::string Trim(const std::string& s) {
+  const size_t begin = s.find_first_not_of(" \t");
+  if (begin == std::string::npos) return "";
+  const size_t end = s.find_last_not_of(" \t");
+  return s.substr(begin, end - begin + 1);
+}
+
+// Lookup without insertion: a non-const yaml-cpp operator[] adds the key (and turns a null
+// or a sequence into a mapping), which must not happen while merely looking. A missing key
+// gives a valid Undefined node rather than yaml-cpp's "zombie", on which reset() and Type()
+// throw.
+YAML::Node ConstChild(const YAML::Node& map, const std::string& key) {
+  if (map.IsMap()) {
+    YAML::Node child = map[key];  // const operator[]: no insertion
+    if (child.IsDefined()) return child;
+  }
+  return YAML::Node(YAML::NodeType::Undefined);
+}
+
+std::vector<std::string> MapKeys(const YAML::Node& map) {
+  std::vector<std::string> keys;
+  for (YAML::const_iterator it = map.begin(); it != map.end(); ++it) {
+    keys.push_back(it->first.Scalar());
+  }
+  return keys;
+}
+
+// One parsed `--set KEY=VALUE`.
+struct Override {
+  std::string key;                // as given, e.g. "controller.attitude.k1[0]"
+  std::vector<std::string> path;  // {"controller", "attitude", "k1"}
+  std::optional<size_t> index;    // 0
+  YAML::Node value;
+};
+
+std::optional<ConfigError> ParseOverride(const std::string& text, Override* out) {
+  const size_t eq = text.find('=');
+  if (eq == std::string::npos) {
+    return MakeError(kOverrideSource, 0, "",
+                     "malformed override '" + text + "': expected KEY=VALUE");
+  }
+  out->key = Trim(text.substr(0, eq));
+  if (out->key.empty()) {
+    return MakeError(kOverrideSource, 0, "",
+                     "malformed override '" + text + "': empty key before '='");
+  }
+  const auto malformed = [&](const std::string& why) {
+    return MakeError(kOverrideSource, 0, out->key,
+                     "malformed key: " + why +
+                         " (expected a dot path like gait.type or "
+                         "controller.attitude.k1[0])");
+  };
+  std::string key = out->key;
+  const size_t bracket = key.find('[');
+  if (bracket != std::string::npos) {
+    const size_t close = key.find(']', bracket);
+    if (close != key.size() - 1) return malformed("an index [i] may only end the key");
+    const std::string digits = key.substr(bracket + 1, close - bracket - 1);
+    if (digits.empty() || digits.find_first_not_of("0123456789") != std::string::npos ||
+        digits.size() > 9) {
+      return malformed("index '" + digits + "' is not a valid index");
+    }
+    out->index = std::stoul(digits);
+    key = key.substr(0, bracket);
+  }
+  std::stringstream parts(key);
+  std::string part;
+  while (std::getline(parts, part, '.')) {
+    if (part.empty() || part.find_first_of(" \t]") != std::string::npos) {
+      return malformed("empty or invalid component");
+    }
+    out->path.push_back(part);
+  }
+  if (out->path.empty() || key.back() == '.') return malformed("empty or invalid component");
+  try {
+    out->value = YAML::Load(text.substr(eq + 1));
+  } catch (const YAML::Exception& e) {
+    return MakeError(kOverrideSource, 0, out->key,
+                     "invalid YAML value '" + text.substr(eq + 1) + "': " + e.msg);
+  }
+  return std::nullopt;
+}
+
+// Writes one override into `root` (a mapping), creating intermediate mappings as needed
+// and replacing any non-mapping in the way: the override wins over the file. Records in
+// *override_roots the subtree it wrote, so later errors and Validate() issues in it are
+// reported as "--set". Type and key checks are left to the strict load that follows, except
+// for an index, which needs the vector it indexes.
+std::optional<ConfigError> ApplyOverride(const Override& o, const YAML::Node& defaults,
+                                         YAML::Node* root,
+                                         std::vector<std::string>* override_roots) {
+  const std::string dot_path = o.index ? o.key.substr(0, o.key.find('[')) : o.key;
+  YAML::Node default_value = defaults;
+  if (o.index) {
+    // Resolve the key in the schema (the written defaults) first: an unknown key gets the
+    // same suggestion as in a file, and an element set on a key absent from the file starts
+    // from the default vector.
+    std::string prefix;
+    for (const std::string& name : o.path) {
+      if (!default_value.IsMap()) {
+        return MakeError(
+            kOverrideSource, 0, o.key,
+            "unknown key '" + JoinPath(prefix, name) + "': '" + prefix + "' has no sub-keys");
+      }
+      const YAML::Node child = ConstChild(default_value, name);
+      if (!child.IsDefined()) {
+        return MakeError(kOverrideSource, 0, o.key,
+                         internal::UnknownKeyMessage(prefix, name, MapKeys(default_value)));
+      }
+      default_value.reset(child);
+      prefix = JoinPath(prefix, name);
+    }
+  }
+
+  std::string written_root;  // topmost mapping created or replaced, if any
+  std::string prefix;
+  YAML::Node map;
+  map.reset(*root);  // reset() rebinds; operator= would overwrite the node's contents
+  for (size_t i = 0; i + 1 < o.path.size(); ++i) {
+    prefix = JoinPath(prefix, o.path[i]);
+    YAML::Node child = ConstChild(map, o.path[i]);
+    if (!child.IsDefined() || !child.IsMap()) {
+      map[o.path[i]] = YAML::Node(YAML::NodeType::Map);
+      child.reset(ConstChild(map, o.path[i]));
+      if (written_root.empty()) written_root = prefix;
+    }
+    map.reset(child);
+  }
+  const std::string& last = o.path.back();
+
+  // reset(), not operator=: assigning to a node that shares o.value would rewrite o.value.
+  YAML::Node value;
+  if (o.index) {
+    const YAML::Node current = ConstChild(map, last);
+    const YAML::Node& base =
+        (written_root.empty() && current.IsDefined()) ? current : default_value;
+    if (!base.IsSequence()) {
+      return MakeError(kOverrideSource, 0, o.key,
+                       "cannot set an element: '" + dot_path + "' is " + Describe(base) +
+                           ", not a list; set the whole list, e.g. " + dot_path + "=[...]");
+    }
+    if (*o.index >= base.size()) {
+      return MakeError(kOverrideSource, 0, o.key,
+                       "index " + std::to_string(*o.index) + " out of range: '" + dot_path +
+                           "' has " + std::to_string(base.size()) + " elements");
+    }
+    value.reset(YAML::Clone(base));
+    value[*o.index] = o.value;
+  } else {
+    value.reset(o.value);
+  }
+  map[last] = value;
+  override_roots->push_back(written_root.empty() ? dot_path : written_root);
+  return std::nullopt;
+}
+
+// Where the value Validate() complains about was set. An issue may name a whole section
+// (e.g. "controller.altitude"): then the first key in it that was set explicitly.
+Origin OriginOfIssue(const LoadContext& ctx, const std::string& key) {
+  for (const auto& [path, origin] : ctx.origins) {
+    if (path == key) return origin;
+  }
+  for (const auto& [path, origin] : ctx.origins) {
+    if (path.compare(0, key.size() + 1, key + ".") == 0) return origin;
+  }
+  return {kDefaultsSource, 0};
+}
+
+// The loader proper; may throw YAML::Exception, which the caller turns into an error.
+std::optional<ConfigError> Load(const std::string& yaml, const std::string& source_name,
+                                const std::vector<std::string>& overrides, Config* config) {
+  std::vector<YAML::Node> documents;
+  try {
+    documents = YAML::LoadAll(yaml);
+  } catch (const YAML::ParserException& e) {
+    return MakeError(source_name, e.mark.is_null() ? 0 : e.mark.line + 1, "",
+                     "YAML syntax error: " + e.msg);
+  }
+  if (documents.size() > 1) {
+    return MakeError(source_name, LineOf(documents[1]), "",
+                     "expected one YAML document, found " + std::to_string(documents.size()));
+  }
+  YAML::Node root = documents.empty() ? YAML::Node() : documents[0];
+  if (root.IsDefined() && !root.IsNull() && !root.IsMap()) {
+    internal::KeyLister sections(false);
+    config->Serialize(&sections);
+    return MakeError(source_name, LineOf(root), "",
+                     "expected a mapping of sections (" + internal::JoinWords(sections.keys()) +
+                         "), got " + Describe(root));
+  }
+  if (!root.IsMap()) root.reset(YAML::Node(YAML::NodeType::Map));
+
+  LoadContext ctx;
+  ctx.file = source_name;
+  // The schema with default values, for indexed overrides; written once when needed.
+  std::optional<YAML::Node> defaults;
+  for (const std::string& text : overrides) {
+    Override o;
+    if (std::optional<ConfigError> e = ParseOverride(text, &o)) return e;
+    if (o.index && !defaults) defaults = YAML::Load(ConfigToYaml(Config{}));
+    if (std::optional<ConfigError> e =
+            ApplyOverride(o, defaults ? *defaults : YAML::Node(), &root, &ctx.override_roots)) {
+      return e;
+    }
+  }
+
+  internal::YamlLoader::LoadStruct(root, "", LineOf(root), config, &ctx);
+  if (ctx.error) return ctx.error;
+
+  const std::vector<ConfigIssue> issues = Validate(*config);
+  if (!issues.empty()) {
+    const Origin origin = OriginOfIssue(ctx, issues.front().key);
+    return MakeError(origin.file, origin.line, issues.front().key, issues.front().message);
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::string ConfigError::ToString() const {
+  std::string out = file;
+  if (line > 0) out += ":" + std::to_string(line);
+  if (!out.empty()) out += ": ";
+  if (!key.empty()) out += "key '" + key + "': ";
+  return out + message;
+}
+
+bool LoadConfig(const std::string& path, const std::vector<std::string>& overrides, Config* config,
+                ConfigError* error) {
+  if (path.empty()) return LoadConfigFromString("", kDefaultsSource, overrides, config, error);
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    *error = MakeError(path, 0, "", "cannot read config: is a directory");
+    return false;
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    *error = MakeError(path, 0, "", std::string("cannot open config: ") + std::strerror(errno));
+    return false;
+  }
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) {
+    *error = MakeError(path, 0, "", std::string("cannot read config: ") + std::strerror(errno));
+    return false;
+  }
+  return LoadConfigFromString(text.str(), path, overrides, config, error);
+}
+
+bool LoadConfigFromString(const std::string& yaml, const std::string& source_name,
+                          const std::vector<std::string>& overrides, Config* config,
+                          ConfigError* error) {
+  // Missing keys take the defaults, not *config's values, and *config is only written once
+  // everything passed.
+  Config loaded;
+  std::optional<ConfigError> failure;
+  try {
+    failure = Load(yaml, source_name, overrides, &loaded);
+  } catch (const YAML::Exception& e) {
+    // Not expected (the loader checks node types before using them); kept so that a
+    // yaml-cpp surprise is a config error, not a crash.
+    failure = MakeError(source_name, e.mark.is_null() ? 0 : e.mark.line + 1, "",
+                        std::string("YAML error: ") + e.msg);
+  }
+  if (failure) {
+    *error = *failure;
+    return false;
+  }
+  *config = loaded;
+  return true;
+}
+
+std::string ConfigToYaml(const Config& config) {
+  Config copy = config;  // Serialize() is shared with the loader, hence non-const
+  YAML::Emitter out;
+  out.SetIndent(2);
+  out.SetNullFormat(YAML::LowerNull);
+  out << YAML::BeginMap;
+  internal::YamlWriter writer(&out);
+  copy.Serialize(&writer);
+  out << YAML::EndMap;
+  return std::string(out.c_str()) + "\n";
+}
+
+std::vector<std::string> ConfigKeys() {
+  Config config;
+  internal::KeyLister lister(true);
+  config.Serialize(&lister);
+  return lister.keys();
+}
+
+}  // namespace tiltopt::io

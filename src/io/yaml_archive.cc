@@ -1,0 +1,194 @@
+#include "yaml_archive.h"
+
+#include <charconv>
+#include <cmath>
+#include <limits>
+#include <system_error>
+
+namespace tiltopt::io::internal {
+namespace {
+
+bool IsDigit(char c) { return c >= '0' && c <= '9'; }
+
+// A plain scalar: yaml-cpp tags quoted scalars "!" (YAML's non-specific tag), plain ones "?".
+// Quoted text is a string by YAML's rules, so it is never taken as a number or a bool.
+bool IsPlainScalar(const YAML::Node& node) { return node.IsScalar() && node.Tag() != "!"; }
+
+size_t SkipDigits(const std::string& s, size_t i) {
+  while (i < s.size() && IsDigit(s[i])) ++i;
+  return i;
+}
+
+// YAML 1.2 core-schema int or float: [-+]? (\.[0-9]+ | [0-9]+ (\.[0-9]*)?) ([eE][-+]?[0-9]+)?
+// std::from_chars alone would also take "inf", "nan" and hex floats.
+bool IsDecimal(const std::string& s) {
+  size_t i = 0;
+  if (i < s.size() && (s[i] == '+' || s[i] == '-')) ++i;
+  const size_t int_begin = i;
+  i = SkipDigits(s, i);
+  size_t digits = i - int_begin;
+  if (i < s.size() && s[i] == '.') {
+    const size_t frac_begin = ++i;
+    i = SkipDigits(s, i);
+    digits += i - frac_begin;
+  }
+  if (digits == 0) return false;
+  if (i < s.size() && (s[i] == 'e' || s[i] == 'E')) {
+    ++i;
+    if (i < s.size() && (s[i] == '+' || s[i] == '-')) ++i;
+    const size_t exp_begin = i;
+    i = SkipDigits(s, i);
+    if (i == exp_begin) return false;
+  }
+  return i == s.size();
+}
+
+}  // namespace
+
+std::string JoinPath(const std::string& prefix, const std::string& name) {
+  return prefix.empty() ? name : prefix + "." + name;
+}
+
+std::string FormatDouble(double v) {
+  if (std::isnan(v)) return ".nan";
+  if (std::isinf(v)) return v > 0 ? ".inf" : "-.inf";
+  // Shortest decimal that reads back as exactly v (and locale-independent, unlike printf).
+  char buffer[64];
+  const std::to_chars_result r = std::to_chars(buffer, buffer + sizeof(buffer), v);
+  return std::string(buffer, r.ptr);
+}
+
+bool ParseDouble(const YAML::Node& node, double* out, std::string* why) {
+  if (!IsPlainScalar(node)) return false;
+  const std::string& s = node.Scalar();
+  if (s == ".nan" || s == ".NaN" || s == ".NAN") {
+    *out = std::numeric_limits<double>::quiet_NaN();
+    return true;
+  }
+  const bool negative = !s.empty() && s[0] == '-';
+  const std::string unsigned_part = (!s.empty() && (s[0] == '-' || s[0] == '+')) ? s.substr(1) : s;
+  if (unsigned_part == ".inf" || unsigned_part == ".Inf" || unsigned_part == ".INF") {
+    *out = negative ? -std::numeric_limits<double>::infinity()
+                    : std::numeric_limits<double>::infinity();
+    return true;
+  }
+  if (!IsDecimal(s)) return false;
+  // from_chars takes a '-' but not a '+'.
+  const char* first = s.data() + (s[0] == '+' ? 1 : 0);
+  double v = 0.0;
+  const std::from_chars_result r = std::from_chars(first, s.data() + s.size(), v);
+  if (r.ec == std::errc::result_out_of_range) {
+    if (why) *why = " (out of the range of a double)";
+    return false;
+  }
+  if (r.ec != std::errc() || r.ptr != s.data() + s.size()) return false;
+  *out = v;
+  return true;
+}
+
+bool ParseInt(const YAML::Node& node, int* out, std::string* why) {
+  if (!IsPlainScalar(node)) return false;
+  const std::string& s = node.Scalar();
+  const size_t begin = (!s.empty() && (s[0] == '+' || s[0] == '-')) ? 1 : 0;
+  if (begin == s.size() || SkipDigits(s, begin) != s.size()) return false;
+  const char* first = s.data() + (s[0] == '+' ? 1 : 0);
+  int v = 0;
+  const std::from_chars_result r = std::from_chars(first, s.data() + s.size(), v);
+  if (r.ec == std::errc::result_out_of_range) {
+    if (why) *why = " (out of the range of an int)";
+    return false;
+  }
+  if (r.ec != std::errc() || r.ptr != s.data() + s.size()) return false;
+  *out = v;
+  return true;
+}
+
+bool ParseBool(const YAML::Node& node, bool* out) {
+  // YAML 1.2 core schema only: YAML 1.1's yes/no/on/off are the classic surprise (`no` as
+  // false), so they are rejected rather than converted.
+  if (!IsPlainScalar(node)) return false;
+  const std::string& s = node.Scalar();
+  if (s == "true" || s == "True" || s == "TRUE") {
+    *out = true;
+    return true;
+  }
+  if (s == "false" || s == "False" || s == "FALSE") {
+    *out = false;
+    return true;
+  }
+  return false;
+}
+
+std::string Describe(const YAML::Node& node) {
+  if (!node.IsDefined()) return "nothing";
+  if (node.IsNull()) return "null";
+  if (node.IsSequence()) {
+    return "a list of " + std::to_string(node.size()) + (node.size() == 1 ? " item" : " items");
+  }
+  if (node.IsMap()) return "a mapping";
+  std::string text = node.Scalar();
+  constexpr size_t kMaxShown = 40;
+  if (text.size() > kMaxShown) text = text.substr(0, kMaxShown) + "...";
+  if (!IsPlainScalar(node)) return "the quoted string \"" + text + "\"";
+  return "'" + text + "'";
+}
+
+int LineOf(const YAML::Node& node) {
+  if (!node.IsDefined()) return 0;
+  const YAML::Mark mark = node.Mark();
+  return mark.is_null() ? 0 : mark.line + 1;
+}
+
+size_t EditDistance(const std::string& a, const std::string& b) {
+  // One row of the dynamic-programming table at a time.
+  std::vector<size_t> row(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    size_t diagonal = row[0];
+    row[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j) {
+      const size_t above = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diagonal = above;
+    }
+  }
+  return row[b.size()];
+}
+
+const std::string* ClosestMatch(const std::string& word,
+                                const std::vector<std::string>& candidates) {
+  const std::string* best = nullptr;
+  size_t best_distance = 0;
+  for (const std::string& c : candidates) {
+    const size_t d = EditDistance(word, c);
+    if (best == nullptr || d < best_distance) {
+      best = &c;
+      best_distance = d;
+    }
+  }
+  // A small edit relative to the word is a typo; a large one is a different word, and
+  // suggesting it would only mislead.
+  const size_t limit = std::max<size_t>(2, word.size() / 3);
+  return (best != nullptr && best_distance <= limit) ? best : nullptr;
+}
+
+std::string JoinWords(const std::vector<std::string>& words) {
+  std::string out;
+  for (const std::string& w : words) {
+    if (!out.empty()) out += ", ";
+    out += w;
+  }
+  return out;
+}
+
+std::string UnknownKeyMessage(const std::string& prefix, const std::string& name,
+                              const std::vector<std::string>& valid) {
+  std::string message = "unknown key '" + JoinPath(prefix, name) + "'";
+  if (const std::string* close = ClosestMatch(name, valid)) {
+    return message + "; did you mean '" + JoinPath(prefix, *close) + "'?";
+  }
+  message += prefix.empty() ? "; valid top-level keys: " : "; valid keys in '" + prefix + "': ";
+  return message + JoinWords(valid);
+}
+
+}  // namespace tiltopt::io::internal
