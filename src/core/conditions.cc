@@ -12,6 +12,8 @@
 namespace tiltopt {
 namespace {
 
+// det [I_B^-1 tau(alpha); [0 0 1] F(alpha) / m], by Eigen's own 4x4 determinant (not the
+// cofactor shortcut the controller uses, so that `check` and the controller stay independent).
 double RawHoverDeterminant(const Vehicle<double>& v, const Eigen::Vector4d& alpha) {
   const TiltTrig<double> trig = TiltTrig<double>::Of(alpha);
   return HoverDecouplingMatrix(v, ThrustMatrix(v, trig), TorqueMatrix(v, trig)).determinant();
@@ -57,8 +59,7 @@ AxisStability ThirdOrderStability(const std::string& axis, double k1, double k2,
   a.axis = axis;
   a.coefficients = Eigen::Vector4d(1.0, k1, k2, k3);
   a.inequalities = {Inequality("(35) k1 > 0", k1), Inequality("(36) k2 > 0", k2),
-                    Inequality("(37) k3 > 0", k3),
-                    Inequality("(38) k1*k2 - k3 > 0", k1 * k2 - k3)};
+                    Inequality("(37) k3 > 0", k3), Inequality("(38) k1*k2 - k3 > 0", k1 * k2 - k3)};
   Finish(&a);
   return a;
 }
@@ -84,9 +85,9 @@ CheckReport CheckConditions(const Config& config, double invertibility_margin, i
   // "instant" switch too.
   std::vector<std::pair<double, Eigen::Vector4d>> visited;
   if (gait.type == GaitType::kFixed) {
-    visited.emplace_back(config.gait.angles ? std::numeric_limits<double>::quiet_NaN()
-                                            : config.gait.rho,
-                         gait.fixed_angles);
+    visited.emplace_back(
+        config.gait.angles ? std::numeric_limits<double>::quiet_NaN() : config.gait.rho,
+        gait.fixed_angles);
   } else {
     const int n = std::max(2, samples);
     const double a = config.gait.amplitude;

@@ -86,7 +86,10 @@ std::vector<ConfigIssue> Validate(const Config& c) {
   RequirePositive("sim.duration", c.sim.duration, &out);
   RequireNonNegative("sim.settle_time", c.sim.settle_time, &out);
   if (c.sim.settle_time > c.sim.duration) {
-    out.push_back({"sim.settle_time", "must not exceed sim.duration"});
+    std::ostringstream s;
+    s << "(" << c.sim.settle_time << " s) must not exceed sim.duration (" << c.sim.duration
+      << " s): the metrics window would be empty; set sim.settle_time as well";
+    out.push_back({"sim.settle_time", s.str()});
   }
   RequirePositive("sim.step", c.sim.step, &out);
   RequirePositive("sim.rtol", c.sim.rtol, &out);

@@ -69,7 +69,7 @@ TrajectorySample MakeSample(const ClosedLoop<double>& model, double t,
   s.t = t;
   s.position = ws->plant.position;
   s.velocity = ws->plant.velocity;
-  s.attitude = ws->plant.euler;
+  s.attitude = EulerFromRotation(ws->plant.R_WB);
   s.omega_B = ws->plant.omega_B;
   s.rotor_speed = ws->plant.rotor_speed;
   s.tilt = ws->alpha;

@@ -44,7 +44,7 @@ Mat3<T> RotationFromQuaternion(const Vec4<T>& q) {
   const T s = T(2) / (w * w + x * x + y * y + z * z);
   Mat3<T> r;
   r << T(1) - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y),  //
-      s * (x * y + w * z), T(1) - s * (x * x + z * z), s * (y * z - w * x),    //
+      s * (x * y + w * z), T(1) - s * (x * x + z * z), s * (y * z - w * x),   //
       s * (x * z - w * y), s * (y * z + w * x), T(1) - s * (x * x + y * y);
   return r;
 }
@@ -113,14 +113,15 @@ class ClosedLoop {
     hover.rotor_speed << -speed, speed, -speed, speed;
     hover.position.setZero();
     hover.velocity.setZero();
-    hover.euler.setZero();
+    hover.roll_pitch.setZero();
     hover.omega_B.setZero();
     hover.omega_B_dot.setZero();
     hover.acceleration.setZero();
     hover.thrust_B.setZero();
     ReferencePoint<T> rest{Vec3<T>::Zero(), Vec3<T>::Zero(), Vec3<T>::Zero()};
     using std::abs;
-    nominal_determinant_ = abs(ComputeControl(vehicle_, control_, untilted, hover, rest).determinant);
+    nominal_determinant_ =
+        abs(ComputeControl(vehicle_, control_, untilted, hover, rest).determinant);
   }
 
   static ClosedLoop FromConfig(const Config& c) {
@@ -150,7 +151,13 @@ class ClosedLoop {
     p.velocity = x.template segment<3>(StateIndex::kVelocity);
     const Vec4<T> q = x.template segment<4>(StateIndex::kQuaternion);
     p.R_WB = RotationFromQuaternion(q);
-    p.euler = EulerFromRotation(p.R_WB);
+    {
+      using std::atan2;
+      using std::sqrt;
+      const Mat3<T>& r = p.R_WB;
+      p.roll_pitch << atan2(r(2, 1), r(2, 2)),
+          atan2(-r(2, 0), sqrt(r(2, 1) * r(2, 1) + r(2, 2) * r(2, 2)));
+    }
     p.omega_B = x.template segment<3>(StateIndex::kOmega);
     p.rotor_speed = x.template segment<4>(StateIndex::kRotorSpeed);
 
@@ -161,8 +168,8 @@ class ClosedLoop {
     Vec4<T> w;
     for (int i = 0; i < 4; ++i) w[i] = p.rotor_speed[i] * abs(p.rotor_speed[i]);
     p.thrust_B = tilt.thrust * w;
-    p.omega_B_dot = tilt.torque_per_inertia * w;                       // (4)
-    p.acceleration = p.R_WB * p.thrust_B / vehicle_.mass;              // (1)
+    p.omega_B_dot = tilt.torque_per_inertia * w;           // (4)
+    p.acceleration = p.R_WB * p.thrust_B / vehicle_.mass;  // (1)
     p.acceleration[2] -= vehicle_.gravity;
 
     ws->reference = reference_.At(t);

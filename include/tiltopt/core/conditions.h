@@ -16,27 +16,27 @@ struct InvertibilityReport {
   // Normalized determinant of the near-hover decoupling matrix
   // D(alpha) = [I_B^-1 tau(alpha); [0 0 1] F(alpha) / m], scaled so that alpha = 0 gives 4
   // (the leading coefficient of (20)); the cat-trot gives 4 cos^2(rho).
-  double min_abs_value = 0.0;     // smallest |value| over the visited range
-  double value_at_min = 0.0;      // signed value there
-  Eigen::Vector4d alpha_at_min;   // tilt angles where it occurs [rad]
-  double rho_at_min = 0.0;        // rho there (for the rho-parameterized gaits)
-  bool sign_change = false;       // the value changed sign over the range (crosses zero)
+  double min_abs_value = 0.0;    // smallest |value| over the visited range
+  double value_at_min = 0.0;     // signed value there
+  Eigen::Vector4d alpha_at_min;  // tilt angles where it occurs [rad]
+  double rho_at_min = 0.0;       // rho there (for the rho-parameterized gaits)
+  bool sign_change = false;      // the value changed sign over the range (crosses zero)
   int samples = 0;
-  double margin = 0.0;            // required: |value| > margin
+  double margin = 0.0;  // required: |value| > margin
   bool holds = false;
 };
 
 // One Routh-Hurwitz inequality: value > 0 must hold.
 struct RouthInequality {
-  std::string name;        // e.g. "(38) k1*k2 - k3 > 0"
-  double value = 0.0;      // left side minus right side; the margin of the inequality
+  std::string name;    // e.g. "(38) k1*k2 - k3 > 0"
+  double value = 0.0;  // left side minus right side; the margin of the inequality
   bool holds = false;
 };
 
 // Closed-loop characteristic polynomial of one axis and its Routh-Hurwitz verdict.
 struct AxisStability {
-  std::string axis;                    // roll, pitch, yaw, altitude, x, y
-  Eigen::VectorXd coefficients;        // monic, highest power first: s^n + c1 s^(n-1) + ...
+  std::string axis;              // roll, pitch, yaw, altitude, x, y
+  Eigen::VectorXd coefficients;  // monic, highest power first: s^n + c1 s^(n-1) + ...
   std::vector<std::complex<double>> poles;
   std::vector<RouthInequality> inequalities;
   bool holds = false;

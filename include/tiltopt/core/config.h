@@ -22,11 +22,11 @@ namespace tiltopt {
 
 // Vehicle parameters of eqs. (1)-(5); defaults are the paper's (section 2).
 struct VehicleConfig {
-  double mass = 0.429;                  // kg
-  double arm_length = 0.1785;           // m
-  double gravity = 9.8;                 // m/s^2 (the paper's 9.8 N/kg)
-  double thrust_coefficient = 8.048e-6;  // K_f, N s^2 / rad^2
-  double drag_coefficient = 2.423e-7;   // K_m, N m s^2 / rad^2
+  double mass = 0.429;                                 // kg
+  double arm_length = 0.1785;                          // m
+  double gravity = 9.8;                                // m/s^2 (the paper's 9.8 N/kg)
+  double thrust_coefficient = 8.048e-6;                // K_f, N s^2 / rad^2
+  double drag_coefficient = 2.423e-7;                  // K_m, N m s^2 / rad^2
   Eigen::Vector3d inertia{2.24e-3, 2.99e-3, 4.80e-3};  // diag(I_B), kg m^2
 
   template <class Archive>
@@ -43,11 +43,11 @@ struct VehicleConfig {
 // Tilt gait, section 4. alpha = (-rho, -rho, rho, rho) (eqs. (21)-(24), NOTES erratum of
 // (31)-(32)).
 struct GaitConfig {
-  std::string type = "fixed";  // fixed | cat_trot_instant | cat_trot_continuous
-  double rho = 0.65;           // rad, fixed gait (section 4.1)
+  std::string type = "fixed";             // fixed | cat_trot_instant | cat_trot_continuous
+  double rho = 0.65;                      // rad, fixed gait (section 4.1)
   std::optional<Eigen::Vector4d> angles;  // rad, fixed gait with four explicit angles
-  double amplitude = 0.65;     // rad, cat-trot amplitude (0.65 in (33)-(34))
-  double period = 2.0;         // s, cat-trot period T
+  double amplitude = 0.65;                // rad, cat-trot amplitude (0.65 in (33)-(34))
+  double period = 2.0;                    // s, cat-trot period T
 
   template <class Archive>
   void Serialize(Archive* a) {
@@ -175,10 +175,10 @@ struct ReferenceConfig {
 // Initial state, section 6.4 and NOTES: at rest at the origin, level, |varpi_i| = 300 rad/s
 // with varpi_1,3 < 0 and varpi_2,4 > 0.
 struct InitialConfig {
-  Eigen::Vector3d position{0.0, 0.0, 0.0};    // m
-  Eigen::Vector3d velocity{0.0, 0.0, 0.0};    // m/s
-  Eigen::Vector3d attitude{0.0, 0.0, 0.0};    // roll, pitch, yaw (Z-Y-X) [rad]
-  Eigen::Vector3d body_rates{0.0, 0.0, 0.0};  // omega_B [rad/s]
+  Eigen::Vector3d position{0.0, 0.0, 0.0};                    // m
+  Eigen::Vector3d velocity{0.0, 0.0, 0.0};                    // m/s
+  Eigen::Vector3d attitude{0.0, 0.0, 0.0};                    // roll, pitch, yaw (Z-Y-X) [rad]
+  Eigen::Vector3d body_rates{0.0, 0.0, 0.0};                  // omega_B [rad/s]
   Eigen::Vector4d rotor_speed{-300.0, 300.0, -300.0, 300.0};  // signed varpi [rad/s]
 
   template <class Archive>
@@ -193,18 +193,18 @@ struct InitialConfig {
 };
 
 struct SimConfig {
-  double duration = 100.0;    // s
-  double settle_time = 50.0;  // s; sup_error, ise, iae and effort are taken over t >= this
+  double duration = 100.0;         // s
+  double settle_time = 50.0;       // s; sup_error, ise, iae and effort are taken over t >= this
   std::string integrator = "rk4";  // rk4 (fixed step) | dopri5 (adaptive, error control)
-  double step = 0.005;        // s; rk4 step, or the first trial step of dopri5
-  double rtol = 1e-9;         // dopri5 relative tolerance
-  double atol = 1e-9;         // dopri5 absolute tolerance
-  double max_step = 0.05;     // s; dopri5 largest step
+  double step = 0.005;             // s; rk4 step, or the first trial step of dopri5
+  double rtol = 1e-9;              // dopri5 relative tolerance
+  double atol = 1e-9;              // dopri5 absolute tolerance
+  double max_step = 0.05;          // s; dopri5 largest step
   // Fault detection: a run stops with status `diverged` beyond these, `singular` below the
   // decoupling margin.
-  double max_attitude = 1.2;             // rad, bound on |roll| and |pitch|
-  double max_position_error = 1000.0;    // m
-  double min_decoupling_margin = 1e-3;   // normalized |det| of the decoupling matrix
+  double max_attitude = 1.2;            // rad, bound on |roll| and |pitch|
+  double max_position_error = 1000.0;   // m
+  double min_decoupling_margin = 1e-3;  // normalized |det| of the decoupling matrix
 
   template <class Archive>
   void Serialize(Archive* a) {
@@ -218,17 +218,16 @@ struct SimConfig {
     a->Visit("atol", &atol, "dopri5 absolute tolerance");
     a->Visit("max_step", &max_step, "dopri5 largest step [s]");
     a->Visit("max_attitude", &max_attitude, "|roll|, |pitch| beyond this: diverged [rad]");
-    a->Visit("max_position_error", &max_position_error,
-             "position error beyond this: diverged [m]");
+    a->Visit("max_position_error", &max_position_error, "position error beyond this: diverged [m]");
     a->Visit("min_decoupling_margin", &min_decoupling_margin,
              "normalized |det| of the decoupling matrix below this: singular");
   }
 };
 
 struct OutputConfig {
-  bool trajectory = true;   // write trajectory.csv
-  double interval = 0.01;   // s between trajectory rows (0: every integrator step)
-  bool plot = true;         // write plot.png where gnuplot is installed
+  bool trajectory = true;  // write trajectory.csv
+  double interval = 0.01;  // s between trajectory rows (0: every integrator step)
+  bool plot = true;        // write plot.png where gnuplot is installed
 
   template <class Archive>
   void Serialize(Archive* a) {

@@ -8,7 +8,7 @@
 //  - K_f is not applied twice in (11) and (18).
 #pragma once
 
-#include <Eigen/LU>
+#include <Eigen/LU>  // 3x3 inverse and determinant
 #include <cmath>
 #include <string>
 
@@ -27,16 +27,17 @@ template <class T>
 struct ControllerParams {
   DecouplerType decoupler = DecouplerType::kModified;
   bool acceleration_feedforward = false;
-  T yaw_reference = T(0);  // psi_r [rad]
-  Vec3<T> attitude_k1, attitude_k2, attitude_k3;  // diagonals of K_P1, K_P2, K_P3 (26)
-  T altitude_k1, altitude_k2, altitude_k3;        // K_PZ1, K_PZ2, K_PZ3 (27)
-  Vec2<T> position_k1, position_k2;               // (K_X1, K_Y1), (K_X2, K_Y2) (28)
+  T yaw_reference = T(0);                                // psi_r [rad]
+  T yaw_reference_sin = T(0), yaw_reference_cos = T(1);  // kept with it by SetYawReference
+  Vec3<T> attitude_k1, attitude_k2, attitude_k3;         // diagonals of K_P1, K_P2, K_P3 (26)
+  T altitude_k1, altitude_k2, altitude_k3;               // K_PZ1, K_PZ2, K_PZ3 (27)
+  Vec2<T> position_k1, position_k2;                      // (K_X1, K_Y1), (K_X2, K_Y2) (28)
 
   static ControllerParams FromConfig(const ControllerConfig& c, const ReferenceConfig& r) {
     ControllerParams p;
     p.decoupler = ParseDecouplerType(c.decoupler);
     p.acceleration_feedforward = r.acceleration_feedforward;
-    p.yaw_reference = T(c.yaw_reference);
+    p.SetYawReference(T(c.yaw_reference));
     p.attitude_k1 = c.attitude.k1.cast<T>();
     p.attitude_k2 = c.attitude.k2.cast<T>();
     p.attitude_k3 = c.attitude.k3.cast<T>();
@@ -47,16 +48,34 @@ struct ControllerParams {
     p.position_k2 = c.position.k2.cast<T>();
     return p;
   }
+
+  void SetYawReference(const T& psi_r) {
+    using std::cos;
+    using std::sin;
+    yaw_reference = psi_r;
+    yaw_reference_sin = sin(psi_r);
+    yaw_reference_cos = cos(psi_r);
+  }
 };
 
 // Everything that depends on the tilt angles only; constant for a fixed gait, so the
 // closed loop computes it once there.
+//
+// The decoupling matrix of (18) is Delta = A diag(2|varpi|) with A = [M; a^T], where
+// M = I_B^-1 tau(alpha) (3x4, fixed by the tilt) and a^T = [0 0 1] R F(alpha) / m (the only
+// row that depends on the attitude). det A = a . c, where c holds the cofactors of A's last
+// row (c depends on M only, and M c = 0), and A z = (v, v4) is solved by
+//   z = M^+ v + c (v4 - a . M^+ v) / (a . c)
+// with any right inverse M^+ of M. Both are branch-free for any scalar and cost a few dozen
+// flops once M^+ and c are known.
 template <class T>
 struct TiltTerms {
   Vec4<T> alpha;
-  Mat34<T> thrust;              // F(alpha), eq. (3)
-  Mat34<T> torque_per_inertia;  // I_B^-1 tau(alpha), eqs. (4)-(5)
-  Vec2<T> hover_lateral_force;  // (F_X, F_Y) of (11) [N]
+  Mat34<T> thrust;                       // F(alpha), eq. (3)
+  Mat34<T> torque_per_inertia;           // M = I_B^-1 tau(alpha), eqs. (4)-(5)
+  Eigen::Matrix<T, 4, 3> right_inverse;  // M^T (M M^T)^-1
+  Vec4<T> last_row_cofactors;            // c: det([M; x^T]) = x . c for every x
+  Vec2<T> hover_lateral_force;           // (F_X, F_Y) of (11) [N]
 
   static TiltTerms Compute(const Vehicle<T>& v, const Vec4<T>& alpha) {
     TiltTerms r;
@@ -65,13 +84,29 @@ struct TiltTerms {
     r.thrust = ThrustMatrix(v, trig);
     const Mat34<T> torque = TorqueMatrix(v, trig);
     for (int i = 0; i < 3; ++i) r.torque_per_inertia.row(i) = torque.row(i) / v.inertia[i];
-    // (11) as NOTES reads it: w* is the hover thrust vector, I_B^-1 tau w* = 0 and
-    // [0 0 1] F w* / m = g; (F_X, F_Y) are the first two rows of F w*.
-    const Mat4<T> d = HoverDecouplingMatrix(v, r.thrust, torque);
-    const Vec4<T> rhs(T(0), T(0), T(0), v.gravity);
-    const Vec4<T> w_hover = d.partialPivLu().solve(rhs);
+    const Mat34<T>& m = r.torque_per_inertia;
+    const Mat3<T> gram = m * m.transpose();
+    r.right_inverse = m.transpose() * gram.inverse();
+    for (int j = 0; j < 4; ++j) {
+      Mat3<T> minor;
+      for (int col = 0, k = 0; col < 4; ++col) {
+        if (col != j) minor.col(k++) = m.col(col);
+      }
+      // Cofactor of entry (4, j + 1): sign (-1)^(4 + j + 1).
+      r.last_row_cofactors[j] = (j % 2 == 0 ? T(-1) : T(1)) * minor.determinant();
+    }
+    // (11) as NOTES reads it: the hover thrust vector w* solves [M; [0 0 1] F / m] w* =
+    // (0, 0, 0, g), i.e. w* = c g / (a0 . c) with a0 = [0 0 1] F / m; (F_X, F_Y) are the
+    // first two rows of F w*. (11) prints K_f a second time; F already contains it.
+    const Vec4<T> a0 = r.thrust.row(2).transpose() / v.mass;
+    const Vec4<T> w_hover = r.last_row_cofactors * (v.gravity / a0.dot(r.last_row_cofactors));
     r.hover_lateral_force = r.thrust.template topRows<2>() * w_hover;
     return r;
+  }
+
+  // det of the near-hover matrix [M; [0 0 1] F / m] behind condition (20).
+  T HoverDeterminant(const T& mass) const {
+    return (thrust.row(2).transpose() / mass).dot(last_row_cofactors);
   }
 };
 
@@ -80,7 +115,7 @@ template <class T>
 struct PlantView {
   Vec3<T> position, velocity;  // world frame
   Mat3<T> R_WB;                // body to world
-  Vec3<T> euler;               // roll, pitch, yaw of R_WB (Z-Y-X)
+  Vec2<T> roll_pitch;          // roll, pitch of R_WB (Z-Y-X Euler angles)
   Vec3<T> omega_B;             // body rates
   Vec3<T> omega_B_dot;         // I_B^-1 tau(alpha) w, eq. (4)
   Vec3<T> acceleration;        // P'' of eq. (1)
@@ -109,15 +144,16 @@ ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& 
   ControlOutput<T> out;
 
   // Position PD (28); the acceleration is fed forward only on request (section 6.3).
-  const Vec2<T> accel_ff = k.acceleration_feedforward ? Vec2<T>(ref.acceleration.template head<2>())
-                                                      : Vec2<T>::Zero();
+  const Vec2<T> accel_ff =
+      k.acceleration_feedforward ? Vec2<T>(ref.acceleration.template head<2>()) : Vec2<T>::Zero();
   const Vec2<T> accel_d =
       accel_ff +
       k.position_k1.cwiseProduct(ref.velocity.template head<2>() - x.velocity.template head<2>()) +
       k.position_k2.cwiseProduct(ref.position.template head<2>() - x.position.template head<2>());
 
   // Decoupler: (7)-(8), plus (F_Y, -F_X)/(m g) for the modified one (9)-(10), (29)-(30).
-  const T s_psi = sin(k.yaw_reference), c_psi = cos(k.yaw_reference);
+  const T& s_psi = k.yaw_reference_sin;
+  const T& c_psi = k.yaw_reference_cos;
   T phi_r = (accel_d[0] * s_psi - accel_d[1] * c_psi) / v.gravity;
   T theta_r = (accel_d[0] * c_psi + accel_d[1] * s_psi) / v.gravity;
   if (k.decoupler == DecouplerType::kModified) {
@@ -128,10 +164,11 @@ ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& 
   out.attitude_reference << phi_r, theta_r;
 
   // Third-order PD (26) on (phi, theta, psi); reference derivatives are zero. The yaw error
-  // is wrapped to (-pi, pi] without a branch.
-  const T yaw_diff = k.yaw_reference - x.euler[2];
-  const Vec3<T> angle_error(phi_r - x.euler[0], theta_r - x.euler[1],
-                            atan2(sin(yaw_diff), cos(yaw_diff)));
+  // psi_r - psi, wrapped to (-pi, pi], comes straight from R: (cos psi, sin psi) is
+  // (R00, R10) up to the positive factor cos(theta), and atan2 ignores that factor.
+  const T r00 = x.R_WB(0, 0), r10 = x.R_WB(1, 0);
+  const Vec3<T> angle_error(phi_r - x.roll_pitch[0], theta_r - x.roll_pitch[1],
+                            atan2(s_psi * r00 - c_psi * r10, c_psi * r00 + s_psi * r10));
   Vec4<T> v_desired;
   v_desired.template head<3>() = -k.attitude_k1.cwiseProduct(x.omega_B_dot) -
                                  k.attitude_k2.cwiseProduct(x.omega_B) +
@@ -141,20 +178,24 @@ ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& 
                  k.altitude_k2 * (ref.velocity[2] - x.velocity[2]) +
                  k.altitude_k3 * (ref.position[2] - x.position[2]);
 
-  // Decoupling matrix and drift of (18). w_i' = 2 |varpi_i| varpi_i' (16).
-  Vec4<T> two_abs_speed;
-  for (int i = 0; i < 4; ++i) two_abs_speed[i] = T(2) * abs(x.rotor_speed[i]);
-  Mat4<T> delta;
-  delta.template topRows<3>() = tilt.torque_per_inertia * two_abs_speed.asDiagonal();
+  // Decoupling matrix and drift of (18): Delta = A diag(2|varpi|), w_i' = 2|varpi_i| varpi_i'
+  // (16). Ma = [0 0 1] R omega^ F w / m (the alpha' = 0 assumption (17) drops the rest).
   const Eigen::Matrix<T, 1, 3> r_row3 = x.R_WB.row(2) / v.mass;
-  delta.row(3) = (r_row3 * tilt.thrust) * two_abs_speed.asDiagonal();
-  // Ma = [0 0 1] R omega^ F w / m (the alpha' = 0 assumption (17) drops the rest).
-  const T drift = r_row3.dot(x.omega_B.cross(x.thrust_B));
-  v_desired[3] -= drift;
+  const Vec4<T> a = (r_row3 * tilt.thrust).transpose();
+  v_desired[3] -= r_row3.dot(x.omega_B.cross(x.thrust_B));
 
-  const Eigen::PartialPivLU<Mat4<T>> lu(delta);
-  out.determinant = lu.determinant();
-  out.rotor_acceleration = lu.solve(v_desired);
+  // Solve A z = v_desired by the block formula of TiltTerms; then U = z / (2|varpi|).
+  // A singular A gives a zero determinant and non-finite U, which the run loop reports.
+  const T det_a = a.dot(tilt.last_row_cofactors);
+  const Vec4<T> z_p = tilt.right_inverse * v_desired.template head<3>();
+  const Vec4<T> z = z_p + tilt.last_row_cofactors * ((v_desired[3] - a.dot(z_p)) / det_a);
+  T det_delta = det_a;
+  for (int i = 0; i < 4; ++i) {
+    const T two_abs_speed = T(2) * abs(x.rotor_speed[i]);
+    out.rotor_acceleration[i] = z[i] / two_abs_speed;
+    det_delta *= two_abs_speed;
+  }
+  out.determinant = det_delta;
   return out;
 }
 

@@ -14,8 +14,7 @@ namespace tiltopt {
 
 // Classical fourth-order Runge-Kutta, one step of size h from (t, x).
 template <class System, class State, class Workspace>
-void Rk4Step(const System& sys, double t, double h, const State& x, State* x_next,
-             Workspace* ws) {
+void Rk4Step(const System& sys, double t, double h, const State& x, State* x_next, Workspace* ws) {
   using Scalar = typename State::Scalar;
   const double t_select = t + 0.5 * h;
   const Scalar half_h(0.5 * h), full_h(h), sixth_h(h / 6.0);
@@ -76,8 +75,7 @@ double Dopri5Step(const System& sys, double t, double h, const State& x, State* 
 
 // Step-size update of an order-5 embedded pair (standard I controller with safety factor).
 inline double NextDopri5Step(double h, double error_norm, bool accepted) {
-  const double fac =
-      error_norm > 0.0 ? 0.9 * std::pow(error_norm, -0.2) : 5.0;
+  const double fac = error_norm > 0.0 ? 0.9 * std::pow(error_norm, -0.2) : 5.0;
   return h * std::clamp(fac, 0.2, accepted ? 5.0 : 1.0);
 }
 

@@ -20,37 +20,37 @@ const char* RunStatusName(RunStatus s);  // "ok", "diverged", "singular"
 // What summary.json holds. Errors are reference minus actual (e_X = X_r - X).
 struct RunSummary {
   RunStatus status = RunStatus::kOk;
-  std::string cause;        // empty when ok; e.g. "rotor 2 speed crossed zero"
-  double t_end = 0.0;       // s, where the run stopped
+  std::string cause;   // empty when ok; e.g. "rotor 2 speed crossed zero"
+  double t_end = 0.0;  // s, where the run stopped
   Eigen::Vector3d final_error = Eigen::Vector3d::Zero();  // m, [e_X, e_Y, e_Z] at t_end
   // Over t >= sim.settle_time (empty window: zeros):
-  double sup_error = 0.0;   // m, max planar error norm sqrt(e_X^2 + e_Y^2) (Figs. 8-9, 13-14)
-  double ise = 0.0;         // m^2 s, integral of |e|^2 (3-D position error)
-  double iae = 0.0;         // m s, integral of |e|
-  double effort = 0.0;      // rad^2/s^3, integral of |U|^2 = |d varpi/dt|^2
+  double sup_error = 0.0;  // m, max planar error norm sqrt(e_X^2 + e_Y^2) (Figs. 8-9, 13-14)
+  double ise = 0.0;        // m^2 s, integral of |e|^2 (3-D position error)
+  double iae = 0.0;        // m s, integral of |e|
+  double effort = 0.0;     // rad^2/s^3, integral of |U|^2 = |d varpi/dt|^2
   // Over the whole run:
   double min_decoupling_margin = 0.0;  // smallest normalized |det| of the decoupling matrix
   double max_rotor_speed = 0.0;        // rad/s, largest |varpi_i|
   double max_attitude = 0.0;           // rad, largest |roll| or |pitch|
   double wall_time_s = 0.0;            // the integration's own wall time
   long rhs_evaluations = 0;
-  long steps = 0;                      // accepted steps
-  long rejected_steps = 0;             // dopri5 only
+  long steps = 0;           // accepted steps
+  long rejected_steps = 0;  // dopri5 only
 };
 
 // One row of trajectory.csv (sampled every output.interval).
 struct TrajectorySample {
-  double t = 0.0;                    // s
-  Eigen::Vector3d position;          // m, world frame
-  Eigen::Vector3d velocity;          // m/s, world frame
-  Eigen::Vector3d attitude;          // roll, pitch, yaw (Z-Y-X Euler angles of R_WB) [rad]
-  Eigen::Vector3d omega_B;           // body rates [rad/s]
-  Eigen::Vector4d rotor_speed;       // signed varpi_i [rad/s]
-  Eigen::Vector4d tilt;              // alpha_i [rad]
-  Eigen::Vector3d reference;         // P_r [m]
-  Eigen::Vector3d error;             // P_r - P [m]
+  double t = 0.0;                      // s
+  Eigen::Vector3d position;            // m, world frame
+  Eigen::Vector3d velocity;            // m/s, world frame
+  Eigen::Vector3d attitude;            // roll, pitch, yaw (Z-Y-X Euler angles of R_WB) [rad]
+  Eigen::Vector3d omega_B;             // body rates [rad/s]
+  Eigen::Vector4d rotor_speed;         // signed varpi_i [rad/s]
+  Eigen::Vector4d tilt;                // alpha_i [rad]
+  Eigen::Vector3d reference;           // P_r [m]
+  Eigen::Vector3d error;               // P_r - P [m]
   Eigen::Vector2d attitude_reference;  // phi_r, theta_r from the decoupler [rad]
-  double decoupling_margin = 0.0;    // normalized |det| of the decoupling matrix
+  double decoupling_margin = 0.0;      // normalized |det| of the decoupling matrix
 };
 
 using TrajectorySink = std::function<void(const TrajectorySample&)>;

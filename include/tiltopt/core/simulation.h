@@ -97,22 +97,20 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
         return false;
       }
     }
-    const Vec3<double> rpy =
-        EulerFromRotation(RotationFromQuaternion<double>(Values(Vec4<T>(
-            x_new.template segment<4>(StateIndex::kQuaternion)))));
+    const Vec3<double> rpy = EulerFromRotation(RotationFromQuaternion<double>(
+        Values(Vec4<T>(x_new.template segment<4>(StateIndex::kQuaternion)))));
     const double tilt = std::max(std::abs(rpy[0]), std::abs(rpy[1]));
     r.max_attitude = std::max(r.max_attitude, tilt);
     if (tilt > opt.max_attitude) {
       r.status = RunStatus::kDiverged;
-      r.cause = "attitude beyond sim.max_attitude (|roll| or |pitch| " + std::to_string(tilt) +
-                " rad)";
+      r.cause =
+          "attitude beyond sim.max_attitude (|roll| or |pitch| " + std::to_string(tilt) + " rad)";
       return false;
     }
     const double e_norm = Values(e).norm();
     if (e_norm > opt.max_position_error) {
       r.status = RunStatus::kDiverged;
-      r.cause = "position error beyond sim.max_position_error (" + std::to_string(e_norm) +
-                " m)";
+      r.cause = "position error beyond sim.max_position_error (" + std::to_string(e_norm) + " m)";
       return false;
     }
     if (t_new >= settle) {

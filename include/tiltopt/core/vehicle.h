@@ -19,8 +19,12 @@ struct Vehicle {
   Vec3<T> inertia;       // diag(I_B) [kg m^2]
 
   static Vehicle FromConfig(const VehicleConfig& c) {
-    return Vehicle{T(c.mass),       T(c.arm_length),       T(c.gravity),
-                   T(c.thrust_coefficient), T(c.drag_coefficient), c.inertia.cast<T>()};
+    return Vehicle{T(c.mass),
+                   T(c.arm_length),
+                   T(c.gravity),
+                   T(c.thrust_coefficient),
+                   T(c.drag_coefficient),
+                   c.inertia.cast<T>()};
   }
 
   // Rotor speed at which an untilted, level vehicle hovers: 4 K_f varpi^2 = m g.
@@ -52,7 +56,7 @@ Mat34<T> ThrustMatrix(const Vehicle<T>& v, const TiltTrig<T>& a) {
   const T& kf = v.thrust_coefficient;
   Mat34<T> f;
   f << T(0), kf * a.s[1], T(0), -kf * a.s[3],  //
-      kf * a.s[0], T(0), -kf * a.s[2], T(0),    //
+      kf * a.s[0], T(0), -kf * a.s[2], T(0),   //
       -kf * a.c[0], kf * a.c[1], -kf * a.c[2], kf * a.c[3];
   return f;
 }
@@ -64,7 +68,7 @@ Mat34<T> TorqueMatrix(const Vehicle<T>& v, const TiltTrig<T>& a) {
   const T& km = v.drag_coefficient;
   Mat34<T> tau;
   tau << T(0), lkf * a.c[1] - km * a.s[1], T(0), -lkf * a.c[3] + km * a.s[3],  //
-      lkf * a.c[0] + km * a.s[0], T(0), -lkf * a.c[2] - km * a.s[2], T(0),    //
+      lkf * a.c[0] + km * a.s[0], T(0), -lkf * a.c[2] - km * a.s[2], T(0),     //
       lkf * a.s[0] - km * a.c[0], -lkf * a.s[1] - km * a.c[1], lkf * a.s[2] - km * a.c[2],
       -lkf * a.s[3] - km * a.c[3];
   return tau;
@@ -74,8 +78,7 @@ Mat34<T> TorqueMatrix(const Vehicle<T>& v, const TiltTrig<T>& a) {
 // inverse gives the hover thrust vector of (11): D = [I_B^-1 tau(alpha); [0 0 1] F(alpha)/m].
 // (11) prints K_f a second time; F already contains it (NOTES erratum), so it is not repeated.
 template <class T>
-Mat4<T> HoverDecouplingMatrix(const Vehicle<T>& v, const Mat34<T>& thrust,
-                              const Mat34<T>& torque) {
+Mat4<T> HoverDecouplingMatrix(const Vehicle<T>& v, const Mat34<T>& thrust, const Mat34<T>& torque) {
   Mat4<T> d;
   for (int i = 0; i < 3; ++i) d.row(i) = torque.row(i) / v.inertia[i];
   d.row(3) = thrust.row(2) / v.mass;

@@ -1,0 +1,116 @@
+// Runs that fault end with a status, never an exception; metrics mean what summary.json
+// says they mean.
+#include "tiltopt/core/simulate.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+namespace tiltopt {
+namespace {
+
+TEST(Simulate, PaperPrintedAttitudeGainsDivergeWithAStatus) {
+  Config c;
+  c.controller.attitude.k1 << 1, 1, 1;
+  c.controller.attitude.k2 << 10, 10, 1;
+  c.controller.attitude.k3 << 50, 50, 1;
+  RunSummary s;
+  ASSERT_NO_THROW(s = Simulate(c));
+  // NOTES: attitude passes 1.5 rad within 0.5 s; sim.max_attitude = 1.2 rad stops it.
+  EXPECT_NE(s.status, RunStatus::kOk);
+  EXPECT_LT(s.t_end, 1.0);
+  EXPECT_FALSE(s.cause.empty());
+  EXPECT_TRUE(s.final_error.allFinite());
+}
+
+TEST(Simulate, CircleFromTheOriginWithModifiedDecouplerStopsSingular) {
+  // NOTES: starting 5 m off the circle, a rotor speed crosses zero within 0.25 s and the
+  // decoupling matrix, which carries 2|varpi_i|, becomes singular.
+  Config c;
+  c.reference.type = "circle";
+  c.controller.decoupler = "modified";
+  c.initial.position << 0, 0, 0;
+  const RunSummary s = Simulate(c);
+  EXPECT_NE(s.status, RunStatus::kOk);
+  EXPECT_LT(s.t_end, 0.5);
+  EXPECT_LT(s.min_decoupling_margin, 0.05);
+}
+
+TEST(Simulate, DecouplingMarginThresholdStopsTheRunAsSingular) {
+  Config c;
+  // The run starts at |varpi| = 300 < 361 rad/s with rho = 0.65: its margin is below 0.5.
+  c.sim.min_decoupling_margin = 0.9;
+  const RunSummary s = Simulate(c);
+  EXPECT_EQ(s.status, RunStatus::kSingular);
+  EXPECT_LE(s.t_end, c.sim.step + 1e-12);  // detected on the first step
+  EXPECT_LT(s.min_decoupling_margin, 0.9);
+}
+
+TEST(Simulate, RunStatusNames) {
+  EXPECT_STREQ(RunStatusName(RunStatus::kOk), "ok");
+  EXPECT_STREQ(RunStatusName(RunStatus::kDiverged), "diverged");
+  EXPECT_STREQ(RunStatusName(RunStatus::kSingular), "singular");
+}
+
+// sup_error, ise and iae against the trajectory itself: with a row at every step
+// (output.interval = 0), sup_error is the largest planar error over t >= settle_time and
+// ise, iae are their integrals. The trapezoid rule on h = 5 ms rows differs from the
+// integrator's own quadrature by O(h^2 |e''|) ~ 1e-5 relative on this run.
+TEST(Simulate, MetricsAgreeWithTheTrajectory) {
+  Config c;
+  c.reference.type = "line";
+  c.gait.type = "cat_trot_continuous";
+  c.sim.duration = 20.0;
+  c.sim.settle_time = 10.0;
+  c.output.interval = 0.0;
+  std::vector<TrajectorySample> rows;
+  const RunSummary s = Simulate(c, [&](const TrajectorySample& r) { rows.push_back(r); });
+  ASSERT_EQ(s.status, RunStatus::kOk) << s.cause;
+  ASSERT_EQ(static_cast<long>(rows.size()), s.steps + 1);
+  double sup = 0.0, ise = 0.0, iae = 0.0;
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const TrajectorySample& r = rows[i];
+    EXPECT_LE((r.error - (r.reference - r.position)).norm(), 1e-12);
+    if (r.t >= c.sim.settle_time) sup = std::max(sup, r.error.head<2>().norm());
+    if (i > 0 && rows[i - 1].t >= c.sim.settle_time - 1e-12) {
+      const double dt = r.t - rows[i - 1].t;
+      ise += 0.5 * dt * (r.error.squaredNorm() + rows[i - 1].error.squaredNorm());
+      iae += 0.5 * dt * (r.error.norm() + rows[i - 1].error.norm());
+    }
+  }
+  EXPECT_DOUBLE_EQ(s.sup_error, sup);
+  EXPECT_NEAR(s.ise, ise, 1e-4 * ise);
+  EXPECT_NEAR(s.iae, iae, 1e-4 * iae);
+  EXPECT_NEAR(rows.back().t, 20.0, 1e-12);
+  EXPECT_DOUBLE_EQ(s.t_end, 20.0);
+  EXPECT_EQ(s.final_error, rows.back().error);
+}
+
+TEST(Simulate, TrajectoryRowsFollowTheOutputInterval) {
+  Config c;
+  c.sim.duration = 1.0;
+  c.output.interval = 0.1;
+  std::vector<double> t;
+  Simulate(c, [&](const TrajectorySample& r) { t.push_back(r.t); });
+  ASSERT_EQ(t.size(), 11u);  // 0, 0.1, ..., 1.0
+  for (size_t i = 0; i < t.size(); ++i) EXPECT_NEAR(t[i], 0.1 * i, 1e-9);
+}
+
+TEST(Simulate, AdaptiveAndFixedStepIntegratorsAgree) {
+  Config c;
+  c.reference.type = "line";
+  c.gait.type = "cat_trot_instant";
+  c.sim.duration = 10.0;
+  c.sim.step = 0.00125;  // RK4 error ~5e-8 m here (1.3e-5 m at the default 5 ms, h^4)
+  const RunSummary rk4 = Simulate(c);
+  c.sim.integrator = "dopri5";
+  c.sim.rtol = c.sim.atol = 1e-10;
+  const RunSummary dopri = Simulate(c);
+  ASSERT_EQ(dopri.status, RunStatus::kOk) << dopri.cause;
+  // Both are accurate to ~1e-7 m or better; 1e-6 m leaves room for either.
+  EXPECT_LT((rk4.final_error - dopri.final_error).norm(), 1e-6);
+}
+
+}  // namespace
+}  // namespace tiltopt
