@@ -37,6 +37,7 @@ file(GLOB TILTOPT_IO_SRC CONFIGURE_DEPENDS src/io/*.cc)
 add_library(tiltopt_io STATIC ${TILTOPT_IO_SRC})
 target_link_libraries(tiltopt_io PUBLIC tiltopt_core
                       PRIVATE ${TILTOPT_YAML} nlohmann_json::nlohmann_json tiltopt_warnings)
+target_compile_definitions(tiltopt_io PRIVATE TILTOPT_VERSION="${PROJECT_VERSION}")
 
 # ---- the command
 file(GLOB TILTOPT_CLI_SRC CONFIGURE_DEPENDS src/cli/*.cc)
@@ -65,7 +66,8 @@ if(TILTOPT_BUILD_TESTS)
     if(layer_src)
       add_executable(test_${layer} ${layer_src})
       target_link_libraries(test_${layer} PRIVATE tiltopt_test_support tiltopt_io
-                            GTest::gtest_main GTest::gmock tiltopt_warnings)
+                            GTest::gtest_main GTest::gmock nlohmann_json::nlohmann_json
+                            tiltopt_warnings)
       if(layer STREQUAL "cli")
         add_dependencies(test_${layer} tiltopt)
       endif()

@@ -1,0 +1,121 @@
+// Writing a run's output directory: summary.json, trajectory.csv, config.yaml, plot.png.
+//
+// Every file is written under a temporary name in the same directory and renamed into
+// place, so a reader (or a crashed run) never sees a half-written file under its final
+// name. nlohmann::json stays inside results.cc.
+#pragma once
+
+#include <Eigen/Core>
+#include <complex>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "tiltopt/core/conditions.h"
+#include "tiltopt/core/config.h"
+#include "tiltopt/core/simulate.h"
+
+namespace tiltopt::io {
+
+// File names inside an output directory.
+inline constexpr char kSummaryFile[] = "summary.json";
+inline constexpr char kTrajectoryFile[] = "trajectory.csv";
+inline constexpr char kConfigFile[] = "config.yaml";
+inline constexpr char kPlotFile[] = "plot.png";
+// All of the above: the files whose presence makes PrepareOutputDir() refuse.
+std::vector<std::string> ResultFileNames();
+
+// The project version written into results ("0.1.0" unless the build defines
+// TILTOPT_VERSION for tiltopt_io).
+const char* TiltoptVersion();
+
+enum class OutputDirStatus {
+  kReady,    // the directory exists and may be written
+  kRefused,  // it holds results and force was not given (a usage problem)
+  kFailed,   // it could not be created or inspected (an I/O problem)
+};
+
+// Makes `dir` ready for a run: refuses (unless `force`) when it already holds any result
+// file, otherwise creates it with its parents. Fills *error unless kReady.
+OutputDirStatus PrepareOutputDir(const std::string& dir, bool force, std::string* error);
+
+// Temporary name for `final_path`, in the same directory (rename is then atomic):
+// DIR/.NAME.tmp-PID.
+std::string TempPathFor(const std::string& final_path);
+
+// Writes `contents` to a temporary file next to `path`, flushes it to disk and renames it
+// to `path`. On failure removes the temporary, leaves `path` as it was and fills *error.
+bool WriteFileAtomic(const std::string& path, const std::string& contents, std::string* error);
+
+// summary.json text (2-space indent, non-finite numbers as null, with a `units` object).
+std::string SummaryToJson(const RunSummary& summary);
+bool WriteSummary(const std::string& dir, const RunSummary& summary, std::string* error);
+
+// config.yaml: `header` (each line prefixed with "# ") followed by ConfigToYaml(config).
+bool WriteConfigYaml(const std::string& dir, const Config& config, const std::string& header,
+                     std::string* error);
+
+// Header line of trajectory.csv: comma-separated `name[unit]` columns.
+std::string TrajectoryCsvHeader();
+
+// Streams trajectory.csv row by row (a long run is never buffered in memory) into a
+// temporary file; Commit() renames it into place. A writer destroyed without Commit()
+// removes its temporary, so a failed run leaves no partial trajectory behind.
+class TrajectoryWriter {
+ public:
+  TrajectoryWriter() = default;
+  ~TrajectoryWriter();
+  TrajectoryWriter(const TrajectoryWriter&) = delete;
+  TrajectoryWriter& operator=(const TrajectoryWriter&) = delete;
+
+  // Opens DIR/.trajectory.csv.tmp-PID and writes the header.
+  bool Open(const std::string& dir, std::string* error);
+  // Appends one row. A write error is remembered and reported by Commit().
+  void Append(const TrajectorySample& sample);
+  // Flushes and closes the temporary file without renaming it (e.g. to plot from it).
+  bool Close(std::string* error);
+  // Closes (if open) and renames the temporary to DIR/trajectory.csv.
+  bool Commit(std::string* error);
+  // Closes (if open) and removes the temporary.
+  void Discard();
+
+  const std::string& temp_path() const { return temp_path_; }
+  long rows() const { return rows_; }
+
+ private:
+  std::FILE* file_ = nullptr;
+  std::string temp_path_;
+  std::string final_path_;
+  std::string write_error_;  // first write error, reported at Close()/Commit()
+  long rows_ = 0;
+  bool committed_ = false;
+};
+
+enum class PlotStatus {
+  kWritten,  // plot.png is in place
+  kSkipped,  // gnuplot is not installed (not an error)
+  kFailed,   // gnuplot ran but failed (a warning: the run's results stand)
+};
+
+// Absolute path of `gnuplot` found on PATH, or empty.
+std::string FindGnuplot();
+
+// Renders plot.png in `dir` from a trajectory CSV at `data_path` (TrajectoryCsvHeader()
+// columns) with gnuplot, 1000x750, two panels: position errors, and attitude with the
+// decoupler's roll/pitch references dashed. *note says what happened when not kWritten.
+PlotStatus WritePlot(const std::string& dir, const std::string& data_path, const std::string& title,
+                     std::string* note);
+
+// Results of `tiltopt check`. Each failed condition, e.g. "(38) k1*k2 - k3 > 0 on roll" or
+// "(20) invertibility on gait".
+std::vector<std::string> FailedConditions(const CheckReport& report);
+// Monic polynomial as text, highest power first: "s^3 + 60 s^2 + 1200 s + 8000".
+std::string FormatPolynomial(const Eigen::VectorXd& coefficients);
+// Pole as text: "-20", "-0.5+0.866i", "-0.5-0.866i".
+std::string FormatPole(const std::complex<double>& pole);
+// Poles as text, a conjugate pair shown once: "-20, -0.5±0.866i".
+std::string FormatPoles(const std::vector<std::complex<double>>& poles);
+// The report as a JSON object (2-space indent); non-finite numbers as null.
+std::string CheckReportToJson(const CheckReport& report);
+
+}  // namespace tiltopt::io

@@ -1,0 +1,46 @@
+#include "common.h"
+
+#include <cstdio>
+#include <ostream>
+
+#include "tiltopt/io/config_io.h"
+
+namespace tiltopt::cli {
+
+void AddConfigOptions(CLI::App* app, ConfigOptions* options) {
+  app->add_option("config", options->path,
+                  "YAML config file (default: the built-in defaults, the paper's values)")
+      ->type_name("CONFIG");
+  // allow_extra_args(false): each --set takes exactly one KEY=VALUE, so a positional
+  // CONFIG after it is not swallowed; the option may be repeated.
+  app->add_option("--set", options->overrides,
+                  "override one config key after loading, e.g. --set sim.duration=2 or "
+                  "--set controller.attitude.k1=[60,60,60]; repeatable, applied in order")
+      ->type_name("KEY=VALUE")
+      ->allow_extra_args(false);
+}
+
+bool LoadConfigOrReport(const ConfigOptions& options, Config* config, std::ostream& err) {
+  io::ConfigError error;
+  if (!io::LoadConfig(options.path, options.overrides, config, &error)) {
+    PrintError(err, error.ToString());
+    return false;
+  }
+  return true;
+}
+
+void PrintError(std::ostream& err, const std::string& message) {
+  err << "tiltopt: error: " << message << "\n";
+}
+
+void PrintWarning(std::ostream& err, const std::string& message) {
+  err << "tiltopt: warning: " << message << "\n";
+}
+
+std::string Fmt(double v, int precision) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*g", precision, v);
+  return buf;
+}
+
+}  // namespace tiltopt::cli

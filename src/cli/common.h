@@ -1,0 +1,47 @@
+// Pieces shared by the tiltopt subcommands: exit codes, the CONFIG / --set options and
+// the one way every subcommand loads its configuration.
+//
+// Adding a subcommand: write src/cli/cmd_NAME.cc defining RegisterNAME() (see
+// commands.h), declare it in commands.h and call it from main.cc.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <functional>
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+#include "tiltopt/core/config.h"
+
+namespace tiltopt::cli {
+
+// Exit codes, documented in `tiltopt --help`.
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitFailed = 1;    // the run diverged/went singular, a condition fails
+inline constexpr int kExitBadInput = 2;  // bad config, usage, refused output directory
+inline constexpr int kExitIoError = 3;   // results could not be written
+
+// What the selected subcommand runs after the command line has been parsed; returns the
+// exit code. Running outside CLI11's callback keeps our errors apart from CLI11's.
+using CommandRunner = std::function<int()>;
+
+// The config source every simulating subcommand accepts.
+struct ConfigOptions {
+  std::string path;                    // empty: the embedded defaults
+  std::vector<std::string> overrides;  // "KEY=VALUE", applied in order
+};
+
+// Adds the optional positional CONFIG and the repeatable --set KEY=VALUE to `app`.
+void AddConfigOptions(CLI::App* app, ConfigOptions* options);
+
+// Loads the config; on failure prints "tiltopt: error: ..." to `err` and returns false.
+bool LoadConfigOrReport(const ConfigOptions& options, Config* config, std::ostream& err);
+
+// "tiltopt: error: MESSAGE" / "tiltopt: warning: MESSAGE" on `err`.
+void PrintError(std::ostream& err, const std::string& message);
+void PrintWarning(std::ostream& err, const std::string& message);
+
+// %.*g formatting for the human-readable output.
+std::string Fmt(double v, int precision = 6);
+
+}  // namespace tiltopt::cli

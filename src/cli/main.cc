@@ -1,0 +1,67 @@
+// tiltopt: the command-line front end (see `tiltopt --help`).
+#include <CLI/CLI.hpp>
+#include <exception>
+#include <filesystem>
+#include <iostream>
+#include <string>
+
+#include "commands.h"
+#include "common.h"
+#include "tiltopt/io/results.h"
+
+namespace {
+
+constexpr char kFooter[] =
+    "Exit codes:\n"
+    "  0  success\n"
+    "  1  the run failed (diverged or singular; results are still written) or a\n"
+    "     condition does not hold (check)\n"
+    "  2  bad input: config file, --set override, usage, or an output directory that\n"
+    "     already holds results (pass --force)\n"
+    "  3  I/O error writing results\n"
+    "\n"
+    "Run 'tiltopt SUBCOMMAND --help' for the options of each subcommand.";
+
+int Main(int argc, char** argv) {
+  using namespace tiltopt::cli;
+  CLI::App app{"tiltopt: tilt-rotor quadrotor simulation, stability conditions and results",
+               "tiltopt"};
+  app.set_version_flag("--version", std::string("tiltopt ") + tiltopt::io::TiltoptVersion());
+  app.require_subcommand(1);
+  app.footer(kFooter);
+
+  CommandRunner selected;
+  RegisterSimulate(app, &selected);
+  RegisterCheck(app, &selected);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // --help and --version arrive here as "errors" with exit code 0; everything else is a
+    // usage error, which we report with one exit code (CLI11's own codes vary by error).
+    const int code = app.exit(e);
+    return code == 0 ? kExitOk : kExitBadInput;
+  }
+  if (!selected) return kExitBadInput;  // unreachable with require_subcommand(1)
+  return selected();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // A fault in a run is a result, not an exception; what arrives here is unexpected.
+  // Filesystem trouble means results could not be written (3); anything else is blamed on
+  // the input (2), the documented catch-all.
+  try {
+    return Main(argc, argv);
+  } catch (const std::filesystem::filesystem_error& e) {
+    std::cerr << "tiltopt: error: " << e.what() << "\n";
+    return tiltopt::cli::kExitIoError;
+  } catch (const std::ios_base::failure& e) {
+    std::cerr << "tiltopt: error: " << e.what() << "\n";
+    return tiltopt::cli::kExitIoError;
+  } catch (const std::exception& e) {
+    std::cerr << "tiltopt: error: " << e.what() << "\n";
+    return tiltopt::cli::kExitBadInput;
+  }
+}

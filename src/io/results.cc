@@ -1,0 +1,532 @@
+#include "tiltopt/io/results.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "tiltopt/io/config_io.h"
+
+#ifndef TILTOPT_VERSION
+#define TILTOPT_VERSION "0.1.0"
+#endif
+
+namespace tiltopt::io {
+namespace {
+
+namespace fs = std::filesystem;
+// ordered_json keeps keys in the order written, so summary.json reads top-down like the
+// RunSummary struct instead of alphabetically.
+using Json = nlohmann::ordered_json;
+
+// JSON has no NaN or infinity: a non-finite metric (e.g. a diverged run's ise) is null.
+Json Num(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
+
+template <class Vector>
+Json NumArray(const Vector& v) {
+  Json a = Json::array();
+  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(Num(v[i]));
+  return a;
+}
+
+std::string Errno() { return std::strerror(errno); }
+
+// Writes all of `data` to `fd`, retrying short writes and EINTR.
+bool WriteAll(int fd, const char* data, size_t size) {
+  while (size > 0) {
+    ssize_t n = ::write(fd, data, size);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return false;
+    }
+    data += n;
+    size -= static_cast<size_t>(n);
+  }
+  return true;
+}
+
+// Wraps `s` in single quotes for /bin/sh.
+std::string ShellQuote(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) {
+    if (c == '\'') {
+      out += "'\\''";
+    } else {
+      out += c;
+    }
+  }
+  return out + "'";
+}
+
+// A gnuplot single-quoted string literal ('' is an embedded quote).
+std::string GnuplotQuote(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) {
+    out += c;
+    if (c == '\'') out += '\'';
+  }
+  return out + "'";
+}
+
+std::string FormatNumber(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.4g", v);
+  // "-0" reads as a sign error in a pole list.
+  if (std::strcmp(buf, "-0") == 0) return "0";
+  return buf;
+}
+
+}  // namespace
+
+std::vector<std::string> ResultFileNames() {
+  return {kSummaryFile, kTrajectoryFile, kConfigFile, kPlotFile};
+}
+
+const char* TiltoptVersion() { return TILTOPT_VERSION; }
+
+OutputDirStatus PrepareOutputDir(const std::string& dir, bool force, std::string* error) {
+  if (dir.empty()) {
+    *error = "the output directory must not be empty";
+    return OutputDirStatus::kRefused;
+  }
+  std::error_code ec;
+  const fs::path path(dir);
+  const fs::file_status st = fs::status(path, ec);
+  if (ec && ec != std::errc::no_such_file_or_directory) {
+    *error = "cannot inspect output directory " + dir + ": " + ec.message();
+    return OutputDirStatus::kFailed;
+  }
+  if (fs::exists(st)) {
+    if (!fs::is_directory(st)) {
+      *error = "output path " + dir + " exists and is not a directory";
+      return OutputDirStatus::kRefused;
+    }
+    std::string found;
+    for (const std::string& name : ResultFileNames()) {
+      if (fs::exists(fs::symlink_status(path / name, ec))) {
+        found += (found.empty() ? "" : ", ") + name;
+      }
+    }
+    if (!found.empty() && !force) {
+      *error = "results exist in " + dir + " (" + found + "); pass --force to overwrite";
+      return OutputDirStatus::kRefused;
+    }
+    return OutputDirStatus::kReady;
+  }
+  fs::create_directories(path, ec);
+  if (ec) {
+    *error = "cannot create output directory " + dir + ": " + ec.message();
+    return OutputDirStatus::kFailed;
+  }
+  return OutputDirStatus::kReady;
+}
+
+std::string TempPathFor(const std::string& final_path) {
+  const fs::path p(final_path);
+  const std::string name =
+      "." + p.filename().string() + ".tmp-" + std::to_string(static_cast<long>(::getpid()));
+  return (p.parent_path() / name).string();
+}
+
+bool WriteFileAtomic(const std::string& path, const std::string& contents, std::string* error) {
+  const std::string tmp = TempPathFor(path);
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) {
+    *error = "cannot write " + path + ": " + Errno();
+    return false;
+  }
+  // fsync before rename: otherwise a crash can leave the new name pointing at an empty file.
+  bool ok = WriteAll(fd, contents.data(), contents.size()) && ::fsync(fd) == 0;
+  std::string why = ok ? "" : Errno();
+  if (::close(fd) != 0 && ok) {
+    ok = false;
+    why = Errno();
+  }
+  if (ok && std::rename(tmp.c_str(), path.c_str()) != 0) {
+    ok = false;
+    why = Errno();
+  }
+  if (!ok) {
+    std::remove(tmp.c_str());
+    *error = "cannot write " + path + ": " + why;
+  }
+  return ok;
+}
+
+std::string SummaryToJson(const RunSummary& s) {
+  Json j;
+  j["status"] = RunStatusName(s.status);
+  j["cause"] = s.cause;
+  j["t_end"] = Num(s.t_end);
+  j["final_error"] = NumArray(s.final_error);
+  j["sup_error"] = Num(s.sup_error);
+  j["ise"] = Num(s.ise);
+  j["iae"] = Num(s.iae);
+  j["effort"] = Num(s.effort);
+  j["min_decoupling_margin"] = Num(s.min_decoupling_margin);
+  j["max_rotor_speed"] = Num(s.max_rotor_speed);
+  j["max_attitude"] = Num(s.max_attitude);
+  j["wall_time_s"] = Num(s.wall_time_s);
+  j["rhs_evaluations"] = s.rhs_evaluations;
+  j["steps"] = s.steps;
+  j["rejected_steps"] = s.rejected_steps;
+  j["units"] = {
+      {"t_end", "s"},
+      {"final_error", "m"},
+      {"sup_error", "m"},
+      {"ise", "m^2 s"},
+      {"iae", "m s"},
+      {"effort", "rad^2/s^3"},
+      {"min_decoupling_margin", "-"},
+      {"max_rotor_speed", "rad/s"},
+      {"max_attitude", "rad"},
+      {"wall_time_s", "s"},
+      {"rhs_evaluations", "count"},
+      {"steps", "count"},
+      {"rejected_steps", "count"},
+  };
+  j["tiltopt_version"] = TiltoptVersion();
+  return j.dump(2) + "\n";
+}
+
+bool WriteSummary(const std::string& dir, const RunSummary& summary, std::string* error) {
+  return WriteFileAtomic((fs::path(dir) / kSummaryFile).string(), SummaryToJson(summary), error);
+}
+
+bool WriteConfigYaml(const std::string& dir, const Config& config, const std::string& header,
+                     std::string* error) {
+  std::string text;
+  std::istringstream lines(header);
+  for (std::string line; std::getline(lines, line);) text += "# " + line + "\n";
+  text += ConfigToYaml(config);
+  if (!text.empty() && text.back() != '\n') text += '\n';
+  return WriteFileAtomic((fs::path(dir) / kConfigFile).string(), text, error);
+}
+
+std::string TrajectoryCsvHeader() {
+  return "t[s],X[m],Y[m],Z[m],VX[m/s],VY[m/s],VZ[m/s],roll[rad],pitch[rad],yaw[rad],"
+         "p[rad/s],q[rad/s],r[rad/s],varpi1[rad/s],varpi2[rad/s],varpi3[rad/s],varpi4[rad/s],"
+         "alpha1[rad],alpha2[rad],alpha3[rad],alpha4[rad],X_r[m],Y_r[m],Z_r[m],"
+         "e_X[m],e_Y[m],e_Z[m],roll_r[rad],pitch_r[rad],decoupling_margin[-]";
+}
+
+TrajectoryWriter::~TrajectoryWriter() {
+  if (!committed_) Discard();
+}
+
+bool TrajectoryWriter::Open(const std::string& dir, std::string* error) {
+  Discard();
+  committed_ = false;
+  rows_ = 0;
+  write_error_.clear();
+  final_path_ = (fs::path(dir) / kTrajectoryFile).string();
+  temp_path_ = TempPathFor(final_path_);
+  file_ = std::fopen(temp_path_.c_str(), "w");
+  if (file_ == nullptr) {
+    *error = "cannot write " + final_path_ + ": " + Errno();
+    return false;
+  }
+  if (std::fprintf(file_, "%s\n", TrajectoryCsvHeader().c_str()) < 0) {
+    write_error_ = Errno();
+  }
+  return true;
+}
+
+void TrajectoryWriter::Append(const TrajectorySample& s) {
+  if (file_ == nullptr || !write_error_.empty()) return;
+  double v[30];
+  int n = 0;
+  v[n++] = s.t;
+  for (int i = 0; i < 3; ++i) v[n++] = s.position[i];
+  for (int i = 0; i < 3; ++i) v[n++] = s.velocity[i];
+  for (int i = 0; i < 3; ++i) v[n++] = s.attitude[i];
+  for (int i = 0; i < 3; ++i) v[n++] = s.omega_B[i];
+  for (int i = 0; i < 4; ++i) v[n++] = s.rotor_speed[i];
+  for (int i = 0; i < 4; ++i) v[n++] = s.tilt[i];
+  for (int i = 0; i < 3; ++i) v[n++] = s.reference[i];
+  for (int i = 0; i < 3; ++i) v[n++] = s.error[i];
+  for (int i = 0; i < 2; ++i) v[n++] = s.attitude_reference[i];
+  v[n++] = s.decoupling_margin;
+  char line[30 * 24];
+  int len = 0;
+  for (int i = 0; i < n; ++i) {
+    len += std::snprintf(line + len, sizeof line - len, i == 0 ? "%.10g" : ",%.10g", v[i]);
+  }
+  line[len++] = '\n';
+  if (std::fwrite(line, 1, len, file_) != static_cast<size_t>(len)) {
+    write_error_ = Errno();
+    return;
+  }
+  ++rows_;
+}
+
+bool TrajectoryWriter::Close(std::string* error) {
+  if (file_ != nullptr) {
+    if (std::fflush(file_) != 0 || ::fsync(fileno(file_)) != 0) {
+      if (write_error_.empty()) write_error_ = Errno();
+    }
+    if (std::fclose(file_) != 0 && write_error_.empty()) write_error_ = Errno();
+    file_ = nullptr;
+  }
+  if (!write_error_.empty()) {
+    *error = "cannot write " + final_path_ + ": " + write_error_;
+    return false;
+  }
+  return true;
+}
+
+bool TrajectoryWriter::Commit(std::string* error) {
+  if (temp_path_.empty()) {
+    *error = "trajectory writer was never opened";
+    return false;
+  }
+  if (!Close(error)) {
+    Discard();
+    return false;
+  }
+  if (std::rename(temp_path_.c_str(), final_path_.c_str()) != 0) {
+    *error = "cannot write " + final_path_ + ": " + Errno();
+    Discard();
+    return false;
+  }
+  committed_ = true;
+  return true;
+}
+
+void TrajectoryWriter::Discard() {
+  if (file_ != nullptr) {
+    std::fclose(file_);
+    file_ = nullptr;
+  }
+  if (!temp_path_.empty() && !committed_) std::remove(temp_path_.c_str());
+}
+
+std::string FindGnuplot() {
+  const char* path_env = std::getenv("PATH");
+  if (path_env == nullptr) return "";
+  std::istringstream dirs(path_env);
+  for (std::string dir; std::getline(dirs, dir, ':');) {
+    if (dir.empty()) dir = ".";  // POSIX: an empty PATH entry is the current directory
+    const std::string candidate = (fs::path(dir) / "gnuplot").string();
+    struct stat st;
+    if (::stat(candidate.c_str(), &st) == 0 && S_ISREG(st.st_mode) &&
+        ::access(candidate.c_str(), X_OK) == 0) {
+      return fs::absolute(candidate).string();
+    }
+  }
+  return "";
+}
+
+PlotStatus WritePlot(const std::string& dir, const std::string& data_path, const std::string& title,
+                     std::string* note) {
+  const std::string gnuplot = FindGnuplot();
+  if (gnuplot.empty()) {
+    *note = "gnuplot not found on PATH; plot.png not written";
+    return PlotStatus::kSkipped;
+  }
+  const std::string final_png = (fs::path(dir) / kPlotFile).string();
+  const std::string tmp_png = TempPathFor(final_png);
+  const std::string script_path = TempPathFor((fs::path(dir) / "plot.gp").string());
+
+  // Column numbers follow TrajectoryCsvHeader(): 1 t, 8-10 roll/pitch/yaw, 25-27 e_X/e_Y/e_Z,
+  // 28-29 roll_r/pitch_r. noenhanced: keep the underscores in e_X, roll_r literal.
+  const std::string data = GnuplotQuote(data_path);
+  std::ostringstream gp;
+  gp << "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) {\n"
+        "  set terminal pngcairo noenhanced size 1000,750\n"
+        "} else {\n"
+        "  set terminal png noenhanced size 1000,750\n"
+        "}\n"
+     << "set output " << GnuplotQuote(tmp_png) << "\n"
+     << "set datafile separator ','\n"
+        "set multiplot layout 2,1 title "
+     << GnuplotQuote(title) << "\n"
+     << "set grid\n"
+        "set key outside right\n"
+        // Fixed margins so both panels share one time axis despite different key widths.
+        "set lmargin at screen 0.09\n"
+        "set rmargin at screen 0.84\n"
+        "set xlabel 't [s]'\n"
+        "set ylabel 'position error [m]'\n"
+     << "plot " << data << " skip 1 using 1:25 with lines lw 1.5 title 'e_X', \\\n"
+     << "     " << data << " skip 1 using 1:26 with lines lw 1.5 title 'e_Y', \\\n"
+     << "     " << data << " skip 1 using 1:27 with lines lw 1.5 title 'e_Z'\n"
+     << "set ylabel 'attitude [rad]'\n"
+     << "plot " << data << " skip 1 using 1:8 with lines lw 1.5 lc 1 title 'roll', \\\n"
+     << "     " << data << " skip 1 using 1:9 with lines lw 1.5 lc 2 title 'pitch', \\\n"
+     << "     " << data << " skip 1 using 1:10 with lines lw 1.5 lc 3 title 'yaw', \\\n"
+     << "     " << data << " skip 1 using 1:28 with lines lc 1 dt 2 title 'roll_r', \\\n"
+     << "     " << data << " skip 1 using 1:29 with lines lc 2 dt 2 title 'pitch_r'\n"
+     << "unset multiplot\n"
+        "unset output\n";
+  std::string error;
+  if (!WriteFileAtomic(script_path, gp.str(), &error)) {
+    *note = "cannot write the gnuplot script: " + error;
+    return PlotStatus::kFailed;
+  }
+
+  const std::string command = ShellQuote(gnuplot) + " " + ShellQuote(script_path) + " 2>&1";
+  std::string output;
+  int status = -1;
+  if (std::FILE* pipe = ::popen(command.c_str(), "r")) {
+    char buf[512];
+    while (std::fgets(buf, sizeof buf, pipe) != nullptr) {
+      if (output.size() < 2000) output += buf;
+    }
+    status = ::pclose(pipe);
+  }
+  std::remove(script_path.c_str());
+
+  struct stat st;
+  const bool ran_ok = status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 0;
+  if (!ran_ok || ::stat(tmp_png.c_str(), &st) != 0 || st.st_size == 0) {
+    std::remove(tmp_png.c_str());
+    while (!output.empty() && (output.back() == '\n' || output.back() == ' ')) output.pop_back();
+    *note = "gnuplot failed; plot.png not written" + (output.empty() ? "" : ": " + output);
+    return PlotStatus::kFailed;
+  }
+  if (std::rename(tmp_png.c_str(), final_png.c_str()) != 0) {
+    *note = "cannot write " + final_png + ": " + Errno();
+    std::remove(tmp_png.c_str());
+    return PlotStatus::kFailed;
+  }
+  return PlotStatus::kWritten;
+}
+
+std::vector<std::string> FailedConditions(const CheckReport& report) {
+  std::vector<std::string> failed;
+  if (!report.invertibility.holds) failed.push_back("(20) invertibility");
+  for (const AxisStability& axis : report.axes) {
+    bool named = false;
+    for (const RouthInequality& q : axis.inequalities) {
+      if (!q.holds) {
+        failed.push_back(q.name + " on " + axis.axis);
+        named = true;
+      }
+    }
+    // Defensive: an axis may be reported unstable without a failing inequality listed.
+    if (!axis.holds && !named) failed.push_back("stability on " + axis.axis);
+  }
+  return failed;
+}
+
+std::string FormatPolynomial(const Eigen::VectorXd& c) {
+  const Eigen::Index n = c.size() - 1;
+  if (n < 0) return "";
+  auto power = [](Eigen::Index k) -> std::string {
+    if (k == 0) return "";
+    if (k == 1) return "s";
+    return "s^" + std::to_string(k);
+  };
+  std::string out;
+  for (Eigen::Index i = 0; i <= n; ++i) {
+    const double v = c[i];
+    const Eigen::Index k = n - i;
+    const std::string mag = FormatNumber(std::abs(v));
+    if (i == 0) {
+      // Leading term: "s^3" for a monic polynomial, "2 s^3" otherwise.
+      if (k == 0) {
+        out = FormatNumber(v);
+      } else {
+        out = (v == 1.0 ? "" : v == -1.0 ? "-" : FormatNumber(v) + " ") + power(k);
+      }
+      continue;
+    }
+    out += (v < 0 ? " - " : " + ") + mag + (k == 0 ? "" : " " + power(k));
+  }
+  return out;
+}
+
+std::string FormatPole(const std::complex<double>& p) {
+  if (p.imag() == 0.0) return FormatNumber(p.real());
+  return FormatNumber(p.real()) + (p.imag() < 0 ? "-" : "+") + FormatNumber(std::abs(p.imag())) +
+         "i";
+}
+
+std::string FormatPoles(const std::vector<std::complex<double>>& poles) {
+  std::vector<bool> used(poles.size(), false);
+  std::string out;
+  auto add = [&out](const std::string& s) { out += (out.empty() ? "" : ", ") + s; };
+  for (size_t i = 0; i < poles.size(); ++i) {
+    if (used[i]) continue;
+    used[i] = true;
+    const std::complex<double> p = poles[i];
+    const double scale = std::max(1.0, std::abs(p));
+    // A repeated root (the default gains put a triple pole at -20) comes out of the
+    // eigen-solver split by ~eps^(1/3); an imaginary part below the 4 digits shown is that
+    // noise, not an oscillation.
+    if (std::abs(p.imag()) <= 1e-4 * scale) {
+      add(FormatNumber(p.real()));
+      continue;
+    }
+    // Pair with the conjugate, if present, and show "re±imi" once.
+    size_t mate = poles.size();
+    for (size_t j = i + 1; j < poles.size(); ++j) {
+      if (!used[j] && std::abs(poles[j] - std::conj(p)) <= 1e-4 * scale) {
+        mate = j;
+        break;
+      }
+    }
+    if (mate == poles.size()) {
+      add(FormatPole(p));
+    } else {
+      used[mate] = true;
+      // Likewise a real part that is rounding noise of a pole on the imaginary axis.
+      const double re = std::abs(p.real()) <= 1e-4 * scale ? 0.0 : p.real();
+      add(FormatNumber(re) + "\u00b1" + FormatNumber(std::abs(p.imag())) + "i");
+    }
+  }
+  return out;
+}
+
+std::string CheckReportToJson(const CheckReport& report) {
+  const InvertibilityReport& inv = report.invertibility;
+  Json j;
+  j["invertibility"] = {
+      {"condition", "(20)"},
+      {"min_abs_value", Num(inv.min_abs_value)},
+      {"value_at_min", Num(inv.value_at_min)},
+      {"alpha_at_min", NumArray(inv.alpha_at_min)},
+      {"rho_at_min", Num(inv.rho_at_min)},
+      {"sign_change", inv.sign_change},
+      {"samples", inv.samples},
+      {"margin", Num(inv.margin)},
+      {"holds", inv.holds},
+  };
+  Json axes = Json::array();
+  for (const AxisStability& axis : report.axes) {
+    Json poles = Json::array();
+    for (const std::complex<double>& p : axis.poles) {
+      poles.push_back({{"re", Num(p.real())}, {"im", Num(p.imag())}});
+    }
+    Json inequalities = Json::array();
+    for (const RouthInequality& q : axis.inequalities) {
+      inequalities.push_back({{"name", q.name}, {"value", Num(q.value)}, {"holds", q.holds}});
+    }
+    axes.push_back({
+        {"axis", axis.axis},
+        {"polynomial", FormatPolynomial(axis.coefficients)},
+        {"coefficients", NumArray(axis.coefficients)},
+        {"poles", poles},
+        {"poles_text", FormatPoles(axis.poles)},
+        {"inequalities", inequalities},
+        {"holds", axis.holds},
+    });
+  }
+  j["axes"] = axes;
+  j["all_hold"] = report.all_hold;
+  j["failed"] = FailedConditions(report);
+  j["tiltopt_version"] = TiltoptVersion();
+  return j.dump(2) + "\n";
+}
+
+}  // namespace tiltopt::io

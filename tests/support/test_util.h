@@ -1,0 +1,44 @@
+// Small generic helpers for tests: run a command, make a temporary directory, read and
+// write files.
+#pragma once
+
+#include <string>
+
+namespace tiltopt::testing {
+
+// What a finished command produced.
+struct CommandResult {
+  int exit_code = -1;  // the command's exit status; 128 + N when killed by signal N
+  std::string out;     // everything written to stdout
+  std::string err;     // everything written to stderr
+};
+
+// Runs `command` with /bin/sh in directory `cwd` (empty: the current one), capturing
+// stdout and stderr separately.
+CommandResult RunCommand(const std::string& command, const std::string& cwd = "");
+
+// Quotes `s` as one /bin/sh word.
+std::string ShellQuote(const std::string& s);
+
+// A fresh directory under the system temp dir, removed with its contents on destruction.
+class TempDir {
+ public:
+  explicit TempDir(const std::string& prefix = "tiltopt-test");
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+
+  const std::string& path() const { return path_; }
+  // path() + "/" + name.
+  std::string Path(const std::string& name) const;
+
+ private:
+  std::string path_;
+};
+
+// The whole file, or an empty string if it cannot be read.
+std::string ReadFile(const std::string& path);
+// Writes `contents` to `path`, creating parent directories; false on failure.
+bool WriteFile(const std::string& path, const std::string& contents);
+
+}  // namespace tiltopt::testing
