@@ -154,12 +154,13 @@ ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& 
   // Decoupler: (7)-(8), plus (F_Y, -F_X)/(m g) for the modified one (9)-(10), (29)-(30).
   const T& s_psi = k.yaw_reference_sin;
   const T& c_psi = k.yaw_reference_cos;
-  T phi_r = (accel_d[0] * s_psi - accel_d[1] * c_psi) / v.gravity;
-  T theta_r = (accel_d[0] * c_psi + accel_d[1] * s_psi) / v.gravity;
+  const T inverse_g = T(1) / v.gravity;
+  T phi_r = (accel_d[0] * s_psi - accel_d[1] * c_psi) * inverse_g;
+  T theta_r = (accel_d[0] * c_psi + accel_d[1] * s_psi) * inverse_g;
   if (k.decoupler == DecouplerType::kModified) {
-    const T mg = v.mass * v.gravity;
-    phi_r += tilt.hover_lateral_force[1] / mg;
-    theta_r -= tilt.hover_lateral_force[0] / mg;
+    const T inverse_mg = inverse_g / v.mass;
+    phi_r += tilt.hover_lateral_force[1] * inverse_mg;
+    theta_r -= tilt.hover_lateral_force[0] * inverse_mg;
   }
   out.attitude_reference << phi_r, theta_r;
 
@@ -168,7 +169,7 @@ ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& 
   // (R00, R10) up to the positive factor cos(theta), and atan2 ignores that factor.
   const T r00 = x.R_WB(0, 0), r10 = x.R_WB(1, 0);
   const Vec3<T> angle_error(phi_r - x.roll_pitch[0], theta_r - x.roll_pitch[1],
-                            atan2(s_psi * r00 - c_psi * r10, c_psi * r00 + s_psi * r10));
+                            Atan2(T(s_psi * r00 - c_psi * r10), T(c_psi * r00 + s_psi * r10)));
   Vec4<T> v_desired;
   v_desired.template head<3>() = -k.attitude_k1.cwiseProduct(x.omega_B_dot) -
                                  k.attitude_k2.cwiseProduct(x.omega_B) +
@@ -180,7 +181,7 @@ ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& 
 
   // Decoupling matrix and drift of (18): Delta = A diag(2|varpi|), w_i' = 2|varpi_i| varpi_i'
   // (16). Ma = [0 0 1] R omega^ F w / m (the alpha' = 0 assumption (17) drops the rest).
-  const Eigen::Matrix<T, 1, 3> r_row3 = x.R_WB.row(2) / v.mass;
+  const Eigen::Matrix<T, 1, 3> r_row3 = x.R_WB.row(2) * (T(1) / v.mass);
   const Vec4<T> a = (r_row3 * tilt.thrust).transpose();
   v_desired[3] -= r_row3.dot(x.omega_B.cross(x.thrust_B));
 

@@ -64,6 +64,9 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
   State x = x0;
   double t = 0.0;
   const double settle = model.settle_time();
+  const double sin_max_attitude = std::sin(opt.max_attitude);
+  const double tan_max_attitude = std::tan(opt.max_attitude);
+  double max_abs_r20 = 0.0, max_roll_ratio = 0.0;  // see the attitude check below
 
   // Per-step bookkeeping on double values; returns false when the run must stop.
   auto after_step = [&](double t_new, const State& x_new) -> bool {
@@ -97,11 +100,20 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
         return false;
       }
     }
-    const Vec3<double> rpy = EulerFromRotation(RotationFromQuaternion<double>(
-        Values(Vec4<T>(x_new.template segment<4>(StateIndex::kQuaternion)))));
-    const double tilt = std::max(std::abs(rpy[0]), std::abs(rpy[1]));
-    r.max_attitude = std::max(r.max_attitude, tilt);
-    if (tilt > opt.max_attitude) {
+    // |pitch| <= m  <=>  |R20| <= sin m;  |roll| <= m  <=>  R22 > 0 and |R21| <= tan(m) R22
+    // (m < pi/2; R's last row is (-sin pitch, sin roll cos pitch, cos roll cos pitch)). No
+    // transcendental per step: the largest |R20| and |R21| / R22 become angles at the end.
+    const Vec4<double> q = Values(Vec4<T>(x_new.template segment<4>(StateIndex::kQuaternion)));
+    const double r20 = 2.0 * (q[1] * q[3] - q[0] * q[2]);
+    const double r21 = 2.0 * (q[2] * q[3] + q[0] * q[1]);
+    const double r22 = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]);
+    max_abs_r20 = std::max(max_abs_r20, std::abs(r20));
+    if (r22 > 0.0) max_roll_ratio = std::max(max_roll_ratio, std::abs(r21) / r22);
+    if (std::abs(r20) > sin_max_attitude || !(r22 > 0.0) ||
+        std::abs(r21) > tan_max_attitude * r22) {
+      const Vec3<double> rpy = EulerFromRotation(RotationFromQuaternion<double>(q));
+      const double tilt = std::max(std::abs(rpy[0]), std::abs(rpy[1]));
+      r.max_attitude = std::max(r.max_attitude, tilt);
       r.status = RunStatus::kDiverged;
       r.cause =
           "attitude beyond sim.max_attitude (|roll| or |pitch| " + std::to_string(tilt) + " rad)";
@@ -177,6 +189,8 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
     }
   }
   r.rhs_evaluations = ws.evaluations;
+  r.max_attitude = std::max(
+      r.max_attitude, std::max(std::asin(std::min(1.0, max_abs_r20)), std::atan(max_roll_ratio)));
   if (r.min_decoupling_margin == std::numeric_limits<double>::infinity()) {
     r.min_decoupling_margin = ws.min_margin;
   }

@@ -44,6 +44,19 @@ inline Eigen::Matrix<double, R, C> Values(const Eigen::Matrix<T, R, C>& m) {
   return m.unaryExpr([](const T& x) { return Value(x); });
 }
 
+// atan2 for any scalar. For double, x > 0 (the usual case: small yaw errors) takes atan(y / x),
+// which is the same angle at about a third of glibc's atan2 cost; other scalars (ceres::Jet)
+// use their own atan2. A math-library shortcut, not a branch of the model.
+template <class T>
+inline T Atan2(const T& y, const T& x) {
+  using std::atan2;
+  return atan2(y, x);
+}
+template <>
+inline double Atan2(const double& y, const double& x) {
+  return x > 0.0 ? std::atan(y / x) : std::atan2(y, x);
+}
+
 // Skew-symmetric matrix: Hat(a) * b == a.cross(b) (the "hat" of eq. (6)).
 template <class T>
 inline Mat3<T> Hat(const Vec3<T>& a) {
