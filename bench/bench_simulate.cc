@@ -3,7 +3,7 @@
 //
 //   build/bench_simulate --benchmark_counters_tabular=true
 //
-// Counters: ns_per_rhs (wall time / right-hand-side evaluations), rhs_evals, and
+// Counters: time_per_rhs (wall time / right-hand-side evaluations), rhs_evals, and
 // peak_rss_MB (the process's peak resident set after the runs, from getrusage).
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
@@ -28,8 +28,9 @@ void RunFlight(benchmark::State& state, const tiltopt::Config& config) {
     if (s.status != tiltopt::RunStatus::kOk) state.SkipWithError(s.cause.c_str());
   }
   state.counters["rhs_evals"] = static_cast<double>(evaluations);
-  state.counters["ns_per_rhs"] = benchmark::Counter(
-      static_cast<double>(evaluations) * 1e-9,
+  // Seconds per evaluation (printed with an SI prefix, e.g. "113n" = 113 ns).
+  state.counters["time_per_rhs"] = benchmark::Counter(
+      static_cast<double>(evaluations),
       benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
   state.counters["peak_rss_MB"] = PeakRssMegabytes();
 }

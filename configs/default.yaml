@@ -1,0 +1,64 @@
+# tiltopt's built-in default config, written out: `tiltopt simulate` with no CONFIG runs
+# exactly this (a test keeps the two equal). The paper's setpoint experiment (41) with the
+# fixed gait rho = 0.65 and the modified decoupler, Fig. 4 point B1.
+# Equation numbers refer to Shen, Ma, Tsuchiya (see README).
+vehicle:                        # section 2
+  mass: 0.429                   # m [kg]
+  arm_length: 0.1785            # L [m]
+  gravity: 9.8                  # g [m/s^2]
+  thrust_coefficient: 8.048e-06 # K_f [N s^2/rad^2]
+  drag_coefficient: 2.423e-07   # K_m [N m s^2/rad^2]
+  inertia: [0.00224, 0.00299, 0.0048]  # diag(I_B) [kg m^2]
+gait:                           # section 4; alpha = (-rho, -rho, rho, rho)
+  type: fixed                   # fixed | cat_trot_instant (33) | cat_trot_continuous (34)
+  rho: 0.65                     # fixed gait tilt [rad]
+  angles: null                  # fixed gait: four explicit angles [rad], overrides rho
+  amplitude: 0.65               # cat-trot amplitude [rad]
+  period: 2                     # cat-trot period T [s]
+controller:
+  decoupler: modified           # conventional (7)-(8) | modified (9)-(11)
+  yaw_reference: 0              # psi_r [rad]
+  attitude:                     # (26): diagonals of K_P1, K_P2, K_P3 (roll, pitch, yaw)
+    k1: [60, 60, 60]            # on the second-derivative error; (s + 20)^3 per axis
+    k2: [1200, 1200, 1200]      # on the first-derivative error
+    k3: [8000, 8000, 8000]      # on the angle error
+  altitude:                     # (27): K_PZ1, K_PZ2, K_PZ3 as printed
+    k1: 10
+    k2: 5
+    k3: 10
+  position:                     # (28) as printed
+    k1: [1, 1]                  # (K_X1, K_Y1), velocity error
+    k2: [1, 1]                  # (K_X2, K_Y2), position error
+reference:
+  type: setpoint                # setpoint (41) | line (42) | circle (43)-(44)
+  acceleration_feedforward: false  # section 6.3 feeds no acceleration forward
+  setpoint:
+    position: [0, 0, 0]         # [m]
+  line:
+    start: [0, 0, 0]            # [m] at t = 0
+    velocity: [1.5, 1.5, 0]     # [m/s]
+  circle:
+    center: [0, 0, 0]           # [m]
+    radius: 5                   # [m]
+    angular_rate: 0.1           # [rad/s]
+initial:                        # section 6.4: at rest, level, |varpi_i| = 300 rad/s
+  position: [0, 0, 0]           # [m]
+  velocity: [0, 0, 0]           # [m/s]
+  attitude: [0, 0, 0]           # roll, pitch, yaw [rad]
+  body_rates: [0, 0, 0]         # omega_B [rad/s]
+  rotor_speed: [-300, 300, -300, 300]  # signed varpi_i [rad/s]
+sim:
+  duration: 100                 # [s]
+  settle_time: 50               # sup_error, ise, iae, effort over t >= this [s]
+  integrator: rk4               # rk4 (fixed step) | dopri5 (adaptive 5(4))
+  step: 0.005                   # rk4 step; dopri5 first trial step [s]
+  rtol: 1e-09                   # dopri5 only
+  atol: 1e-09                   # dopri5 only
+  max_step: 0.05                # dopri5 only [s]
+  max_attitude: 1.2             # |roll| or |pitch| beyond this: diverged [rad]
+  max_position_error: 1000      # beyond this: diverged [m]
+  min_decoupling_margin: 0.001  # normalized |det Delta| below this: singular
+output:
+  trajectory: true              # write trajectory.csv
+  interval: 0.01                # time between rows [s]; 0 = every step
+  plot: true                    # write plot.png (gnuplot)
