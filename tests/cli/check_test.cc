@@ -13,22 +13,13 @@ namespace {
 
 using ::testing::HasSubstr;
 using tiltopt::testing::CommandResult;
+using tiltopt::testing::Describe;
+using tiltopt::testing::kPaperGains;
 using tiltopt::testing::RunCommand;
 using tiltopt::testing::ShellQuote;
 using tiltopt::testing::TempDir;
+using tiltopt::testing::Tiltopt;
 using tiltopt::testing::WriteFile;
-
-constexpr char kPaperGains[] =
-    "--set controller.attitude.k1=[1,1,1] --set controller.attitude.k2=[10,10,1] "
-    "--set controller.attitude.k3=[50,50,1]";
-
-CommandResult Tiltopt(const std::string& args, const std::string& cwd) {
-  return RunCommand(ShellQuote(TILTOPT_BINARY) + " " + args, cwd);
-}
-
-std::string Describe(const CommandResult& r) {
-  return "exit " + std::to_string(r.exit_code) + "\n--- stdout\n" + r.out + "--- stderr\n" + r.err;
-}
 
 // The last non-empty line of `text`.
 std::string LastLine(const std::string& text) {

@@ -17,8 +17,8 @@ namespace fs = std::filesystem;
 TEST(ShippedConfigs, DefaultYamlIsTheEmbeddedDefault) {
   Config loaded;
   io::ConfigError error;
-  ASSERT_TRUE(io::LoadConfig(std::string(TILTOPT_SOURCE_DIR) + "/configs/default.yaml", {},
-                             &loaded, &error))
+  ASSERT_TRUE(io::LoadConfig(std::string(TILTOPT_SOURCE_DIR) + "/configs/default.yaml", {}, &loaded,
+                             &error))
       << error.ToString();
   EXPECT_EQ(io::ConfigToYaml(loaded), io::ConfigToYaml(Config{}));
 }

@@ -20,28 +20,18 @@ namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 using ::testing::Not;
 using tiltopt::testing::CommandResult;
+using tiltopt::testing::Describe;
+using tiltopt::testing::kPaperGains;
 using tiltopt::testing::ReadFile;
 using tiltopt::testing::RunCommand;
 using tiltopt::testing::ShellQuote;
 using tiltopt::testing::TempDir;
+using tiltopt::testing::Tiltopt;
 using tiltopt::testing::WriteFile;
-
-// The paper's printed attitude gains, which violate its own condition (38).
-constexpr char kPaperGains[] =
-    "--set controller.attitude.k1=[1,1,1] --set controller.attitude.k2=[10,10,1] "
-    "--set controller.attitude.k3=[50,50,1]";
 
 // Overrides for a run of `duration` seconds (sim.settle_time must not exceed it).
 std::string Short(const std::string& duration, const std::string& settle = "0") {
   return "--set sim.duration=" + duration + " --set sim.settle_time=" + settle;
-}
-
-CommandResult Tiltopt(const std::string& args, const std::string& cwd) {
-  return RunCommand(ShellQuote(TILTOPT_BINARY) + " " + args, cwd);
-}
-
-std::string Describe(const CommandResult& r) {
-  return "exit " + std::to_string(r.exit_code) + "\n--- stdout\n" + r.out + "--- stderr\n" + r.err;
 }
 
 // Names in `dir` that look like our temporaries (".NAME.tmp-PID").

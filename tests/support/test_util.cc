@@ -26,6 +26,18 @@ std::string ShellQuote(const std::string& s) {
   return out + "'";
 }
 
+const char kPaperGains[] =
+    "--set controller.attitude.k1=[1,1,1] --set controller.attitude.k2=[10,10,1] "
+    "--set controller.attitude.k3=[50,50,1]";
+
+CommandResult Tiltopt(const std::string& args, const std::string& cwd) {
+  return RunCommand(ShellQuote(TILTOPT_BINARY) + " " + args, cwd);
+}
+
+std::string Describe(const CommandResult& r) {
+  return "exit " + std::to_string(r.exit_code) + "\n--- stdout\n" + r.out + "--- stderr\n" + r.err;
+}
+
 CommandResult RunCommand(const std::string& command, const std::string& cwd) {
   // stdout and stderr go to files rather than pipes: reading two pipes from one thread can
   // deadlock when the command fills the one not being read.

@@ -17,6 +17,16 @@ struct CommandResult {
 // stdout and stderr separately.
 CommandResult RunCommand(const std::string& command, const std::string& cwd = "");
 
+// Runs the tiltopt binary under test (TILTOPT_BINARY) with `args` in `cwd`.
+CommandResult Tiltopt(const std::string& args, const std::string& cwd);
+
+// Exit code, stdout and stderr of a result, for failure messages.
+std::string Describe(const CommandResult& r);
+
+// --set overrides for the paper's printed attitude gains (section 3.4), which violate its
+// own condition (38).
+extern const char kPaperGains[];
+
 // Quotes `s` as one /bin/sh word.
 std::string ShellQuote(const std::string& s);
 
