@@ -1,0 +1,178 @@
+// The templated closed loop with a forward-mode dual number instead of double: it compiles
+// (no branch on a scalar's value anywhere in the model, controller or integrator), and the
+// derivatives that flow through a whole simulation agree with central finite differences
+// of the double simulation. ceres::Jet, which a later optimizer uses, has the same
+// interface as this minimal Dual (a value member `a`, ADL math functions).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "tiltopt/core/simulation.h"
+
+namespace tiltopt_test {
+
+// Value `a` and one directional derivative `v`.
+struct Dual {
+  double a = 0.0, v = 0.0;
+  Dual() = default;
+  Dual(double value) : a(value) {}  // NOLINT: implicit, as ceres::Jet
+  Dual(double value, double derivative) : a(value), v(derivative) {}
+  Dual& operator+=(const Dual& o) { return *this = *this + o; }
+  Dual& operator-=(const Dual& o) { return *this = *this - o; }
+  Dual& operator*=(const Dual& o) { return *this = *this * o; }
+  Dual& operator/=(const Dual& o) { return *this = *this / o; }
+  friend Dual operator+(const Dual& x, const Dual& y) { return {x.a + y.a, x.v + y.v}; }
+  friend Dual operator-(const Dual& x, const Dual& y) { return {x.a - y.a, x.v - y.v}; }
+  friend Dual operator-(const Dual& x) { return {-x.a, -x.v}; }
+  friend Dual operator*(const Dual& x, const Dual& y) { return {x.a * y.a, x.a * y.v + x.v * y.a}; }
+  friend Dual operator/(const Dual& x, const Dual& y) {
+    return {x.a / y.a, (x.v * y.a - x.a * y.v) / (y.a * y.a)};
+  }
+  friend Dual sin(const Dual& x) { return {std::sin(x.a), std::cos(x.a) * x.v}; }
+  friend Dual cos(const Dual& x) { return {std::cos(x.a), -std::sin(x.a) * x.v}; }
+  friend Dual atan(const Dual& x) { return {std::atan(x.a), x.v / (1 + x.a * x.a)}; }
+  friend Dual asin(const Dual& x) { return {std::asin(x.a), x.v / std::sqrt(1 - x.a * x.a)}; }
+  friend Dual atan2(const Dual& y, const Dual& x) {
+    return {std::atan2(y.a, x.a), (x.a * y.v - y.a * x.v) / (x.a * x.a + y.a * y.a)};
+  }
+  friend Dual sqrt(const Dual& x) {
+    const double s = std::sqrt(x.a);
+    return {s, x.v / (2 * s)};
+  }
+  friend Dual abs(const Dual& x) { return x.a < 0 ? -x : x; }  // as ceres::abs(Jet)
+};
+
+}  // namespace tiltopt_test
+
+namespace Eigen {
+template <>
+struct NumTraits<tiltopt_test::Dual> : NumTraits<double> {
+  using Real = tiltopt_test::Dual;
+  using NonInteger = tiltopt_test::Dual;
+  using Nested = tiltopt_test::Dual;
+  using Literal = tiltopt_test::Dual;
+  enum {
+    IsComplex = 0,
+    IsInteger = 0,
+    IsSigned = 1,
+    RequireInitialization = 1,
+    ReadCost = 2,
+    AddCost = 2,
+    MulCost = 4
+  };
+};
+}  // namespace Eigen
+
+namespace tiltopt {
+namespace {
+
+using tiltopt_test::Dual;
+
+struct Metrics {
+  double ise, iae, e_x;
+};
+
+Metrics RunDouble(const Config& c) {
+  const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
+  const RunResult<double> r =
+      RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim),
+                    [](double, const auto&) {});
+  EXPECT_EQ(r.status, RunStatus::kOk) << r.cause;
+  return {r.ise, r.iae, r.final_error[0]};
+}
+
+// Derivatives of ise, iae and the final e_X with respect to one parameter, seeded by
+// `seed` on a Dual model built from the same config.
+template <class Seed>
+Metrics RunDualDerivative(const Config& c, Seed seed) {
+  Vehicle<Dual> vehicle = Vehicle<Dual>::FromConfig(c.vehicle);
+  Gait<Dual> gait = Gait<Dual>::FromConfig(c.gait);
+  ControllerParams<Dual> control = ControllerParams<Dual>::FromConfig(c.controller, c.reference);
+  seed(&vehicle, &gait, &control);
+  const ClosedLoop<Dual> model(vehicle, gait, control, Reference<Dual>::FromConfig(c.reference),
+                               c.sim.settle_time);
+  const RunResult<Dual> r =
+      RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim),
+                    [](double, const auto&) {});
+  EXPECT_EQ(r.status, RunStatus::kOk) << r.cause;
+  return {r.ise.v, r.iae.v, r.final_error[0].v};
+}
+
+Config LineRun(const char* gait) {
+  Config c;
+  c.gait.type = gait;
+  c.reference.type = "line";
+  c.sim.duration = 10.0;
+  c.sim.settle_time = 2.0;
+  return c;
+}
+
+// Central differences with relative step 1e-5 have truncation error ~1e-10 relative and
+// roundoff ~1e-16 / 1e-5 = 1e-11 relative to the metric; the fixed-step grid is the same for
+// both signs of the perturbation, so the dual derivative is the exact derivative of the same
+// discrete map. 1e-6 relative (of the larger of derivative and metric) bounds both.
+void ExpectMatchesCentralDifference(const Metrics& ad, const Metrics& plus, const Metrics& minus,
+                                    const Metrics& base, double h, const char* what) {
+  const double fd[3] = {(plus.ise - minus.ise) / (2 * h), (plus.iae - minus.iae) / (2 * h),
+                        (plus.e_x - minus.e_x) / (2 * h)};
+  const double adv[3] = {ad.ise, ad.iae, ad.e_x};
+  const double scale[3] = {std::abs(base.ise), std::abs(base.iae), std::abs(base.e_x)};
+  const char* names[3] = {"ise", "iae", "final e_X"};
+  for (int i = 0; i < 3; ++i) {
+    const double tol = 1e-6 * std::max({std::abs(fd[i]), scale[i] / h * 1e-5, 1e-12});
+    EXPECT_NEAR(adv[i], fd[i], tol) << "d " << names[i] << " / d " << what;
+  }
+}
+
+TEST(AutoDiff, GainDerivativesMatchFiniteDifferences) {
+  const Config c = LineRun("cat_trot_continuous");
+  const double k = c.controller.position.k2[0];
+  const double h = 1e-5 * k;
+  Config plus = c, minus = c;
+  plus.controller.position.k2[0] += h;
+  minus.controller.position.k2[0] -= h;
+  const Metrics ad = RunDualDerivative(
+      c, [](auto*, auto*, ControllerParams<Dual>* p) { p->position_k2[0].v = 1.0; });
+  ExpectMatchesCentralDifference(ad, RunDouble(plus), RunDouble(minus), RunDouble(c), h,
+                                 "position k2[0]");
+  EXPECT_NE(ad.ise, 0.0);
+}
+
+TEST(AutoDiff, AttitudeGainAndVehicleMassDerivatives) {
+  const Config c = LineRun("cat_trot_instant");
+  {
+    const double h = 1e-5 * c.controller.attitude.k3[0];
+    Config plus = c, minus = c;
+    plus.controller.attitude.k3[0] += h;
+    minus.controller.attitude.k3[0] -= h;
+    const Metrics ad = RunDualDerivative(
+        c, [](auto*, auto*, ControllerParams<Dual>* p) { p->attitude_k3[0].v = 1.0; });
+    ExpectMatchesCentralDifference(ad, RunDouble(plus), RunDouble(minus), RunDouble(c), h,
+                                   "attitude k3[0]");
+  }
+  {
+    const double h = 1e-5 * c.vehicle.mass;
+    Config plus = c, minus = c;
+    plus.vehicle.mass += h;
+    minus.vehicle.mass -= h;
+    const Metrics ad =
+        RunDualDerivative(c, [](Vehicle<Dual>* v, auto*, auto*) { v->mass.v = 1.0; });
+    ExpectMatchesCentralDifference(ad, RunDouble(plus), RunDouble(minus), RunDouble(c), h, "mass");
+  }
+}
+
+TEST(AutoDiff, GaitAmplitudeDerivative) {
+  const Config c = LineRun("cat_trot_continuous");
+  const double h = 1e-5 * c.gait.amplitude;
+  Config plus = c, minus = c;
+  plus.gait.amplitude += h;
+  minus.gait.amplitude -= h;
+  const Metrics ad =
+      RunDualDerivative(c, [](auto*, Gait<Dual>* g, auto*) { g->amplitude.v = 1.0; });
+  ExpectMatchesCentralDifference(ad, RunDouble(plus), RunDouble(minus), RunDouble(c), h,
+                                 "gait amplitude");
+}
+
+}  // namespace
+}  // namespace tiltopt
