@@ -54,29 +54,6 @@ bool WriteAll(int fd, const char* data, size_t size) {
   return true;
 }
 
-// Wraps `s` in single quotes for /bin/sh.
-std::string ShellQuote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) {
-    if (c == '\'') {
-      out += "'\\''";
-    } else {
-      out += c;
-    }
-  }
-  return out + "'";
-}
-
-// A gnuplot single-quoted string literal ('' is an embedded quote).
-std::string GnuplotQuote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) {
-    out += c;
-    if (c == '\'') out += '\'';
-  }
-  return out + "'";
-}
-
 std::string FormatNumber(double v) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.4g", v);
@@ -94,6 +71,12 @@ std::vector<std::string> ResultFileNames() {
 const char* TiltoptVersion() { return TILTOPT_VERSION; }
 
 OutputDirStatus PrepareOutputDir(const std::string& dir, bool force, std::string* error) {
+  return PrepareOutputDir(dir, force, ResultFileNames(), error);
+}
+
+OutputDirStatus PrepareOutputDir(const std::string& dir, bool force,
+                                 const std::vector<std::string>& result_files,
+                                 std::string* error) {
   if (dir.empty()) {
     *error = "the output directory must not be empty";
     return OutputDirStatus::kRefused;
@@ -111,7 +94,7 @@ OutputDirStatus PrepareOutputDir(const std::string& dir, bool force, std::string
       return OutputDirStatus::kRefused;
     }
     std::string found;
-    for (const std::string& name : ResultFileNames()) {
+    for (const std::string& name : result_files) {
       if (fs::exists(fs::symlink_status(path / name, ec))) {
         found += (found.empty() ? "" : ", ") + name;
       }
@@ -328,26 +311,11 @@ std::string FindGnuplot() {
 
 PlotStatus WritePlot(const std::string& dir, const std::string& data_path, const std::string& title,
                      std::string* note) {
-  const std::string gnuplot = FindGnuplot();
-  if (gnuplot.empty()) {
-    *note = "gnuplot not found on PATH; plot.png not written";
-    return PlotStatus::kSkipped;
-  }
-  const std::string final_png = (fs::path(dir) / kPlotFile).string();
-  const std::string tmp_png = TempPathFor(final_png);
-  const std::string script_path = TempPathFor((fs::path(dir) / "plot.gp").string());
-
   // Column numbers follow TrajectoryCsvHeader(): 1 t, 8-10 roll/pitch/yaw, 25-27 e_X/e_Y/e_Z,
   // 28-29 roll_r/pitch_r. noenhanced: keep the underscores in e_X, roll_r literal.
   const std::string data = GnuplotQuote(data_path);
   std::ostringstream gp;
-  gp << "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) {\n"
-        "  set terminal pngcairo noenhanced size 1000,750\n"
-        "} else {\n"
-        "  set terminal png noenhanced size 1000,750\n"
-        "}\n"
-     << "set output " << GnuplotQuote(tmp_png) << "\n"
-     << "set datafile separator ','\n"
+  gp << "set datafile separator ','\n"
         "set multiplot layout 2,1 title "
      << GnuplotQuote(title) << "\n"
      << "set grid\n"
@@ -366,40 +334,8 @@ PlotStatus WritePlot(const std::string& dir, const std::string& data_path, const
      << "     " << data << " skip 1 using 1:10 with lines lw 1.5 lc 3 title 'yaw', \\\n"
      << "     " << data << " skip 1 using 1:28 with lines lc 1 dt 2 title 'roll_r', \\\n"
      << "     " << data << " skip 1 using 1:29 with lines lc 2 dt 2 title 'pitch_r'\n"
-     << "unset multiplot\n"
-        "unset output\n";
-  std::string error;
-  if (!WriteFileAtomic(script_path, gp.str(), &error)) {
-    *note = "cannot write the gnuplot script: " + error;
-    return PlotStatus::kFailed;
-  }
-
-  const std::string command = ShellQuote(gnuplot) + " " + ShellQuote(script_path) + " 2>&1";
-  std::string output;
-  int status = -1;
-  if (std::FILE* pipe = ::popen(command.c_str(), "r")) {
-    char buf[512];
-    while (std::fgets(buf, sizeof buf, pipe) != nullptr) {
-      if (output.size() < 2000) output += buf;
-    }
-    status = ::pclose(pipe);
-  }
-  std::remove(script_path.c_str());
-
-  struct stat st;
-  const bool ran_ok = status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 0;
-  if (!ran_ok || ::stat(tmp_png.c_str(), &st) != 0 || st.st_size == 0) {
-    std::remove(tmp_png.c_str());
-    while (!output.empty() && (output.back() == '\n' || output.back() == ' ')) output.pop_back();
-    *note = "gnuplot failed; plot.png not written" + (output.empty() ? "" : ": " + output);
-    return PlotStatus::kFailed;
-  }
-  if (std::rename(tmp_png.c_str(), final_png.c_str()) != 0) {
-    *note = "cannot write " + final_png + ": " + Errno();
-    std::remove(tmp_png.c_str());
-    return PlotStatus::kFailed;
-  }
-  return PlotStatus::kWritten;
+     << "unset multiplot\n";
+  return RenderGnuplot((fs::path(dir) / kPlotFile).string(), gp.str(), 1000, 750, note);
 }
 
 std::vector<std::string> FailedConditions(const CheckReport& report) {

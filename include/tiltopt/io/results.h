@@ -14,6 +14,7 @@
 #include "tiltopt/core/conditions.h"
 #include "tiltopt/core/config.h"
 #include "tiltopt/core/simulate.h"
+#include "tiltopt/io/gnuplot.h"  // PlotStatus, FindGnuplot
 
 namespace tiltopt::io {
 
@@ -38,6 +39,11 @@ enum class OutputDirStatus {
 // Makes `dir` ready for a run: refuses (unless `force`) when it already holds any result
 // file, otherwise creates it with its parents. Fills *error unless kReady.
 OutputDirStatus PrepareOutputDir(const std::string& dir, bool force, std::string* error);
+// The same with the result files of another command (e.g. sweep.csv) in place of
+// ResultFileNames().
+OutputDirStatus PrepareOutputDir(const std::string& dir, bool force,
+                                 const std::vector<std::string>& result_files,
+                                 std::string* error);
 
 // Temporary name for `final_path`, in the same directory (rename is then atomic):
 // DIR/.NAME.tmp-PID.
@@ -90,15 +96,6 @@ class TrajectoryWriter {
   long rows_ = 0;
   bool committed_ = false;
 };
-
-enum class PlotStatus {
-  kWritten,  // plot.png is in place
-  kSkipped,  // gnuplot is not installed (not an error)
-  kFailed,   // gnuplot ran but failed (a warning: the run's results stand)
-};
-
-// Absolute path of `gnuplot` found on PATH, or empty.
-std::string FindGnuplot();
 
 // Renders plot.png in `dir` from a trajectory CSV at `data_path` (TrajectoryCsvHeader()
 // columns) with gnuplot, 1000x750, two panels: position errors, and attitude with the
