@@ -11,7 +11,9 @@
 
 namespace tiltopt::cli {
 
-void RegisterSimulate(CLI::App& app, CommandRunner* selected);  // cmd_simulate.cc
-void RegisterCheck(CLI::App& app, CommandRunner* selected);     // cmd_check.cc
+void RegisterSimulate(CLI::App& app, CommandRunner* selected);   // cmd_simulate.cc
+void RegisterCheck(CLI::App& app, CommandRunner* selected);      // cmd_check.cc
+void RegisterReproduce(CLI::App& app, CommandRunner* selected);  // cmd_reproduce.cc
+void RegisterSweep(CLI::App& app, CommandRunner* selected);      // cmd_sweep.cc
 
 }  // namespace tiltopt::cli

@@ -13,9 +13,10 @@ void AddConfigOptions(CLI::App* app, ConfigOptions* options) {
       ->type_name("CONFIG");
   // allow_extra_args(false): each --set takes exactly one KEY=VALUE, so a positional
   // CONFIG after it is not swallowed; the option may be repeated.
-  app->add_option("--set", options->overrides,
-                  "override one config key after loading, e.g. --set gait.type=cat_trot_continuous or "
-                  "--set controller.attitude.k1=[60,60,60]; repeatable, applied in order")
+  app->add_option(
+         "--set", options->overrides,
+         "override one config key after loading, e.g. --set gait.type=cat_trot_continuous or "
+         "--set controller.attitude.k1=[60,60,60]; repeatable, applied in order")
       ->type_name("KEY=VALUE")
       ->allow_extra_args(false);
 }

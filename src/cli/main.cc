@@ -33,6 +33,8 @@ int Main(int argc, char** argv) {
   CommandRunner selected;
   RegisterSimulate(app, &selected);
   RegisterCheck(app, &selected);
+  RegisterReproduce(app, &selected);
+  RegisterSweep(app, &selected);
 
   try {
     app.parse(argc, argv);

@@ -75,8 +75,7 @@ OutputDirStatus PrepareOutputDir(const std::string& dir, bool force, std::string
 }
 
 OutputDirStatus PrepareOutputDir(const std::string& dir, bool force,
-                                 const std::vector<std::string>& result_files,
-                                 std::string* error) {
+                                 const std::vector<std::string>& result_files, std::string* error) {
   if (dir.empty()) {
     *error = "the output directory must not be empty";
     return OutputDirStatus::kRefused;

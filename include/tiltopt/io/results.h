@@ -42,8 +42,7 @@ OutputDirStatus PrepareOutputDir(const std::string& dir, bool force, std::string
 // The same with the result files of another command (e.g. sweep.csv) in place of
 // ResultFileNames().
 OutputDirStatus PrepareOutputDir(const std::string& dir, bool force,
-                                 const std::vector<std::string>& result_files,
-                                 std::string* error);
+                                 const std::vector<std::string>& result_files, std::string* error);
 
 // Temporary name for `final_path`, in the same directory (rename is then atomic):
 // DIR/.NAME.tmp-PID.

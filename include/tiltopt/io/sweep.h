@@ -37,7 +37,9 @@ struct SweepPoint {
 
 // The full grid, in row-major order (the first parameter varies slowest). Loads and
 // validates every point before anything runs; on the first bad point returns false with
-// the loader's error (file "--set" / the config file, the key, the reason).
+// the loader's error (file "--set" / the config file, the key, the reason), its message
+// ending with the point, e.g. " (sweep point gait.period=-1)". A key swept twice is an
+// error with file "--param".
 bool ExpandSweep(const std::string& config_path, const std::vector<std::string>& overrides,
                  const std::vector<SweepParameter>& parameters, std::vector<SweepPoint>* points,
                  ConfigError* error);

@@ -1,0 +1,128 @@
+// `tiltopt reproduce [--out DIR] [--force] [--configs DIR] [--periods LIST] [--set ...]`:
+// every experiment of sections 6-7, the paper's claims checked, figures and REPORT.md.
+#include <filesystem>
+#include <iostream>
+#include <memory>
+
+#include "commands.h"
+#include "common.h"
+#include "progress.h"
+#include "tiltopt/io/reproduce.h"
+#include "tiltopt/io/results.h"
+
+namespace tiltopt::cli {
+namespace {
+
+struct ReproduceCliOptions {
+  io::ReproduceOptions run;
+  std::string out = "results/paper";
+  bool force = false;
+};
+
+int RunReproduce(const ReproduceCliOptions& opts) {
+  for (double p : opts.run.periods) {
+    if (!(p > 0.0)) {
+      PrintError(std::cerr, "--periods: every period must be positive, got " + Fmt(p));
+      return kExitBadInput;
+    }
+  }
+  // Refuse before running anything when an earlier report would be overwritten; the
+  // folder itself is made only once every config has loaded and every run is done.
+  const std::filesystem::path report = std::filesystem::path(opts.out) / "REPORT.md";
+  if (!opts.force && std::filesystem::exists(report)) {
+    PrintError(std::cerr, "results exist in " + opts.out + "; pass --force to overwrite");
+    return kExitBadInput;
+  }
+
+  io::Reproduction r;
+  io::ConfigError error;
+  int failed = 0;
+  // The total is known once the configs are loaded; the first callback sizes the line.
+  std::unique_ptr<ProgressLine> progress;
+  const bool ok = io::Reproduce(opts.run, &r, &error, [&](int done, int total) {
+    if (!progress) progress = std::make_unique<ProgressLine>("reproduce", "runs", total);
+    progress->Update(done, failed);
+  });
+  if (progress) progress->Finish();
+  if (!ok) {
+    PrintError(std::cerr, error.ToString());
+    return kExitBadInput;
+  }
+
+  std::vector<std::string> names = {"REPORT.md"};
+  for (int f = 4; f <= 14; ++f) {
+    names.push_back("fig" + std::to_string(f) + ".csv");
+    names.push_back("fig" + std::to_string(f) + ".png");
+  }
+  std::string write_error;
+  switch (io::PrepareOutputDir(opts.out, opts.force, names, &write_error)) {
+    case io::OutputDirStatus::kReady:
+      break;
+    case io::OutputDirStatus::kRefused:
+      PrintError(std::cerr, write_error);
+      return kExitBadInput;
+    case io::OutputDirStatus::kFailed:
+      PrintError(std::cerr, write_error);
+      return kExitIoError;
+  }
+  std::vector<std::string> warnings;
+  if (!io::WriteReproduction(r, opts.out, &write_error, &warnings)) {
+    PrintError(std::cerr, write_error);
+    return kExitIoError;
+  }
+  for (const std::string& w : warnings) PrintWarning(std::cerr, w);
+
+  int holding = 0;
+  for (const io::Claim& c : r.claims) holding += c.holds ? 1 : 0;
+  std::cout << "reproduced " << r.runs << " runs in " << Fmt(r.wall_time_s, 3) << " s\n";
+  for (const io::Claim& c : r.claims) {
+    std::cout << "claim " << c.number << ": " << (c.holds ? "holds        " : "does not hold")
+              << "  " << c.text << "\n";
+  }
+  std::cout << holding << " of " << r.claims.size() << " claims hold under these settings\n"
+            << "report  " << report.string() << "\n";
+  // A claim that does not hold is a finding, not a failure of the command.
+  return kExitOk;
+}
+
+}  // namespace
+
+void RegisterReproduce(CLI::App& app, CommandRunner* selected) {
+  auto opts = std::make_shared<ReproduceCliOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "reproduce",
+      "Regenerate every experiment of the paper (Figs. 4-14) from configs/paper/, check its "
+      "claims, and write CSVs, PNGs and REPORT.md");
+  sub->add_option("--out,-o", opts->out, "output directory")
+      ->type_name("DIR")
+      ->capture_default_str();
+  sub->add_flag("--force,-f", opts->force, "overwrite an earlier report in the output directory");
+  sub->add_option("--configs", opts->run.configs_dir, "folder of the paper configs")
+      ->type_name("DIR")
+      ->capture_default_str();
+  sub->add_option("--periods", opts->run.periods,
+                  "gait periods of Figs. 8-9 and 13-14 [s], comma separated")
+      ->type_name("LIST")
+      ->delimiter(',')
+      ->capture_default_str();
+  sub->add_option("--reference", opts->run.references,
+                  "dynamic experiments to run: line, circle (comma separated)")
+      ->type_name("LIST")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"line", "circle"}))
+      ->capture_default_str();
+  sub->add_option("--set", opts->run.overrides,
+                  "override a config key in every experiment, e.g. "
+                  "--set controller.attitude.k1=[30,30,30]; repeatable")
+      ->type_name("KEY=VALUE")
+      ->allow_extra_args(false);
+  sub->add_option("--jobs,-j", opts->run.jobs, "parallel runs (0: all cores)")
+      ->type_name("N")
+      ->capture_default_str();
+  sub->footer(
+      "Exit codes: 0 the report was written (whether or not each claim holds), 2 bad "
+      "config/usage or an existing report without --force, 3 I/O error writing results.");
+  sub->callback([opts, selected] { *selected = [opts] { return RunReproduce(*opts); }; });
+}
+
+}  // namespace tiltopt::cli

@@ -1,0 +1,267 @@
+// `tiltopt sweep [CONFIG] [--set KEY=VALUE]... --param KEY=SPEC... [--metric NAME]...
+// [--out DIR] [--jobs N] [--force]`: the full grid of the swept parameters, simulated in
+// parallel, written to DIR as sweep.csv, config.yaml and one PNG per requested metric.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "commands.h"
+#include "common.h"
+#include "progress.h"
+#include "tiltopt/core/parallel.h"
+#include "tiltopt/io/results.h"
+#include "tiltopt/io/sweep.h"
+
+namespace tiltopt::cli {
+namespace {
+
+constexpr char kSweepCsv[] = "sweep.csv";
+constexpr char kDefaultPlotMetric[] = "sup_error";
+
+struct SweepOptions {
+  ConfigOptions config;
+  std::vector<std::string> params;   // "KEY=SPEC", as typed
+  std::vector<std::string> metrics;  // metrics to plot (empty: sup_error)
+  std::string out = "results/sweep";
+  int jobs = 0;
+  bool force = false;
+};
+
+// Every file a sweep may write: their presence refuses DIR without --force, and with
+// --force the ones this sweep did not rewrite are removed (a stale plot of another metric
+// would pass for this sweep's).
+std::vector<std::string> SweepResultFiles() {
+  std::vector<std::string> files = {kSweepCsv, io::kConfigFile};
+  for (const std::string& c : io::SweepMetricColumns(io::SweepMetricNames())) {
+    files.push_back(io::SweepPlotFile(c));
+  }
+  return files;
+}
+
+// A swept value the loader rejected is reported as the --param it came from, with the
+// point, since the same key and value may be fine in other points of the grid.
+std::string DescribeExpandError(const io::ConfigError& error,
+                                const std::vector<io::SweepParameter>& params) {
+  io::ConfigError e = error;
+  if (e.file == "--set") {
+    for (const io::SweepParameter& p : params) {
+      const std::string& k = e.key;
+      if (k == p.key || k.rfind(p.key + ".", 0) == 0 || k.rfind(p.key + "[", 0) == 0 ||
+          p.key.rfind(k + "[", 0) == 0) {
+        e.file = "--param";
+        break;
+      }
+    }
+  }
+  return e.ToString();
+}
+
+int RunSweepCommand(const SweepOptions& opts) {
+  // Nothing touches the disk until the base config, every --param, every --metric and
+  // every point of the grid are known to be good.
+  Config base;
+  if (!LoadConfigOrReport(opts.config, &base, std::cerr)) return kExitBadInput;
+
+  std::vector<io::SweepParameter> params;
+  for (const std::string& text : opts.params) {
+    io::SweepParameter p;
+    std::string error;
+    if (!io::ParseSweepParameter(text, &p, &error)) {
+      PrintError(std::cerr, "--param: " + error);
+      return kExitBadInput;
+    }
+    params.push_back(std::move(p));
+  }
+
+  std::vector<std::string> plot_metrics;
+  for (const std::string& m : opts.metrics) {
+    if (!io::IsSweepMetric(m)) {
+      std::string names;
+      for (const std::string& n : io::SweepMetricNames()) names += (names.empty() ? "" : ", ") + n;
+      PrintError(std::cerr, "--metric: unknown metric '" + m + "'; expected one of " + names +
+                                " (or final_error_x, final_error_y, final_error_z)");
+      return kExitBadInput;
+    }
+    if (std::find(plot_metrics.begin(), plot_metrics.end(), m) == plot_metrics.end()) {
+      plot_metrics.push_back(m);
+    }
+  }
+  if (plot_metrics.empty()) plot_metrics.push_back(kDefaultPlotMetric);
+
+  // sweep.csv holds every deterministic metric, plus any other one asked for (wall_time_s,
+  // which then makes the file differ from run to run).
+  std::vector<std::string> csv_metrics = io::DefaultSweepMetrics();
+  for (const std::string& m : plot_metrics) {
+    const std::vector<std::string> have = io::SweepMetricColumns(csv_metrics);
+    for (const std::string& column : io::SweepMetricColumns({m})) {
+      if (std::find(have.begin(), have.end(), column) == have.end()) {
+        csv_metrics.push_back(m);
+        break;
+      }
+    }
+  }
+
+  std::vector<io::SweepPoint> points;
+  io::ConfigError config_error;
+  if (!io::ExpandSweep(opts.config.path, opts.config.overrides, params, &points, &config_error)) {
+    PrintError(std::cerr, DescribeExpandError(config_error, params));
+    return kExitBadInput;
+  }
+
+  std::string error;
+  const std::vector<std::string> result_files = SweepResultFiles();
+  switch (io::PrepareOutputDir(opts.out, opts.force, result_files, &error)) {
+    case io::OutputDirStatus::kReady:
+      break;
+    case io::OutputDirStatus::kRefused:
+      PrintError(std::cerr, error);
+      return kExitBadInput;
+    case io::OutputDirStatus::kFailed:
+      PrintError(std::cerr, error);
+      return kExitIoError;
+  }
+
+  const int total = static_cast<int>(points.size());
+  const auto start = std::chrono::steady_clock::now();
+  {
+    ProgressLine progress("sweep", "points", total);
+    io::RunSweep(&points, opts.jobs,
+                 [&progress](int done, int failed) { progress.Update(done, failed); });
+    progress.Finish();
+  }
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  bool io_ok = true;
+  std::set<std::string> written;
+  auto record = [&](bool ok, const std::string& name) {
+    if (ok) {
+      written.insert(name);
+    } else {
+      PrintError(std::cerr, error);
+      io_ok = false;
+    }
+  };
+  namespace fs = std::filesystem;
+  record(io::WriteFileAtomic((fs::path(opts.out) / kSweepCsv).string(),
+                             io::SweepCsv(params, points, csv_metrics), &error),
+         kSweepCsv);
+  std::string header = std::string("written by tiltopt ") + io::TiltoptVersion() +
+                       " sweep: the base config, before the swept parameters\n";
+  for (size_t k = 0; k < params.size(); ++k) {
+    header += "--param " + opts.params[k] + " (" + std::to_string(params[k].values.size()) +
+              (params[k].values.size() == 1 ? " value)\n" : " values)\n");
+  }
+  record(io::WriteConfigYaml(opts.out, base, header, &error), io::kConfigFile);
+
+  std::string plot_note;
+  if (base.output.plot) {
+    for (const std::string& column : io::SweepMetricColumns(plot_metrics)) {
+      std::string note;
+      // A plot is a convenience: failing to draw it never fails the sweep.
+      switch (io::WriteSweepPlot(opts.out, params, points, column, &note)) {
+        case io::PlotStatus::kWritten:
+          written.insert(io::SweepPlotFile(column));
+          break;
+        case io::PlotStatus::kSkipped:
+          plot_note = note;  // no gnuplot is a normal set-up, not worth a warning
+          break;
+        case io::PlotStatus::kFailed:
+          PrintWarning(std::cerr, note);
+          break;
+      }
+    }
+  }
+
+  if (io_ok) {
+    for (const std::string& name : result_files) {
+      if (written.count(name) == 0) {
+        std::error_code ec;
+        fs::remove(fs::path(opts.out) / name, ec);
+      }
+    }
+  }
+
+  int ok = 0, diverged = 0, singular = 0;
+  for (const io::SweepPoint& p : points) {
+    switch (p.summary.status) {
+      case RunStatus::kOk:
+        ++ok;
+        break;
+      case RunStatus::kDiverged:
+        ++diverged;
+        break;
+      case RunStatus::kSingular:
+        ++singular;
+        break;
+    }
+  }
+  std::string keys, files;
+  for (const io::SweepParameter& p : params) {
+    keys += (keys.empty() ? "" : " x ") + p.key + " (" + std::to_string(p.values.size()) + ")";
+  }
+  for (const std::string& name : result_files) {
+    if (written.count(name) != 0) files += (files.empty() ? "" : ", ") + name;
+  }
+  const int threads = EffectiveJobs(opts.jobs, total);
+  std::cout << "swept " << total << (total == 1 ? " point" : " points") << " over " << keys
+            << " on " << threads << (threads == 1 ? " thread" : " threads") << " in "
+            << Fmt(wall, 3) << " s: " << ok << " ok, " << diverged << " diverged, " << singular
+            << " singular; wrote " << opts.out << " (" << files << ")\n";
+  if (!plot_note.empty()) std::cout << "plot: " << plot_note << "\n";
+  return io_ok ? kExitOk : kExitIoError;
+}
+
+}  // namespace
+
+void RegisterSweep(CLI::App& app, CommandRunner* selected) {
+  auto opts = std::make_shared<SweepOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "sweep",
+      "Simulate the full grid of one or more swept config keys in parallel and write "
+      "sweep.csv, config.yaml and a plot per metric to the output directory");
+  AddConfigOptions(sub, &opts->config);
+  sub->add_option("--param,-p", opts->params,
+                  "a swept key and its values: a list (--param gait.period=0.5,1,2, "
+                  "--param controller.decoupler=conventional,modified, "
+                  "--param controller.attitude.k1=[60,60,60],[30,30,30]) or a range "
+                  "START:STEP:STOP with the stop included (--param gait.period=0.5:0.5:6); "
+                  "repeatable, several make a full grid (the first varies slowest)")
+      ->type_name("KEY=SPEC")
+      ->allow_extra_args(false)
+      ->required();
+  sub->add_option("--metric,-m", opts->metrics,
+                  "plot this summary.json metric against the first swept key, one curve per "
+                  "value of the others (default sup_error); repeatable")
+      ->type_name("NAME")
+      ->allow_extra_args(false);
+  sub->add_option("--out,-o", opts->out, "output directory (created if missing)")
+      ->type_name("DIR")
+      ->capture_default_str();
+  sub->add_option("--jobs,-j", opts->jobs, "parallel runs (0: one per hardware thread)")
+      ->type_name("N")
+      ->check(CLI::Validator(
+          [](std::string& text) -> std::string {
+            return text.find('-') == std::string::npos
+                       ? ""
+                       : "must be 0 (one per hardware thread) or a positive count";
+          },
+          "N >= 0"))
+      ->capture_default_str();
+  sub->add_flag("--force,-f", opts->force, "overwrite results already in the output directory");
+  sub->footer(
+      "sweep.csv has one row per point: the swept values, status (ok, diverged, singular) "
+      "and the summary.json metrics; it is identical, byte for byte, for any --jobs. A "
+      "diverged or singular point is a row, not a failure.\n"
+      "Exit codes: 0 the sweep completed (even with failed points), 2 bad config, --param, "
+      "--metric or usage, or refused output directory, 3 I/O error writing results.");
+  sub->callback([opts, selected] { *selected = [opts] { return RunSweepCommand(*opts); }; });
+}
+
+}  // namespace tiltopt::cli

@@ -1,0 +1,690 @@
+#include "tiltopt/io/reproduce.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "tiltopt/core/parallel.h"
+#include "tiltopt/io/gnuplot.h"
+#include "tiltopt/io/results.h"
+
+namespace tiltopt::io {
+namespace {
+
+namespace fs = std::filesystem;
+
+// "Little difference" between the decouplers at short periods (claim 4): a relative
+// difference of the sup errors below this. Chosen before looking at the numbers.
+constexpr double kLittleDifference = 0.10;
+// "Zero error" at rho = 0 (claim 1) [m].
+constexpr double kZeroError = 1e-6;
+
+struct Fig4Spec {
+  const char* label;
+  int decoupler;
+  const char* rho_text;  // as in the file name
+  double rho, e_x, e_y;
+};
+// The printed values of Fig. 4.
+constexpr Fig4Spec kFig4[] = {
+    {"A1", 0, "0.65", 0.65, 3.35, -3.56},
+    {"A2", 0, "0.325", 0.325, 1.61, -1.64},
+    {"A3", 0, "0", 0.0, 0.0, 0.0},
+    {"A4", 0, "-0.325", -0.325, -1.61, 1.64},
+    {"A5", 0, "-0.65", -0.65, -3.35, 3.56},
+    {"B1", 1, "0.65", 0.65, -0.38, 0.17},
+    {"B2", 1, "0.325", 0.325, -0.04, 0.02},
+    {"B3", 1, "0", 0.0, 0.0, 0.0},
+    {"B4", 1, "-0.325", -0.325, 0.04, -0.02},
+    {"B5", 1, "-0.65", -0.65, 0.38, -0.17},
+};
+
+struct GaitSpec {
+  const char* file_part;  // in the config file names
+  const char* gait;
+};
+constexpr GaitSpec kGaits[] = {{"fixed", "fixed"},
+                               {"instant_T2", "cat_trot_instant"},
+                               {"continuous_T2", "cat_trot_continuous"}};
+
+std::string Num(double v, int precision = 4) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*g", precision, v);
+  return buf;
+}
+
+std::string Full(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.10g", v);
+  return buf;
+}
+
+// One simulation to run and where its result goes.
+struct Job {
+  Config config;
+  RunSummary* summary = nullptr;
+  std::vector<double>* t = nullptr;  // set: record (e_X, e_Y) over time
+  std::vector<Eigen::Vector2d>* error = nullptr;
+};
+
+bool LoadExperiment(const ReproduceOptions& o, const std::string& file,
+                    const std::vector<std::string>& extra, Config* config, ConfigError* error) {
+  std::vector<std::string> overrides = o.overrides;
+  overrides.insert(overrides.end(), extra.begin(), extra.end());
+  return LoadConfig((fs::path(o.configs_dir) / file).string(), overrides, config, error);
+}
+
+double Planar(const Eigen::Vector3d& e) { return e.head<2>().norm(); }
+
+bool AllOk(const std::vector<RunSummary>& runs) {
+  return std::all_of(runs.begin(), runs.end(),
+                     [](const RunSummary& s) { return s.status == RunStatus::kOk; });
+}
+
+std::string StatusOr(const RunSummary& s, double value) {
+  return s.status == RunStatus::kOk ? Num(value) : std::string(RunStatusName(s.status));
+}
+
+}  // namespace
+
+bool Reproduce(const ReproduceOptions& o, Reproduction* out, ConfigError* error,
+               const std::function<void(int, int)>& on_done) {
+  Reproduction r;
+  r.options = o;
+  std::vector<Job> jobs;
+  const std::string series_interval = "output.interval=" + Full(o.series_interval);
+
+  // Everything is loaded before anything runs, so a bad config stops the whole command.
+  r.fig4.resize(std::size(kFig4));
+  for (size_t i = 0; i < std::size(kFig4); ++i) {
+    const Fig4Spec& f = kFig4[i];
+    Fig4Point& p = r.fig4[i];
+    p.label = f.label;
+    p.decoupler = f.decoupler;
+    p.rho = f.rho;
+    p.paper = Eigen::Vector2d(f.e_x, f.e_y);
+    Job job;
+    const std::string file =
+        std::string("setpoint_rho") + f.rho_text + "_" + kDecouplers[f.decoupler] + ".yaml";
+    if (!LoadExperiment(o, file, {}, &job.config, error)) return false;
+    if (i == 0) r.setpoint_config = job.config;
+    jobs.push_back(std::move(job));
+  }
+
+  int figure = 5;
+  for (const std::string& ref : o.references) {
+    if (ref != "line" && ref != "circle") {
+      *error = ConfigError{"reproduce", 0, "", "unknown reference '" + ref + "' (line, circle)"};
+      return false;
+    }
+    const int first_figure = ref == "line" ? 5 : 10;
+    figure = first_figure;
+    for (const GaitSpec& g : kGaits) {
+      ErrorSeries s;
+      s.figure = "fig" + std::to_string(figure++);
+      s.reference = ref;
+      s.gait = g.gait;
+      for (int d = 0; d < 2; ++d) {
+        s.config[d] = ref + "_" + g.file_part + "_" + kDecouplers[d] + ".yaml";
+      }
+      r.series.push_back(s);
+    }
+    for (const GaitSpec& g : kGaits) {
+      if (std::string(g.gait) == "fixed") continue;
+      PeriodSweep w;
+      w.figure = "fig" + std::to_string(figure++);
+      w.reference = ref;
+      w.gait = g.gait;
+      w.periods = o.periods;
+      for (int d = 0; d < 2; ++d) {
+        w.config[d] = ref + "_" + g.file_part + "_" + kDecouplers[d] + ".yaml";
+        w.run[d].resize(o.periods.size());
+      }
+      r.sweeps.push_back(w);
+    }
+  }
+  // Jobs point into r's vectors: create them only now that the vectors are final.
+  for (size_t i = 0; i < r.fig4.size(); ++i) jobs[i].summary = &r.fig4[i].run;
+  for (ErrorSeries& s : r.series) {
+    for (int d = 0; d < 2; ++d) {
+      Job job;
+      if (!LoadExperiment(o, s.config[d], {series_interval}, &job.config, error)) return false;
+      if (s.reference == "line" && s.gait == "fixed" && d == 1) r.line_config = job.config;
+      if (s.reference == "circle" && s.gait == "fixed" && d == 1) r.circle_config = job.config;
+      job.summary = &s.run[d];
+      job.t = &s.t[d];
+      job.error = &s.error[d];
+      jobs.push_back(std::move(job));
+    }
+  }
+  for (PeriodSweep& w : r.sweeps) {
+    for (int d = 0; d < 2; ++d) {
+      for (size_t k = 0; k < w.periods.size(); ++k) {
+        Job job;
+        if (!LoadExperiment(o, w.config[d], {"gait.period=" + Full(w.periods[k])}, &job.config,
+                            error)) {
+          return false;
+        }
+        job.summary = &w.run[d][k];
+        jobs.push_back(std::move(job));
+      }
+    }
+  }
+
+  const auto start = std::chrono::steady_clock::now();
+  const int total = static_cast<int>(jobs.size());
+  ParallelFor(
+      total, o.jobs,
+      [&jobs](int i) {
+        Job& job = jobs[i];
+        TrajectorySink sink;
+        if (job.t != nullptr) {
+          sink = [&job](const TrajectorySample& s) {
+            job.t->push_back(s.t);
+            job.error->push_back(s.error.head<2>());
+          };
+        }
+        *job.summary = Simulate(job.config, sink);
+      },
+      on_done ? std::function<void(int)>([&](int done) { on_done(done, total); }) : nullptr);
+  r.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  r.runs = total;
+  r.claims = EvaluateClaims(r);
+  *out = std::move(r);
+  return true;
+}
+
+std::vector<Claim> EvaluateClaims(const Reproduction& r) {
+  std::vector<Claim> claims;
+
+  {  // 1: setpoint steady state.
+    Claim c;
+    c.number = 1;
+    c.text =
+        "The modified decoupler reduces the setpoint steady-state error for every rho != 0, "
+        "and both decouplers give zero error for rho = 0 (section 7.1, Fig. 4).";
+    c.criterion = "planar error norm at t_end, modified < conventional for each rho != 0; below " +
+                  Num(kZeroError) + " m for both at rho = 0";
+    c.holds = !r.fig4.empty();
+    std::ostringstream ev;
+    ev << "| rho | conventional &#124;e&#124; [m] | modified &#124;e&#124; [m] | verdict |\n"
+          "|---|---|---|---|\n";
+    for (const Fig4Point& a : r.fig4) {
+      if (a.decoupler != 0) continue;
+      for (const Fig4Point& b : r.fig4) {
+        if (b.decoupler != 1 || b.rho != a.rho) continue;
+        const double ea = Planar(a.run.final_error), eb = Planar(b.run.final_error);
+        const bool ok_runs = a.run.status == RunStatus::kOk && b.run.status == RunStatus::kOk;
+        const bool ok = ok_runs && (a.rho == 0.0 ? (ea < kZeroError && eb < kZeroError) : eb < ea);
+        c.holds = c.holds && ok;
+        ev << "| " << Num(a.rho) << " | " << StatusOr(a.run, ea) << " | " << StatusOr(b.run, eb)
+           << " | " << (ok ? "holds" : "does not hold") << " |\n";
+      }
+    }
+    c.evidence = ev.str();
+    claims.push_back(c);
+  }
+
+  {  // 2: dynamic error, fixed gait and both cat trots at T = 2 s.
+    Claim c;
+    c.number = 2;
+    c.text =
+        "The modified decoupler reduces the dynamic error for the fixed gait and for both "
+        "cat-trot gaits with T = 2 s, on the line and on the circle (Figs. 5-7, 10-12).";
+    c.criterion = "sup error after settling, modified < conventional, for each gait and reference";
+    c.holds = !r.series.empty();
+    std::ostringstream ev;
+    ev << "| reference | gait | conventional [m] | modified [m] | verdict |\n"
+          "|---|---|---|---|---|\n";
+    for (const ErrorSeries& s : r.series) {
+      const bool ok = s.run[0].status == RunStatus::kOk && s.run[1].status == RunStatus::kOk &&
+                      s.run[1].sup_error < s.run[0].sup_error;
+      c.holds = c.holds && ok;
+      ev << "| " << s.reference << " | " << s.gait << " | "
+         << StatusOr(s.run[0], s.run[0].sup_error) << " | "
+         << StatusOr(s.run[1], s.run[1].sup_error) << " | " << (ok ? "holds" : "does not hold")
+         << " |\n";
+    }
+    c.evidence = ev.str();
+    claims.push_back(c);
+  }
+
+  {  // 3: longer period, larger sup error.
+    Claim c;
+    c.number = 3;
+    c.text = "A longer gait period gives a larger sup error after settling (Figs. 8-9, 13-14).";
+    c.criterion =
+        "sup error strictly increasing from each swept period to the next, on every curve "
+        "(reference x gait x decoupler)";
+    c.holds = !r.sweeps.empty();
+    std::ostringstream ev;
+    ev << "| reference | gait | decoupler | increasing steps | sup error at shortest / longest "
+          "period [m] | decreases at |\n|---|---|---|---|---|---|\n";
+    for (const PeriodSweep& w : r.sweeps) {
+      for (int d = 0; d < 2; ++d) {
+        const std::vector<RunSummary>& runs = w.run[d];
+        int increasing = 0;
+        std::string decreases;
+        for (size_t k = 1; k < runs.size(); ++k) {
+          if (runs[k].sup_error > runs[k - 1].sup_error) {
+            ++increasing;
+          } else {
+            decreases += (decreases.empty() ? "" : ", ") + Num(w.periods[k - 1]) + " -> " +
+                         Num(w.periods[k]) + " s";
+          }
+        }
+        const bool ok = AllOk(runs) && increasing == static_cast<int>(runs.size()) - 1;
+        c.holds = c.holds && ok;
+        ev << "| " << w.reference << " | " << w.gait << " | " << kDecouplers[d] << " | "
+           << increasing << " of " << (runs.empty() ? 0 : runs.size() - 1) << " | "
+           << (runs.empty() ? "-"
+                            : Num(runs.front().sup_error) + " / " + Num(runs.back().sup_error))
+           << " | " << (decreases.empty() ? "-" : decreases) << " |\n";
+      }
+    }
+    c.evidence = ev.str();
+    claims.push_back(c);
+  }
+
+  {  // 4: the modified decoupler helps most at long periods, little at short ones.
+    Claim c;
+    c.number = 4;
+    c.text =
+        "The modified decoupler helps most for long periods, and makes little difference for "
+        "short ones (Figs. 8-9, 13-14).";
+    c.criterion =
+        "reduction d(T) = sup_conventional - sup_modified larger at the longest period than at "
+        "the shortest, and the relative difference d / sup_conventional within " +
+        Num(100 * kLittleDifference) + " % at the shortest period";
+    c.holds = !r.sweeps.empty();
+    std::ostringstream ev;
+    ev << "| reference | gait | d at shortest [m] (relative) | d at longest [m] (relative) | "
+          "d at shortest / largest sup error of the figure | verdict |\n"
+          "|---|---|---|---|---|---|\n";
+    for (const PeriodSweep& w : r.sweeps) {
+      if (w.periods.empty()) continue;
+      const RunSummary &c0 = w.run[0].front(), &m0 = w.run[1].front();
+      const RunSummary &c1 = w.run[0].back(), &m1 = w.run[1].back();
+      const double d0 = c0.sup_error - m0.sup_error, d1 = c1.sup_error - m1.sup_error;
+      const double rel0 = std::abs(d0) / c0.sup_error, rel1 = std::abs(d1) / c1.sup_error;
+      const bool ok = AllOk(w.run[0]) && AllOk(w.run[1]) && d1 > d0 && rel0 < kLittleDifference;
+      c.holds = c.holds && ok;
+      // On the scale of the figure (its largest sup error) a difference can be invisible
+      // while large in relative terms; both are reported, the verdict uses the relative one.
+      double largest = 0.0;
+      for (int d = 0; d < 2; ++d) {
+        for (const RunSummary& s : w.run[d]) largest = std::max(largest, s.sup_error);
+      }
+      ev << "| " << w.reference << " | " << w.gait << " | " << Num(d0) << " (" << Num(100 * rel0, 3)
+         << " %) | " << Num(d1) << " (" << Num(100 * rel1, 3) << " %) | "
+         << Num(100 * std::abs(d0) / largest, 2) << " % | " << (ok ? "holds" : "does not hold")
+         << " |\n";
+    }
+    c.evidence = ev.str();
+    claims.push_back(c);
+  }
+
+  {  // 5: continuous better than instant.
+    Claim c;
+    c.number = 5;
+    c.text =
+        "The continuous switch gives a smaller sup error than the instant switch at equal "
+        "period and decoupler (sections 7.2-7.3).";
+    c.criterion =
+        "sup error continuous < instant at every swept period, per reference and "
+        "decoupler";
+    c.holds = false;
+    std::ostringstream ev;
+    ev << "| reference | decoupler | periods where continuous < instant | exceptions |\n"
+          "|---|---|---|---|\n";
+    bool any = false, all = true;
+    for (const PeriodSweep& inst : r.sweeps) {
+      if (inst.gait != "cat_trot_instant") continue;
+      for (const PeriodSweep& cont : r.sweeps) {
+        if (cont.gait != "cat_trot_continuous" || cont.reference != inst.reference) continue;
+        for (int d = 0; d < 2; ++d) {
+          int better = 0;
+          std::string exceptions;
+          for (size_t k = 0; k < inst.periods.size(); ++k) {
+            const RunSummary &a = inst.run[d][k], &b = cont.run[d][k];
+            if (a.status == RunStatus::kOk && b.status == RunStatus::kOk &&
+                b.sup_error < a.sup_error) {
+              ++better;
+            } else {
+              exceptions += (exceptions.empty() ? "" : ", ") + std::string("T = ") +
+                            Num(inst.periods[k]) + " s (" + StatusOr(b, b.sup_error) + " vs " +
+                            StatusOr(a, a.sup_error) + ")";
+            }
+          }
+          any = true;
+          all = all && better == static_cast<int>(inst.periods.size());
+          ev << "| " << inst.reference << " | " << kDecouplers[d] << " | " << better << " of "
+             << inst.periods.size() << " | " << (exceptions.empty() ? "-" : exceptions) << " |\n";
+        }
+      }
+    }
+    c.holds = any && all;
+    c.evidence = ev.str();
+    claims.push_back(c);
+  }
+
+  {  // 6: nothing diverges.
+    Claim c;
+    c.number = 6;
+    c.text = "All references are tracked: no run diverges (section 8).";
+    c.criterion = "every run of this reproduction ends with status ok";
+    std::vector<std::string> failed;
+    int runs = 0;
+    auto note = [&](const std::string& what, const RunSummary& s) {
+      ++runs;
+      if (s.status != RunStatus::kOk) {
+        failed.push_back(what + ": " + RunStatusName(s.status) + " at t = " + Num(s.t_end) +
+                         " s (" + s.cause + ")");
+      }
+    };
+    for (const Fig4Point& p : r.fig4) note("Fig. 4 " + p.label, p.run);
+    for (const ErrorSeries& s : r.series) {
+      for (int d = 0; d < 2; ++d) note(s.config[d], s.run[d]);
+    }
+    for (const PeriodSweep& w : r.sweeps) {
+      for (int d = 0; d < 2; ++d) {
+        for (size_t k = 0; k < w.periods.size(); ++k) {
+          note(w.config[d] + " with T = " + Num(w.periods[k]) + " s", w.run[d][k]);
+        }
+      }
+    }
+    c.holds = failed.empty() && runs > 0;
+    std::ostringstream ev;
+    ev << runs - static_cast<int>(failed.size()) << " of " << runs << " runs ok";
+    for (const std::string& f : failed) ev << "; " << f;
+    ev << "\n";
+    c.evidence = ev.str();
+    claims.push_back(c);
+  }
+  return claims;
+}
+
+namespace {
+
+// The settings table of REPORT.md: what made the figures.
+std::string SettingsTable(const Reproduction& r) {
+  std::ostringstream s;
+  const Config& c = r.line_config.sim.duration > 0 ? r.line_config : r.setpoint_config;
+  const auto vec = [](const auto& v) {
+    std::string out = "(";
+    for (int i = 0; i < v.size(); ++i) out += (i ? ", " : "") + Num(v[i]);
+    return out + ")";
+  };
+  const ControllerConfig& k = c.controller;
+  s << "| setting | value |\n|---|---|\n"
+    << "| attitude gains k1, k2, k3 (K_P1, K_P2, K_P3 diagonals, roll/pitch/yaw) | "
+    << vec(k.attitude.k1) << ", " << vec(k.attitude.k2) << ", " << vec(k.attitude.k3) << " |\n"
+    << "| altitude gains (K_PZ1, K_PZ2, K_PZ3) | (" << Num(k.altitude.k1) << ", "
+    << Num(k.altitude.k2) << ", " << Num(k.altitude.k3) << ") |\n"
+    << "| position gains (K_X1, K_Y1), (K_X2, K_Y2) | " << vec(k.position.k1) << ", "
+    << vec(k.position.k2) << " |\n"
+    << "| duration: setpoint, line, circle | " << Num(r.setpoint_config.sim.duration) << " s, "
+    << Num(r.line_config.sim.duration) << " s, " << Num(r.circle_config.sim.duration) << " s |\n"
+    << "| settle window (sup error, ise, iae) | t >= " << Num(c.sim.settle_time) << " s |\n"
+    << "| initial position: setpoint and line, circle | " << vec(r.line_config.initial.position)
+    << ", " << vec(r.circle_config.initial.position)
+    << " m (at rest, level, |varpi| = " << Num(std::abs(c.initial.rotor_speed[0])) << " rad/s) |\n"
+    << "| integrator | " << c.sim.integrator << ", step " << Num(c.sim.step)
+    << " s, steps end at every gait switch |\n"
+    << "| cat-trot amplitude | " << Num(c.gait.amplitude) << " rad |\n"
+    << "| periods of Figs. 8-9, 13-14 | ";
+  for (size_t i = 0; i < r.options.periods.size(); ++i) {
+    s << (i ? ", " : "") << Num(r.options.periods[i]);
+  }
+  s << " s |\n| circle acceleration feed-forward | "
+    << (r.circle_config.reference.acceleration_feedforward ? "on" : "off (section 6.3)") << " |\n";
+  if (!r.options.overrides.empty()) {
+    s << "| overrides applied to every experiment | ";
+    for (size_t i = 0; i < r.options.overrides.size(); ++i) {
+      s << (i ? ", " : "") << "`" << r.options.overrides[i] << "`";
+    }
+    s << " |\n";
+  }
+  return s.str();
+}
+
+std::string Fig4Csv(const Reproduction& r) {
+  std::ostringstream s;
+  s << "label,decoupler,rho[rad],paper_e_X[m],paper_e_Y[m],e_X[m],e_Y[m],diff_X[m],diff_Y[m],"
+       "status\n";
+  for (const Fig4Point& p : r.fig4) {
+    const Eigen::Vector3d& e = p.run.final_error;
+    s << p.label << "," << kDecouplers[p.decoupler] << "," << Full(p.rho) << "," << Full(p.paper[0])
+      << "," << Full(p.paper[1]) << "," << Full(e[0]) << "," << Full(e[1]) << ","
+      << Full(e[0] - p.paper[0]) << "," << Full(e[1] - p.paper[1]) << ","
+      << RunStatusName(p.run.status) << "\n";
+  }
+  return s.str();
+}
+
+std::string SeriesCsv(const ErrorSeries& s) {
+  std::ostringstream out;
+  out << "t[s],e_X_conventional[m],e_Y_conventional[m],e_X_modified[m],e_Y_modified[m]\n";
+  const size_t n = std::max(s.t[0].size(), s.t[1].size());
+  for (size_t i = 0; i < n; ++i) {
+    const std::vector<double>& t = s.t[0].size() > i ? s.t[0] : s.t[1];
+    out << Full(t[i]);
+    for (int d = 0; d < 2; ++d) {
+      if (i < s.error[d].size()) {
+        out << "," << Full(s.error[d][i][0]) << "," << Full(s.error[d][i][1]);
+      } else {
+        out << ",,";  // that run stopped earlier
+      }
+    }
+    out << "\n";
+  }
+  return out.str();
+}
+
+std::string SweepCsvText(const PeriodSweep& w) {
+  std::ostringstream out;
+  out << "period[s],sup_error_conventional[m],status_conventional,sup_error_modified[m],"
+         "status_modified\n";
+  for (size_t k = 0; k < w.periods.size(); ++k) {
+    out << Full(w.periods[k]);
+    for (int d = 0; d < 2; ++d) {
+      out << "," << Full(w.run[d][k].sup_error) << "," << RunStatusName(w.run[d][k].status);
+    }
+    out << "\n";
+  }
+  return out.str();
+}
+
+std::string GaitTitle(const std::string& gait) {
+  if (gait == "fixed") return "fixed gait rho = 0.65";
+  if (gait == "cat_trot_instant") return "cat trot, instant switch";
+  return "cat trot, continuous switch";
+}
+
+// The gnuplot commands of each figure; data from the figure's CSV.
+std::string Fig4Plot(const std::string& csv) {
+  const std::string d = GnuplotQuote(csv);
+  return "set datafile separator ','\nset grid\nset key outside right\n"
+         "set title 'Fig. 4: steady-state errors at the setpoint (A conventional, B modified)'\n"
+         "set xlabel 'e_X [m]'\nset ylabel 'e_Y [m]'\n"
+         "plot " +
+         d +
+         " skip 1 using (strcol(2) eq 'conventional' ? $4 : 1/0):5 with points pt 6 ps 2 "
+         "lc 1 title 'paper, conventional (A)', \\\n"
+         "     " +
+         d +
+         " skip 1 using (strcol(2) eq 'modified' ? $4 : 1/0):5 with points pt 6 ps 2 lc 2 "
+         "title 'paper, modified (B)', \\\n"
+         "     " +
+         d +
+         " skip 1 using (strcol(2) eq 'conventional' ? $6 : 1/0):7 with points pt 7 lc 1 "
+         "title 'tiltopt, conventional', \\\n"
+         "     " +
+         d +
+         " skip 1 using (strcol(2) eq 'modified' ? $6 : 1/0):7 with points pt 7 lc 2 "
+         "title 'tiltopt, modified', \\\n"
+         "     " +
+         d + " skip 1 using 6:7:1 with labels offset 1.5,0.8 notitle\n";
+}
+
+std::string SeriesPlot(const ErrorSeries& s, const std::string& csv) {
+  const std::string d = GnuplotQuote(csv);
+  const std::string title = s.figure.substr(3) + ": errors over time, " + s.reference + ", " +
+                            GaitTitle(s.gait) + (s.gait == "fixed" ? "" : ", T = 2 s");
+  return "set datafile separator ','\nset grid\nset key outside right\n"
+         "set title " +
+         GnuplotQuote("Fig. " + title) +
+         "\n"
+         "set xlabel 't [s]'\nset ylabel 'error [m]'\n"
+         "plot " +
+         d +
+         " skip 1 using 1:2 with lines lc rgb '#d4a017' title 'e_X conventional', \\\n"
+         "     " +
+         d +
+         " skip 1 using 1:3 with lines lc rgb '#7b2d8e' title 'e_Y conventional', \\\n"
+         "     " +
+         d +
+         " skip 1 using 1:4 with lines lc rgb '#1f5fbf' title 'e_X modified', \\\n"
+         "     " +
+         d + " skip 1 using 1:5 with lines lc rgb '#c0392b' title 'e_Y modified'\n";
+}
+
+std::string SweepPlot(const PeriodSweep& w, const std::string& csv) {
+  const std::string d = GnuplotQuote(csv);
+  const std::string title = "Fig. " + w.figure.substr(3) + ": sup error after settling, " +
+                            w.reference + ", " + GaitTitle(w.gait);
+  return "set datafile separator ','\nset grid\nset key top left\n"
+         "set title " +
+         GnuplotQuote(title) +
+         "\n"
+         "set xlabel 'gait period T [s]'\nset ylabel 'sup error [m]'\n"
+         "plot " +
+         d +
+         " skip 1 using 1:(strcol(3) eq 'ok' ? $2 : 1/0) with linespoints lc rgb "
+         "'#c0392b' pt 7 title 'conventional', \\\n"
+         "     " +
+         d +
+         " skip 1 using 1:(strcol(5) eq 'ok' ? $4 : 1/0) with linespoints lc rgb "
+         "'#1f5fbf' pt 7 title 'modified'\n";
+}
+
+std::string Report(const Reproduction& r, const std::vector<std::string>& pngs) {
+  auto has_png = [&](const std::string& name) {
+    return std::find(pngs.begin(), pngs.end(), name) != pngs.end();
+  };
+  std::ostringstream s;
+  s << "# Reproduction of the paper's experiments\n\n"
+    << "Shen, Ma, Tsuchiya, \"Feedback Linearization Based Tracking Control of A Tilt-rotor "
+       "with Cat-trot Gait Plan\", sections 6-7, regenerated by `tiltopt reproduce` (tiltopt "
+    << TiltoptVersion() << ") from `" << r.options.configs_dir << "/`: " << r.runs
+    << " simulations in " << Num(r.wall_time_s, 3) << " s.\n\n"
+    << "## Settings\n\nThe paper does not print its durations, settle window, swept periods, "
+       "initial position or integrator, and its printed attitude gains are unstable "
+       "(see README); these are the settings that made every figure below.\n\n"
+    << SettingsTable(r) << "\n";
+
+  s << "## Claims\n\n| # | claim | tested | verdict |\n|---|---|---|---|\n";
+  for (const Claim& c : r.claims) {
+    s << "| " << c.number << " | " << c.text << " | " << c.criterion << " | **"
+      << (c.holds ? "holds" : "does not hold") << "** |\n";
+  }
+  s << "\nA claim that does not hold is reported with its numbers; the settings were not "
+       "tuned to make it pass.\n\n";
+  for (const Claim& c : r.claims) {
+    s << "### Claim " << c.number << ": " << (c.holds ? "holds" : "does not hold") << "\n\n"
+      << c.text << "\n\n"
+      << c.evidence << "\n";
+  }
+
+  s << "## Fig. 4: setpoint steady-state errors\n\n"
+    << "Final (e_X, e_Y) after " << Num(r.setpoint_config.sim.duration)
+    << " s against the printed pairs (A = conventional, B = modified; the paper's text swaps "
+       "the labels, its numbers settle them).\n\n"
+    << "| point | decoupler | rho | paper [m] | tiltopt [m] | difference [m] |\n"
+       "|---|---|---|---|---|---|\n";
+  for (const Fig4Point& p : r.fig4) {
+    const Eigen::Vector3d& e = p.run.final_error;
+    s << "| " << p.label << " | " << kDecouplers[p.decoupler] << " | " << Num(p.rho) << " | ("
+      << Num(p.paper[0], 3) << ", " << Num(p.paper[1], 3) << ") | (" << Num(e[0]) << ", "
+      << Num(e[1]) << ") | (" << Num(e[0] - p.paper[0], 2) << ", " << Num(e[1] - p.paper[1], 2)
+      << ") |\n";
+  }
+  if (has_png("fig4.png")) s << "\n![Fig. 4](fig4.png)\n";
+  s << "\nData: `fig4.csv`.\n\n";
+
+  s << "## Errors over time (Figs. 5-7, 10-12)\n\n"
+    << "| figure | reference | gait | sup error conventional [m] | sup error modified [m] |\n"
+       "|---|---|---|---|---|\n";
+  for (const ErrorSeries& e : r.series) {
+    s << "| " << e.figure.substr(3) << " | " << e.reference << " | " << GaitTitle(e.gait) << " | "
+      << StatusOr(e.run[0], e.run[0].sup_error) << " | " << StatusOr(e.run[1], e.run[1].sup_error)
+      << " |\n";
+  }
+  s << "\n";
+  for (const ErrorSeries& e : r.series) {
+    if (has_png(e.figure + ".png")) {
+      s << "![Fig. " << e.figure.substr(3) << "](" << e.figure << ".png)\n";
+    }
+  }
+  s << "\nData: `fig5.csv` ... `fig12.csv` (e_X, e_Y of both decouplers every "
+    << Num(r.options.series_interval) << " s).\n\n";
+
+  s << "## Sup error against the gait period (Figs. 8-9, 13-14)\n\n";
+  for (const PeriodSweep& w : r.sweeps) {
+    s << "### Fig. " << w.figure.substr(3) << ": " << w.reference << ", " << GaitTitle(w.gait)
+      << "\n\n| T [s] | conventional [m] | modified [m] |\n|---|---|---|\n";
+    for (size_t k = 0; k < w.periods.size(); ++k) {
+      s << "| " << Num(w.periods[k]) << " | " << StatusOr(w.run[0][k], w.run[0][k].sup_error)
+        << " | " << StatusOr(w.run[1][k], w.run[1][k].sup_error) << " |\n";
+    }
+    if (has_png(w.figure + ".png")) {
+      s << "\n![Fig. " << w.figure.substr(3) << "](" << w.figure << ".png)\n";
+    }
+    s << "\n";
+  }
+  return s.str();
+}
+
+}  // namespace
+
+bool WriteReproduction(const Reproduction& r, const std::string& dir, std::string* error,
+                       std::vector<std::string>* warnings) {
+  std::vector<std::string> pngs;
+  auto write = [&](const std::string& name, const std::string& text) {
+    return WriteFileAtomic((fs::path(dir) / name).string(), text, error);
+  };
+  auto plot = [&](const std::string& name, const std::string& body) {
+    std::string note;
+    switch (RenderGnuplot((fs::path(dir) / name).string(), body, 900, 600, &note)) {
+      case PlotStatus::kWritten:
+        pngs.push_back(name);
+        break;
+      case PlotStatus::kSkipped:
+        break;
+      case PlotStatus::kFailed:
+        warnings->push_back(note);
+        break;
+    }
+  };
+  const auto csv_path = [&](const std::string& name) { return (fs::path(dir) / name).string(); };
+
+  if (!r.fig4.empty()) {
+    if (!write("fig4.csv", Fig4Csv(r))) return false;
+    plot("fig4.png", Fig4Plot(csv_path("fig4.csv")));
+  }
+  for (const ErrorSeries& s : r.series) {
+    if (!write(s.figure + ".csv", SeriesCsv(s))) return false;
+    plot(s.figure + ".png", SeriesPlot(s, csv_path(s.figure + ".csv")));
+  }
+  for (const PeriodSweep& w : r.sweeps) {
+    if (!write(w.figure + ".csv", SweepCsvText(w))) return false;
+    plot(w.figure + ".png", SweepPlot(w, csv_path(w.figure + ".csv")));
+  }
+  return write("REPORT.md", Report(r, pngs));
+}
+
+}  // namespace tiltopt::io

@@ -1,0 +1,115 @@
+// `reproduce` regression: the paper's claims 1, 3 and 5 on the line reference with the
+// default gains and the settings of configs/paper/ (README), and Fig. 4 as in the core test.
+#include "tiltopt/io/reproduce.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+namespace tiltopt {
+namespace {
+
+io::Reproduction LineReproduction() {
+  io::ReproduceOptions o;
+  o.configs_dir = std::string(TILTOPT_SOURCE_DIR) + "/configs/paper";
+  o.references = {"line"};
+  io::Reproduction r;
+  io::ConfigError error;
+  EXPECT_TRUE(io::Reproduce(o, &r, &error)) << error.ToString();
+  return r;
+}
+
+const io::Reproduction& Line() {
+  static const io::Reproduction r = LineReproduction();
+  return r;
+}
+
+const io::Claim& ClaimNumber(const io::Reproduction& r, int n) {
+  for (const io::Claim& c : r.claims) {
+    if (c.number == n) return c;
+  }
+  static const io::Claim none;
+  ADD_FAILURE() << "no claim " << n;
+  return none;
+}
+
+TEST(Reproduce, RunsEveryLineExperiment) {
+  const io::Reproduction& r = Line();
+  // 10 setpoint runs, 3 gaits x 2 decouplers over time, 2 gaits x 2 decouplers x 12 periods.
+  EXPECT_EQ(r.runs, 10 + 6 + 48);
+  ASSERT_EQ(r.sweeps.size(), 2u);
+  EXPECT_EQ(r.sweeps[0].figure, "fig8");
+  EXPECT_EQ(r.sweeps[1].figure, "fig9");
+  ASSERT_EQ(r.series.size(), 3u);
+  EXPECT_EQ(r.series[0].figure, "fig5");
+  EXPECT_TRUE(ClaimNumber(r, 6).holds) << ClaimNumber(r, 6).evidence;  // nothing diverged
+}
+
+// Fig. 4 to the printed two decimals (half a unit of the last digit), as tests/core.
+TEST(Reproduce, Fig4MatchesThePrintedValues) {
+  const io::Reproduction& r = Line();
+  ASSERT_EQ(r.fig4.size(), 10u);
+  for (const io::Fig4Point& p : r.fig4) {
+    EXPECT_NEAR(p.run.final_error[0], p.paper[0], 0.005) << p.label;
+    EXPECT_NEAR(p.run.final_error[1], p.paper[1], 0.005) << p.label;
+  }
+}
+
+TEST(Reproduce, Claim1ModifiedDecouplerReducesSetpointErrorZeroAtRhoZero) {
+  const io::Claim& c = ClaimNumber(Line(), 1);
+  EXPECT_TRUE(c.holds) << c.evidence;
+  // Independently of the claim's own bookkeeping: pair the points here.
+  const io::Reproduction& r = Line();
+  for (int i = 0; i < 5; ++i) {
+    const io::Fig4Point &a = r.fig4[i], &b = r.fig4[i + 5];
+    ASSERT_EQ(a.rho, b.rho);
+    const double ea = a.run.final_error.head<2>().norm(), eb = b.run.final_error.head<2>().norm();
+    if (a.rho == 0.0) {
+      EXPECT_LT(ea, 1e-6);
+      EXPECT_LT(eb, 1e-6);
+    } else {
+      EXPECT_LT(eb, ea) << "rho " << a.rho;
+    }
+  }
+}
+
+TEST(Reproduce, Claim5ContinuousSwitchBeatsInstantAtEveryPeriod) {
+  const io::Reproduction& r = Line();
+  EXPECT_TRUE(ClaimNumber(r, 5).holds) << ClaimNumber(r, 5).evidence;
+  const io::PeriodSweep &inst = r.sweeps[0], &cont = r.sweeps[1];
+  ASSERT_EQ(inst.gait, "cat_trot_instant");
+  ASSERT_EQ(cont.gait, "cat_trot_continuous");
+  for (int d = 0; d < 2; ++d) {
+    for (size_t k = 0; k < inst.periods.size(); ++k) {
+      EXPECT_LT(cont.run[d][k].sup_error, inst.run[d][k].sup_error)
+          << io::kDecouplers[d] << " T = " << inst.periods[k];
+    }
+  }
+}
+
+// Claim 3 holds on three of the four line curves over 0.5-6 s. The fourth, the continuous
+// switch with the modified decoupler, rises up to T = 5.5 s and then saturates: its sup
+// error at 6 s is within 3 % of the value at 5.5 s, slightly below it. REPORT.md states
+// this; the claim as a whole is therefore reported as not holding.
+TEST(Reproduce, Claim3LongerPeriodLargerErrorUpToTheSaturationOfOneCurve) {
+  const io::Reproduction& r = Line();
+  for (const io::PeriodSweep& w : r.sweeps) {
+    for (int d = 0; d < 2; ++d) {
+      const bool saturating = w.gait == "cat_trot_continuous" && d == 1;
+      const size_t n = w.periods.size();
+      for (size_t k = 1; k < n; ++k) {
+        if (saturating && k == n - 1) {
+          EXPECT_NEAR(w.run[d][k].sup_error / w.run[d][k - 1].sup_error, 1.0, 0.03);
+          continue;
+        }
+        EXPECT_GT(w.run[d][k].sup_error, w.run[d][k - 1].sup_error)
+            << w.gait << " " << io::kDecouplers[d] << " T = " << w.periods[k];
+      }
+    }
+  }
+  EXPECT_FALSE(ClaimNumber(r, 3).holds);
+}
+
+}  // namespace
+}  // namespace tiltopt
