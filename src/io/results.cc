@@ -161,7 +161,19 @@ std::string SummaryToJson(const RunSummary& s) {
   j["rhs_evaluations"] = s.rhs_evaluations;
   j["steps"] = s.steps;
   j["rejected_steps"] = s.rejected_steps;
-  j["units"] = {
+  Json units = Json::object();
+  for (const char* key : {"t_end", "final_error", "sup_error", "ise", "iae", "effort",
+                          "min_decoupling_margin", "max_rotor_speed", "max_attitude", "wall_time_s",
+                          "rhs_evaluations", "steps", "rejected_steps"}) {
+    units[key] = MetricUnit(key);
+  }
+  j["units"] = units;
+  j["tiltopt_version"] = TiltoptVersion();
+  return j.dump(2) + "\n";
+}
+
+std::string MetricUnit(const std::string& metric) {
+  static const std::pair<const char*, const char*> kUnits[] = {
       {"t_end", "s"},
       {"final_error", "m"},
       {"sup_error", "m"},
@@ -176,8 +188,12 @@ std::string SummaryToJson(const RunSummary& s) {
       {"steps", "count"},
       {"rejected_steps", "count"},
   };
-  j["tiltopt_version"] = TiltoptVersion();
-  return j.dump(2) + "\n";
+  // final_error_x etc. are columns of final_error.
+  const std::string base = metric.rfind("final_error", 0) == 0 ? "final_error" : metric;
+  for (const auto& [name, unit] : kUnits) {
+    if (base == name) return unit;
+  }
+  return "";
 }
 
 bool WriteSummary(const std::string& dir, const RunSummary& summary, std::string* error) {

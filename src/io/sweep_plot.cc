@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "tiltopt/io/gnuplot.h"
+#include "tiltopt/io/results.h"
 #include "tiltopt/io/sweep.h"
 
 namespace tiltopt::io {
@@ -101,7 +102,9 @@ PlotStatus WriteSweepPlot(const std::string& dir, const std::vector<SweepParamet
   gp << "set title " << GnuplotQuote(title) << "\n"
      << "set grid\n"
      << "set xlabel " << GnuplotQuote(first.key) << "\n"
-     << "set ylabel " << GnuplotQuote(column) << "\n"
+     << "set ylabel "
+     << GnuplotQuote(MetricUnit(column).empty() ? column : column + " [" + MetricUnit(column) + "]")
+     << "\n"
      << "set key below\n";
   if (!numeric) {
     gp << "set xrange [-0.5:" << Number(static_cast<double>(nx) - 0.5) << "]\n"

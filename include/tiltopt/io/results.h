@@ -52,6 +52,10 @@ std::string TempPathFor(const std::string& final_path);
 // to `path`. On failure removes the temporary, leaves `path` as it was and fills *error.
 bool WriteFileAtomic(const std::string& path, const std::string& contents, std::string* error);
 
+// The unit of a summary.json metric or sweep column ("sup_error" -> "m", "final_error_x" ->
+// "m"); empty when unknown.
+std::string MetricUnit(const std::string& metric);
+
 // summary.json text (2-space indent, non-finite numbers as null, with a `units` object).
 std::string SummaryToJson(const RunSummary& summary);
 bool WriteSummary(const std::string& dir, const RunSummary& summary, std::string* error);
