@@ -8,6 +8,7 @@ cd "$(dirname "$0")/.."
 PACKAGES=(
   build-essential cmake pkg-config
   libeigen3-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev
+  libnlopt-cxx-dev coinor-libipopt-dev libceres-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox
 )

@@ -1,0 +1,138 @@
+// The gait and gain design problem of the tilt-rotor as an opt::Problem: free parameters are
+// config dot paths, the objective a weighted sum of summary metrics over scenarios, the
+// constraints the paper's invertibility condition (20), Routh-Hurwitz (35)-(40) and the run's
+// own health. Gradients of everything that needs a simulation come from forward-mode
+// automatic differentiation (ceres::Jet through the templated closed loop), the rest from
+// central differences of closed forms.
+#pragma once
+
+#include <Eigen/Core>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "tiltopt/core/config.h"
+#include "tiltopt/core/simulate.h"
+#include "tiltopt/opt/problem.h"
+
+namespace tiltopt::opt {
+
+// One free parameter. Its value is written to every path (so roll and pitch gains can be
+// tied: {"controller.attitude.k1[0]", "controller.attitude.k1[1]"}).
+struct ParameterSpec {
+  std::string name;                // label in history.csv; defaults to paths[0]
+  std::vector<std::string> paths;  // config dot paths; a whole 3-vector path sets all entries
+  double lower = 0.0, upper = 0.0, initial = 0.0;  // in the parameter's own units
+  bool log_scale = false;  // the solver works on ln(value); needs lower > 0
+};
+
+// One flight the objective averages over: the base config with these overrides applied.
+struct ScenarioSpec {
+  std::string name;
+  Config config;        // resolved (base config + the scenario's overrides)
+  double weight = 1.0;  // of this scenario's terms in the objective
+};
+
+// A metric of RunSummary: sup_error, ise, iae, effort, final_error (3-D norm at t_end).
+struct ObjectiveTerm {
+  std::string metric;
+  double weight = 1.0;
+};
+
+// Upper bound on a metric in one scenario (empty: every scenario).
+struct MetricBound {
+  std::string metric;
+  std::string scenario;
+  double upper = kInfinity;
+};
+
+struct ConstraintSpec {
+  // (20): normalized determinant (4 at alpha = 0) over the tilt range the gait visits stays
+  // above this margin, with no sign change.
+  bool invertibility = true;
+  double invertibility_margin = 0.1;
+  // (35)-(40) on every axis: k1, k2, k3 > margin and k1 k2 - k3 > margin (absolute, in the
+  // gains' units).
+  bool routh = true;
+  double routh_margin = 1e-3;
+  // The run ends ok with the decoupling margin along the trajectory above this bound.
+  bool run_ok = true;
+  double min_decoupling_margin = 0.05;
+  std::optional<double> max_rotor_speed;  // rad/s, largest |varpi_i| along the run
+  // rad/s: the continuous gait tilts at 4 A / T; the instant gait's tilt rate is unbounded in
+  // the model, so the constraint fails for it whenever set.
+  std::optional<double> max_tilt_rate;
+  std::vector<MetricBound> metric_bounds;
+};
+
+// How gradients are computed: "ad" (ceres::Jet through the simulation, with central
+// differences only where AD cannot see a dependence: the period of an instant-switch gait,
+// whose switch instants move), or "finite_difference" (central differences throughout).
+struct ProblemSpec {
+  std::vector<ScenarioSpec> scenarios;
+  std::vector<ParameterSpec> parameters;
+  std::vector<ObjectiveTerm> objective;
+  ConstraintSpec constraints;
+  std::string gradient = "ad";
+  double finite_difference_step = 1e-6;  // relative to max(1, |x|)
+  // A scenario that does not end ok contributes this penalty, scaled by how early it
+  // stopped: penalty * (2 - t_end / duration), to each of its objective terms.
+  double failure_penalty = 1e3;
+};
+
+// Names of the metrics an objective term or bound may use.
+std::vector<std::string> ProblemMetricNames();
+
+// Checks a spec (paths known and differentiable, bounds ordered, initial inside, log scale
+// positive, metrics known, at least one scenario and one parameter). Empty when valid; each
+// message names the offending item.
+std::vector<std::string> ValidateProblemSpec(const ProblemSpec& spec);
+
+// Writes `value` to a config at a parameter path ("gait.period", "controller.attitude.k1"
+// for all three entries, "controller.attitude.k1[0]"). False if the path is not a numeric
+// parameter.
+bool SetConfigParameter(Config* config, const std::string& path, double value);
+
+class TiltrotorProblem : public Problem {
+ public:
+  explicit TiltrotorProblem(ProblemSpec spec);  // spec must be valid
+
+  int num_variables() const override;
+  int num_constraints() const override;
+  std::vector<std::string> variable_names() const override;
+  std::vector<std::string> constraint_names() const override;
+  Eigen::VectorXd lower_bounds() const override;
+  Eigen::VectorXd upper_bounds() const override;
+  Eigen::VectorXd constraint_lower_bounds() const override;
+  Eigen::VectorXd constraint_upper_bounds() const override;
+  Eigen::VectorXd initial_point() const override;
+  bool has_gradients() const override { return true; }
+  Evaluation Evaluate(const Eigen::VectorXd& x, bool gradients) const override;
+
+  // Least squares for Ceres: residuals are the planar tracking errors (e_X, e_Y) sampled
+  // every `residual_interval` seconds over t >= settle_time in each scenario, scaled by
+  // sqrt(weight * interval) so that 1/2 |r|^2 approximates 1/2 sum weight * ise.
+  int num_residuals() const override;
+  bool EvaluateResiduals(const Eigen::VectorXd& x, Eigen::VectorXd* r,
+                         Eigen::MatrixXd* jacobian) const override;
+  double residual_interval() const { return 0.05; }
+
+  // Parameter values (own units) of a solver point x (undoing log scaling), and back.
+  Eigen::VectorXd ParameterValues(const Eigen::VectorXd& x) const;
+  Eigen::VectorXd SolverPoint(const Eigen::VectorXd& values) const;
+  // The scenario configs with the parameters of x written in.
+  std::vector<Config> ConfigsAt(const Eigen::VectorXd& x) const;
+  // The summaries of every scenario at x (for reports).
+  std::vector<RunSummary> SimulateAt(const Eigen::VectorXd& x) const;
+  // Gradients by central differences of Evaluate() (for gradient-check).
+  Evaluation EvaluateFiniteDifference(const Eigen::VectorXd& x) const;
+
+  const ProblemSpec& spec() const { return spec_; }
+
+ private:
+  ProblemSpec spec_;
+  std::vector<std::string> constraint_names_;
+};
+
+}  // namespace tiltopt::opt
