@@ -39,16 +39,18 @@ target_link_libraries(tiltopt_io PUBLIC tiltopt_core
                       PRIVATE ${TILTOPT_YAML} nlohmann_json::nlohmann_json tiltopt_warnings)
 target_compile_definitions(tiltopt_io PRIVATE TILTOPT_VERSION="${PROJECT_VERSION}")
 
-# ---- opt: solver-independent problems (Eigen only)
-file(GLOB TILTOPT_OPT_SRC CONFIGURE_DEPENDS src/opt/*.cc)
-add_library(tiltopt_opt STATIC ${TILTOPT_OPT_SRC})
-target_link_libraries(tiltopt_opt PUBLIC tiltopt_core PRIVATE tiltopt_warnings)
-
-# ---- solver back-ends, each its own target, the solver library linked PRIVATE
 find_package(NLopt 2.7 REQUIRED CONFIG HINTS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/nlopt_cxx)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt>=3.11)
 find_package(Ceres 2.1 REQUIRED)
+
+# ---- opt: solver-independent problems. Public headers are Eigen only; the tilt-rotor
+# problem pushes ceres::Jet through the simulation inside src/opt (Ceres linked PRIVATE).
+file(GLOB TILTOPT_OPT_SRC CONFIGURE_DEPENDS src/opt/*.cc)
+add_library(tiltopt_opt STATIC ${TILTOPT_OPT_SRC})
+target_link_libraries(tiltopt_opt PUBLIC tiltopt_core PRIVATE Ceres::ceres tiltopt_warnings)
+
+# ---- solver back-ends, each its own target, the solver library linked PRIVATE
 foreach(backend nlopt ipopt ceres)
   file(GLOB backend_src CONFIGURE_DEPENDS src/solvers/${backend}_*.cc)
   if(backend_src)
