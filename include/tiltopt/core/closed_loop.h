@@ -94,6 +94,7 @@ struct ClosedLoopWorkspace {
   // Over all evaluations since the last reset:
   long evaluations = 0;
   double min_margin = std::numeric_limits<double>::infinity();
+  T min_margin_value = T(std::numeric_limits<double>::infinity());  // the same, as a T
 };
 
 template <class T>
@@ -182,7 +183,11 @@ class ClosedLoop {
     ws->control = ComputeControl(vehicle_, control_, tilt, p, ws->reference);
     ws->decoupling_margin = abs(ws->control.determinant) / nominal_determinant_;
     ++ws->evaluations;
-    ws->min_margin = std::min(ws->min_margin, Value(ws->decoupling_margin));
+    if (Value(ws->decoupling_margin) < ws->min_margin) {
+      // Selecting the smallest evaluation keeps its derivative (the min of smooth values).
+      ws->min_margin = Value(ws->decoupling_margin);
+      ws->min_margin_value = ws->decoupling_margin;
+    }
 
     xdot->template segment<3>(StateIndex::kPosition) = p.velocity;
     xdot->template segment<3>(StateIndex::kVelocity) = p.acceleration;

@@ -47,6 +47,9 @@ struct RunResult {
   T ise = T(0), iae = T(0), effort = T(0);
   double min_decoupling_margin = std::numeric_limits<double>::infinity();
   double max_rotor_speed = 0.0;
+  // The two above as T, for gradients of constraints on them.
+  T min_decoupling_margin_value = T(std::numeric_limits<double>::infinity());
+  T max_rotor_speed_value = T(0);
   double max_attitude = 0.0;
   long rhs_evaluations = 0;
   long steps = 0;
@@ -93,7 +96,11 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
     for (int i = 0; i < 4; ++i) {
       // Eq. (16) needs varpi_1,3 < 0 and varpi_2,4 > 0 throughout.
       const double signed_speed = (i % 2 == 0 ? -1.0 : 1.0) * Value(speed[i]);
-      r.max_rotor_speed = std::max(r.max_rotor_speed, std::abs(Value(speed[i])));
+      if (std::abs(Value(speed[i])) > r.max_rotor_speed) {
+        using std::abs;
+        r.max_rotor_speed = std::abs(Value(speed[i]));
+        r.max_rotor_speed_value = abs(speed[i]);
+      }
       if (signed_speed <= 0.0) {
         r.status = RunStatus::kDiverged;
         r.cause = "rotor " + std::to_string(i + 1) + " speed crossed zero";
@@ -189,6 +196,7 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
     }
   }
   r.rhs_evaluations = ws.evaluations;
+  r.min_decoupling_margin_value = ws.min_margin_value;
   r.max_attitude = std::max(
       r.max_attitude, std::max(std::asin(std::min(1.0, max_abs_r20)), std::atan(max_roll_ratio)));
   if (r.min_decoupling_margin == std::numeric_limits<double>::infinity()) {

@@ -25,11 +25,11 @@ inline constexpr double kInfinity = std::numeric_limits<double>::infinity();
 // values (documented by the problem), so every solver can keep going.
 struct Evaluation {
   double objective = 0.0;
-  Eigen::VectorXd constraints;        // g(x), size num_constraints()
-  Eigen::VectorXd objective_gradient; // df/dx, filled only when requested
+  Eigen::VectorXd constraints;          // g(x), size num_constraints()
+  Eigen::VectorXd objective_gradient;   // df/dx, filled only when requested
   Eigen::MatrixXd constraint_jacobian;  // dg/dx (rows: constraints), only when requested
-  bool ok = true;                     // false: the penalty values above stand in
-  std::string status;                 // problem-defined, e.g. "ok", "diverged", "singular"
+  bool ok = true;                       // false: the penalty values above stand in
+  std::string status;                   // problem-defined, e.g. "ok", "diverged", "singular"
 };
 
 class Problem {
@@ -65,15 +65,15 @@ class Problem {
 
 // Settings common to every back-end; each ignores what does not apply to it.
 struct SolverOptions {
-  std::string algorithm;        // back-end specific name, e.g. "cobyla", "slsqp" (NLopt)
-  std::string local_algorithm;  // NLopt MLSL's local optimizer
-  double ftol_rel = 1e-6;       // relative change of the objective
-  double xtol_rel = 1e-6;       // relative change of x
-  double constraint_tol = 1e-6; // allowed violation of g_lower <= g <= g_upper
-  int max_evaluations = 500;    // objective evaluations (0: no limit)
-  double max_time_s = 0.0;      // wall time (0: no limit)
-  uint64_t seed = 1;            // for stochastic algorithms
-  int population = 0;           // NLopt CRS2/ISRES/MLSL population (0: the library default)
+  std::string algorithm;         // back-end specific name, e.g. "cobyla", "slsqp" (NLopt)
+  std::string local_algorithm;   // NLopt MLSL's local optimizer
+  double ftol_rel = 1e-6;        // relative change of the objective
+  double xtol_rel = 1e-6;        // relative change of x
+  double constraint_tol = 1e-6;  // allowed violation of g_lower <= g <= g_upper
+  int max_evaluations = 500;     // objective evaluations (0: no limit)
+  double max_time_s = 0.0;       // wall time (0: no limit)
+  uint64_t seed = 1;             // for stochastic algorithms
+  int population = 0;            // NLopt CRS2/ISRES/MLSL population (0: the library default)
   // Set to true (e.g. by a SIGINT handler) to stop at the next evaluation; the best point
   // found so far is still returned.
   const std::atomic<bool>* stop = nullptr;
@@ -94,7 +94,7 @@ struct SolverSummary {
   std::string solver;     // "nlopt", "ipopt", "ceres"
   std::string algorithm;  // as run
   TerminationStatus status = TerminationStatus::kFailure;
-  std::string message;    // the back-end's own words
+  std::string message;           // the back-end's own words
   int evaluations = 0;           // objective evaluations
   int gradient_evaluations = 0;  // evaluations that also computed gradients
   int iterations = 0;            // where the back-end reports them

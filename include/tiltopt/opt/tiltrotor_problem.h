@@ -24,7 +24,7 @@ struct ParameterSpec {
   std::string name;                // label in history.csv; defaults to paths[0]
   std::vector<std::string> paths;  // config dot paths; a whole 3-vector path sets all entries
   double lower = 0.0, upper = 0.0, initial = 0.0;  // in the parameter's own units
-  bool log_scale = false;  // the solver works on ln(value); needs lower > 0
+  bool log_scale = false;                          // the solver works on ln(value); needs lower > 0
 };
 
 // One flight the objective averages over: the base config with these overrides applied.

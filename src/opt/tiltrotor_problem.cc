@@ -1,0 +1,691 @@
+#include "tiltopt/opt/tiltrotor_problem.h"
+
+#include <ceres/jet.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <sstream>
+
+#include "tiltopt/core/conditions.h"
+#include "tiltopt/core/simulation.h"
+
+namespace tiltopt::opt {
+namespace {
+
+// ---- Parameter paths --------------------------------------------------------------------
+
+struct ParsedPath {
+  std::string base;  // without the index
+  int index = -1;    // -1: the whole field (all entries of a vector)
+};
+
+bool ParsePath(const std::string& path, ParsedPath* out) {
+  const size_t bracket = path.find('[');
+  out->base = path.substr(0, bracket);
+  out->index = -1;
+  if (bracket == std::string::npos) return true;
+  if (path.back() != ']' || path.size() < bracket + 3) return false;
+  const std::string digits = path.substr(bracket + 1, path.size() - bracket - 2);
+  if (digits.find_first_not_of("0123456789") != std::string::npos) return false;
+  out->index = std::stoi(digits);
+  return true;
+}
+
+// The double fields of a Config a parameter path names: pointers to each entry it sets.
+// "gait.rho" sets the rho of the fixed gait; "gait.angles" needs explicit angles.
+std::vector<double*> ConfigFields(Config* c, const ParsedPath& p) {
+  auto scalar = [&](double* v) -> std::vector<double*> {
+    if (p.index >= 0) return {};  // a scalar takes no index
+    return {v};
+  };
+  auto vec = [&](auto& v) -> std::vector<double*> {
+    std::vector<double*> out;
+    if (p.index >= static_cast<int>(v.size())) return out;
+    for (int i = 0; i < v.size(); ++i) {
+      if (p.index < 0 || p.index == i) out.push_back(&v[i]);
+    }
+    return out;
+  };
+  VehicleConfig& v = c->vehicle;
+  ControllerConfig& k = c->controller;
+  const std::string& b = p.base;
+  if (b == "vehicle.mass") return scalar(&v.mass);
+  if (b == "vehicle.arm_length") return scalar(&v.arm_length);
+  if (b == "vehicle.gravity") return scalar(&v.gravity);
+  if (b == "vehicle.thrust_coefficient") return scalar(&v.thrust_coefficient);
+  if (b == "vehicle.drag_coefficient") return scalar(&v.drag_coefficient);
+  if (b == "vehicle.inertia") return vec(v.inertia);
+  if (b == "gait.rho") return scalar(&c->gait.rho);
+  if (b == "gait.amplitude") return scalar(&c->gait.amplitude);
+  if (b == "gait.period") return scalar(&c->gait.period);
+  if (b == "gait.angles") {
+    if (!c->gait.angles) {
+      const double r = c->gait.rho;
+      c->gait.angles = Eigen::Vector4d(-r, -r, r, r);
+    }
+    return vec(*c->gait.angles);
+  }
+  if (b == "controller.yaw_reference") return scalar(&k.yaw_reference);
+  if (b == "controller.attitude.k1") return vec(k.attitude.k1);
+  if (b == "controller.attitude.k2") return vec(k.attitude.k2);
+  if (b == "controller.attitude.k3") return vec(k.attitude.k3);
+  if (b == "controller.altitude.k1") return scalar(&k.altitude.k1);
+  if (b == "controller.altitude.k2") return scalar(&k.altitude.k2);
+  if (b == "controller.altitude.k3") return scalar(&k.altitude.k3);
+  if (b == "controller.position.k1") return vec(k.position.k1);
+  if (b == "controller.position.k2") return vec(k.position.k2);
+  return {};
+}
+
+// The same fields in the templated model, with the factor by which each depends on the
+// parameter (the fixed gait's alpha = (-rho, -rho, rho, rho) carries signs).
+template <class T>
+std::vector<std::pair<T*, double>> ModelFields(Vehicle<T>* v, Gait<T>* g, ControllerParams<T>* k,
+                                               const ParsedPath& p, bool explicit_angles) {
+  using Out = std::vector<std::pair<T*, double>>;
+  auto scalar = [&](T* f) -> Out { return {{f, 1.0}}; };
+  auto vec = [&](auto& f) -> Out {
+    Out out;
+    for (int i = 0; i < f.size(); ++i) {
+      if (p.index < 0 || p.index == i) out.push_back({&f[i], 1.0});
+    }
+    return out;
+  };
+  const std::string& b = p.base;
+  if (b == "vehicle.mass") return scalar(&v->mass);
+  if (b == "vehicle.arm_length") return scalar(&v->arm_length);
+  if (b == "vehicle.gravity") return scalar(&v->gravity);
+  if (b == "vehicle.thrust_coefficient") return scalar(&v->thrust_coefficient);
+  if (b == "vehicle.drag_coefficient") return scalar(&v->drag_coefficient);
+  if (b == "vehicle.inertia") return vec(v->inertia);
+  if (b == "gait.rho") {
+    if (explicit_angles) return {};  // explicit angles override rho
+    return {{&g->fixed_angles[0], -1.0},
+            {&g->fixed_angles[1], -1.0},
+            {&g->fixed_angles[2], 1.0},
+            {&g->fixed_angles[3], 1.0}};
+  }
+  if (b == "gait.amplitude") return scalar(&g->amplitude);
+  if (b == "gait.period") return scalar(&g->period);
+  if (b == "gait.angles") return vec(g->fixed_angles);
+  if (b == "controller.yaw_reference") return {};  // enters through sin/cos: by differences
+  if (b == "controller.attitude.k1") return vec(k->attitude_k1);
+  if (b == "controller.attitude.k2") return vec(k->attitude_k2);
+  if (b == "controller.attitude.k3") return vec(k->attitude_k3);
+  if (b == "controller.altitude.k1") return scalar(&k->altitude_k1);
+  if (b == "controller.altitude.k2") return scalar(&k->altitude_k2);
+  if (b == "controller.altitude.k3") return scalar(&k->altitude_k3);
+  if (b == "controller.position.k1") return vec(k->position_k1);
+  if (b == "controller.position.k2") return vec(k->position_k2);
+  return {};
+}
+
+// ---- Metrics ----------------------------------------------------------------------------
+
+const char* const kMetrics[] = {"sup_error",       "ise",         "iae", "effort", "final_error",
+                                "max_rotor_speed", "max_attitude"};
+
+// A metric of a run, as T where the run loop keeps it as T.
+template <class T>
+T MetricOf(const RunResult<T>& r, const std::string& m) {
+  using std::sqrt;
+  if (m == "sup_error") return r.sup_error;
+  if (m == "ise") return r.ise;
+  if (m == "iae") return r.iae;
+  if (m == "effort") return r.effort;
+  if (m == "final_error") return sqrt(r.final_error.squaredNorm() + T(1e-300));
+  if (m == "max_rotor_speed") return r.max_rotor_speed_value;
+  return T(r.max_attitude);  // max_attitude: value only
+}
+
+// Everything Evaluate() needs from the simulations, for one scenario, as T.
+template <class T>
+struct ScenarioOutcome {
+  bool ok = false;
+  double t_end = 0.0, duration = 1.0;
+  std::map<std::string, T> metrics;
+  T min_margin = T(0);
+  T max_rotor_speed = T(0);
+  std::string status;
+};
+
+template <class T>
+ScenarioOutcome<T> RunScenario(const ClosedLoop<T>& model, const Config& c,
+                               const std::vector<std::string>& metric_names) {
+  const RunResult<T> r =
+      RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim),
+                    [](double, const ClosedLoopState<T>&) {});
+  ScenarioOutcome<T> out;
+  out.ok = r.status == RunStatus::kOk;
+  out.status = RunStatusName(r.status);
+  out.t_end = r.t_end;
+  out.duration = c.sim.duration;
+  for (const std::string& m : metric_names) out.metrics[m] = MetricOf(r, m);
+  out.min_margin = r.min_decoupling_margin_value;
+  out.max_rotor_speed = r.max_rotor_speed_value;
+  return out;
+}
+
+}  // namespace
+
+std::vector<std::string> ProblemMetricNames() {
+  return std::vector<std::string>(std::begin(kMetrics), std::end(kMetrics));
+}
+
+bool SetConfigParameter(Config* config, const std::string& path, double value) {
+  ParsedPath p;
+  if (!ParsePath(path, &p)) return false;
+  const std::vector<double*> fields = ConfigFields(config, p);
+  for (double* f : fields) *f = value;
+  return !fields.empty();
+}
+
+std::vector<std::string> ValidateProblemSpec(const ProblemSpec& spec) {
+  std::vector<std::string> out;
+  if (spec.scenarios.empty()) out.push_back("scenarios: at least one scenario is needed");
+  if (spec.parameters.empty()) out.push_back("parameters: at least one parameter is needed");
+  if (spec.objective.empty()) out.push_back("objective: at least one term is needed");
+  const std::vector<std::string> metrics = ProblemMetricNames();
+  auto known_metric = [&](const std::string& m) {
+    return std::find(metrics.begin(), metrics.end(), m) != metrics.end();
+  };
+  for (const ParameterSpec& p : spec.parameters) {
+    const std::string name = p.name.empty() && !p.paths.empty() ? p.paths[0] : p.name;
+    if (p.paths.empty()) out.push_back("parameter '" + name + "': no path");
+    for (const std::string& path : p.paths) {
+      Config probe = spec.scenarios.empty() ? Config{} : spec.scenarios[0].config;
+      if (!SetConfigParameter(&probe, path, p.initial)) {
+        out.push_back("parameter '" + name + "': '" + path +
+                      "' is not a numeric vehicle, gait or controller key");
+      }
+    }
+    if (!(p.lower < p.upper)) {
+      out.push_back("parameter '" + name + "': empty bounds (lower must be below upper)");
+    } else if (!(p.initial >= p.lower && p.initial <= p.upper)) {
+      std::ostringstream s;
+      s << "parameter '" << name << "': initial value " << p.initial << " outside [" << p.lower
+        << ", " << p.upper << "]";
+      out.push_back(s.str());
+    }
+    if (p.log_scale && !(p.lower > 0.0)) {
+      out.push_back("parameter '" + name + "': log scaling needs a positive lower bound");
+    }
+  }
+  for (const ObjectiveTerm& t : spec.objective) {
+    if (!known_metric(t.metric)) out.push_back("objective: unknown metric '" + t.metric + "'");
+  }
+  for (const MetricBound& b : spec.constraints.metric_bounds) {
+    if (!known_metric(b.metric)) out.push_back("metric_bounds: unknown metric '" + b.metric + "'");
+    if (!b.scenario.empty() &&
+        std::none_of(spec.scenarios.begin(), spec.scenarios.end(),
+                     [&](const ScenarioSpec& s) { return s.name == b.scenario; })) {
+      out.push_back("metric_bounds: unknown scenario '" + b.scenario + "'");
+    }
+  }
+  if (spec.gradient != "ad" && spec.gradient != "finite_difference") {
+    out.push_back("gradient: '" + spec.gradient + "' is not ad or finite_difference");
+  }
+  for (const ScenarioSpec& s : spec.scenarios) {
+    std::string why;
+    if (!IsValid(s.config, &why)) out.push_back("scenario '" + s.name + "': " + why);
+  }
+  return out;
+}
+
+// ---- TiltrotorProblem -------------------------------------------------------------------
+
+namespace {
+
+const char* const kRouthAxes[] = {"roll", "pitch", "yaw", "altitude", "x", "y"};
+
+// The constraints that need no simulation (closed forms of the config): (20), Routh, tilt
+// rate. Their derivatives come from central differences, which are cheap here.
+struct CheapConstraints {
+  std::vector<double> values;
+};
+
+double TiltRate(const Config& c) {
+  if (c.gait.type == "fixed") return 0.0;
+  if (c.gait.type == "cat_trot_continuous") return 4.0 * std::abs(c.gait.amplitude) / c.gait.period;
+  return kInfinity;  // an instant switch
+}
+
+}  // namespace
+
+TiltrotorProblem::TiltrotorProblem(ProblemSpec spec) : spec_(std::move(spec)) {
+  for (ParameterSpec& p : spec_.parameters) {
+    if (p.name.empty() && !p.paths.empty()) p.name = p.paths[0];
+  }
+  // Order: per scenario run health, rotor speed, tilt rate, metric bounds; then (20) per
+  // scenario; then Routh on the first scenario's gains.
+  const ConstraintSpec& c = spec_.constraints;
+  for (const ScenarioSpec& s : spec_.scenarios) {
+    if (c.run_ok) constraint_names_.push_back("run_ok[" + s.name + "]");
+    if (c.max_rotor_speed) constraint_names_.push_back("max_rotor_speed[" + s.name + "]");
+    for (const MetricBound& b : c.metric_bounds) {
+      if (b.scenario.empty() || b.scenario == s.name) {
+        constraint_names_.push_back(b.metric + "_bound[" + s.name + "]");
+      }
+    }
+  }
+  for (const ScenarioSpec& s : spec_.scenarios) {
+    if (c.max_tilt_rate) constraint_names_.push_back("max_tilt_rate[" + s.name + "]");
+    if (c.invertibility) constraint_names_.push_back("invertibility(20)[" + s.name + "]");
+  }
+  if (c.routh) {
+    for (int a = 0; a < 6; ++a) {
+      const int n = a < 4 ? 4 : 2;
+      const char* names3[4] = {"(35)", "(36)", "(37)", "(38)"};
+      const char* names2[2] = {"(39)", "(40)"};
+      for (int i = 0; i < n; ++i) {
+        constraint_names_.push_back(std::string("routh") + (a < 4 ? names3[i] : names2[i]) + "[" +
+                                    kRouthAxes[a] + "]");
+      }
+    }
+  }
+}
+
+int TiltrotorProblem::num_variables() const { return static_cast<int>(spec_.parameters.size()); }
+int TiltrotorProblem::num_constraints() const { return static_cast<int>(constraint_names_.size()); }
+std::vector<std::string> TiltrotorProblem::variable_names() const {
+  std::vector<std::string> out;
+  for (const ParameterSpec& p : spec_.parameters) out.push_back(p.name);
+  return out;
+}
+std::vector<std::string> TiltrotorProblem::constraint_names() const { return constraint_names_; }
+
+Eigen::VectorXd TiltrotorProblem::lower_bounds() const {
+  Eigen::VectorXd v(num_variables());
+  for (int i = 0; i < num_variables(); ++i) v[i] = spec_.parameters[i].lower;
+  return SolverPoint(v);
+}
+Eigen::VectorXd TiltrotorProblem::upper_bounds() const {
+  Eigen::VectorXd v(num_variables());
+  for (int i = 0; i < num_variables(); ++i) v[i] = spec_.parameters[i].upper;
+  return SolverPoint(v);
+}
+Eigen::VectorXd TiltrotorProblem::constraint_lower_bounds() const {
+  return Eigen::VectorXd::Zero(num_constraints());  // every constraint reads g >= 0
+}
+Eigen::VectorXd TiltrotorProblem::constraint_upper_bounds() const {
+  return Eigen::VectorXd::Constant(num_constraints(), kInfinity);
+}
+Eigen::VectorXd TiltrotorProblem::initial_point() const {
+  Eigen::VectorXd v(num_variables());
+  for (int i = 0; i < num_variables(); ++i) v[i] = spec_.parameters[i].initial;
+  return SolverPoint(v);
+}
+
+Eigen::VectorXd TiltrotorProblem::ParameterValues(const Eigen::VectorXd& x) const {
+  Eigen::VectorXd v = x;
+  for (int i = 0; i < num_variables(); ++i) {
+    if (spec_.parameters[i].log_scale) v[i] = std::exp(x[i]);
+  }
+  return v;
+}
+
+Eigen::VectorXd TiltrotorProblem::SolverPoint(const Eigen::VectorXd& values) const {
+  Eigen::VectorXd x = values;
+  for (int i = 0; i < num_variables(); ++i) {
+    if (spec_.parameters[i].log_scale) x[i] = std::log(values[i]);
+  }
+  return x;
+}
+
+std::vector<Config> TiltrotorProblem::ConfigsAt(const Eigen::VectorXd& x) const {
+  const Eigen::VectorXd v = ParameterValues(x);
+  std::vector<Config> out;
+  for (const ScenarioSpec& s : spec_.scenarios) {
+    Config c = s.config;
+    for (int i = 0; i < num_variables(); ++i) {
+      for (const std::string& path : spec_.parameters[i].paths) SetConfigParameter(&c, path, v[i]);
+    }
+    out.push_back(c);
+  }
+  return out;
+}
+
+std::vector<RunSummary> TiltrotorProblem::SimulateAt(const Eigen::VectorXd& x) const {
+  std::vector<RunSummary> out;
+  for (const Config& c : ConfigsAt(x)) out.push_back(Simulate(c));
+  return out;
+}
+
+namespace {
+
+// The metrics any objective term or bound needs.
+std::vector<std::string> NeededMetrics(const ProblemSpec& spec) {
+  std::vector<std::string> m;
+  for (const ObjectiveTerm& t : spec.objective) m.push_back(t.metric);
+  for (const MetricBound& b : spec.constraints.metric_bounds) m.push_back(b.metric);
+  std::sort(m.begin(), m.end());
+  m.erase(std::unique(m.begin(), m.end()), m.end());
+  return m;
+}
+
+// Objective and simulation-based constraints from the scenario outcomes, as T, in the order
+// of constraint_names_ (the simulation-based part).
+template <class T>
+void Assemble(const ProblemSpec& spec, const std::vector<ScenarioOutcome<T>>& outcomes,
+              T* objective, std::vector<T>* g) {
+  const ConstraintSpec& c = spec.constraints;
+  *objective = T(0);
+  for (size_t s = 0; s < outcomes.size(); ++s) {
+    const ScenarioOutcome<T>& o = outcomes[s];
+    const double early = 2.0 - o.t_end / o.duration;  // 1 at the end, 2 at t = 0
+    for (const ObjectiveTerm& t : spec.objective) {
+      // A failed run: a finite penalty growing the earlier it stopped (documented in the
+      // header), with zero derivative.
+      const T term = o.ok ? o.metrics.at(t.metric) : T(spec.failure_penalty * early);
+      *objective += T(spec.scenarios[s].weight * t.weight) * term;
+    }
+    if (c.run_ok) {
+      g->push_back(o.ok ? o.min_margin - T(c.min_decoupling_margin) : T(-early));
+    }
+    if (c.max_rotor_speed) {
+      g->push_back(o.ok ? T(*c.max_rotor_speed) - o.max_rotor_speed : T(-early));
+    }
+    for (const MetricBound& b : c.metric_bounds) {
+      if (!b.scenario.empty() && b.scenario != spec.scenarios[s].name) continue;
+      g->push_back(o.ok ? T(b.upper) - o.metrics.at(b.metric) : T(-early));
+    }
+  }
+}
+
+std::vector<double> CheapValues(const ProblemSpec& spec, const std::vector<Config>& configs) {
+  std::vector<double> g;
+  const ConstraintSpec& c = spec.constraints;
+  for (const Config& config : configs) {
+    if (c.max_tilt_rate) {
+      const double rate = TiltRate(config);
+      // An instant switch has an unbounded tilt rate: a finite, clearly violated value.
+      g.push_back(std::isfinite(rate) ? *c.max_tilt_rate - rate : -1e3);
+    }
+    if (c.invertibility) {
+      const InvertibilityReport inv = CheckConditions(config, 0.0, 201).invertibility;
+      g.push_back((inv.sign_change ? -inv.min_abs_value : inv.min_abs_value) -
+                  c.invertibility_margin);
+    }
+  }
+  if (c.routh) {
+    for (const AxisStability& a : CheckConditions(configs[0], 0.0, 2).axes) {
+      for (const RouthInequality& i : a.inequalities) g.push_back(i.value - c.routh_margin);
+    }
+  }
+  return g;
+}
+
+template <int N>
+using JetN = ceres::Jet<double, N>;
+
+// Runs every scenario with Jets seeded by the parameters; N >= number of parameters.
+template <int N>
+void EvaluateWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
+                      const std::vector<Config>& configs, double* objective,
+                      Eigen::VectorXd* gradient, std::vector<double>* g, Eigen::MatrixXd* jacobian,
+                      bool* ok, std::string* status) {
+  using J = JetN<N>;
+  const ProblemSpec& spec = problem.spec();
+  const Eigen::VectorXd values = problem.ParameterValues(x);
+  const std::vector<std::string> metrics = NeededMetrics(spec);
+  std::vector<ScenarioOutcome<J>> outcomes;
+  *ok = true;
+  *status = "ok";
+  for (const Config& c : configs) {
+    Vehicle<J> vehicle = Vehicle<J>::FromConfig(c.vehicle);
+    Gait<J> gait = Gait<J>::FromConfig(c.gait);
+    ControllerParams<J> control = ControllerParams<J>::FromConfig(c.controller, c.reference);
+    for (int j = 0; j < problem.num_variables(); ++j) {
+      const ParameterSpec& p = spec.parameters[j];
+      // d value / d x: 1, or the value itself under log scaling.
+      const double dv = p.log_scale ? values[j] : 1.0;
+      for (const std::string& path : p.paths) {
+        ParsedPath pp;
+        ParsePath(path, &pp);
+        for (auto& [field, factor] :
+             ModelFields<J>(&vehicle, &gait, &control, pp, c.gait.angles.has_value())) {
+          field->v[j] += factor * dv;
+        }
+      }
+    }
+    const ClosedLoop<J> model(vehicle, gait, control, Reference<J>::FromConfig(c.reference),
+                              c.sim.settle_time);
+    outcomes.push_back(RunScenario(model, c, metrics));
+    if (!outcomes.back().ok) {
+      *ok = false;
+      *status = outcomes.back().status;
+    }
+  }
+  J f;
+  std::vector<J> gj;
+  Assemble(spec, outcomes, &f, &gj);
+  *objective = f.a;
+  const int n = problem.num_variables();
+  *gradient = f.v.head(n);
+  g->clear();
+  jacobian->resize(static_cast<Eigen::Index>(gj.size()), n);
+  for (size_t i = 0; i < gj.size(); ++i) {
+    g->push_back(gj[i].a);
+    jacobian->row(static_cast<Eigen::Index>(i)) = gj[i].v.head(n).transpose();
+  }
+}
+
+}  // namespace
+
+Evaluation TiltrotorProblem::Evaluate(const Eigen::VectorXd& x, bool gradients) const {
+  Evaluation e;
+  const int n = num_variables();
+  if (!x.allFinite()) {
+    e.ok = false;
+    e.status = "non-finite point";
+    e.objective = spec_.failure_penalty * 2.0 * static_cast<double>(spec_.scenarios.size());
+    e.constraints = Eigen::VectorXd::Constant(num_constraints(), -2.0);
+    if (gradients) {
+      e.objective_gradient = Eigen::VectorXd::Zero(n);
+      e.constraint_jacobian = Eigen::MatrixXd::Zero(num_constraints(), n);
+    }
+    return e;
+  }
+  const std::vector<Config> configs = ConfigsAt(x);
+  const std::vector<std::string> metrics = NeededMetrics(spec_);
+
+  // Simulation-based part.
+  double objective = 0.0;
+  std::vector<double> g_sim;
+  Eigen::VectorXd grad = Eigen::VectorXd::Zero(n);
+  Eigen::MatrixXd jac_sim;
+  const bool use_ad = gradients && spec_.gradient == "ad" && n <= 16;
+  if (use_ad) {
+    if (n <= 4) {
+      EvaluateWithJets<4>(*this, x, configs, &objective, &grad, &g_sim, &jac_sim, &e.ok, &e.status);
+    } else if (n <= 8) {
+      EvaluateWithJets<8>(*this, x, configs, &objective, &grad, &g_sim, &jac_sim, &e.ok, &e.status);
+    } else {
+      EvaluateWithJets<16>(*this, x, configs, &objective, &grad, &g_sim, &jac_sim, &e.ok,
+                           &e.status);
+    }
+  } else {
+    std::vector<ScenarioOutcome<double>> outcomes;
+    e.status = "ok";
+    for (const Config& c : configs) {
+      const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
+      outcomes.push_back(RunScenario(model, c, metrics));
+      if (!outcomes.back().ok) {
+        e.ok = false;
+        e.status = outcomes.back().status;
+      }
+    }
+    Assemble(spec_, outcomes, &objective, &g_sim);
+  }
+  const std::vector<double> g_cheap = CheapValues(spec_, configs);
+
+  e.objective = objective;
+  e.constraints.resize(num_constraints());
+  int row = 0;
+  for (double v : g_sim) e.constraints[row++] = v;
+  for (double v : g_cheap) e.constraints[row++] = v;
+
+  if (!gradients) return e;
+  if (!use_ad) return EvaluateFiniteDifference(x);
+
+  e.objective_gradient = grad;
+  e.constraint_jacobian = Eigen::MatrixXd::Zero(num_constraints(), n);
+  e.constraint_jacobian.topRows(jac_sim.rows()) = jac_sim;
+  // Closed-form constraints and the columns AD cannot see, by central differences.
+  const double rel = spec_.finite_difference_step;
+  for (int j = 0; j < n; ++j) {
+    const double h = rel * std::max(1.0, std::abs(x[j]));
+    Eigen::VectorXd xp = x, xm = x;
+    xp[j] += h;
+    xm[j] -= h;
+    const std::vector<double> gp = CheapValues(spec_, ConfigsAt(xp));
+    const std::vector<double> gm = CheapValues(spec_, ConfigsAt(xm));
+    for (size_t i = 0; i < g_cheap.size(); ++i) {
+      e.constraint_jacobian(static_cast<Eigen::Index>(g_sim.size() + i), j) =
+          (gp[i] - gm[i]) / (2 * h);
+    }
+    // The period of an instant-switch gait moves its switch instants, which the fixed
+    // integration grid of one AD run does not see: that column comes from differences of
+    // the simulations.
+    bool period_of_instant = false;
+    for (const std::string& path : spec_.parameters[j].paths) {
+      for (const Config& c : configs) {
+        if (path == "gait.period" && c.gait.type == "cat_trot_instant") period_of_instant = true;
+      }
+      if (path == "controller.yaw_reference") period_of_instant = true;  // not seeded either
+    }
+    if (period_of_instant) {
+      const Evaluation ep = Evaluate(xp, false), em = Evaluate(xm, false);
+      e.objective_gradient[j] = (ep.objective - em.objective) / (2 * h);
+      for (size_t i = 0; i < g_sim.size(); ++i) {
+        const Eigen::Index r = static_cast<Eigen::Index>(i);
+        e.constraint_jacobian(r, j) = (ep.constraints[r] - em.constraints[r]) / (2 * h);
+      }
+    }
+  }
+  return e;
+}
+
+Evaluation TiltrotorProblem::EvaluateFiniteDifference(const Eigen::VectorXd& x) const {
+  Evaluation e = Evaluate(x, false);
+  const int n = num_variables();
+  e.objective_gradient = Eigen::VectorXd::Zero(n);
+  e.constraint_jacobian = Eigen::MatrixXd::Zero(num_constraints(), n);
+  for (int j = 0; j < n; ++j) {
+    const double h = spec_.finite_difference_step * std::max(1.0, std::abs(x[j]));
+    Eigen::VectorXd xp = x, xm = x;
+    xp[j] += h;
+    xm[j] -= h;
+    const Evaluation ep = Evaluate(xp, false), em = Evaluate(xm, false);
+    e.objective_gradient[j] = (ep.objective - em.objective) / (2 * h);
+    e.constraint_jacobian.col(j) = (ep.constraints - em.constraints) / (2 * h);
+  }
+  return e;
+}
+
+// ---- Least-squares form ------------------------------------------------------------------
+
+namespace {
+
+int SamplesOf(const Config& c, double interval) {
+  const double window = c.sim.duration - c.sim.settle_time;
+  return window < 0 ? 0 : static_cast<int>(std::floor(window / interval + 1e-9)) + 1;
+}
+
+// Planar errors at settle_time + k * interval, scaled, into r[offset ...]; the run's failure
+// fills the rest with a penalty of the last error's size times 10.
+template <class T>
+void SampleResiduals(const ClosedLoop<T>& model, const Config& c, double interval, double scale,
+                     std::vector<T>* r) {
+  const int n = SamplesOf(c, interval);
+  const size_t start = r->size();
+  double next = c.sim.settle_time;
+  int taken = 0;
+  auto observer = [&](double t, const ClosedLoopState<T>& x) {
+    // The first step end at or after each sample time (RK4 steps are 5 ms by default).
+    while (taken < n && t >= next - 1e-9) {
+      const ReferencePoint<T> ref = model.reference().At(t);
+      r->push_back(T(scale) * (ref.position[0] - x[StateIndex::kPosition + 0]));
+      r->push_back(T(scale) * (ref.position[1] - x[StateIndex::kPosition + 1]));
+      ++taken;
+      next = c.sim.settle_time + taken * interval;
+    }
+  };
+  RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim), observer);
+  while (static_cast<int>(r->size() - start) < 2 * n) r->push_back(T(scale * 1e2));
+}
+
+template <int N>
+void ResidualsWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
+                       Eigen::VectorXd* r, Eigen::MatrixXd* jacobian) {
+  using J = JetN<N>;
+  const ProblemSpec& spec = problem.spec();
+  const Eigen::VectorXd values = problem.ParameterValues(x);
+  const std::vector<Config> configs = problem.ConfigsAt(x);
+  std::vector<J> res;
+  for (size_t s = 0; s < configs.size(); ++s) {
+    const Config& c = configs[s];
+    Vehicle<J> vehicle = Vehicle<J>::FromConfig(c.vehicle);
+    Gait<J> gait = Gait<J>::FromConfig(c.gait);
+    ControllerParams<J> control = ControllerParams<J>::FromConfig(c.controller, c.reference);
+    for (int j = 0; j < problem.num_variables(); ++j) {
+      const ParameterSpec& p = spec.parameters[j];
+      const double dv = p.log_scale ? values[j] : 1.0;
+      for (const std::string& path : p.paths) {
+        ParsedPath pp;
+        ParsePath(path, &pp);
+        for (auto& [field, factor] :
+             ModelFields<J>(&vehicle, &gait, &control, pp, c.gait.angles.has_value())) {
+          field->v[j] += factor * dv;
+        }
+      }
+    }
+    const ClosedLoop<J> model(vehicle, gait, control, Reference<J>::FromConfig(c.reference),
+                              c.sim.settle_time);
+    const double scale = std::sqrt(spec.scenarios[s].weight * problem.residual_interval());
+    SampleResiduals(model, c, problem.residual_interval(), scale, &res);
+  }
+  const int n = problem.num_variables();
+  r->resize(static_cast<Eigen::Index>(res.size()));
+  if (jacobian) jacobian->resize(static_cast<Eigen::Index>(res.size()), n);
+  for (size_t i = 0; i < res.size(); ++i) {
+    (*r)[static_cast<Eigen::Index>(i)] = res[i].a;
+    if (jacobian) jacobian->row(static_cast<Eigen::Index>(i)) = res[i].v.head(n).transpose();
+  }
+}
+
+}  // namespace
+
+int TiltrotorProblem::num_residuals() const {
+  int n = 0;
+  for (const ScenarioSpec& s : spec_.scenarios) n += 2 * SamplesOf(s.config, residual_interval());
+  return n;
+}
+
+bool TiltrotorProblem::EvaluateResiduals(const Eigen::VectorXd& x, Eigen::VectorXd* r,
+                                         Eigen::MatrixXd* jacobian) const {
+  if (!x.allFinite()) return false;
+  const int n = num_variables();
+  if (jacobian == nullptr || n > 16) {
+    std::vector<double> res;
+    const std::vector<Config> configs = ConfigsAt(x);
+    for (size_t s = 0; s < configs.size(); ++s) {
+      const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(configs[s]);
+      SampleResiduals(model, configs[s], residual_interval(),
+                      std::sqrt(spec_.scenarios[s].weight * residual_interval()), &res);
+    }
+    *r = Eigen::Map<const Eigen::VectorXd>(res.data(), static_cast<Eigen::Index>(res.size()));
+    if (jacobian == nullptr) return r->allFinite();
+  }
+  if (n <= 4) {
+    ResidualsWithJets<4>(*this, x, r, jacobian);
+  } else if (n <= 8) {
+    ResidualsWithJets<8>(*this, x, r, jacobian);
+  } else {
+    ResidualsWithJets<16>(*this, x, r, jacobian);
+  }
+  return r->allFinite() && jacobian->allFinite();
+}
+
+}  // namespace tiltopt::opt

@@ -1,0 +1,168 @@
+// The tilt-rotor problem: parameter paths, validation, constraint values against closed
+// forms, and automatic-differentiation gradients of whole simulations against central
+// differences.
+#include "tiltopt/opt/tiltrotor_problem.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "tiltopt/core/conditions.h"
+
+namespace tiltopt::opt {
+namespace {
+
+TEST(SetConfigParameter, ScalarsVectorsIndicesAndRho) {
+  Config c;
+  EXPECT_TRUE(SetConfigParameter(&c, "gait.period", 3.5));
+  EXPECT_EQ(c.gait.period, 3.5);
+  EXPECT_TRUE(SetConfigParameter(&c, "controller.attitude.k1", 7.0));
+  EXPECT_EQ(c.controller.attitude.k1, Eigen::Vector3d(7, 7, 7));
+  EXPECT_TRUE(SetConfigParameter(&c, "controller.attitude.k2[1]", 9.0));
+  EXPECT_EQ(c.controller.attitude.k2, Eigen::Vector3d(1200, 9, 1200));
+  EXPECT_TRUE(SetConfigParameter(&c, "vehicle.inertia[2]", 5e-3));
+  EXPECT_EQ(c.vehicle.inertia[2], 5e-3);
+  EXPECT_FALSE(SetConfigParameter(&c, "controller.attitude.k2[3]", 1.0));  // out of range
+  EXPECT_FALSE(SetConfigParameter(&c, "vehicle.mas", 1.0));
+  EXPECT_FALSE(SetConfigParameter(&c, "gait.type", 1.0));  // not numeric
+  EXPECT_FALSE(SetConfigParameter(&c, "gait.period[0]", 1.0));
+}
+
+ProblemSpec LineSpec() {
+  ProblemSpec spec;
+  ScenarioSpec s;
+  s.name = "line";
+  s.config.reference.type = "line";
+  s.config.gait.type = "cat_trot_continuous";
+  s.config.sim.duration = 8.0;
+  s.config.sim.settle_time = 2.0;
+  spec.scenarios.push_back(s);
+  spec.parameters.push_back({"position_k2",
+                             {"controller.position.k2[0]", "controller.position.k2[1]"},
+                             0.2,
+                             5.0,
+                             1.0,
+                             false});
+  spec.parameters.push_back({"attitude_k3_rp",
+                             {"controller.attitude.k3[0]", "controller.attitude.k3[1]"},
+                             2000.0,
+                             20000.0,
+                             8000.0,
+                             true});
+  spec.parameters.push_back({"amplitude", {"gait.amplitude"}, 0.1, 1.0, 0.65, false});
+  spec.objective = {{"ise", 1.0}, {"sup_error", 0.5}};
+  spec.constraints.max_rotor_speed = 900.0;
+  spec.constraints.metric_bounds.push_back({"sup_error", "", 2.0});
+  return spec;
+}
+
+TEST(ProblemSpecValidation, RejectsWhatCannotBeOptimized) {
+  EXPECT_TRUE(ValidateProblemSpec(LineSpec()).empty());
+  ProblemSpec bad = LineSpec();
+  bad.parameters[0].paths = {"controller.position.kk"};
+  bad.parameters[1].lower = bad.parameters[1].upper;  // empty bounds
+  bad.parameters[2].initial = 2.0;                    // outside
+  bad.objective.push_back({"speed", 1.0});            // unknown metric
+  const std::vector<std::string> issues = ValidateProblemSpec(bad);
+  ASSERT_EQ(issues.size(), 4u);
+  EXPECT_NE(issues[0].find("controller.position.kk"), std::string::npos);
+  EXPECT_NE(issues[1].find("empty bounds"), std::string::npos);
+  EXPECT_NE(issues[2].find("outside"), std::string::npos);
+  EXPECT_NE(issues[3].find("speed"), std::string::npos);
+}
+
+TEST(TiltrotorProblem, ConstraintValuesMatchTheClosedForms) {
+  ProblemSpec spec = LineSpec();
+  spec.constraints.max_tilt_rate = 2.0;
+  const TiltrotorProblem p(spec);
+  const Evaluation e = p.Evaluate(p.initial_point(), false);
+  ASSERT_TRUE(e.ok) << e.status;
+  const std::vector<std::string> names = p.constraint_names();
+  ASSERT_EQ(static_cast<int>(names.size()), e.constraints.size());
+  auto value = [&](const std::string& name) {
+    for (size_t i = 0; i < names.size(); ++i) {
+      if (names[i] == name) return e.constraints[static_cast<Eigen::Index>(i)];
+    }
+    ADD_FAILURE() << "no constraint " << name;
+    return 0.0;
+  };
+  // Continuous gait: tilt rate 4 A / T = 4 * 0.65 / 2 = 1.3 rad/s.
+  EXPECT_NEAR(value("max_tilt_rate[line]"), 2.0 - 1.3, 1e-12);
+  // (20) over rho in [-0.65, 0.65]: smallest at the ends, 4 cos^2(0.65), margin 0.1.
+  EXPECT_NEAR(value("invertibility(20)[line]"), 4 * std::pow(std::cos(0.65), 2) - 0.1, 1e-9);
+  // (38) for roll with the default gains: 60 * 1200 - 8000, margin 1e-3.
+  EXPECT_NEAR(value("routh(38)[roll]"), 60.0 * 1200.0 - 8000.0 - 1e-3, 1e-9);
+  EXPECT_NEAR(value("routh(40)[y]"), 1.0 - 1e-3, 1e-12);
+  // The printed paper gains violate (38) on roll: the constraint is negative there.
+  ProblemSpec printed = spec;
+  printed.scenarios[0].config.controller.attitude.k1 << 1, 1, 1;
+  printed.scenarios[0].config.controller.attitude.k2 << 10, 10, 1;
+  printed.parameters[1].initial = 50.0;
+  printed.parameters[1].lower = 1.0;
+  const TiltrotorProblem pp(printed);
+  const Evaluation ep = pp.Evaluate(pp.initial_point(), false);
+  const auto it = std::find(names.begin(), names.end(), "routh(38)[roll]");
+  EXPECT_LT(ep.constraints[it - names.begin()], 0.0);
+  EXPECT_FALSE(ep.ok);  // and the run diverges: a finite penalty, not a crash
+  EXPECT_TRUE(std::isfinite(ep.objective));
+}
+
+// Exact gradients (ceres::Jet through the simulation) against central differences of the
+// double simulation with relative step 1e-6: truncation ~1e-12 and roundoff
+// ~1e-16 / 1e-6 = 1e-10 relative to the function, so 1e-5 relative (of the larger of the
+// derivative and the function scale) bounds both with room; the nonsmooth metrics
+// (sup_error, min decoupling margin) are piecewise smooth and agree away from a switch of
+// their argmax, which a step of 1e-6 does not cross here.
+TEST(TiltrotorProblem, AutomaticGradientsMatchCentralDifferences) {
+  const TiltrotorProblem p(LineSpec());
+  const Eigen::VectorXd x = p.initial_point();
+  const Evaluation ad = p.Evaluate(x, true);
+  const Evaluation fd = p.EvaluateFiniteDifference(x);
+  ASSERT_TRUE(ad.ok) << ad.status;
+  // The same flight in Jet and in double arithmetic (atan vs atan2 shortcuts): 1e-12 relative.
+  EXPECT_NEAR(ad.objective, fd.objective, 1e-12 * std::abs(fd.objective));
+  for (int j = 0; j < p.num_variables(); ++j) {
+    const double scale =
+        std::max(std::abs(fd.objective_gradient[j]), 1e-3 * std::abs(fd.objective));
+    EXPECT_NEAR(ad.objective_gradient[j], fd.objective_gradient[j], 1e-5 * scale)
+        << p.variable_names()[j];
+  }
+  const std::vector<std::string> names = p.constraint_names();
+  for (int i = 0; i < p.num_constraints(); ++i) {
+    for (int j = 0; j < p.num_variables(); ++j) {
+      const double d = fd.constraint_jacobian(i, j);
+      const double scale = std::max({std::abs(d), 1e-3 * std::abs(fd.constraints[i]), 1e-9});
+      EXPECT_NEAR(ad.constraint_jacobian(i, j), d, 1e-4 * scale)
+          << names[i] << " / " << p.variable_names()[j];
+    }
+  }
+  EXPECT_NE(ad.objective_gradient[0], 0.0);
+}
+
+// Least squares: 1/2 |r|^2 samples the planar errors every 50 ms with weight interval, so it
+// approximates 1/2 of the planar ise (a Riemann sum of a smooth periodic error: within 5 %).
+TEST(TiltrotorProblem, ResidualsApproximateHalfThePlanarIseAndHaveExactJacobians) {
+  ProblemSpec spec = LineSpec();
+  spec.scenarios[0].config.reference.line.velocity << 1.5, 1.5, 0;  // planar motion
+  const TiltrotorProblem p(spec);
+  const Eigen::VectorXd x = p.initial_point();
+  Eigen::VectorXd r;
+  Eigen::MatrixXd jac;
+  ASSERT_TRUE(p.EvaluateResiduals(x, &r, &jac));
+  ASSERT_EQ(r.size(), p.num_residuals());
+  EXPECT_EQ(p.num_residuals(), 2 * (static_cast<int>(std::floor(6.0 / 0.05 + 1e-9)) + 1));
+  for (int j = 0; j < p.num_variables(); ++j) {
+    const double h = 1e-6 * std::max(1.0, std::abs(x[j]));
+    Eigen::VectorXd xp = x, xm = x, rp, rm;
+    xp[j] += h;
+    xm[j] -= h;
+    ASSERT_TRUE(p.EvaluateResiduals(xp, &rp, nullptr));
+    ASSERT_TRUE(p.EvaluateResiduals(xm, &rm, nullptr));
+    const Eigen::VectorXd fd = (rp - rm) / (2 * h);
+    EXPECT_LE((jac.col(j) - fd).norm(), 1e-5 * std::max(fd.norm(), 1e-3 * r.norm()))
+        << p.variable_names()[j];
+  }
+}
+
+}  // namespace
+}  // namespace tiltopt::opt
