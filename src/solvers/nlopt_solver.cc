@@ -1,0 +1,581 @@
+// NLopt back-end: maps an opt::Problem onto nlopt::opt.
+//
+// Algorithm table (name -> NLopt algorithm; how nonlinear constraints g_lower <= g <= g_upper
+// are handled). Every finite side of a constraint becomes one NLopt constraint c(x) <= 0
+// (g - upper, lower - g), an equality (lower == upper) becomes c(x) = g - upper = 0, all
+// with tolerance options.constraint_tol.
+//
+//   cobyla     LN_COBYLA    inequalities and equalities natively
+//   bobyqa     LN_BOBYQA    none natively -> AUGLAG(bobyqa)
+//   neldermead LN_NELDERMEAD none natively -> AUGLAG(neldermead)
+//   sbplx      LN_SBPLX     none natively -> AUGLAG(sbplx)
+//   slsqp      LD_SLSQP     inequalities and equalities natively (needs gradients)
+//   mma        LD_MMA       inequalities natively; equalities -> AUGLAG_EQ(mma), which
+//                           penalizes only the equalities and hands the inequalities to MMA
+//                           (needs gradients)
+//   direct     GN_DIRECT    none natively -> AUGLAG(direct)      (finite bounds required)
+//   direct_l   GN_DIRECT_L  none natively -> AUGLAG(direct_l)    (finite bounds required)
+//   crs2       GN_CRS2_LM   none natively -> AUGLAG(crs2)        (finite bounds, seeded)
+//   isres      GN_ISRES     inequalities and equalities natively (finite bounds, seeded)
+//   mlsl       G_MLSL_LDS   none natively -> AUGLAG(mlsl); local optimizer from
+//                           options.local_algorithm (default slsqp with gradients, else
+//                           cobyla)                              (finite bounds, seeded)
+//
+// summary.algorithm names what actually ran, e.g. "auglag+bobyqa", "mlsl+slsqp".
+//
+// NLopt calls the objective and each constraint callback separately at the same x; the
+// Evaluator below caches the last Problem::Evaluate result keyed by x so that one point
+// costs one evaluation, which is what summary.evaluations counts. A cached result without
+// gradients does not serve a request with gradients: SLSQP's line search evaluates f alone
+// and then asks again, with gradients, at the accepted point, which costs a second
+// evaluation there (cheaper than computing gradients at every line-search point when the
+// problem's gradients are differences).
+//
+// Exceptions never cross NLopt's C callbacks (its C++ wrapper catches as well, but only to
+// re-throw a generic error from optimize()): our callbacks catch everything, remember the
+// message and call force_stop(), as nlopt.hpp's own myfunc does.
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <memory>
+#include <mutex>
+#include <nlopt.hpp>
+#include <optional>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "tiltopt/opt/problem.h"
+#include "tiltopt/solvers/solvers.h"
+
+namespace tiltopt::solvers {
+namespace {
+
+using opt::TerminationStatus;
+
+// What NLopt sees instead of a non-finite objective or constraint value: large enough to
+// be worse than anything real, finite so that no algorithm's arithmetic turns it into NaN.
+constexpr double kBig = 1e30;
+
+struct AlgorithmInfo {
+  const char* name;
+  nlopt::algorithm algorithm;
+  bool gradient;    // LD_*: needs Problem::has_gradients()
+  bool global;      // needs finite bounds; cannot serve as MLSL's local optimizer
+  bool stochastic;  // draws from NLopt's random number generator
+  bool inequality;  // nonlinear inequality constraints natively
+  bool equality;    // nonlinear equality constraints natively
+};
+
+constexpr AlgorithmInfo kAlgorithms[] = {
+    // name        algorithm            grad   global stoch  ineq   eq
+    {"cobyla", nlopt::LN_COBYLA, false, false, false, true, true},
+    {"bobyqa", nlopt::LN_BOBYQA, false, false, false, false, false},
+    {"neldermead", nlopt::LN_NELDERMEAD, false, false, false, false, false},
+    {"sbplx", nlopt::LN_SBPLX, false, false, false, false, false},
+    {"direct", nlopt::GN_DIRECT, false, true, false, false, false},
+    {"direct_l", nlopt::GN_DIRECT_L, false, true, false, false, false},
+    {"crs2", nlopt::GN_CRS2_LM, false, true, true, false, false},
+    {"isres", nlopt::GN_ISRES, false, true, true, true, true},
+    // MLSL-LDS samples a Sobol sequence, which is deterministic; it is still treated as
+    // stochastic (seeded, under the RNG lock): cheap, and it keeps a seed reproducible
+    // should NLopt's MLSL draw random numbers (plain G_MLSL does).
+    {"mlsl", nlopt::G_MLSL_LDS, false, true, true, false, false},
+    {"slsqp", nlopt::LD_SLSQP, true, false, false, true, true},
+    {"mma", nlopt::LD_MMA, true, false, false, true, false},
+};
+
+const AlgorithmInfo* FindAlgorithm(const std::string& name) {
+  for (const AlgorithmInfo& a : kAlgorithms) {
+    if (name == a.name) return &a;
+  }
+  return nullptr;
+}
+
+std::string JoinNames(bool local_only) {
+  std::string out;
+  for (const AlgorithmInfo& a : kAlgorithms) {
+    if (local_only && a.global) continue;
+    if (!out.empty()) out += ", ";
+    out += a.name;
+  }
+  return out;
+}
+
+// NLopt's random number generator is process-global unless libnlopt was built with
+// thread-local storage (Debian 12's libnlopt has a TLS segment, so there it is per thread;
+// the API cannot tell us). srand(seed) + optimize() of a
+// stochastic algorithm therefore run under this lock so that a seed reproduces its result
+// even when multi-start threads solve concurrently. The price: stochastic NLopt solves are
+// serialized across threads; deterministic algorithms never take the lock.
+std::mutex& RngMutex() {
+  static std::mutex mutex;
+  return mutex;
+}
+
+// nlopt_optimize() seeds the RNG from the clock on first use unless srand() was called. In
+// a build with a shared RNG, that time seeding from a deterministic solve in one thread could
+// race with a seeded stochastic solve in another; seeding once up front sets NLopt's
+// "seeded" flag so that it never happens.
+void SeedRngOnce() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    std::lock_guard<std::mutex> lock(RngMutex());
+    nlopt::srand(1);
+  });
+}
+
+std::string ResultName(nlopt::result r) {
+  const char* s = nlopt_result_to_string(static_cast<nlopt_result>(r));
+  return s ? s : "UNKNOWN_RESULT";
+}
+
+// One NLopt constraint c(x) = sign * (g[index] - bound), <= 0 or == 0.
+struct Side {
+  int index;
+  double bound;
+  double sign;
+};
+
+// Owns the evaluations of one solve: cache, counters, tracker, observer and stop handling.
+class Evaluator {
+ public:
+  Evaluator(const opt::Problem& problem, const opt::SolverOptions& options,
+            const opt::EvaluationObserver& observer, std::vector<Side> inequalities,
+            std::vector<Side> equalities)
+      : problem_(problem),
+        options_(options),
+        observer_(observer),
+        tracker_(problem, options.constraint_tol),
+        n_(problem.num_variables()),
+        m_(problem.num_constraints()),
+        inequalities_(std::move(inequalities)),
+        equalities_(std::move(equalities)) {}
+
+  // The optimizer to force_stop(); with AUGLAG or MLSL this is the outer one, and NLopt
+  // forwards the stop to the subsidiary optimizer it is running.
+  void set_opt(nlopt::opt* o) { opt_ = o; }
+
+  // Returns the evaluation at x, from the cache when x is the last point evaluated and the
+  // cached result has gradients if they are asked for. Throws on a malformed Evaluation (and
+  // passes on whatever Problem::Evaluate or the observer throw); callers catch.
+  const opt::Evaluation& At(const double* x, bool gradients) {
+    if (has_cache_ && (cache_has_gradients_ || !gradients) &&
+        std::equal(x, x + n_, cache_x_.data())) {
+      return cache_;
+    }
+    has_cache_ = false;  // until the new evaluation is complete and valid
+    Eigen::VectorXd xv = Eigen::Map<const Eigen::VectorXd>(x, n_);
+    opt::Evaluation e = problem_.Evaluate(xv, gradients);
+    ++evaluations_;
+    if (gradients) ++gradient_evaluations_;
+    Validate(e, gradients);
+    bool finite = std::isfinite(e.objective) && e.constraints.allFinite();
+    if (gradients) {
+      finite = finite && e.objective_gradient.allFinite() && e.constraint_jacobian.allFinite();
+    }
+    if (!finite) ++nonfinite_evaluations_;
+    tracker_.Offer(xv, e);
+    cache_x_ = std::move(xv);
+    cache_ = std::move(e);
+    cache_has_gradients_ = gradients;
+    has_cache_ = true;
+    if (observer_) observer_(cache_x_, cache_);
+    return cache_;
+  }
+
+  static double Objective(unsigned n, const double* x, double* grad, void* data) {
+    auto* self = static_cast<Evaluator*>(data);
+    try {
+      if (!self->ShouldStop()) {
+        const opt::Evaluation& e = self->At(x, grad != nullptr);
+        if (grad) {
+          for (unsigned j = 0; j < n; ++j) grad[j] = FiniteOr(e.objective_gradient[j], 0.0);
+        }
+        return FiniteOr(e.objective, kBig);
+      }
+    } catch (const std::exception& ex) {
+      self->Fail(ex.what());
+    } catch (...) {
+      self->Fail("unknown exception");
+    }
+    if (grad) std::fill(grad, grad + n, 0.0);
+    return kBig;
+  }
+
+  static void Inequalities(unsigned m, double* result, unsigned n, const double* x, double* grad,
+                           void* data) {
+    auto* self = static_cast<Evaluator*>(data);
+    self->Constraints(self->inequalities_, m, result, n, x, grad);
+  }
+
+  static void Equalities(unsigned m, double* result, unsigned n, const double* x, double* grad,
+                         void* data) {
+    auto* self = static_cast<Evaluator*>(data);
+    self->Constraints(self->equalities_, m, result, n, x, grad);
+  }
+
+  // Marks the solve as failed (first message wins) and stops NLopt.
+  void Fail(const std::string& message) {
+    if (error_.empty()) error_ = message.empty() ? "unknown error" : message;
+    Halt();
+  }
+
+  const opt::BestPointTracker& tracker() const { return tracker_; }
+  int evaluations() const { return evaluations_; }
+  int gradient_evaluations() const { return gradient_evaluations_; }
+  int nonfinite_evaluations() const { return nonfinite_evaluations_; }
+  bool interrupted() const { return interrupted_; }
+  const std::string& error() const { return error_; }
+
+ private:
+  static double FiniteOr(double v, double fallback) { return std::isfinite(v) ? v : fallback; }
+
+  void Validate(const opt::Evaluation& e, bool gradients) const {
+    if (e.constraints.size() != m_) {
+      throw std::runtime_error("Evaluate returned " + std::to_string(e.constraints.size()) +
+                               " constraint values, expected " + std::to_string(m_));
+    }
+    if (gradients && (e.objective_gradient.size() != n_ || e.constraint_jacobian.rows() != m_ ||
+                      (m_ > 0 && e.constraint_jacobian.cols() != n_))) {
+      throw std::runtime_error("Evaluate returned a gradient/Jacobian of the wrong size");
+    }
+  }
+
+  // True when the solve must end now: after a failure, or once options.stop is raised.
+  bool ShouldStop() {
+    if (halted_) return true;
+    if (options_.stop && options_.stop->load()) {
+      interrupted_ = true;
+      Halt();
+      return true;
+    }
+    return false;
+  }
+
+  void Halt() {
+    halted_ = true;
+    try {
+      if (opt_) opt_->force_stop();
+    } catch (...) {
+      // force_stop() only throws on an uninitialized nlopt::opt; nothing more to do then.
+    }
+  }
+
+  void Constraints(const std::vector<Side>& sides, unsigned m, double* result, unsigned n,
+                   const double* x, double* grad) {
+    try {
+      if (!ShouldStop()) {
+        const opt::Evaluation& e = At(x, grad != nullptr);
+        for (unsigned i = 0; i < m; ++i) {
+          const Side& s = sides[i];
+          // A non-finite g is reported as a huge violation, which pushes every algorithm
+          // away from the point without poisoning its arithmetic.
+          const double c = s.sign * (e.constraints[s.index] - s.bound);
+          result[i] = std::isfinite(c) ? c : kBig;
+          if (grad) {
+            for (unsigned j = 0; j < n; ++j) {
+              grad[i * n + j] = FiniteOr(s.sign * e.constraint_jacobian(s.index, j), 0.0);
+            }
+          }
+        }
+        return;
+      }
+    } catch (const std::exception& ex) {
+      Fail(ex.what());
+    } catch (...) {
+      Fail("unknown exception");
+    }
+    std::fill(result, result + m, kBig);
+    if (grad) std::fill(grad, grad + static_cast<size_t>(m) * n, 0.0);
+  }
+
+  const opt::Problem& problem_;
+  const opt::SolverOptions& options_;
+  const opt::EvaluationObserver& observer_;
+  opt::BestPointTracker tracker_;
+  const Eigen::Index n_, m_;
+  const std::vector<Side> inequalities_, equalities_;
+  nlopt::opt* opt_ = nullptr;
+
+  bool has_cache_ = false, cache_has_gradients_ = false;
+  Eigen::VectorXd cache_x_;
+  opt::Evaluation cache_;
+
+  int evaluations_ = 0, gradient_evaluations_ = 0, nonfinite_evaluations_ = 0;
+  bool halted_ = false, interrupted_ = false;
+  std::string error_;
+};
+
+nlopt::opt MakeOpt(nlopt::algorithm a, int n, const opt::SolverOptions& options) {
+  nlopt::opt o(a, static_cast<unsigned>(n));
+  // Subsidiary optimizers (AUGLAG's, MLSL's) need their own tolerances: without them they
+  // only stop when the outer evaluation or time budget runs out.
+  o.set_ftol_rel(options.ftol_rel);
+  o.set_xtol_rel(options.xtol_rel);
+  return o;
+}
+
+class NloptSolver : public opt::Solver {
+ public:
+  std::string name() const override { return "nlopt"; }
+
+  std::vector<std::string> algorithms() const override {
+    std::vector<std::string> names;
+    for (const AlgorithmInfo& a : kAlgorithms) names.emplace_back(a.name);
+    return names;
+  }
+
+  opt::SolverSummary Solve(const opt::Problem& problem, const opt::SolverOptions& options,
+                           const opt::EvaluationObserver& observer,
+                           const Eigen::VectorXd* x0) const override {
+    const auto start = std::chrono::steady_clock::now();
+    opt::SolverSummary summary;
+    summary.solver = "nlopt";
+    summary.algorithm = options.algorithm;
+    try {
+      SolveImpl(problem, options, observer, x0, &summary);
+    } catch (const std::exception& e) {
+      // Setup failures (bad_alloc, NLopt rejecting a setting) end up here: never throw.
+      summary.status = TerminationStatus::kFailure;
+      summary.message = std::string("nlopt setup failed: ") + e.what();
+    } catch (...) {
+      summary.status = TerminationStatus::kFailure;
+      summary.message = "nlopt setup failed: unknown exception";
+    }
+    summary.wall_time_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return summary;
+  }
+
+ private:
+  static void SolveImpl(const opt::Problem& problem, const opt::SolverOptions& options,
+                        const opt::EvaluationObserver& observer, const Eigen::VectorXd* x0_in,
+                        opt::SolverSummary* summary) {
+    auto fail = [summary](const std::string& message) {
+      summary->status = TerminationStatus::kFailure;
+      summary->message = message;
+    };
+
+    // ---- algorithm
+    const AlgorithmInfo* info = FindAlgorithm(options.algorithm);
+    if (!info) {
+      fail("unknown NLopt algorithm '" + options.algorithm + "'; valid: " + JoinNames(false));
+      return;
+    }
+    const AlgorithmInfo* local = nullptr;  // MLSL's local optimizer
+    if (info->algorithm == nlopt::G_MLSL_LDS) {
+      const std::string local_name = !options.local_algorithm.empty() ? options.local_algorithm
+                                     : problem.has_gradients()        ? "slsqp"
+                                                                      : "cobyla";
+      local = FindAlgorithm(local_name);
+      if (!local || local->global) {
+        fail("unknown MLSL local algorithm '" + local_name + "'; valid: " + JoinNames(true));
+        return;
+      }
+    }
+    const bool gradient = info->gradient || (local && local->gradient);
+    if (gradient && !problem.has_gradients()) {
+      fail(std::string("NLopt ") + (local && local->gradient ? local->name : info->name) +
+           " needs gradients, but the problem does not provide them (has_gradients() is "
+           "false); use a derivative-free algorithm such as cobyla or bobyqa");
+      return;
+    }
+    const bool stochastic = info->stochastic || (local && local->stochastic);
+
+    // ---- dimensions and bounds
+    const int n = problem.num_variables();
+    const int m = problem.num_constraints();
+    const Eigen::VectorXd lb = problem.lower_bounds(), ub = problem.upper_bounds();
+    const Eigen::VectorXd gl = problem.constraint_lower_bounds();
+    const Eigen::VectorXd gu = problem.constraint_upper_bounds();
+    Eigen::VectorXd x0 = x0_in ? *x0_in : problem.initial_point();
+    if (n <= 0 || lb.size() != n || ub.size() != n || x0.size() != n || gl.size() != m ||
+        gu.size() != m) {
+      fail(
+          "inconsistent problem dimensions (variables, bounds, start point or constraint "
+          "bounds)");
+      return;
+    }
+    for (int j = 0; j < n; ++j) {
+      if (std::isnan(lb[j]) || std::isnan(ub[j]) || lb[j] > ub[j]) {
+        fail("invalid bounds for variable " + std::to_string(j));
+        return;
+      }
+      if (info->global && (!std::isfinite(lb[j]) || !std::isfinite(ub[j]))) {
+        fail(std::string("NLopt ") + info->name +
+             " is a global algorithm and needs finite bounds on every variable; variable " +
+             std::to_string(j) + " is unbounded");
+        return;
+      }
+      if (!std::isfinite(x0[j])) {
+        fail("start point is not finite");
+        return;
+      }
+    }
+    // NLopt rejects a start point outside the bounds (INVALID_ARGS); project it instead.
+    x0 = x0.cwiseMax(lb).cwiseMin(ub);
+
+    // ---- constraints: each finite side one NLopt constraint
+    std::vector<Side> inequalities, equalities;
+    for (int i = 0; i < m; ++i) {
+      if (std::isnan(gl[i]) || std::isnan(gu[i]) || gl[i] > gu[i]) {
+        fail("invalid bounds for constraint " + std::to_string(i));
+        return;
+      }
+      if (gl[i] == gu[i]) {
+        if (!std::isfinite(gu[i])) {
+          fail("constraint " + std::to_string(i) + " is fixed at an infinite value");
+          return;
+        }
+        equalities.push_back({i, gu[i], 1.0});
+        continue;
+      }
+      if (std::isfinite(gu[i])) inequalities.push_back({i, gu[i], 1.0});
+      if (std::isfinite(gl[i])) inequalities.push_back({i, gl[i], -1.0});
+    }
+    // Which algorithm runs on the outside: the chosen one, or an augmented Lagrangian that
+    // penalizes what the chosen one cannot handle and uses it as the subsidiary optimizer.
+    std::optional<nlopt::algorithm> wrapper;
+    std::string wrapper_name;
+    if ((!equalities.empty() && !info->equality) || (!inequalities.empty() && !info->inequality)) {
+      // AUGLAG_EQ keeps the inequalities for the subsidiary optimizer (MMA handles them);
+      // AUGLAG penalizes everything.
+      const bool eq_only = info->inequality;
+      wrapper = eq_only ? nlopt::AUGLAG_EQ : nlopt::AUGLAG;
+      wrapper_name = eq_only ? "auglag_eq" : "auglag";
+    }
+    summary->algorithm = (wrapper ? wrapper_name + "+" : "") + info->name +
+                         (local ? std::string("+") + local->name : "");
+
+    // ---- the start point: evaluated first (counted; seeds the tracker and the cache, with
+    // gradients when the algorithm will ask for them so that its first call is a cache hit)
+    Evaluator evaluator(problem, options, observer, inequalities, equalities);
+    auto finish = [&](TerminationStatus status, std::string message) {
+      summary->evaluations = evaluator.evaluations();
+      summary->gradient_evaluations = evaluator.gradient_evaluations();
+      summary->iterations = evaluator.evaluations();
+      evaluator.tracker().FillSummary(summary);
+      if (!summary->feasible && status != TerminationStatus::kInterrupted &&
+          status != TerminationStatus::kFailure) {
+        status = TerminationStatus::kInfeasible;
+        std::ostringstream os;
+        os << "; best point infeasible (violation " << summary->best_violation << " > "
+           << options.constraint_tol << ")";
+        message += os.str();
+      }
+      if (evaluator.nonfinite_evaluations() > 0) {
+        message += "; " + std::to_string(evaluator.nonfinite_evaluations()) +
+                   " evaluations returned non-finite values (NLopt saw 1e30 / 0 gradients)";
+      }
+      summary->status = status;
+      summary->message = std::move(message);
+    };
+    try {
+      summary->initial_objective = evaluator.At(x0.data(), gradient).objective;
+    } catch (const std::exception& e) {
+      finish(TerminationStatus::kFailure,
+             std::string("evaluation at the start point failed: ") + e.what());
+      return;
+    } catch (...) {
+      finish(TerminationStatus::kFailure,
+             "evaluation at the start point failed: unknown exception");
+      return;
+    }
+
+    // ---- the NLopt objects. `main` is what optimize() runs; set_local_optimizer copies its
+    // argument, so the nested ones can be locals.
+    nlopt::opt core = MakeOpt(info->algorithm, n, options);
+    if (options.population > 0 && info->stochastic) {
+      core.set_population(static_cast<unsigned>(options.population));
+    }
+    if (local) core.set_local_optimizer(MakeOpt(local->algorithm, n, options));
+    nlopt::opt main = wrapper ? MakeOpt(*wrapper, n, options) : core;
+    if (wrapper) main.set_local_optimizer(core);
+    main.set_lower_bounds(std::vector<double>(lb.data(), lb.data() + n));
+    main.set_upper_bounds(std::vector<double>(ub.data(), ub.data() + n));
+    if (options.max_evaluations > 0) main.set_maxeval(options.max_evaluations);
+    if (options.max_time_s > 0) main.set_maxtime(options.max_time_s);
+    // The callbacks' data is the evaluator; the C++ wrapper keeps a pointer to `main` (which
+    // must therefore not move until optimize() returns).
+    main.set_min_objective(&Evaluator::Objective, &evaluator);
+    if (!inequalities.empty()) {
+      main.add_inequality_mconstraint(
+          &Evaluator::Inequalities, &evaluator,
+          std::vector<double>(inequalities.size(), options.constraint_tol));
+    }
+    if (!equalities.empty()) {
+      main.add_equality_mconstraint(&Evaluator::Equalities, &evaluator,
+                                    std::vector<double>(equalities.size(), options.constraint_tol));
+    }
+    evaluator.set_opt(&main);
+
+    // ---- optimize
+    std::vector<double> x(x0.data(), x0.data() + n);
+    double f = 0.0;
+    nlopt::result result = nlopt::FAILURE;
+    std::string detail;
+    SeedRngOnce();
+    {
+      std::unique_lock<std::mutex> lock(RngMutex(), std::defer_lock);
+      if (stochastic) {
+        lock.lock();
+        nlopt::srand(static_cast<unsigned long>(options.seed));
+      }
+      try {
+        result = main.optimize(x, f);
+      } catch (const std::exception& e) {
+        // nlopt::opt::optimize throws for every negative result (also roundoff-limited and
+        // forced stop); the code is still recorded.
+        result = main.last_optimize_result();
+        detail = e.what();
+      }
+    }
+
+    // ---- status
+    TerminationStatus status = TerminationStatus::kFailure;
+    std::string message = ResultName(result);
+    switch (result) {
+      case nlopt::SUCCESS:
+      case nlopt::STOPVAL_REACHED:
+      case nlopt::FTOL_REACHED:
+      case nlopt::XTOL_REACHED:
+        status = TerminationStatus::kConverged;
+        break;
+      case nlopt::MAXEVAL_REACHED:
+        status = TerminationStatus::kMaxEvaluations;
+        break;
+      case nlopt::MAXTIME_REACHED:
+        status = TerminationStatus::kMaxTime;
+        break;
+      case nlopt::ROUNDOFF_LIMITED:
+        // NLopt's own advice: the result is usually still useful, just not to the tolerance.
+        status = TerminationStatus::kConverged;
+        message += ": roundoff limited the progress; the result is usually still useful";
+        break;
+      case nlopt::FORCED_STOP:
+        if (evaluator.interrupted()) {
+          status = TerminationStatus::kInterrupted;
+          message += ": stopped by request (options.stop)";
+        } else {
+          message += ": " + (!evaluator.error().empty() ? evaluator.error() : detail);
+        }
+        break;
+      default:  // FAILURE, INVALID_ARGS, OUT_OF_MEMORY
+        if (!detail.empty()) message += ": " + detail;
+        break;
+    }
+    finish(status, std::move(message));
+  }
+};
+
+}  // namespace
+
+std::unique_ptr<opt::Solver> MakeNloptSolver() { return std::make_unique<NloptSolver>(); }
+
+}  // namespace tiltopt::solvers
