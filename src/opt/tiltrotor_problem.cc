@@ -419,6 +419,30 @@ std::vector<double> CheapValues(const ProblemSpec& spec, const std::vector<Confi
 template <int N>
 using JetN = ceres::Jet<double, N>;
 
+// The closed loop of one scenario config with parameter j's Jet derivative component seeded
+// in every model field it sets: d field / d x_j = factor * (1, or the value under log
+// scaling).
+template <class J>
+ClosedLoop<J> SeededModel(const ProblemSpec& spec, const Eigen::VectorXd& values, const Config& c) {
+  Vehicle<J> vehicle = Vehicle<J>::FromConfig(c.vehicle);
+  Gait<J> gait = Gait<J>::FromConfig(c.gait);
+  ControllerParams<J> control = ControllerParams<J>::FromConfig(c.controller, c.reference);
+  for (size_t j = 0; j < spec.parameters.size(); ++j) {
+    const ParameterSpec& p = spec.parameters[j];
+    const double dv = p.log_scale ? values[static_cast<Eigen::Index>(j)] : 1.0;
+    for (const std::string& path : p.paths) {
+      ParsedPath pp;
+      ParsePath(path, &pp);
+      for (auto& [field, factor] :
+           ModelFields<J>(&vehicle, &gait, &control, pp, c.gait.angles.has_value())) {
+        field->v[static_cast<Eigen::Index>(j)] += factor * dv;
+      }
+    }
+  }
+  return ClosedLoop<J>(vehicle, gait, control, Reference<J>::FromConfig(c.reference),
+                       c.sim.settle_time);
+}
+
 // Runs every scenario with Jets seeded by the parameters; N >= number of parameters.
 template <int N>
 void EvaluateWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
@@ -433,24 +457,7 @@ void EvaluateWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
   *ok = true;
   *status = "ok";
   for (const Config& c : configs) {
-    Vehicle<J> vehicle = Vehicle<J>::FromConfig(c.vehicle);
-    Gait<J> gait = Gait<J>::FromConfig(c.gait);
-    ControllerParams<J> control = ControllerParams<J>::FromConfig(c.controller, c.reference);
-    for (int j = 0; j < problem.num_variables(); ++j) {
-      const ParameterSpec& p = spec.parameters[j];
-      // d value / d x: 1, or the value itself under log scaling.
-      const double dv = p.log_scale ? values[j] : 1.0;
-      for (const std::string& path : p.paths) {
-        ParsedPath pp;
-        ParsePath(path, &pp);
-        for (auto& [field, factor] :
-             ModelFields<J>(&vehicle, &gait, &control, pp, c.gait.angles.has_value())) {
-          field->v[j] += factor * dv;
-        }
-      }
-    }
-    const ClosedLoop<J> model(vehicle, gait, control, Reference<J>::FromConfig(c.reference),
-                              c.sim.settle_time);
+    const ClosedLoop<J> model = SeededModel<J>(spec, values, c);
     outcomes.push_back(RunScenario(model, c, metrics));
     if (!outcomes.back().ok) {
       *ok = false;
@@ -626,23 +633,7 @@ void ResidualsWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x
   std::vector<J> res;
   for (size_t s = 0; s < configs.size(); ++s) {
     const Config& c = configs[s];
-    Vehicle<J> vehicle = Vehicle<J>::FromConfig(c.vehicle);
-    Gait<J> gait = Gait<J>::FromConfig(c.gait);
-    ControllerParams<J> control = ControllerParams<J>::FromConfig(c.controller, c.reference);
-    for (int j = 0; j < problem.num_variables(); ++j) {
-      const ParameterSpec& p = spec.parameters[j];
-      const double dv = p.log_scale ? values[j] : 1.0;
-      for (const std::string& path : p.paths) {
-        ParsedPath pp;
-        ParsePath(path, &pp);
-        for (auto& [field, factor] :
-             ModelFields<J>(&vehicle, &gait, &control, pp, c.gait.angles.has_value())) {
-          field->v[j] += factor * dv;
-        }
-      }
-    }
-    const ClosedLoop<J> model(vehicle, gait, control, Reference<J>::FromConfig(c.reference),
-                              c.sim.settle_time);
+    const ClosedLoop<J> model = SeededModel<J>(spec, values, c);
     const double scale = std::sqrt(spec.scenarios[s].weight * problem.residual_interval());
     SampleResiduals(model, c, problem.residual_interval(), scale, &res);
   }
