@@ -35,7 +35,7 @@ target_link_libraries(tiltopt_core PUBLIC Eigen3::Eigen PRIVATE tiltopt_warnings
 # ---- io: YAML config, results (yaml-cpp and json kept out of the public headers)
 file(GLOB TILTOPT_IO_SRC CONFIGURE_DEPENDS src/io/*.cc)
 add_library(tiltopt_io STATIC ${TILTOPT_IO_SRC})
-target_link_libraries(tiltopt_io PUBLIC tiltopt_core
+target_link_libraries(tiltopt_io PUBLIC tiltopt_core tiltopt_opt
                       PRIVATE ${TILTOPT_YAML} nlohmann_json::nlohmann_json tiltopt_warnings)
 target_compile_definitions(tiltopt_io PRIVATE TILTOPT_VERSION="${PROJECT_VERSION}")
 
@@ -73,6 +73,7 @@ endif()
 file(GLOB TILTOPT_CLI_SRC CONFIGURE_DEPENDS src/cli/*.cc)
 add_executable(tiltopt ${TILTOPT_CLI_SRC})
 target_link_libraries(tiltopt PRIVATE tiltopt_io CLI11::CLI11 tiltopt_warnings)
+target_link_libraries(tiltopt PRIVATE tiltopt_nlopt tiltopt_ipopt tiltopt_ceres)
 
 if(TILTOPT_BUILD_TESTS)
   enable_testing()
@@ -110,6 +111,7 @@ if(TILTOPT_BUILD_TESTS)
       endif()
       if(layer STREQUAL "cli")
         add_dependencies(test_${layer} tiltopt)
+        target_link_libraries(test_${layer} PRIVATE tiltopt_nlopt tiltopt_ipopt tiltopt_ceres)
       endif()
       gtest_discover_tests(test_${layer} TEST_PREFIX "${layer}." DISCOVERY_TIMEOUT 60
                            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
@@ -123,7 +125,8 @@ if(TILTOPT_BUILD_BENCHMARKS)
   foreach(src ${TILTOPT_BENCH_SRC})
     get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
-    target_link_libraries(${name} PRIVATE tiltopt_io benchmark::benchmark tiltopt_warnings)
+    target_link_libraries(${name} PRIVATE tiltopt_io benchmark::benchmark tiltopt_warnings
+                          tiltopt_nlopt tiltopt_ipopt tiltopt_ceres)
     target_compile_definitions(${name} PRIVATE TILTOPT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   endforeach()
 endif()

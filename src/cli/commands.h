@@ -15,5 +15,7 @@ void RegisterSimulate(CLI::App& app, CommandRunner* selected);   // cmd_simulate
 void RegisterCheck(CLI::App& app, CommandRunner* selected);      // cmd_check.cc
 void RegisterReproduce(CLI::App& app, CommandRunner* selected);  // cmd_reproduce.cc
 void RegisterSweep(CLI::App& app, CommandRunner* selected);      // cmd_sweep.cc
+void RegisterOptimize(CLI::App& app, CommandRunner* selected);   // cmd_optimize.cc
+void RegisterGradientCheck(CLI::App& app, CommandRunner* selected);  // cmd_gradient_check.cc
 
 }  // namespace tiltopt::cli

@@ -35,6 +35,8 @@ int Main(int argc, char** argv) {
   RegisterCheck(app, &selected);
   RegisterReproduce(app, &selected);
   RegisterSweep(app, &selected);
+  RegisterOptimize(app, &selected);
+  RegisterGradientCheck(app, &selected);
 
   try {
     app.parse(argc, argv);

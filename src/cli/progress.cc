@@ -49,4 +49,36 @@ void ProgressLine::Draw(int done, int failed) {
   drawn_ = true;
 }
 
+StatusLine::StatusLine()
+    : enabled_(::isatty(STDERR_FILENO) == 1),
+      last_draw_(std::chrono::steady_clock::now() - std::chrono::seconds(1)) {}
+
+StatusLine::~StatusLine() {
+  if (drawn_) std::fputc('\n', stderr);
+}
+
+bool StatusLine::Due() const {
+  return enabled_ &&
+         std::chrono::steady_clock::now() - last_draw_ >= std::chrono::milliseconds(100);
+}
+
+void StatusLine::Update(const std::string& text) {
+  if (!Due()) return;
+  Draw(text);
+}
+
+void StatusLine::Finish(const std::string& text) {
+  if (!enabled_) return;
+  Draw(text);
+  std::fputc('\n', stderr);
+  drawn_ = false;
+}
+
+void StatusLine::Draw(const std::string& text) {
+  last_draw_ = std::chrono::steady_clock::now();
+  std::fprintf(stderr, "\r%s\033[K", text.c_str());
+  std::fflush(stderr);
+  drawn_ = true;
+}
+
 }  // namespace tiltopt::cli

@@ -32,4 +32,29 @@ class ProgressLine {
   std::chrono::steady_clock::time_point start_, last_draw_;
 };
 
+// A free-form one-line status on stderr (e.g. optimize's "412 evaluations, best 0.0213,
+// ..."), with the same rules as ProgressLine: redrawn in place at most ten times a second,
+// only when stderr is a terminal.
+class StatusLine {
+ public:
+  StatusLine();
+  ~StatusLine();  // ends the line if anything was drawn
+
+  // Redraws with `text` unless the last draw was under 100 ms ago (from one thread at a
+  // time). The caller may build `text` only when Due() says it would be drawn.
+  void Update(const std::string& text);
+  bool Due() const;
+  // Draws `text` regardless of the rate limit and ends the line.
+  void Finish(const std::string& text);
+
+  bool enabled() const { return enabled_; }
+
+ private:
+  void Draw(const std::string& text);
+
+  bool enabled_;
+  bool drawn_ = false;
+  std::chrono::steady_clock::time_point last_draw_;
+};
+
 }  // namespace tiltopt::cli

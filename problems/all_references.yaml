@@ -1,0 +1,51 @@
+# One gain set for all three references at once: setpoint (41), line (42) and circle
+# (43)-(44), each with the continuous cat trot (T = 2 s) and the modified decoupler, 60 s
+# with the error window t >= 20 s. The objective sums the integrated squared error of the
+# three flights (equal weights). Free: the attitude gains (roll and pitch tied) and the
+# position gains (x and y tied), from the default gains.
+config:
+  gait: {type: cat_trot_continuous, amplitude: 0.65, period: 2}
+  controller: {decoupler: modified}
+  sim: {duration: 60, settle_time: 20}
+scenarios:
+  - name: setpoint
+    set: {reference.type: setpoint}
+  - name: line
+    set: {reference.type: line}
+  - name: circle
+    set: {reference.type: circle, initial.position: [5, 0, 0]}
+parameters:
+  - name: attitude_k1_rp
+    paths: ["controller.attitude.k1[0]", "controller.attitude.k1[1]"]
+    lower: 10
+    upper: 300
+    log: true
+  - name: attitude_k2_rp
+    paths: ["controller.attitude.k2[0]", "controller.attitude.k2[1]"]
+    lower: 100
+    upper: 20000
+    log: true
+  - name: attitude_k3_rp
+    paths: ["controller.attitude.k3[0]", "controller.attitude.k3[1]"]
+    lower: 500
+    upper: 200000
+    log: true
+  - name: position_k1_xy
+    paths: ["controller.position.k1[0]", "controller.position.k1[1]"]
+    lower: 0.2
+    upper: 5
+    log: true
+  - name: position_k2_xy
+    paths: ["controller.position.k2[0]", "controller.position.k2[1]"]
+    lower: 0.2
+    upper: 5
+    log: true
+objective:
+  - {metric: ise, weight: 1}
+solver:
+  backend: nlopt
+  algorithm: cobyla
+  xtol_rel: 1e-6
+  max_evaluations: 150
+  seed: 1
+  multistart: 1

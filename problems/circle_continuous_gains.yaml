@@ -1,0 +1,46 @@
+# Gains for the circle reference (initial position (5, 0, 0), on the circle) with the
+# continuous cat trot (T = 2 s) and the modified decoupler: the paper's Fig. 12 flight,
+# 150 s with the error window t >= 50 s. Free: the attitude gains of (26) (roll and pitch
+# tied, yaw fixed) and the position gains of (28) (x and y tied), from the default gains.
+base: ../configs/paper/circle_continuous_T2_modified.yaml
+scenarios:
+  - name: circle
+parameters:
+  - name: attitude_k1_rp
+    paths: ["controller.attitude.k1[0]", "controller.attitude.k1[1]"]
+    lower: 10
+    upper: 300
+    log: true
+  - name: attitude_k2_rp
+    paths: ["controller.attitude.k2[0]", "controller.attitude.k2[1]"]
+    lower: 100
+    upper: 20000
+    log: true
+  - name: attitude_k3_rp
+    paths: ["controller.attitude.k3[0]", "controller.attitude.k3[1]"]
+    lower: 500
+    upper: 200000
+    log: true
+  - name: position_k1_xy
+    paths: ["controller.position.k1[0]", "controller.position.k1[1]"]
+    lower: 0.2
+    upper: 5
+    log: true
+  - name: position_k2_xy
+    paths: ["controller.position.k2[0]", "controller.position.k2[1]"]
+    lower: 0.2
+    upper: 5
+    log: true
+objective:
+  - {metric: ise, weight: 1}
+constraints:
+  invertibility: {enabled: true, margin: 0.1}
+  routh: {enabled: true, margin: 0.001}
+  run_ok: {enabled: true, min_decoupling_margin: 0.05}
+solver:
+  backend: nlopt
+  algorithm: cobyla
+  xtol_rel: 1e-6
+  max_evaluations: 150
+  seed: 1
+  multistart: 1

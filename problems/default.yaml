@@ -1,0 +1,44 @@
+# The default problem of `tiltopt optimize` (run without PROBLEM): the attitude gains of the
+# third-order PD (26), roll and pitch tied (yaw keeps its default), for the line reference
+# with the continuous cat trot (T = 2 s) and the modified decoupler, minimizing the
+# integrated squared position error over t in [10, 30] s. It starts from the default gains
+# (a triple attitude pole at -20). Runs in about a second. See problems/README.md.
+config:
+  gait: {type: cat_trot_continuous, amplitude: 0.65, period: 2}
+  controller: {decoupler: modified}
+  reference: {type: line}
+  sim: {duration: 30, settle_time: 10}
+scenarios:
+  - name: line
+parameters:
+  # In a flow list, paths with an index must be quoted ([ ] are YAML's list brackets).
+  - name: attitude_k1_rp
+    paths: ["controller.attitude.k1[0]", "controller.attitude.k1[1]"]
+    lower: 10
+    upper: 300
+    log: true
+  - name: attitude_k2_rp
+    paths: ["controller.attitude.k2[0]", "controller.attitude.k2[1]"]
+    lower: 100
+    upper: 20000
+    log: true
+  - name: attitude_k3_rp
+    paths: ["controller.attitude.k3[0]", "controller.attitude.k3[1]"]
+    lower: 500
+    upper: 200000
+    log: true
+objective:
+  - {metric: ise, weight: 1}
+constraints:
+  invertibility: {enabled: true, margin: 0.1}
+  routh: {enabled: true, margin: 0.001}
+  run_ok: {enabled: true, min_decoupling_margin: 0.05}
+gradient: ad
+solver:
+  backend: nlopt
+  algorithm: cobyla
+  ftol_rel: 1e-6
+  xtol_rel: 1e-6
+  max_evaluations: 80
+  seed: 1
+  multistart: 1

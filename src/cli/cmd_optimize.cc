@@ -1,0 +1,283 @@
+// `tiltopt optimize [PROBLEM] [--set KEY=VALUE]... [--out DIR] [--force] [--jobs N]`: tunes
+// the free parameters of a problem file (problems/*.yaml; without PROBLEM the embedded
+// problems/default.yaml) with the solver of its solver block, multi-start in parallel, and
+// writes best.yaml, history.csv, summary.json and convergence.png to DIR.
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "commands.h"
+#include "common.h"
+#include "progress.h"
+#include "tiltopt/io/optimize_results.h"
+#include "tiltopt/io/problem_io.h"
+#include "tiltopt/io/results.h"
+#include "tiltopt/opt/multistart.h"
+#include "tiltopt/opt/tiltrotor_problem.h"
+#include "tiltopt/solvers/solvers.h"
+
+namespace tiltopt::cli {
+namespace {
+
+// The exit code of a run stopped by SIGINT (128 + SIGINT, the shell's convention).
+constexpr int kExitInterrupted = 130;
+
+struct OptimizeOptions {
+  std::string problem;  // empty: the embedded default problem
+  std::vector<std::string> overrides;
+  std::string out = "results/optimize";
+  bool force = false;
+  int jobs = 0;
+};
+
+// Raised by the SIGINT handler, read by the solvers between evaluations (SolverOptions::stop).
+// A lock-free atomic store is async-signal-safe.
+std::atomic<bool> g_stop{false};
+static_assert(std::atomic<bool>::is_always_lock_free);
+
+extern "C" void OnSigint(int /*signal*/) { g_stop.store(true); }
+
+// Installs OnSigint for SIGINT for its lifetime and restores the previous disposition after.
+class SigintGuard {
+ public:
+  SigintGuard() {
+    g_stop.store(false);
+    struct sigaction action = {};
+    action.sa_handler = OnSigint;
+    sigemptyset(&action.sa_mask);
+    action.sa_flags = 0;  // no SA_RESTART: nothing here blocks in a restartable call
+    installed_ = ::sigaction(SIGINT, &action, &previous_) == 0;
+  }
+  ~SigintGuard() {
+    if (installed_) ::sigaction(SIGINT, &previous_, nullptr);
+  }
+  SigintGuard(const SigintGuard&) = delete;
+  SigintGuard& operator=(const SigintGuard&) = delete;
+
+ private:
+  struct sigaction previous_ = {};
+  bool installed_ = false;
+};
+
+std::unique_ptr<opt::Solver> MakeSolver(const std::string& backend) {
+  if (backend == "nlopt") return solvers::MakeNloptSolver();
+  if (backend == "ipopt") return solvers::MakeIpoptSolver();
+  if (backend == "ceres") return solvers::MakeCeresSolver();
+  return nullptr;
+}
+
+io::SolverCatalog Catalog() {
+  io::SolverCatalog catalog;
+  for (const char* backend : {"nlopt", "ipopt", "ceres"}) {
+    catalog.emplace_back(backend, MakeSolver(backend)->algorithms());
+  }
+  return catalog;
+}
+
+std::string Percent(double before, double after) {
+  if (!(before != 0.0) || !std::isfinite(before) || !std::isfinite(after)) return "";
+  return " (" + std::string(after <= before ? "" : "+") +
+         Fmt(100.0 * (after - before) / before, 3) + " %)";
+}
+
+void PrintSummary(const io::OptimizationProblem& loaded, const opt::TiltrotorProblem& problem,
+                  const opt::MultiStartResult& result, const std::string& dir,
+                  const std::string& files, const std::string& plot_note) {
+  const opt::SolverSummary& s = result.summary;
+  std::cout << "problem      " << loaded.source << "\n"
+            << "solver       " << s.solver << " " << s.algorithm << "\n"
+            << "status       " << opt::TerminationStatusName(s.status) << ", "
+            << (s.feasible ? "feasible" : "no feasible point") << "\n"
+            << "message      " << s.message << "\n"
+            << "objective    " << Fmt(s.initial_objective, 8) << " -> " << Fmt(s.best_objective, 8)
+            << Percent(s.initial_objective, s.best_objective) << "\n";
+  const Eigen::VectorXd x = io::ReportedPoint(result);
+  if (x.size() == problem.num_variables()) {
+    const Eigen::VectorXd values = problem.ParameterValues(x);
+    for (int i = 0; i < problem.num_variables(); ++i) {
+      const opt::ParameterSpec& p = problem.spec().parameters[i];
+      std::cout << (i == 0 ? "parameters   " : "             ") << p.name << " = "
+                << Fmt(values[i], 8) << " (initial " << Fmt(p.initial, 6) << ", bounds ["
+                << Fmt(p.lower, 6) << ", " << Fmt(p.upper, 6) << "])\n";
+    }
+  }
+  const std::vector<std::string> names = problem.constraint_names();
+  const Eigen::VectorXd lower = problem.constraint_lower_bounds();
+  const Eigen::VectorXd upper = problem.constraint_upper_bounds();
+  if (!names.empty() && s.best_constraints.size() == static_cast<Eigen::Index>(names.size())) {
+    std::string violated;
+    int tightest = -1;
+    double slack_min = opt::kInfinity;
+    for (size_t i = 0; i < names.size(); ++i) {
+      const double g = s.best_constraints[i];
+      const double slack = std::min(g - lower[i], upper[i] - g);
+      if (slack < -loaded.solver.constraint_tol) {
+        violated += (violated.empty() ? "" : ", ") + names[i] + " = " + Fmt(g, 4);
+      }
+      if (slack < slack_min) {
+        slack_min = slack;
+        tightest = static_cast<int>(i);
+      }
+    }
+    std::cout << "constraints  ";
+    if (violated.empty()) {
+      std::cout << "all " << names.size() << " satisfied; tightest " << names[tightest]
+                << " (slack " << Fmt(slack_min, 4) << ")\n";
+    } else {
+      std::cout << "violated: " << violated << "\n";
+    }
+  }
+  std::cout << "evaluations  " << s.evaluations << " in " << result.starts.size()
+            << (result.starts.size() == 1 ? " start" : " starts") << " (best: start "
+            << result.best_start << "), " << Fmt(s.wall_time_s, 3) << " s\n"
+            << "output       " << dir << " (" << files << ")\n";
+  if (!plot_note.empty()) std::cout << "plot         " << plot_note << "\n";
+}
+
+int RunOptimize(const OptimizeOptions& opts) {
+  // Nothing touches the disk until the problem and every scenario config are known good.
+  io::OptimizationProblem loaded;
+  io::ConfigError load_error;
+  if (!io::LoadProblem(opts.problem, opts.overrides, Catalog(), &loaded, &load_error)) {
+    PrintError(std::cerr, load_error.ToString());
+    return kExitBadInput;
+  }
+  const std::vector<std::string> files = io::OptimizeResultFiles(loaded.spec);
+  std::string error;
+  switch (io::PrepareOutputDir(opts.out, opts.force, files, &error)) {
+    case io::OutputDirStatus::kReady:
+      break;
+    case io::OutputDirStatus::kRefused:
+      PrintError(std::cerr, error);
+      return kExitBadInput;
+    case io::OutputDirStatus::kFailed:
+      PrintError(std::cerr, error);
+      return kExitIoError;
+  }
+
+  const opt::TiltrotorProblem problem(loaded.spec);
+  const std::unique_ptr<opt::Solver> solver = MakeSolver(loaded.backend);
+  opt::SolverOptions options = loaded.solver;
+  options.stop = &g_stop;
+
+  // Progress: every evaluation of every start, whatever the thread (the runner serializes
+  // the observer), through one tracker of the best point across starts.
+  StatusLine status;
+  opt::BestPointTracker tracker(problem, options.constraint_tol);
+  int evaluations = 0;
+  const auto start = std::chrono::steady_clock::now();
+  const auto line = [&](const char* prefix) {
+    opt::SolverSummary best;
+    tracker.FillSummary(&best);
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::string text = std::string("[optimize] ") + prefix + std::to_string(evaluations) +
+                       " evaluations, best " +
+                       (tracker.has_point() ? Fmt(best.best_objective, 6) : std::string("-"));
+    if (tracker.has_point()) text += ", violation " + Fmt(best.best_violation, 3);
+    text += ", " + Fmt(elapsed > 0 ? evaluations / elapsed : 0.0, 3) + " eval/s, " +
+            Fmt(elapsed, 3) + " s";
+    return text;
+  };
+  const opt::MultiStartObserver observer = [&](int, const Eigen::VectorXd& x,
+                                               const opt::Evaluation& e) {
+    ++evaluations;
+    tracker.Offer(x, e);
+    if (status.Due()) status.Update(line(""));
+  };
+  opt::MultiStartResult result;
+  {
+    SigintGuard guard;
+    result = opt::RunMultiStart(problem, *solver, options, loaded.multistart, opts.jobs,
+                                status.enabled() ? observer : nullptr);
+  }
+  const bool interrupted =
+      g_stop.load() || result.summary.status == opt::TerminationStatus::kInterrupted;
+  if (status.enabled()) status.Finish(line(interrupted ? "interrupted: " : "done: "));
+
+  const Eigen::VectorXd x = io::ReportedPoint(result);
+  const std::vector<RunSummary> at_best =
+      x.size() > 0 ? problem.SimulateAt(x) : std::vector<RunSummary>();
+  std::vector<std::string> written;
+  std::string plot_note;
+  const bool io_ok = io::WriteOptimizeResults(opts.out, loaded, problem, result, at_best, &written,
+                                              &plot_note, &error);
+  if (!io_ok) PrintError(std::cerr, error);
+  // With --force, files of an earlier run this one did not rewrite (say, its plot) would
+  // pass for ours.
+  if (io_ok) {
+    for (const std::string& name : files) {
+      if (std::find(written.begin(), written.end(), name) == written.end()) {
+        std::error_code ec;
+        std::filesystem::remove(std::filesystem::path(opts.out) / name, ec);
+      }
+    }
+  }
+  std::string file_list;
+  for (const std::string& name : written) file_list += (file_list.empty() ? "" : ", ") + name;
+  PrintSummary(loaded, problem, result, opts.out, file_list, plot_note);
+  std::cout.flush();
+
+  const opt::TerminationStatus st = result.summary.status;
+  if (interrupted) {
+    std::cerr << "tiltopt: interrupted; results hold the best point found so far\n";
+    return io_ok ? kExitInterrupted : kExitIoError;
+  }
+  if (!io_ok) return kExitIoError;
+  const bool finished = st == opt::TerminationStatus::kConverged ||
+                        st == opt::TerminationStatus::kMaxEvaluations ||
+                        st == opt::TerminationStatus::kMaxTime;
+  if (!result.summary.feasible) {
+    std::cerr << "tiltopt: no feasible point found (best violation "
+              << Fmt(result.summary.best_violation, 4) << ")\n";
+  } else if (!finished) {
+    std::cerr << "tiltopt: the solver failed: " << result.summary.message << "\n";
+  }
+  return finished && result.summary.feasible ? kExitOk : kExitFailed;
+}
+
+}  // namespace
+
+void RegisterOptimize(CLI::App& app, CommandRunner* selected) {
+  auto opts = std::make_shared<OptimizeOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "optimize",
+      "Tune gait and gain parameters of a problem file (problems/*.yaml) and write best.yaml, "
+      "history.csv, summary.json and convergence.png to the output directory");
+  sub->add_option("problem", opts->problem,
+                  "problem YAML file (default: the built-in problems/default.yaml)")
+      ->type_name("PROBLEM");
+  sub->add_option("--set", opts->overrides,
+                  "override one problem key by dot path, e.g. --set solver.max_evaluations=20, "
+                  "--set solver.backend=ipopt, --set parameters[0].initial=2, --set "
+                  "config.sim.duration=20; repeatable, applied in order")
+      ->type_name("KEY=VALUE")
+      ->allow_extra_args(false);
+  sub->add_option("--out,-o", opts->out, "output directory (created if missing)")
+      ->type_name("DIR")
+      ->capture_default_str();
+  sub->add_flag("--force,-f", opts->force, "overwrite results already in the output directory");
+  sub->add_option("--jobs,-j", opts->jobs,
+                  "threads for the multi-start runs (0: one per core); the results do not "
+                  "depend on it")
+      ->type_name("N")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  sub->footer(
+      "Exit codes: 0 a feasible best point (converged or at the evaluation/time limit), 1 no "
+      "feasible point or the solver failed (results still written), 2 bad problem/usage or "
+      "refused output directory, 3 I/O error writing results, 130 interrupted by SIGINT "
+      "(Ctrl-C; results hold the best point so far).");
+  sub->callback([opts, selected] { *selected = [opts] { return RunOptimize(*opts); }; });
+}
+
+}  // namespace tiltopt::cli

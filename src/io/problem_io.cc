@@ -1,0 +1,967 @@
+#include "tiltopt/io/problem_io.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <sstream>
+#include <utility>
+
+#include "yaml_archive.h"
+
+namespace tiltopt::io {
+namespace {
+
+namespace fs = std::filesystem;
+using internal::ClosestMatch;
+using internal::Describe;
+using internal::JoinPath;
+using internal::JoinWords;
+using internal::LineOf;
+using internal::Origin;
+
+constexpr char kOverrideSource[] = "--set";
+
+// Keep in sync with problems/default.yaml: tests/io/problem_io_test.cc compares the two.
+constexpr char kDefaultProblem[] =
+    R"yaml(# The default problem of `tiltopt optimize` (run without PROBLEM): the attitude gains of the
+# third-order PD (26), roll and pitch tied (yaw keeps its default), for the line reference
+# with the continuous cat trot (T = 2 s) and the modified decoupler, minimizing the
+# integrated squared position error over t in [10, 30] s. It starts from the default gains
+# (a triple attitude pole at -20). Runs in about a second. See problems/README.md.
+config:
+  gait: {type: cat_trot_continuous, amplitude: 0.65, period: 2}
+  controller: {decoupler: modified}
+  reference: {type: line}
+  sim: {duration: 30, settle_time: 10}
+scenarios:
+  - name: line
+parameters:
+  # In a flow list, paths with an index must be quoted ([ ] are YAML's list brackets).
+  - name: attitude_k1_rp
+    paths: ["controller.attitude.k1[0]", "controller.attitude.k1[1]"]
+    lower: 10
+    upper: 300
+    log: true
+  - name: attitude_k2_rp
+    paths: ["controller.attitude.k2[0]", "controller.attitude.k2[1]"]
+    lower: 100
+    upper: 20000
+    log: true
+  - name: attitude_k3_rp
+    paths: ["controller.attitude.k3[0]", "controller.attitude.k3[1]"]
+    lower: 500
+    upper: 200000
+    log: true
+objective:
+  - {metric: ise, weight: 1}
+constraints:
+  invertibility: {enabled: true, margin: 0.1}
+  routh: {enabled: true, margin: 0.001}
+  run_ok: {enabled: true, min_decoupling_margin: 0.05}
+gradient: ad
+solver:
+  backend: nlopt
+  algorithm: cobyla
+  ftol_rel: 1e-6
+  xtol_rel: 1e-6
+  max_evaluations: 80
+  seed: 1
+  multistart: 1
+)yaml";
+
+ConfigError MakeError(std::string file, int line, std::string key, std::string message) {
+  return ConfigError{std::move(file), line, std::move(key), std::move(message)};
+}
+
+// Thrown inside the loader only; LoadProblemFromString turns it into the returned error.
+struct LoadFailure {
+  ConfigError error;
+};
+
+std::string Trim(const std::string& s) {
+  const size_t begin = s.find_first_not_of(" \t");
+  if (begin == std::string::npos) return "";
+  const size_t end = s.find_last_not_of(" \t");
+  return s.substr(begin, end - begin + 1);
+}
+
+bool StartsWith(const std::string& s, const std::string& prefix) {
+  return s.compare(0, prefix.size(), prefix) == 0;
+}
+
+// True when `path` is `root` or lies below it ("a.b" under "a", "p[0].x" under "p[0]").
+bool IsUnder(const std::string& path, const std::string& root) {
+  return path == root || StartsWith(path, root + ".") || StartsWith(path, root + "[");
+}
+
+// Lookup without insertion (a non-const yaml-cpp operator[] would add the key).
+YAML::Node ConstChild(const YAML::Node& map, const std::string& key) {
+  if (map.IsMap()) {
+    const YAML::Node& const_map = map;
+    YAML::Node child = const_map[key];
+    if (child.IsDefined()) return child;
+  }
+  return YAML::Node(YAML::NodeType::Undefined);
+}
+
+// A YAML value as one line of text, for a config override "KEY=<text>".
+std::string EmitFlow(const YAML::Node& node) {
+  YAML::Emitter out;
+  out.SetNullFormat(YAML::LowerNull);
+  out << YAML::Flow << node;
+  return out.c_str();
+}
+
+// ---- --set on problem keys
+
+// One component of an override key: a mapping key, optionally indexing the list under it.
+struct Step {
+  std::string key;
+  std::optional<size_t> index;
+};
+
+// Splits "parameters[0].initial" into steps. Inside a scenario's `set` mapping the keys are
+// themselves dot paths, so everything after "scenarios[i].set." is one key.
+std::optional<std::string> ParseKey(const std::string& key, std::vector<Step>* steps) {
+  std::vector<std::string> parts;
+  std::stringstream in(key);
+  for (std::string part; std::getline(in, part, '.');) parts.push_back(part);
+  if (parts.empty() || key.back() == '.') return "empty component";
+  for (size_t i = 0; i < parts.size(); ++i) {
+    std::string part = parts[i];
+    if (!steps->empty() && steps->back().key == "set" && steps->size() == 2 &&
+        (*steps)[0].key == "scenarios" && (*steps)[0].index) {
+      std::string rest = part;
+      for (size_t j = i + 1; j < parts.size(); ++j) rest += "." + parts[j];
+      steps->push_back({rest, std::nullopt});
+      return std::nullopt;
+    }
+    Step step;
+    const size_t bracket = part.find('[');
+    if (bracket != std::string::npos) {
+      const size_t close = part.find(']', bracket);
+      if (close != part.size() - 1) return "an index [i] may only end a component";
+      const std::string digits = part.substr(bracket + 1, close - bracket - 1);
+      if (digits.empty() || digits.size() > 9 ||
+          digits.find_first_not_of("0123456789") != std::string::npos) {
+        return "index '" + digits + "' is not a valid index";
+      }
+      step.index = std::stoul(digits);
+      part = part.substr(0, bracket);
+    }
+    if (part.empty() || part.find_first_of(" \t[]") != std::string::npos) {
+      return "empty or invalid component";
+    }
+    step.key = part;
+    steps->push_back(step);
+  }
+  return std::nullopt;
+}
+
+// Applies one "KEY=VALUE" to the problem tree, creating mappings on the way (the override
+// wins over the file); a list element must exist. Records the written subtree in *roots so
+// that errors below it are reported as "--set".
+void ApplyOverride(const std::string& text, YAML::Node* root, std::vector<std::string>* roots) {
+  const size_t eq = text.find('=');
+  if (eq == std::string::npos) {
+    throw LoadFailure{
+        MakeError(kOverrideSource, 0, "", "malformed override '" + text + "': expected KEY=VALUE")};
+  }
+  const std::string key = Trim(text.substr(0, eq));
+  std::vector<Step> steps;
+  if (key.empty()) {
+    throw LoadFailure{MakeError(kOverrideSource, 0, "",
+                                "malformed override '" + text + "': empty key before '='")};
+  }
+  if (std::optional<std::string> why = ParseKey(key, &steps)) {
+    throw LoadFailure{MakeError(kOverrideSource, 0, key,
+                                "malformed key: " + *why +
+                                    " (expected a dot path like solver.max_evaluations or "
+                                    "parameters[0].initial)")};
+  }
+  YAML::Node value;
+  try {
+    value.reset(YAML::Load(text.substr(eq + 1)));
+  } catch (const YAML::Exception& e) {
+    throw LoadFailure{MakeError(kOverrideSource, 0, key,
+                                "invalid YAML value '" + text.substr(eq + 1) + "': " + e.msg)};
+  }
+
+  std::string written_root;
+  std::string path;
+  YAML::Node node;
+  node.reset(*root);
+  for (size_t i = 0; i < steps.size(); ++i) {
+    const Step& s = steps[i];
+    const bool last = i + 1 == steps.size();
+    path = JoinPath(path, s.key);
+    if (last && !s.index) {
+      node[s.key] = value;
+      break;
+    }
+    YAML::Node child = ConstChild(node, s.key);
+    if (s.index) {
+      if (!child.IsSequence()) {
+        throw LoadFailure{
+            MakeError(kOverrideSource, 0, key,
+                      "cannot index '" + path + "': it is " + Describe(child) + ", not a list")};
+      }
+      if (*s.index >= child.size()) {
+        throw LoadFailure{MakeError(kOverrideSource, 0, key,
+                                    "index " + std::to_string(*s.index) + " out of range: '" +
+                                        path + "' has " + std::to_string(child.size()) +
+                                        " elements")};
+      }
+      path += "[" + std::to_string(*s.index) + "]";
+      if (last) {
+        child[*s.index] = value;
+        break;
+      }
+      YAML::Node element = child[*s.index];
+      if (!element.IsMap()) {
+        child[*s.index] = YAML::Node(YAML::NodeType::Map);
+        element.reset(child[*s.index]);
+        if (written_root.empty()) written_root = path;
+      }
+      node.reset(element);
+      continue;
+    }
+    if (!child.IsDefined() || !child.IsMap()) {
+      node[s.key] = YAML::Node(YAML::NodeType::Map);
+      child.reset(ConstChild(node, s.key));
+      if (written_root.empty()) written_root = path;
+    }
+    node.reset(child);
+  }
+  roots->push_back(written_root.empty() ? path : written_root);
+}
+
+// ---- the strict loader
+
+// The entries of one mapping, checked against its valid keys.
+struct Field {
+  std::string name;
+  YAML::Node key;
+  YAML::Node value;
+};
+
+class Fields {
+ public:
+  explicit Fields(std::vector<Field> fields) : fields_(std::move(fields)) {}
+  const Field* Find(const std::string& name) const {
+    for (const Field& f : fields_) {
+      if (f.name == name) return &f;
+    }
+    return nullptr;
+  }
+
+ private:
+  std::vector<Field> fields_;
+};
+
+// Where a config override came from, to point a config error back at the problem file.
+struct ConfigOverride {
+  std::string text;  // "KEY=VALUE"
+  std::string key;   // KEY
+  Origin origin;
+  std::string context;  // "config" or "scenario 'circle' set"
+};
+
+class ProblemLoader {
+ public:
+  ProblemLoader(std::string file, std::string base_dir, std::vector<std::string> override_roots,
+                const SolverCatalog& catalog)
+      : file_(std::move(file)),
+        base_dir_(std::move(base_dir)),
+        roots_(std::move(override_roots)),
+        catalog_(catalog) {}
+
+  void Load(const YAML::Node& root, OptimizationProblem* out);
+
+ private:
+  Origin OriginOf(const std::string& path, int line) const {
+    for (const std::string& root : roots_) {
+      if (IsUnder(path, root)) return {kOverrideSource, 0};
+    }
+    return {file_, line};
+  }
+  [[noreturn]] void Fail(const std::string& path, int line, const std::string& message) const {
+    const Origin o = OriginOf(path, line);
+    throw LoadFailure{MakeError(o.file, o.line, path, message)};
+  }
+
+  Fields Map(const YAML::Node& node, const std::string& path, int line,
+             const std::vector<std::string>& valid) const;
+  double Double(const Field& f, const std::string& path) const;
+  int Int(const Field& f, const std::string& path) const;
+  bool Bool(const Field& f, const std::string& path) const;
+  std::string String(const Field& f, const std::string& path) const;
+  std::string Choice(const Field& f, const std::string& path,
+                     const std::vector<std::string>& choices, const std::string& what) const;
+  const Field& Required(const Fields& fields, const std::string& name, const std::string& prefix,
+                        int line) const {
+    const Field* f = fields.Find(name);
+    if (f == nullptr) Fail(prefix, line, "missing key '" + JoinPath(prefix, name) + "'");
+    return *f;
+  }
+
+  void LoadConfigs(const Fields& top, OptimizationProblem* out);
+  void LoadParameters(const Field& f, OptimizationProblem* out);
+  void LoadObjective(const Field& f, OptimizationProblem* out);
+  void LoadConstraints(const Field& f, OptimizationProblem* out);
+  void LoadSolver(const Field* f, OptimizationProblem* out);
+  Config ResolveConfig(const std::vector<ConfigOverride>& overrides) const;
+
+  std::string file_, base_dir_;
+  std::string base_path_;  // resolved `base:`; empty: built-in defaults
+  std::vector<std::string> roots_;
+  const SolverCatalog& catalog_;
+  Config base_config_;  // base + the config block, for default initial values
+  std::vector<std::string> scenario_names_;
+};
+
+Fields ProblemLoader::Map(const YAML::Node& node, const std::string& path, int line,
+                          const std::vector<std::string>& valid) const {
+  if (!node.IsMap()) {
+    Fail(path, LineOf(node) > 0 ? LineOf(node) : line,
+         "expected a mapping with keys " + JoinWords(valid) + ", got " + Describe(node));
+  }
+  std::vector<Field> fields;
+  for (YAML::const_iterator it = node.begin(); it != node.end(); ++it) {
+    // Copies: it-> returns a proxy, and a reference into it would dangle.
+    const YAML::Node key = it->first;
+    const YAML::Node value = it->second;
+    if (!key.IsScalar()) Fail(path, LineOf(key), "keys must be plain names, got " + Describe(key));
+    const std::string& name = key.Scalar();
+    const std::string key_path = JoinPath(path, name);
+    if (std::find(valid.begin(), valid.end(), name) == valid.end()) {
+      Fail(key_path, LineOf(key), internal::UnknownKeyMessage(path, name, valid));
+    }
+    for (const Field& seen : fields) {
+      // yaml-cpp keeps duplicates and returns the first, so a second one would be ignored.
+      if (seen.name == name) {
+        Fail(key_path, LineOf(key),
+             "duplicate key (first set on line " + std::to_string(LineOf(seen.key)) + ")");
+      }
+    }
+    fields.push_back({name, key, value});
+  }
+  return Fields(std::move(fields));
+}
+
+double ProblemLoader::Double(const Field& f, const std::string& path) const {
+  double v = 0.0;
+  std::string why;
+  if (!internal::ParseDouble(f.value, &v, &why) || !std::isfinite(v)) {
+    Fail(path, LineOf(f.key), "expected a finite number, got " + Describe(f.value) + why);
+  }
+  return v;
+}
+
+int ProblemLoader::Int(const Field& f, const std::string& path) const {
+  int v = 0;
+  std::string why;
+  if (!internal::ParseInt(f.value, &v, &why)) {
+    Fail(path, LineOf(f.key), "expected an integer, got " + Describe(f.value) + why);
+  }
+  return v;
+}
+
+bool ProblemLoader::Bool(const Field& f, const std::string& path) const {
+  bool v = false;
+  if (!internal::ParseBool(f.value, &v)) {
+    Fail(path, LineOf(f.key), "expected true or false, got " + Describe(f.value));
+  }
+  return v;
+}
+
+std::string ProblemLoader::String(const Field& f, const std::string& path) const {
+  if (!f.value.IsScalar()) {
+    Fail(path, LineOf(f.key), "expected a string, got " + Describe(f.value));
+  }
+  return f.value.Scalar();
+}
+
+std::string ProblemLoader::Choice(const Field& f, const std::string& path,
+                                  const std::vector<std::string>& choices,
+                                  const std::string& what) const {
+  const std::string word = String(f, path);
+  if (std::find(choices.begin(), choices.end(), word) == choices.end()) {
+    std::string message =
+        "unknown " + what + " '" + word + "'; expected one of " + JoinWords(choices);
+    if (const std::string* close = ClosestMatch(word, choices)) {
+      message += "; did you mean '" + *close + "'?";
+    }
+    Fail(path, LineOf(f.value) > 0 ? LineOf(f.value) : LineOf(f.key), message);
+  }
+  return word;
+}
+
+Config ProblemLoader::ResolveConfig(const std::vector<ConfigOverride>& overrides) const {
+  std::vector<std::string> texts;
+  for (const ConfigOverride& o : overrides) texts.push_back(o.text);
+  Config config;
+  ConfigError error;
+  if (LoadConfig(base_path_, texts, &config, &error)) return config;
+  if (error.file == kOverrideSource) {
+    // The override is ours: point at the problem file's line that wrote it. The config
+    // loader reports the key of the override or the offending key below it.
+    for (auto it = overrides.rbegin(); it != overrides.rend(); ++it) {
+      const std::string k = it->key.substr(0, it->key.find('['));
+      if (error.key.empty() || IsUnder(error.key, k) || IsUnder(it->key, error.key)) {
+        error.file = it->origin.file;
+        error.line = it->origin.line;
+        error.message = "in " + it->context + ": " + error.message;
+        break;
+      }
+    }
+  }
+  throw LoadFailure{error};
+}
+
+// Flattens the `config:` block into "a.b.c=<yaml>" overrides, one per leaf. A null section
+// (`vehicle:` with nothing under it) would reset the base's section to the defaults if
+// passed on, while in a file it means "nothing to change", so it is skipped.
+void FlattenConfig(const YAML::Node& node, const std::string& prefix,
+                   const std::vector<std::string>& config_keys, const std::string& file,
+                   std::vector<ConfigOverride>* out) {
+  if (node.IsMap()) {
+    for (YAML::const_iterator it = node.begin(); it != node.end(); ++it) {
+      const std::string name = it->first.IsScalar() ? it->first.Scalar() : Describe(it->first);
+      const std::string path = JoinPath(prefix, name);
+      if (it->second.IsMap()) {
+        FlattenConfig(it->second, path, config_keys, file, out);
+        continue;
+      }
+      const bool section =
+          std::any_of(config_keys.begin(), config_keys.end(),
+                      [&](const std::string& k) { return StartsWith(k, path + "."); });
+      if (it->second.IsNull() && section) continue;
+      out->push_back(
+          {path + "=" + EmitFlow(it->second), path, {file, LineOf(it->first)}, "config"});
+    }
+  }
+}
+
+void ProblemLoader::Load(const YAML::Node& root, OptimizationProblem* out) {
+  const Fields top = Map(root, "", LineOf(root),
+                         {"base", "config", "scenarios", "parameters", "objective", "constraints",
+                          "gradient", "solver"});
+  LoadConfigs(top, out);
+  const Field* parameters = top.Find("parameters");
+  if (parameters == nullptr)
+    Fail("parameters", 0, "missing key 'parameters' (the free parameters)");
+  LoadParameters(*parameters, out);
+  const Field* objective = top.Find("objective");
+  if (objective == nullptr)
+    Fail("objective", 0, "missing key 'objective' (a list of {metric, weight})");
+  LoadObjective(*objective, out);
+  if (const Field* f = top.Find("constraints")) LoadConstraints(*f, out);
+  if (const Field* f = top.Find("gradient")) {
+    out->spec.gradient = Choice(*f, "gradient", {"ad", "finite_difference"}, "gradient method");
+  }
+  LoadSolver(top.Find("solver"), out);
+
+  // The problem layer's own checks (paths differentiable, metrics, ...): anything the
+  // checks above let through is still reported against the problem file.
+  const std::vector<std::string> issues = opt::ValidateProblemSpec(out->spec);
+  if (!issues.empty()) {
+    std::string key = "parameters";
+    int line = parameters != nullptr ? LineOf(parameters->key) : 0;
+    for (size_t i = 0; i < out->spec.parameters.size(); ++i) {
+      const opt::ParameterSpec& p = out->spec.parameters[i];
+      if (issues.front().find(p.name) != std::string::npos) {
+        key = "parameters[" + std::to_string(i) + "]";
+        line = out->parameter_lines[i];
+        break;
+      }
+    }
+    Fail(key, line, issues.front());
+  }
+}
+
+void ProblemLoader::LoadConfigs(const Fields& top, OptimizationProblem* out) {
+  if (const Field* f = top.Find("base")) {
+    const std::string base = String(*f, "base");
+    fs::path p(base);
+    if (p.is_relative() && OriginOf("base", 0).file != kOverrideSource) p = fs::path(base_dir_) / p;
+    base_path_ = p.lexically_normal().string();
+    std::error_code ec;
+    if (!fs::exists(p, ec))
+      Fail("base", LineOf(f->key), "base config '" + base_path_ + "' not found");
+  }
+  out->base = base_path_;
+
+  std::vector<ConfigOverride> common;
+  if (const Field* f = top.Find("config")) {
+    if (!f->value.IsNull()) {
+      if (!f->value.IsMap()) {
+        Fail("config", LineOf(f->key),
+             "expected a mapping of config sections, got " + Describe(f->value));
+      }
+      FlattenConfig(f->value, "", ConfigKeys(), file_, &common);
+      for (ConfigOverride& o : common) o.origin = OriginOf("config." + o.key, o.origin.line);
+    }
+  }
+  base_config_ = ResolveConfig(common);
+
+  const Field* scenarios = top.Find("scenarios");
+  if (scenarios == nullptr || scenarios->value.IsNull()) {
+    out->spec.scenarios.push_back({"base", base_config_, 1.0});
+    scenario_names_.push_back("base");
+    return;
+  }
+  if (!scenarios->value.IsSequence() || scenarios->value.size() == 0) {
+    Fail("scenarios", LineOf(scenarios->key),
+         "expected a non-empty list of {name, weight, set}, got " + Describe(scenarios->value));
+  }
+  for (size_t i = 0; i < scenarios->value.size(); ++i) {
+    const YAML::Node node = scenarios->value[i];
+    const std::string path = "scenarios[" + std::to_string(i) + "]";
+    const Fields s = Map(node, path, LineOf(scenarios->key), {"name", "weight", "set"});
+    opt::ScenarioSpec spec;
+    spec.name = "scenario" + std::to_string(i + 1);
+    if (const Field* f = s.Find("name")) {
+      spec.name = String(*f, path + ".name");
+      // The name becomes a file name (best_NAME.yaml) and a CSV/JSON key.
+      if (spec.name.empty() ||
+          spec.name.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+                                      "0123456789_-") != std::string::npos) {
+        Fail(path + ".name", LineOf(f->key),
+             "scenario names may only use letters, digits, '_' and '-', got '" + spec.name + "'");
+      }
+      if (std::find(scenario_names_.begin(), scenario_names_.end(), spec.name) !=
+          scenario_names_.end()) {
+        Fail(path + ".name", LineOf(f->key), "duplicate scenario name '" + spec.name + "'");
+      }
+    }
+    if (const Field* f = s.Find("weight")) {
+      spec.weight = Double(*f, path + ".weight");
+      if (spec.weight <= 0) Fail(path + ".weight", LineOf(f->key), "must be positive");
+    }
+    std::vector<ConfigOverride> overrides = common;
+    if (const Field* f = s.Find("set")) {
+      if (!f->value.IsNull() && !f->value.IsMap()) {
+        Fail(path + ".set", LineOf(f->key),
+             "expected a mapping of config dot paths to values (as --set), got " +
+                 Describe(f->value));
+      }
+      for (YAML::const_iterator it = f->value.begin(); f->value.IsMap() && it != f->value.end();
+           ++it) {
+        const std::string key = it->first.Scalar();
+        const std::string set_path = path + ".set." + key;
+        overrides.push_back({key + "=" + EmitFlow(it->second), key,
+                             OriginOf(set_path, LineOf(it->first)),
+                             "scenario '" + spec.name + "' set"});
+      }
+    }
+    spec.config = ResolveConfig(overrides);
+    scenario_names_.push_back(spec.name);
+    out->spec.scenarios.push_back(std::move(spec));
+  }
+}
+
+// The config keys closest to a mistyped parameter path, for the "did you mean".
+std::string PathSuggestion(const std::string& path) {
+  const std::string bare = path.substr(0, path.find('['));
+  const std::vector<std::string> keys = ConfigKeys();
+  if (const std::string* close = ClosestMatch(bare, keys)) {
+    if (*close != bare) return "; did you mean '" + *close + path.substr(bare.size()) + "'?";
+  }
+  return "";
+}
+
+void ProblemLoader::LoadParameters(const Field& f, OptimizationProblem* out) {
+  if (!f.value.IsSequence() || f.value.size() == 0) {
+    Fail("parameters", LineOf(f.key),
+         "expected a non-empty list of parameters {name, path | paths, lower, upper, initial, "
+         "log}, got " +
+             Describe(f.value));
+  }
+  std::vector<std::string> names;
+  for (size_t i = 0; i < f.value.size(); ++i) {
+    const YAML::Node node = f.value[i];
+    const std::string path = "parameters[" + std::to_string(i) + "]";
+    const int line = LineOf(node) > 0 ? LineOf(node) : LineOf(f.key);
+    const Fields p =
+        Map(node, path, line, {"name", "path", "paths", "lower", "upper", "initial", "log"});
+    opt::ParameterSpec spec;
+    const Field* one = p.Find("path");
+    const Field* many = p.Find("paths");
+    if (one != nullptr && many != nullptr) {
+      Fail(path + ".paths", LineOf(many->key), "give either 'path' or 'paths', not both");
+    }
+    if (one == nullptr && many == nullptr) {
+      Fail(path, line, "missing key '" + path + ".path' (or 'paths' for tied values)");
+    }
+    std::vector<std::pair<std::string, int>> paths;  // with their lines
+    if (one != nullptr) {
+      paths.emplace_back(String(*one, path + ".path"), LineOf(one->key));
+    } else {
+      if (!many->value.IsSequence() || many->value.size() == 0) {
+        Fail(path + ".paths", LineOf(many->key),
+             "expected a non-empty list of config dot paths, got " + Describe(many->value));
+      }
+      for (size_t k = 0; k < many->value.size(); ++k) {
+        const YAML::Node item = many->value[k];
+        if (!item.IsScalar()) {
+          Fail(path + ".paths", LineOf(many->key),
+               "expected a config dot path, got " + Describe(item));
+        }
+        paths.emplace_back(item.Scalar(), LineOf(item) > 0 ? LineOf(item) : LineOf(many->key));
+      }
+    }
+    const std::string path_key = path + (one != nullptr ? ".path" : ".paths");
+    for (const auto& [config_path, path_line] : paths) {
+      Config probe = base_config_;
+      if (!opt::SetConfigParameter(&probe, config_path, 1.0)) {
+        Fail(path_key, path_line,
+             "unknown parameter path '" + config_path + "' (not a numeric config value)" +
+                 PathSuggestion(config_path));
+      }
+      spec.paths.push_back(config_path);
+    }
+    spec.name = spec.paths.front();
+    if (const Field* n = p.Find("name")) spec.name = String(*n, path + ".name");
+    if (std::find(names.begin(), names.end(), spec.name) != names.end()) {
+      Fail(path + ".name", line, "duplicate parameter name '" + spec.name + "'");
+    }
+    names.push_back(spec.name);
+
+    const Field& lower = Required(p, "lower", path, line);
+    const Field& upper = Required(p, "upper", path, line);
+    spec.lower = Double(lower, path + ".lower");
+    spec.upper = Double(upper, path + ".upper");
+    if (!(spec.lower < spec.upper)) {
+      Fail(path + ".upper", LineOf(upper.key),
+           "empty bounds: lower (" + internal::FormatDouble(spec.lower) +
+               ") must be below upper (" + internal::FormatDouble(spec.upper) + ")");
+    }
+    if (const Field* l = p.Find("log")) spec.log_scale = Bool(*l, path + ".log");
+    if (spec.log_scale && spec.lower <= 0) {
+      Fail(path + ".lower", LineOf(lower.key),
+           "log scaling needs a positive lower bound, got " + internal::FormatDouble(spec.lower));
+    }
+    const std::string range =
+        "[" + internal::FormatDouble(spec.lower) + ", " + internal::FormatDouble(spec.upper) + "]";
+    if (const Field* init = p.Find("initial")) {
+      spec.initial = Double(*init, path + ".initial");
+      if (spec.initial < spec.lower || spec.initial > spec.upper) {
+        Fail(path + ".initial", LineOf(init->key),
+             "initial value " + internal::FormatDouble(spec.initial) + " outside the bounds " +
+                 range);
+      }
+    } else {
+      if (!ConfigParameterValue(base_config_, spec.paths.front(), &spec.initial)) {
+        Fail(path + ".initial", line, "no initial value and none at '" + spec.paths.front() + "'");
+      }
+      if (spec.initial < spec.lower || spec.initial > spec.upper) {
+        Fail(path + ".initial", line,
+             "no initial value given, and the base config's value at '" + spec.paths.front() +
+                 "' (" + internal::FormatDouble(spec.initial) + ") lies outside the bounds " +
+                 range + "; give 'initial'");
+      }
+    }
+    out->parameter_lines.push_back(OriginOf(path, line).line);
+    out->spec.parameters.push_back(std::move(spec));
+  }
+}
+
+void ProblemLoader::LoadObjective(const Field& f, OptimizationProblem* out) {
+  if (!f.value.IsSequence() || f.value.size() == 0) {
+    Fail("objective", LineOf(f.key),
+         "expected a non-empty list of {metric, weight}, got " + Describe(f.value));
+  }
+  const std::vector<std::string> metrics = opt::ProblemMetricNames();
+  for (size_t i = 0; i < f.value.size(); ++i) {
+    const std::string path = "objective[" + std::to_string(i) + "]";
+    const YAML::Node node = f.value[i];
+    const int line = LineOf(node) > 0 ? LineOf(node) : LineOf(f.key);
+    const Fields t = Map(node, path, line, {"metric", "weight"});
+    opt::ObjectiveTerm term;
+    term.metric = Choice(Required(t, "metric", path, line), path + ".metric", metrics, "metric");
+    if (const Field* w = t.Find("weight")) term.weight = Double(*w, path + ".weight");
+    out->objective_lines.push_back(OriginOf(path, line).line);
+    out->spec.objective.push_back(term);
+  }
+}
+
+void ProblemLoader::LoadConstraints(const Field& f, OptimizationProblem* out) {
+  if (f.value.IsNull()) return;
+  opt::ConstraintSpec& c = out->spec.constraints;
+  const Fields fields = Map(
+      f.value, "constraints", LineOf(f.key),
+      {"invertibility", "routh", "run_ok", "max_rotor_speed", "max_tilt_rate", "metric_bounds"});
+  // One built-in: `true`/`false`, or {enabled, <margin key>}.
+  const auto builtin = [&](const char* name, const char* margin_key, bool* enabled,
+                           double* margin) {
+    const Field* b = fields.Find(name);
+    if (b == nullptr) return;
+    const std::string path = std::string("constraints.") + name;
+    bool flag = false;
+    if (internal::ParseBool(b->value, &flag)) {
+      *enabled = flag;
+      return;
+    }
+    const Fields sub = Map(b->value, path, LineOf(b->key), {"enabled", margin_key});
+    if (const Field* e = sub.Find("enabled")) *enabled = Bool(*e, path + ".enabled");
+    if (const Field* m = sub.Find(margin_key)) {
+      *margin = Double(*m, JoinPath(path, margin_key));
+      if (*margin < 0) Fail(JoinPath(path, margin_key), LineOf(m->key), "must not be negative");
+    }
+  };
+  builtin("invertibility", "margin", &c.invertibility, &c.invertibility_margin);
+  builtin("routh", "margin", &c.routh, &c.routh_margin);
+  builtin("run_ok", "min_decoupling_margin", &c.run_ok, &c.min_decoupling_margin);
+  const auto optional_positive = [&](const char* name, std::optional<double>* value) {
+    const Field* v = fields.Find(name);
+    if (v == nullptr || v->value.IsNull()) return;
+    const std::string path = std::string("constraints.") + name;
+    *value = Double(*v, path);
+    if (**value <= 0) Fail(path, LineOf(v->key), "must be positive (rad/s)");
+  };
+  optional_positive("max_rotor_speed", &c.max_rotor_speed);
+  optional_positive("max_tilt_rate", &c.max_tilt_rate);
+  if (const Field* b = fields.Find("metric_bounds"); b != nullptr && !b->value.IsNull()) {
+    if (!b->value.IsSequence()) {
+      Fail("constraints.metric_bounds", LineOf(b->key),
+           "expected a list of {metric, scenario, upper}, got " + Describe(b->value));
+    }
+    const std::vector<std::string> metrics = opt::ProblemMetricNames();
+    for (size_t i = 0; i < b->value.size(); ++i) {
+      const std::string path = "constraints.metric_bounds[" + std::to_string(i) + "]";
+      const YAML::Node node = b->value[i];
+      const int line = LineOf(node) > 0 ? LineOf(node) : LineOf(b->key);
+      const Fields m = Map(node, path, line, {"metric", "scenario", "upper"});
+      opt::MetricBound bound;
+      bound.metric = Choice(Required(m, "metric", path, line), path + ".metric", metrics, "metric");
+      if (const Field* s = m.Find("scenario")) {
+        bound.scenario = Choice(*s, path + ".scenario", scenario_names_, "scenario");
+      }
+      bound.upper = Double(Required(m, "upper", path, line), path + ".upper");
+      c.metric_bounds.push_back(bound);
+    }
+  }
+}
+
+void ProblemLoader::LoadSolver(const Field* f, OptimizationProblem* out) {
+  std::vector<std::string> backends;
+  for (const auto& [name, algorithms] : catalog_) backends.push_back(name);
+  out->backend = "nlopt";
+  if (f == nullptr || f->value.IsNull()) {
+    if (std::find(backends.begin(), backends.end(), out->backend) == backends.end()) {
+      Fail("solver.backend", 0, "back-end 'nlopt' is not available");
+    }
+    out->solver.algorithm = DefaultAlgorithm(out->backend, catalog_);
+    return;
+  }
+  const Fields s =
+      Map(f->value, "solver", LineOf(f->key),
+          {"backend", "algorithm", "local_algorithm", "ftol_rel", "xtol_rel", "constraint_tol",
+           "max_evaluations", "max_time_s", "seed", "population", "multistart"});
+  if (const Field* b = s.Find("backend")) {
+    out->backend = Choice(*b, "solver.backend", backends, "solver back-end");
+  } else if (std::find(backends.begin(), backends.end(), out->backend) == backends.end()) {
+    Fail("solver.backend", LineOf(f->key), "back-end 'nlopt' is not available");
+  }
+  std::vector<std::string> algorithms;
+  for (const auto& [name, list] : catalog_) {
+    if (name == out->backend) algorithms = list;
+  }
+  opt::SolverOptions& o = out->solver;
+  o.algorithm = DefaultAlgorithm(out->backend, catalog_);
+  const std::string what = out->backend + " algorithm";
+  if (const Field* a = s.Find("algorithm"))
+    o.algorithm = Choice(*a, "solver.algorithm", algorithms, what);
+  if (const Field* a = s.Find("local_algorithm")) {
+    o.local_algorithm = Choice(*a, "solver.local_algorithm", algorithms, what);
+  }
+  const auto non_negative = [&](const char* name, double* value) {
+    if (const Field* v = s.Find(name)) {
+      *value = Double(*v, std::string("solver.") + name);
+      if (*value < 0) Fail(std::string("solver.") + name, LineOf(v->key), "must not be negative");
+    }
+  };
+  non_negative("ftol_rel", &o.ftol_rel);
+  non_negative("xtol_rel", &o.xtol_rel);
+  non_negative("constraint_tol", &o.constraint_tol);
+  non_negative("max_time_s", &o.max_time_s);
+  const auto count = [&](const char* name, int minimum, int* value) {
+    if (const Field* v = s.Find(name)) {
+      *value = Int(*v, std::string("solver.") + name);
+      if (*value < minimum) {
+        Fail(std::string("solver.") + name, LineOf(v->key),
+             "must be at least " + std::to_string(minimum) + ", got " + std::to_string(*value));
+      }
+    }
+  };
+  count("max_evaluations", 0, &o.max_evaluations);
+  count("population", 0, &o.population);
+  count("multistart", 1, &out->multistart);
+  int seed = static_cast<int>(o.seed);
+  count("seed", 0, &seed);
+  o.seed = static_cast<uint64_t>(seed);
+}
+
+std::optional<ConfigError> Load(const std::string& yaml, const std::string& source_name,
+                                const std::string& base_dir,
+                                const std::vector<std::string>& overrides,
+                                const SolverCatalog& catalog, OptimizationProblem* out) {
+  std::vector<YAML::Node> documents;
+  try {
+    documents = YAML::LoadAll(yaml);
+  } catch (const YAML::ParserException& e) {
+    return MakeError(source_name, e.mark.is_null() ? 0 : e.mark.line + 1, "",
+                     "YAML syntax error: " + e.msg);
+  }
+  if (documents.size() > 1) {
+    return MakeError(source_name, LineOf(documents[1]), "",
+                     "expected one YAML document, found " + std::to_string(documents.size()));
+  }
+  YAML::Node root = documents.empty() ? YAML::Node() : documents[0];
+  if (!root.IsDefined() || root.IsNull()) root.reset(YAML::Node(YAML::NodeType::Map));
+  if (!root.IsMap()) {
+    return MakeError(source_name, LineOf(root), "",
+                     "expected a mapping (base, config, scenarios, parameters, objective, "
+                     "constraints, gradient, solver), got " +
+                         Describe(root));
+  }
+  std::vector<std::string> roots;
+  try {
+    bool backend_set = false, algorithm_set = false;
+    for (const std::string& text : overrides) {
+      ApplyOverride(text, &root, &roots);
+      const std::string key = Trim(text.substr(0, text.find('=')));
+      backend_set = backend_set || key == "solver.backend" || key == "solver";
+      algorithm_set = algorithm_set || key == "solver.algorithm" || key == "solver";
+    }
+    // Algorithm names belong to one back-end: switching back-ends from the command line
+    // (--set solver.backend=ipopt) drops the file's algorithm for the new back-end's default
+    // unless the algorithm is given too.
+    if (backend_set && !algorithm_set) {
+      YAML::Node solver = ConstChild(root, "solver");
+      if (solver.IsMap()) {
+        solver.remove("algorithm");
+        solver.remove("local_algorithm");
+      }
+    }
+    ProblemLoader loader(source_name, base_dir, roots, catalog);
+    OptimizationProblem loaded;
+    loaded.source = source_name;
+    loader.Load(root, &loaded);
+    *out = std::move(loaded);
+  } catch (const LoadFailure& f) {
+    return f.error;
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+const char* DefaultProblemYaml() { return kDefaultProblem; }
+
+std::string DefaultAlgorithm(const std::string& backend, const SolverCatalog& catalog) {
+  const char* preferred = backend == "nlopt"   ? "cobyla"
+                          : backend == "ipopt" ? "ipopt"
+                          : backend == "ceres" ? "levenberg_marquardt"
+                                               : "";
+  for (const auto& [name, algorithms] : catalog) {
+    if (name != backend) continue;
+    if (std::find(algorithms.begin(), algorithms.end(), preferred) != algorithms.end()) {
+      return preferred;
+    }
+    return algorithms.empty() ? "" : algorithms.front();
+  }
+  return preferred;
+}
+
+bool LoadProblem(const std::string& path, const std::vector<std::string>& overrides,
+                 const SolverCatalog& catalog, OptimizationProblem* problem, ConfigError* error) {
+  if (path.empty()) {
+    return LoadProblemFromString(kDefaultProblem, kDefaultProblemSource, "", overrides, catalog,
+                                 problem, error);
+  }
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) {
+    *error = MakeError(path, 0, "", "cannot read problem: is a directory");
+    return false;
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    *error = MakeError(path, 0, "", std::string("cannot open problem: ") + std::strerror(errno));
+    return false;
+  }
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) {
+    *error = MakeError(path, 0, "", std::string("cannot read problem: ") + std::strerror(errno));
+    return false;
+  }
+  return LoadProblemFromString(text.str(), path, fs::path(path).parent_path().string(), overrides,
+                               catalog, problem, error);
+}
+
+bool LoadProblemFromString(const std::string& yaml, const std::string& source_name,
+                           const std::string& base_dir, const std::vector<std::string>& overrides,
+                           const SolverCatalog& catalog, OptimizationProblem* problem,
+                           ConfigError* error) {
+  std::optional<ConfigError> failure;
+  try {
+    failure = Load(yaml, source_name, base_dir, overrides, catalog, problem);
+  } catch (const YAML::Exception& e) {
+    // Not expected (node types are checked before use); a yaml-cpp surprise is an input
+    // error, not a crash.
+    failure = MakeError(source_name, e.mark.is_null() ? 0 : e.mark.line + 1, "",
+                        std::string("YAML error: ") + e.msg);
+  }
+  if (failure) {
+    *error = *failure;
+    return false;
+  }
+  return true;
+}
+
+bool ConfigParameterValue(const Config& config, const std::string& path, double* value) {
+  // Read back through the YAML writer: the config structs have no getter by path, and the
+  // writer visits exactly the keys the loader (and SetConfigParameter) know.
+  const YAML::Node root = YAML::Load(ConfigToYaml(config));
+  std::string bare = path;
+  std::optional<size_t> index;
+  const size_t bracket = path.find('[');
+  if (bracket != std::string::npos) {
+    const size_t close = path.find(']', bracket);
+    if (close != path.size() - 1) return false;
+    const std::string digits = path.substr(bracket + 1, close - bracket - 1);
+    if (digits.empty() || digits.size() > 9 ||
+        digits.find_first_not_of("0123456789") != std::string::npos) {
+      return false;
+    }
+    index = std::stoul(digits);
+    bare = path.substr(0, bracket);
+  }
+  YAML::Node node = root;
+  std::stringstream parts(bare);
+  for (std::string part; std::getline(parts, part, '.');) {
+    YAML::Node child = ConstChild(node, part);
+    if (!child.IsDefined()) return false;
+    node.reset(child);
+  }
+  if (node.IsSequence()) {
+    const size_t i = index.value_or(0);
+    if (i >= node.size()) return false;
+    const YAML::Node element = node[i];
+    node.reset(element);
+  } else if (index) {
+    return false;
+  }
+  std::string why;
+  return internal::ParseDouble(node, value, &why);
+}
+
+}  // namespace tiltopt::io

@@ -1,0 +1,239 @@
+// End-to-end tests of `tiltopt optimize` and `tiltopt gradient-check`: each runs the real
+// binary in a fresh temporary directory. The default problem takes about a second.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "support/test_util.h"
+
+namespace tiltopt {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+using tiltopt::testing::CommandResult;
+using tiltopt::testing::Describe;
+using tiltopt::testing::ReadFile;
+using tiltopt::testing::RunCommand;
+using tiltopt::testing::ShellQuote;
+using tiltopt::testing::TempDir;
+using tiltopt::testing::Tiltopt;
+using tiltopt::testing::WriteFile;
+using Json = nlohmann::json;
+
+Json ReadJson(const std::string& path) {
+  const std::string text = ReadFile(path);
+  EXPECT_FALSE(text.empty()) << path;
+  return text.empty() ? Json() : Json::parse(text);
+}
+
+// Bad problem files: exit 2, the file, line and key named, nothing written.
+struct BadProblem {
+  const char* name;
+  const char* yaml;
+  const char* location;  // "FILE:LINE: key 'KEY'" without the directory
+  const char* message;
+};
+
+class OptimizeBadProblem : public ::testing::TestWithParam<BadProblem> {};
+
+TEST_P(OptimizeBadProblem, ExitsTwoNamingFileLineAndKey) {
+  const BadProblem& b = GetParam();
+  TempDir tmp;
+  ASSERT_TRUE(WriteFile(tmp.Path("bad.yaml"), b.yaml));
+  const CommandResult r = Tiltopt("optimize bad.yaml --out out", tmp.path());
+  EXPECT_EQ(r.exit_code, 2) << Describe(r);
+  EXPECT_THAT(r.err, HasSubstr(b.location)) << Describe(r);
+  EXPECT_THAT(r.err, HasSubstr(b.message)) << Describe(r);
+  EXPECT_FALSE(fs::exists(tmp.Path("out"))) << "nothing may be written";
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Cases, OptimizeBadProblem,
+    ::testing::Values(BadProblem{"UnknownPath",
+                                 "parameters:\n  - path: controller.attitude.k9[0]\n    lower: 1\n"
+                                 "    upper: 2\nobjective: [{metric: ise}]\n",
+                                 "bad.yaml:2: key 'parameters[0].path'", "unknown parameter path"},
+                      BadProblem{"EmptyBounds",
+                                 "parameters:\n  - path: gait.period\n    lower: 3\n    upper: 1\n"
+                                 "objective: [{metric: ise}]\n",
+                                 "bad.yaml:4: key 'parameters[0].upper'", "empty bounds"},
+                      BadProblem{"InitialOutside",
+                                 "parameters:\n  - path: gait.period\n    lower: 1\n    upper: 3\n"
+                                 "    initial: 7\nobjective: [{metric: ise}]\n",
+                                 "bad.yaml:5: key 'parameters[0].initial'", "outside the bounds"},
+                      BadProblem{"UnknownAlgorithm",
+                                 "parameters:\n  - path: gait.period\n    lower: 1\n    upper: 3\n"
+                                 "objective: [{metric: ise}]\nsolver:\n  algorithm: cobila\n",
+                                 "bad.yaml:7: key 'solver.algorithm'", "did you mean 'cobyla'?"},
+                      BadProblem{"UnknownKey",
+                                 "parameters:\n  - path: gait.period\n    lower: 1\n    upper: 3\n"
+                                 "objective: [{metric: ise}]\nsolver:\n  max_evaluation: 3\n",
+                                 "bad.yaml:7: key 'solver.max_evaluation'",
+                                 "did you mean 'solver.max_evaluations'?"}),
+    [](const ::testing::TestParamInfo<BadProblem>& info) { return info.param.name; });
+
+TEST(OptimizeCommand, BadSetAndMissingFileExitTwo) {
+  TempDir tmp;
+  CommandResult r = Tiltopt("optimize --set solver.backend=nlop --out out", tmp.path());
+  EXPECT_EQ(r.exit_code, 2) << Describe(r);
+  EXPECT_THAT(r.err, HasSubstr("--set: key 'solver.backend'"));
+  EXPECT_THAT(r.err, HasSubstr("did you mean 'nlopt'?"));
+  r = Tiltopt("optimize missing.yaml --out out", tmp.path());
+  EXPECT_EQ(r.exit_code, 2) << Describe(r);
+  EXPECT_FALSE(fs::exists(tmp.Path("out")));
+}
+
+// The default problem (problems/default.yaml, the attitude gains on the line with the
+// continuous cat trot) lowers the objective by at least 30 % against the default gains,
+// computed independently by `tiltopt simulate` of the same flight; every constraint holds;
+// and simulating best.yaml reproduces the optimizer's best objective to 1e-9 relative.
+TEST(OptimizeCommand, DefaultProblemLowersTheObjectiveByThirtyPercent) {
+  TempDir tmp;
+  const CommandResult r = Tiltopt("optimize --out out", tmp.path());
+  ASSERT_EQ(r.exit_code, 0) << Describe(r);
+  EXPECT_EQ(r.err, "");  // not a terminal: no progress
+  for (const char* f : {"best.yaml", "history.csv", "summary.json"}) {
+    EXPECT_TRUE(fs::exists(tmp.Path(std::string("out/") + f))) << f;
+  }
+  const Json s = ReadJson(tmp.Path("out/summary.json"));
+  ASSERT_TRUE(s.is_object());
+  EXPECT_TRUE(s["feasible"].get<bool>());
+  EXPECT_EQ(s["solver"], "nlopt");
+  EXPECT_EQ(s["algorithm"], "cobyla");
+  for (const auto& [name, value] : s["constraints"].items()) {
+    ASSERT_TRUE(value.is_number()) << name;
+    const Json& bounds = s["constraint_bounds"][name];
+    if (bounds[0].is_number()) {
+      EXPECT_GE(value.get<double>(), bounds[0].get<double>()) << name;
+    }
+    if (bounds[1].is_number()) {
+      EXPECT_LE(value.get<double>(), bounds[1].get<double>()) << name;
+    }
+  }
+  EXPECT_GT(s["constraints"].size(), 20u);  // run_ok, (20), and 22 Routh rows at least
+
+  // The default gains' objective, independently: the same flight with the default gains.
+  const CommandResult base = Tiltopt(
+      "simulate --set gait.type=cat_trot_continuous --set gait.amplitude=0.65 "
+      "--set gait.period=2 --set controller.decoupler=modified --set reference.type=line "
+      "--set sim.duration=30 --set sim.settle_time=10 --set output.plot=false --out base",
+      tmp.path());
+  ASSERT_EQ(base.exit_code, 0) << Describe(base);
+  const double default_ise = ReadJson(tmp.Path("base/summary.json"))["ise"].get<double>();
+  EXPECT_NEAR(s["initial_objective"].get<double>(), default_ise, 1e-9 * default_ise);
+  const double best = s["best_objective"].get<double>();
+  EXPECT_LE(best, 0.7 * default_ise) << "best " << best << ", default gains " << default_ise;
+
+  // best.yaml is a complete config: simulate and check accept it as is.
+  const CommandResult again = Tiltopt("simulate out/best.yaml --out again", tmp.path());
+  ASSERT_EQ(again.exit_code, 0) << Describe(again);
+  const double resimulated = ReadJson(tmp.Path("again/summary.json"))["ise"].get<double>();
+  EXPECT_NEAR(resimulated, best, 1e-9 * best);
+  EXPECT_NEAR(s["scenarios"]["line"]["ise"].get<double>(), best, 1e-9 * best);
+  const CommandResult check = Tiltopt("check out/best.yaml", tmp.path());
+  EXPECT_EQ(check.exit_code, 0) << Describe(check);
+
+  // Existing results are refused without --force.
+  const CommandResult refused = Tiltopt("optimize --out out", tmp.path());
+  EXPECT_EQ(refused.exit_code, 2) << Describe(refused);
+  EXPECT_THAT(refused.err, HasSubstr("--force"));
+}
+
+// From the paper's printed attitude gains (which violate (38)), with the Routh constraint
+// on, the result satisfies (35)-(40) (and (20)): `tiltopt check best.yaml` exits 0.
+TEST(OptimizeCommand, FromThePrintedGainsTheResultSatisfiesRouthHurwitz) {
+  TempDir tmp;
+  const std::string problem =
+      "config:\n"
+      "  gait: {type: cat_trot_continuous, amplitude: 0.65, period: 2}\n"
+      "  reference: {type: line}\n"
+      "  sim: {duration: 20, settle_time: 10}\n"
+      "parameters:\n"
+      "  - {name: k1_rp, paths: [\"controller.attitude.k1[0]\", \"controller.attitude.k1[1]\"],"
+      " lower: 0.5, upper: 300, initial: 1, log: true}\n"
+      "  - {name: k2_rp, paths: [\"controller.attitude.k2[0]\", \"controller.attitude.k2[1]\"],"
+      " lower: 1, upper: 20000, initial: 10, log: true}\n"
+      "  - {name: k3_rp, paths: [\"controller.attitude.k3[0]\", \"controller.attitude.k3[1]\"],"
+      " lower: 0.5, upper: 200000, initial: 50, log: true}\n"
+      "  - {name: k1_yaw, path: \"controller.attitude.k1[2]\", lower: 0.5, upper: 300,"
+      " initial: 1, log: true}\n"
+      "  - {name: k2_yaw, path: \"controller.attitude.k2[2]\", lower: 0.5, upper: 20000,"
+      " initial: 1, log: true}\n"
+      "  - {name: k3_yaw, path: \"controller.attitude.k3[2]\", lower: 0.5, upper: 200000,"
+      " initial: 1, log: true}\n"
+      "objective: [{metric: ise}]\n"
+      "constraints: {routh: {enabled: true, margin: 0.001}}\n"
+      "solver: {backend: nlopt, algorithm: cobyla, max_evaluations: 120}\n";
+  ASSERT_TRUE(WriteFile(tmp.Path("paper.yaml"), problem));
+  // The start is unstable indeed.
+  const CommandResult before = Tiltopt(
+      std::string("check --set gait.type=cat_trot_continuous ") + tiltopt::testing::kPaperGains,
+      tmp.path());
+  ASSERT_EQ(before.exit_code, 1) << Describe(before);
+  const CommandResult r = Tiltopt("optimize paper.yaml --out out", tmp.path());
+  ASSERT_EQ(r.exit_code, 0) << Describe(r);
+  const CommandResult check = Tiltopt("check out/best.yaml", tmp.path());
+  EXPECT_EQ(check.exit_code, 0) << Describe(check);
+  EXPECT_THAT(check.out, HasSubstr("all conditions hold"));
+}
+
+// Multi-start over 1 or 2 threads: byte-identical history.csv and best.yaml.
+TEST(OptimizeCommand, JobsDoNotChangeTheResult) {
+  TempDir tmp;
+  const std::string args =
+      "optimize --set solver.multistart=2 --set solver.max_evaluations=25 --set "
+      "config.sim.duration=20 ";
+  const CommandResult one = Tiltopt(args + "--jobs 1 --out one", tmp.path());
+  ASSERT_EQ(one.exit_code, 0) << Describe(one);
+  const CommandResult two = Tiltopt(args + "--jobs 2 --out two", tmp.path());
+  ASSERT_EQ(two.exit_code, 0) << Describe(two);
+  const std::string history = ReadFile(tmp.Path("one/history.csv"));
+  EXPECT_EQ(std::count(history.begin(), history.end(), '\n'), 1 + 2 * 25);
+  EXPECT_EQ(history, ReadFile(tmp.Path("two/history.csv")));
+  EXPECT_EQ(ReadFile(tmp.Path("one/best.yaml")), ReadFile(tmp.Path("two/best.yaml")));
+  EXPECT_THAT(history,
+              ::testing::StartsWith("evaluation,start,attitude_k1_rp,attitude_k2_rp,attitude_k3_rp,"
+                                    "objective,"));
+}
+
+// Ctrl-C: the solver stops at the next evaluation, the best point so far is written, and
+// the exit code is 130.
+TEST(OptimizeCommand, SigintStopsCleanlyAndWritesTheBestPoint) {
+  TempDir tmp;
+  // ISRES runs to its evaluation limit: far more than 2 s here.
+  const std::string command =
+      ShellQuote(TILTOPT_BINARY) +
+      " optimize --set solver.algorithm=isres --set solver.max_evaluations=1000000 --out out "
+      ">log.out 2>log.err & pid=$!; sleep 2; kill -INT $pid; wait $pid; echo $?";
+  const CommandResult r = RunCommand(command, tmp.path());
+  EXPECT_EQ(r.out, "130\n") << Describe(r) << ReadFile(tmp.Path("log.err"));
+  EXPECT_TRUE(fs::exists(tmp.Path("out/best.yaml")));
+  const Json s = ReadJson(tmp.Path("out/summary.json"));
+  ASSERT_TRUE(s.is_object());
+  EXPECT_EQ(s["status"], "interrupted");
+  EXPECT_GT(s["evaluations"].get<int>(), 0);
+  EXPECT_LT(s["evaluations"].get<int>(), 1000000);
+  EXPECT_THAT(ReadFile(tmp.Path("log.err")), HasSubstr("interrupted"));
+  const CommandResult again = Tiltopt("simulate out/best.yaml --out again", tmp.path());
+  EXPECT_EQ(again.exit_code, 0) << Describe(again);
+}
+
+TEST(GradientCheckCommand, DefaultProblemPasses) {
+  TempDir tmp;
+  const CommandResult r = Tiltopt("gradient-check", tmp.path());
+  EXPECT_EQ(r.exit_code, 0) << Describe(r);
+  EXPECT_THAT(r.out, HasSubstr("attitude_k1_rp"));
+  EXPECT_THAT(r.out, HasSubstr("PASS"));
+  // A tolerance no finite-difference gradient meets: the check can fail.
+  const CommandResult strict = Tiltopt("gradient-check --tolerance 1e-300", tmp.path());
+  EXPECT_EQ(strict.exit_code, 1) << Describe(strict);
+}
+
+}  // namespace
+}  // namespace tiltopt

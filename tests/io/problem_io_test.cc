@@ -1,0 +1,395 @@
+// The problem YAML loader: schema, defaults, strictness (file, line, key and suggestion in
+// every error), --set on problem keys, and the embedded default problem.
+#include "tiltopt/io/problem_io.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+
+#include "support/test_util.h"
+
+namespace tiltopt::io {
+namespace {
+
+using ::testing::HasSubstr;
+using tiltopt::testing::ReadFile;
+using tiltopt::testing::TempDir;
+using tiltopt::testing::WriteFile;
+
+// The back-ends' algorithm names as the command builds them from the solvers (the io layer
+// does not link the solvers; a wrong name here would only weaken the algorithm tests).
+const SolverCatalog& Catalog() {
+  static const SolverCatalog catalog = {{"nlopt",
+                                         {"cobyla", "bobyqa", "neldermead", "sbplx", "direct",
+                                          "direct_l", "crs2", "isres", "mlsl", "slsqp", "mma"}},
+                                        {"ipopt", {"ipopt"}},
+                                        {"ceres", {"levenberg_marquardt", "dogleg"}}};
+  return catalog;
+}
+
+constexpr char kMinimal[] =
+    "parameters:\n"                          // 1
+    "  - path: controller.attitude.k1[0]\n"  // 2
+    "    lower: 10\n"                        // 3
+    "    upper: 200\n"                       // 4
+    "objective:\n"                           // 5
+    "  - {metric: ise}\n";                   // 6
+
+bool Load(const std::string& yaml, OptimizationProblem* p, ConfigError* e,
+          const std::vector<std::string>& overrides = {}, const std::string& dir = "") {
+  return LoadProblemFromString(yaml, "p.yaml", dir, overrides, Catalog(), p, e);
+}
+
+ConfigError LoadError(const std::string& yaml, const std::vector<std::string>& overrides = {}) {
+  OptimizationProblem p;
+  ConfigError e;
+  EXPECT_FALSE(Load(yaml, &p, &e, overrides)) << yaml;
+  return e;
+}
+
+TEST(ProblemIo, HappyPath) {
+  TempDir tmp;
+  ASSERT_TRUE(WriteFile(tmp.Path("configs/base.yaml"),
+                        "gait: {type: cat_trot_continuous, period: 2}\nsim: {duration: 80}\n"));
+  const std::string yaml =
+      "base: configs/base.yaml\n"
+      "config:\n"
+      "  sim: {duration: 40, settle_time: 20}\n"
+      "  controller: {decoupler: modified}\n"
+      "scenarios:\n"
+      "  - name: circle\n"
+      "    weight: 2.5\n"
+      "    set: {reference.type: circle, initial.position: [5, 0, 0]}\n"
+      "  - name: line\n"
+      "    set: {reference.type: line, \"controller.position.k1[1]\": 2}\n"
+      "parameters:\n"
+      "  - name: k3_rp\n"
+      "    paths: [\"controller.attitude.k3[0]\", \"controller.attitude.k3[1]\"]\n"
+      "    lower: 1000\n"
+      "    upper: 20000\n"
+      "    initial: 9000\n"
+      "    log: true\n"
+      "  - path: gait.period\n"
+      "    lower: 0.5\n"
+      "    upper: 4\n"
+      "objective:\n"
+      "  - {metric: ise, weight: 1}\n"
+      "  - {metric: sup_error, weight: 0.5}\n"
+      "constraints:\n"
+      "  invertibility: {enabled: false, margin: 0.2}\n"
+      "  routh: {margin: 0.01}\n"
+      "  run_ok: {enabled: true, min_decoupling_margin: 0.1}\n"
+      "  max_rotor_speed: 800\n"
+      "  max_tilt_rate: 2.0\n"
+      "  metric_bounds: [{metric: sup_error, scenario: circle, upper: 0.5}]\n"
+      "gradient: finite_difference\n"
+      "solver:\n"
+      "  backend: nlopt\n"
+      "  algorithm: mlsl\n"
+      "  local_algorithm: slsqp\n"
+      "  ftol_rel: 1e-5\n"
+      "  xtol_rel: 1e-4\n"
+      "  constraint_tol: 1e-7\n"
+      "  max_evaluations: 321\n"
+      "  max_time_s: 12.5\n"
+      "  seed: 7\n"
+      "  population: 30\n"
+      "  multistart: 3\n";
+  ASSERT_TRUE(WriteFile(tmp.Path("p.yaml"), yaml));
+  OptimizationProblem p;
+  ConfigError e;
+  ASSERT_TRUE(LoadProblem(tmp.Path("p.yaml"), {}, Catalog(), &p, &e)) << e.ToString();
+  EXPECT_EQ(p.source, tmp.Path("p.yaml"));
+  ASSERT_EQ(p.spec.scenarios.size(), 2u);
+  const opt::ScenarioSpec& circle = p.spec.scenarios[0];
+  EXPECT_EQ(circle.name, "circle");
+  EXPECT_EQ(circle.weight, 2.5);
+  EXPECT_EQ(circle.config.gait.type, "cat_trot_continuous");  // from base
+  EXPECT_EQ(circle.config.sim.duration, 40);                  // config block over base
+  EXPECT_EQ(circle.config.sim.settle_time, 20);
+  EXPECT_EQ(circle.config.reference.type, "circle");  // scenario set
+  EXPECT_EQ(circle.config.initial.position, Eigen::Vector3d(5, 0, 0));
+  const opt::ScenarioSpec& line = p.spec.scenarios[1];
+  EXPECT_EQ(line.weight, 1.0);
+  EXPECT_EQ(line.config.reference.type, "line");
+  EXPECT_EQ(line.config.controller.position.k1, Eigen::Vector2d(1, 2));
+  EXPECT_EQ(line.config.initial.position, Eigen::Vector3d(0, 0, 0));
+
+  ASSERT_EQ(p.spec.parameters.size(), 2u);
+  const opt::ParameterSpec& k3 = p.spec.parameters[0];
+  EXPECT_EQ(k3.name, "k3_rp");
+  EXPECT_THAT(k3.paths,
+              ::testing::ElementsAre("controller.attitude.k3[0]", "controller.attitude.k3[1]"));
+  EXPECT_EQ(k3.lower, 1000);
+  EXPECT_EQ(k3.upper, 20000);
+  EXPECT_EQ(k3.initial, 9000);
+  EXPECT_TRUE(k3.log_scale);
+  const opt::ParameterSpec& period = p.spec.parameters[1];
+  EXPECT_EQ(period.name, "gait.period");  // default: the first path
+  EXPECT_EQ(period.initial, 2.0);         // default: the base config's value
+  EXPECT_FALSE(period.log_scale);
+  EXPECT_THAT(p.parameter_lines, ::testing::ElementsAre(12, 18));
+
+  ASSERT_EQ(p.spec.objective.size(), 2u);
+  EXPECT_EQ(p.spec.objective[1].metric, "sup_error");
+  EXPECT_EQ(p.spec.objective[1].weight, 0.5);
+  const opt::ConstraintSpec& c = p.spec.constraints;
+  EXPECT_FALSE(c.invertibility);
+  EXPECT_EQ(c.invertibility_margin, 0.2);
+  EXPECT_TRUE(c.routh);
+  EXPECT_EQ(c.routh_margin, 0.01);
+  EXPECT_EQ(c.min_decoupling_margin, 0.1);
+  EXPECT_EQ(c.max_rotor_speed, 800);
+  EXPECT_EQ(c.max_tilt_rate, 2.0);
+  ASSERT_EQ(c.metric_bounds.size(), 1u);
+  EXPECT_EQ(c.metric_bounds[0].scenario, "circle");
+  EXPECT_EQ(c.metric_bounds[0].upper, 0.5);
+  EXPECT_EQ(p.spec.gradient, "finite_difference");
+  EXPECT_EQ(p.backend, "nlopt");
+  EXPECT_EQ(p.solver.algorithm, "mlsl");
+  EXPECT_EQ(p.solver.local_algorithm, "slsqp");
+  EXPECT_EQ(p.solver.ftol_rel, 1e-5);
+  EXPECT_EQ(p.solver.xtol_rel, 1e-4);
+  EXPECT_EQ(p.solver.constraint_tol, 1e-7);
+  EXPECT_EQ(p.solver.max_evaluations, 321);
+  EXPECT_EQ(p.solver.max_time_s, 12.5);
+  EXPECT_EQ(p.solver.seed, 7u);
+  EXPECT_EQ(p.solver.population, 30);
+  EXPECT_EQ(p.multistart, 3);
+}
+
+TEST(ProblemIo, Defaults) {
+  OptimizationProblem p;
+  ConfigError e;
+  ASSERT_TRUE(Load(kMinimal, &p, &e)) << e.ToString();
+  ASSERT_EQ(p.spec.scenarios.size(), 1u);
+  EXPECT_EQ(p.spec.scenarios[0].name, "base");
+  EXPECT_EQ(p.spec.scenarios[0].weight, 1.0);
+  EXPECT_EQ(ConfigToYaml(p.spec.scenarios[0].config), ConfigToYaml(Config{}));
+  EXPECT_EQ(p.spec.parameters[0].initial, 60.0);  // the default config's k1[0]
+  EXPECT_EQ(p.spec.parameters[0].name, "controller.attitude.k1[0]");
+  EXPECT_EQ(p.spec.objective[0].weight, 1.0);
+  const opt::ConstraintSpec c = p.spec.constraints;
+  const opt::ConstraintSpec defaults;
+  EXPECT_TRUE(c.invertibility && c.routh && c.run_ok);
+  EXPECT_EQ(c.invertibility_margin, defaults.invertibility_margin);
+  EXPECT_EQ(c.routh_margin, defaults.routh_margin);
+  EXPECT_EQ(c.min_decoupling_margin, defaults.min_decoupling_margin);
+  EXPECT_FALSE(c.max_rotor_speed.has_value());
+  EXPECT_FALSE(c.max_tilt_rate.has_value());
+  EXPECT_EQ(p.spec.gradient, "ad");
+  EXPECT_EQ(p.backend, "nlopt");
+  EXPECT_EQ(p.solver.algorithm, "cobyla");
+  EXPECT_EQ(p.multistart, 1);
+  EXPECT_EQ(p.base, "");
+}
+
+TEST(ProblemIo, TiedPathsAndWholeVectors) {
+  OptimizationProblem p;
+  ConfigError e;
+  ASSERT_TRUE(
+      Load("parameters:\n"
+           "  - paths:\n"
+           "      - controller.attitude.k2[0]\n"
+           "      - controller.attitude.k2[1]\n"
+           "    lower: 100\n"
+           "    upper: 5000\n"
+           "  - {path: controller.position.k2, lower: 0.1, upper: 5}\n"
+           "objective: [{metric: iae}]\n",
+           &p, &e))
+      << e.ToString();
+  ASSERT_EQ(p.spec.parameters.size(), 2u);
+  EXPECT_EQ(p.spec.parameters[0].paths.size(), 2u);
+  EXPECT_EQ(p.spec.parameters[0].name, "controller.attitude.k2[0]");
+  EXPECT_EQ(p.spec.parameters[0].initial, 1200.0);
+  EXPECT_EQ(p.spec.parameters[1].initial, 1.0);  // first entry of the whole vector
+}
+
+TEST(ProblemIo, UnknownKeyNamesLineAndSuggests) {
+  const ConfigError e = LoadError(
+      "parameters:\n"
+      "  - path: controller.attitude.k1[0]\n"
+      "    lowr: 10\n"
+      "    upper: 200\n"
+      "objective: [{metric: ise}]\n");
+  EXPECT_EQ(e.file, "p.yaml");
+  EXPECT_EQ(e.line, 3);
+  EXPECT_EQ(e.key, "parameters[0].lowr");
+  EXPECT_THAT(e.message, HasSubstr("did you mean 'parameters[0].lower'?"));
+
+  const ConfigError top = LoadError(std::string(kMinimal) + "solvr: {algorithm: cobyla}\n");
+  EXPECT_EQ(top.line, 7);
+  EXPECT_THAT(top.message, HasSubstr("did you mean 'solver'?"));
+
+  const ConfigError nested =
+      LoadError(std::string(kMinimal) + "constraints:\n  routh: {margn: 1}\n");
+  EXPECT_EQ(nested.line, 8);
+  EXPECT_THAT(nested.message, HasSubstr("did you mean 'constraints.routh.margin'?"));
+}
+
+TEST(ProblemIo, UnknownParameterPath) {
+  const ConfigError e = LoadError(
+      "parameters:\n"
+      "  - path: controller.attitude.k4[0]\n"
+      "    lower: 10\n"
+      "    upper: 200\n"
+      "objective: [{metric: ise}]\n");
+  EXPECT_EQ(e.file, "p.yaml");
+  EXPECT_EQ(e.line, 2);
+  EXPECT_EQ(e.key, "parameters[0].path");
+  EXPECT_THAT(e.message, HasSubstr("unknown parameter path 'controller.attitude.k4[0]'"));
+  EXPECT_THAT(e.message, HasSubstr("did you mean 'controller.attitude.k1[0]'?"));
+  // A non-numeric key is not a parameter either.
+  EXPECT_THAT(LoadError("parameters: [{path: gait.type, lower: 0, upper: 1}]\n"
+                        "objective: [{metric: ise}]\n")
+                  .message,
+              HasSubstr("unknown parameter path 'gait.type'"));
+}
+
+TEST(ProblemIo, EmptyBounds) {
+  const ConfigError e = LoadError(
+      "parameters:\n"
+      "  - path: gait.period\n"
+      "    lower: 2\n"
+      "    upper: 2\n"
+      "    initial: 2\n"
+      "objective: [{metric: ise}]\n");
+  EXPECT_EQ(e.line, 4);
+  EXPECT_EQ(e.key, "parameters[0].upper");
+  EXPECT_THAT(e.message, HasSubstr("empty bounds"));
+}
+
+TEST(ProblemIo, InitialOutsideBounds) {
+  const ConfigError e = LoadError(
+      "parameters:\n"
+      "  - path: gait.period\n"
+      "    lower: 0.5\n"
+      "    upper: 4\n"
+      "    initial: 5\n"
+      "objective: [{metric: ise}]\n");
+  EXPECT_EQ(e.line, 5);
+  EXPECT_EQ(e.key, "parameters[0].initial");
+  EXPECT_THAT(e.message, HasSubstr("initial value 5 outside the bounds [0.5, 4]"));
+  // The default initial value (the config's 60) outside the bounds: asks for `initial`.
+  const ConfigError d = LoadError(
+      "parameters: [{path: \"controller.attitude.k1[0]\", lower: 100, upper: 200}]\n"
+      "objective: [{metric: ise}]\n");
+  EXPECT_THAT(d.message, HasSubstr("give 'initial'"));
+}
+
+TEST(ProblemIo, LogScaleNeedsPositiveLowerBound) {
+  const ConfigError e = LoadError(
+      "parameters: [{path: controller.yaw_reference, lower: -1, upper: 1, log: true}]\n"
+      "objective: [{metric: ise}]\n");
+  EXPECT_EQ(e.key, "parameters[0].lower");
+  EXPECT_THAT(e.message, HasSubstr("log scaling needs a positive lower bound"));
+}
+
+TEST(ProblemIo, UnknownMetricAlgorithmBackend) {
+  const std::string params = "parameters: [{path: gait.period, lower: 0.5, upper: 4}]\n";
+  const ConfigError metric = LoadError(params + "objective: [{metric: ise2}]\n");
+  EXPECT_EQ(metric.key, "objective[0].metric");
+  EXPECT_THAT(metric.message, HasSubstr("unknown metric 'ise2'"));
+  EXPECT_THAT(metric.message, HasSubstr("did you mean 'ise'?"));
+
+  const ConfigError algorithm = LoadError(std::string(kMinimal) + "solver:\n  algorithm: cobila\n");
+  EXPECT_EQ(algorithm.file, "p.yaml");
+  EXPECT_EQ(algorithm.line, 8);
+  EXPECT_EQ(algorithm.key, "solver.algorithm");
+  EXPECT_THAT(algorithm.message, HasSubstr("unknown nlopt algorithm 'cobila'"));
+  EXPECT_THAT(algorithm.message, HasSubstr("did you mean 'cobyla'?"));
+
+  // An algorithm of another back-end is unknown to this one.
+  EXPECT_THAT(
+      LoadError(std::string(kMinimal) + "solver: {backend: ipopt, algorithm: cobyla}\n").message,
+      HasSubstr("unknown ipopt algorithm 'cobyla'"));
+
+  const ConfigError backend = LoadError(std::string(kMinimal) + "solver: {backend: nlop}\n");
+  EXPECT_EQ(backend.key, "solver.backend");
+  EXPECT_THAT(backend.message, HasSubstr("did you mean 'nlopt'?"));
+  EXPECT_THAT(LoadError(std::string(kMinimal) + "solver: {multistart: 0}\n").message,
+              HasSubstr("must be at least 1"));
+}
+
+TEST(ProblemIo, ConfigErrorsPointAtTheProblemFile) {
+  const ConfigError e = LoadError(std::string(kMinimal) +
+                                  "scenarios:\n"
+                                  "  - name: a\n"
+                                  "    set:\n"
+                                  "      sim.durration: 5\n");
+  EXPECT_EQ(e.file, "p.yaml");
+  EXPECT_EQ(e.line, 10);
+  EXPECT_THAT(e.message, HasSubstr("did you mean 'sim.duration'?"));
+  EXPECT_THAT(e.message, HasSubstr("scenario 'a' set"));
+
+  const ConfigError block = LoadError(std::string(kMinimal) + "config:\n  sim: {duration: -1}\n");
+  EXPECT_EQ(block.file, "p.yaml");
+  EXPECT_EQ(block.line, 8);
+  EXPECT_EQ(block.key, "sim.duration");
+
+  const ConfigError base = LoadError(std::string(kMinimal) + "base: no/such/config.yaml\n");
+  EXPECT_EQ(base.key, "base");
+  EXPECT_THAT(base.message, HasSubstr("not found"));
+}
+
+TEST(ProblemIo, SetOverridesProblemKeys) {
+  OptimizationProblem p;
+  ConfigError e;
+  ASSERT_TRUE(Load(std::string(kMinimal) + "solver: {algorithm: bobyqa, max_evaluations: 100}\n",
+                   &p, &e,
+                   {"solver.max_evaluations=20", "parameters[0].initial=70",
+                    "config.sim.duration=70", "constraints.max_tilt_rate=1.5"}))
+      << e.ToString();
+  EXPECT_EQ(p.solver.max_evaluations, 20);
+  EXPECT_EQ(p.solver.algorithm, "bobyqa");
+  EXPECT_EQ(p.spec.parameters[0].initial, 70);
+  EXPECT_EQ(p.spec.scenarios[0].config.sim.duration, 70);
+  EXPECT_EQ(p.spec.constraints.max_tilt_rate, 1.5);
+
+  // Switching back-ends drops the file's (NLopt) algorithm for the new back-end's default.
+  ASSERT_TRUE(Load(std::string(kMinimal) + "solver: {algorithm: bobyqa}\n", &p, &e,
+                   {"solver.backend=ipopt"}))
+      << e.ToString();
+  EXPECT_EQ(p.backend, "ipopt");
+  EXPECT_EQ(p.solver.algorithm, "ipopt");
+
+  // Errors in overridden values are reported as --set.
+  const ConfigError bad = LoadError(kMinimal, {"parameters[0].initial=500"});
+  EXPECT_EQ(bad.file, "--set");
+  EXPECT_EQ(bad.key, "parameters[0].initial");
+  EXPECT_THAT(bad.message, HasSubstr("outside the bounds"));
+  EXPECT_THAT(LoadError(kMinimal, {"solver.algoritm=cobyla"}).message,
+              HasSubstr("did you mean 'solver.algorithm'?"));
+  EXPECT_THAT(LoadError(kMinimal, {"parameters[3].lower=1"}).message,
+              HasSubstr("index 3 out of range"));
+  EXPECT_THAT(LoadError(kMinimal, {"solver.seed"}).message, HasSubstr("expected KEY=VALUE"));
+}
+
+TEST(ProblemIo, EmbeddedDefaultEqualsProblemsDefaultYaml) {
+  const std::string file = ReadFile(std::string(TILTOPT_SOURCE_DIR) + "/problems/default.yaml");
+  ASSERT_FALSE(file.empty());
+  EXPECT_EQ(std::string(DefaultProblemYaml()), file)
+      << "problems/default.yaml and kDefaultProblem in src/io/problem_io.cc differ";
+  OptimizationProblem p;
+  ConfigError e;
+  ASSERT_TRUE(LoadProblem("", {}, Catalog(), &p, &e)) << e.ToString();
+  EXPECT_EQ(p.source, kDefaultProblemSource);
+}
+
+TEST(ProblemIo, EveryShippedProblemLoads) {
+  int count = 0;
+  for (const auto& entry :
+       std::filesystem::directory_iterator(std::string(TILTOPT_SOURCE_DIR) + "/problems")) {
+    if (entry.path().extension() != ".yaml") continue;
+    ++count;
+    OptimizationProblem p;
+    ConfigError e;
+    EXPECT_TRUE(LoadProblem(entry.path().string(), {}, Catalog(), &p, &e)) << e.ToString();
+  }
+  EXPECT_GE(count, 4);
+}
+
+}  // namespace
+}  // namespace tiltopt::io
