@@ -153,15 +153,9 @@ int RunOptimize(const OptimizeOptions& opts) {
   }
   const std::vector<std::string> files = io::OptimizeResultFiles(loaded.spec);
   std::string error;
-  switch (io::PrepareOutputDir(opts.out, opts.force, files, &error)) {
-    case io::OutputDirStatus::kReady:
-      break;
-    case io::OutputDirStatus::kRefused:
-      PrintError(std::cerr, error);
-      return kExitBadInput;
-    case io::OutputDirStatus::kFailed:
-      PrintError(std::cerr, error);
-      return kExitIoError;
+  if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, files, std::cerr);
+      code != kExitOk) {
+    return code;
   }
 
   const opt::TiltrotorProblem problem(loaded.spec);

@@ -55,15 +55,9 @@ int RunReproduce(const ReproduceCliOptions& opts) {
     names.push_back("fig" + std::to_string(f) + ".png");
   }
   std::string write_error;
-  switch (io::PrepareOutputDir(opts.out, opts.force, names, &write_error)) {
-    case io::OutputDirStatus::kReady:
-      break;
-    case io::OutputDirStatus::kRefused:
-      PrintError(std::cerr, write_error);
-      return kExitBadInput;
-    case io::OutputDirStatus::kFailed:
-      PrintError(std::cerr, write_error);
-      return kExitIoError;
+  if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, names, std::cerr);
+      code != kExitOk) {
+    return code;
   }
   std::vector<std::string> warnings;
   if (!io::WriteReproduction(r, opts.out, &write_error, &warnings)) {

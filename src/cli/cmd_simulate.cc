@@ -58,15 +58,9 @@ int RunSimulate(const SimulateOptions& opts) {
   if (!LoadConfigOrReport(opts.config, &config, std::cerr)) return kExitBadInput;
 
   std::string error;
-  switch (io::PrepareOutputDir(opts.out, opts.force, &error)) {
-    case io::OutputDirStatus::kReady:
-      break;
-    case io::OutputDirStatus::kRefused:
-      PrintError(std::cerr, error);
-      return kExitBadInput;
-    case io::OutputDirStatus::kFailed:
-      PrintError(std::cerr, error);
-      return kExitIoError;
+  if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, {}, std::cerr);
+      code != kExitOk) {
+    return code;
   }
 
   // The plot is drawn from the trajectory, so stream it to a temporary file whenever either

@@ -116,15 +116,9 @@ int RunSweepCommand(const SweepOptions& opts) {
 
   std::string error;
   const std::vector<std::string> result_files = SweepResultFiles();
-  switch (io::PrepareOutputDir(opts.out, opts.force, result_files, &error)) {
-    case io::OutputDirStatus::kReady:
-      break;
-    case io::OutputDirStatus::kRefused:
-      PrintError(std::cerr, error);
-      return kExitBadInput;
-    case io::OutputDirStatus::kFailed:
-      PrintError(std::cerr, error);
-      return kExitIoError;
+  if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, result_files, std::cerr);
+      code != kExitOk) {
+    return code;
   }
 
   const int total = static_cast<int>(points.size());

@@ -11,11 +11,11 @@
 
 namespace tiltopt::cli {
 
-void RegisterSimulate(CLI::App& app, CommandRunner* selected);   // cmd_simulate.cc
-void RegisterCheck(CLI::App& app, CommandRunner* selected);      // cmd_check.cc
-void RegisterReproduce(CLI::App& app, CommandRunner* selected);  // cmd_reproduce.cc
-void RegisterSweep(CLI::App& app, CommandRunner* selected);      // cmd_sweep.cc
-void RegisterOptimize(CLI::App& app, CommandRunner* selected);   // cmd_optimize.cc
+void RegisterSimulate(CLI::App& app, CommandRunner* selected);       // cmd_simulate.cc
+void RegisterCheck(CLI::App& app, CommandRunner* selected);          // cmd_check.cc
+void RegisterReproduce(CLI::App& app, CommandRunner* selected);      // cmd_reproduce.cc
+void RegisterSweep(CLI::App& app, CommandRunner* selected);          // cmd_sweep.cc
+void RegisterOptimize(CLI::App& app, CommandRunner* selected);       // cmd_optimize.cc
 void RegisterGradientCheck(CLI::App& app, CommandRunner* selected);  // cmd_gradient_check.cc
 
 }  // namespace tiltopt::cli

@@ -4,6 +4,7 @@
 #include <ostream>
 
 #include "tiltopt/io/config_io.h"
+#include "tiltopt/io/results.h"
 
 namespace tiltopt::cli {
 
@@ -28,6 +29,25 @@ bool LoadConfigOrReport(const ConfigOptions& options, Config* config, std::ostre
     return false;
   }
   return true;
+}
+
+int PrepareOutputDirOrReport(const std::string& dir, bool force,
+                             const std::vector<std::string>& result_files, std::ostream& err) {
+  std::string error;
+  const io::OutputDirStatus status = result_files.empty()
+                                         ? io::PrepareOutputDir(dir, force, &error)
+                                         : io::PrepareOutputDir(dir, force, result_files, &error);
+  switch (status) {
+    case io::OutputDirStatus::kReady:
+      return kExitOk;
+    case io::OutputDirStatus::kRefused:
+      PrintError(err, error);
+      return kExitBadInput;
+    case io::OutputDirStatus::kFailed:
+      PrintError(err, error);
+      return kExitIoError;
+  }
+  return kExitIoError;
 }
 
 void PrintError(std::ostream& err, const std::string& message) {

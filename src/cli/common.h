@@ -37,6 +37,12 @@ void AddConfigOptions(CLI::App* app, ConfigOptions* options);
 // Loads the config; on failure prints "tiltopt: error: ..." to `err` and returns false.
 bool LoadConfigOrReport(const ConfigOptions& options, Config* config, std::ostream& err);
 
+// Makes the output directory ready (io::PrepareOutputDir with `result_files`, or the
+// simulate files when empty). Returns kExitOk, or prints the reason and returns
+// kExitBadInput (results exist, no --force) or kExitIoError (cannot create it).
+int PrepareOutputDirOrReport(const std::string& dir, bool force,
+                             const std::vector<std::string>& result_files, std::ostream& err);
+
 // "tiltopt: error: MESSAGE" / "tiltopt: warning: MESSAGE" on `err`.
 void PrintError(std::ostream& err, const std::string& message);
 void PrintWarning(std::ostream& err, const std::string& message);
