@@ -199,18 +199,12 @@ Origin OriginOfIssue(const LoadContext& ctx, const std::string& key) {
 // The loader proper; may throw YAML::Exception, which the caller turns into an error.
 std::optional<ConfigError> Load(const std::string& yaml, const std::string& source_name,
                                 const std::vector<std::string>& overrides, Config* config) {
-  std::vector<YAML::Node> documents;
-  try {
-    documents = YAML::LoadAll(yaml);
-  } catch (const YAML::ParserException& e) {
-    return MakeError(source_name, e.mark.is_null() ? 0 : e.mark.line + 1, "",
-                     "YAML syntax error: " + e.msg);
+  YAML::Node root;
+  int parse_line = 0;
+  std::string parse_message;
+  if (!internal::ParseSingleDocument(yaml, &root, &parse_line, &parse_message)) {
+    return MakeError(source_name, parse_line, "", parse_message);
   }
-  if (documents.size() > 1) {
-    return MakeError(source_name, LineOf(documents[1]), "",
-                     "expected one YAML document, found " + std::to_string(documents.size()));
-  }
-  YAML::Node root = documents.empty() ? YAML::Node() : documents[0];
   if (root.IsDefined() && !root.IsNull() && !root.IsMap()) {
     internal::KeyLister sections(false);
     config->Serialize(&sections);

@@ -813,18 +813,12 @@ std::optional<ConfigError> Load(const std::string& yaml, const std::string& sour
                                 const std::string& base_dir,
                                 const std::vector<std::string>& overrides,
                                 const SolverCatalog& catalog, OptimizationProblem* out) {
-  std::vector<YAML::Node> documents;
-  try {
-    documents = YAML::LoadAll(yaml);
-  } catch (const YAML::ParserException& e) {
-    return MakeError(source_name, e.mark.is_null() ? 0 : e.mark.line + 1, "",
-                     "YAML syntax error: " + e.msg);
+  YAML::Node root;
+  int parse_line = 0;
+  std::string parse_message;
+  if (!internal::ParseSingleDocument(yaml, &root, &parse_line, &parse_message)) {
+    return MakeError(source_name, parse_line, "", parse_message);
   }
-  if (documents.size() > 1) {
-    return MakeError(source_name, LineOf(documents[1]), "",
-                     "expected one YAML document, found " + std::to_string(documents.size()));
-  }
-  YAML::Node root = documents.empty() ? YAML::Node() : documents[0];
   if (!root.IsDefined() || root.IsNull()) root.reset(YAML::Node(YAML::NodeType::Map));
   if (!root.IsMap()) {
     return MakeError(source_name, LineOf(root), "",

@@ -172,25 +172,38 @@ std::string SummaryToJson(const RunSummary& s) {
   return j.dump(2) + "\n";
 }
 
+namespace {
+// Every numeric metric of summary.json with its unit, in the file's order.
+constexpr std::pair<const char*, const char*> kMetricUnits[] = {
+    {"t_end", "s"},
+    {"final_error", "m"},
+    {"sup_error", "m"},
+    {"ise", "m^2 s"},
+    {"iae", "m s"},
+    {"effort", "rad^2/s^3"},
+    {"min_decoupling_margin", "-"},
+    {"max_rotor_speed", "rad/s"},
+    {"max_attitude", "rad"},
+    {"wall_time_s", "s"},
+    {"rhs_evaluations", "count"},
+    {"steps", "count"},
+    {"rejected_steps", "count"},
+};
+}  // namespace
+
+const std::vector<std::string>& SummaryMetricNames() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> n;
+    for (const auto& [name, unit] : kMetricUnits) n.push_back(name);
+    return n;
+  }();
+  return names;
+}
+
 std::string MetricUnit(const std::string& metric) {
-  static const std::pair<const char*, const char*> kUnits[] = {
-      {"t_end", "s"},
-      {"final_error", "m"},
-      {"sup_error", "m"},
-      {"ise", "m^2 s"},
-      {"iae", "m s"},
-      {"effort", "rad^2/s^3"},
-      {"min_decoupling_margin", "-"},
-      {"max_rotor_speed", "rad/s"},
-      {"max_attitude", "rad"},
-      {"wall_time_s", "s"},
-      {"rhs_evaluations", "count"},
-      {"steps", "count"},
-      {"rejected_steps", "count"},
-  };
   // final_error_x etc. are columns of final_error.
   const std::string base = metric.rfind("final_error", 0) == 0 ? "final_error" : metric;
-  for (const auto& [name, unit] : kUnits) {
+  for (const auto& [name, unit] : kMetricUnits) {
     if (base == name) return unit;
   }
   return "";

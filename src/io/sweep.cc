@@ -146,22 +146,7 @@ std::string CsvNumber(double v) {
   return buf;
 }
 
-const std::vector<std::string>& MetricNames() {
-  static const std::vector<std::string> names = {"t_end",
-                                                 "final_error",
-                                                 "sup_error",
-                                                 "ise",
-                                                 "iae",
-                                                 "effort",
-                                                 "min_decoupling_margin",
-                                                 "max_rotor_speed",
-                                                 "max_attitude",
-                                                 "wall_time_s",
-                                                 "rhs_evaluations",
-                                                 "steps",
-                                                 "rejected_steps"};
-  return names;
-}
+const std::vector<std::string>& MetricNames() { return SummaryMetricNames(); }
 
 }  // namespace
 

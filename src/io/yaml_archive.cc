@@ -133,6 +133,25 @@ std::string Describe(const YAML::Node& node) {
   return "'" + text + "'";
 }
 
+bool ParseSingleDocument(const std::string& yaml, YAML::Node* root, int* line,
+                         std::string* message) {
+  std::vector<YAML::Node> documents;
+  try {
+    documents = YAML::LoadAll(yaml);
+  } catch (const YAML::ParserException& e) {
+    *line = e.mark.is_null() ? 0 : e.mark.line + 1;
+    *message = "YAML syntax error: " + e.msg;
+    return false;
+  }
+  if (documents.size() > 1) {
+    *line = LineOf(documents[1]);
+    *message = "expected one YAML document, found " + std::to_string(documents.size());
+    return false;
+  }
+  *root = documents.empty() ? YAML::Node() : documents[0];
+  return true;
+}
+
 int LineOf(const YAML::Node& node) {
   if (!node.IsDefined()) return 0;
   const YAML::Mark mark = node.Mark();

@@ -41,6 +41,12 @@ std::string Describe(const YAML::Node& node);
 // 1-based line of a node or key, 0 when the node has no position (built, not parsed).
 int LineOf(const YAML::Node& node);
 
+// Parses `yaml` as exactly one YAML document into *root (an empty text gives a null node).
+// On a syntax error or several documents returns false with *line (1-based, 0 unknown) and
+// *message set.
+bool ParseSingleDocument(const std::string& yaml, YAML::Node* root, int* line,
+                         std::string* message);
+
 // Levenshtein distance.
 size_t EditDistance(const std::string& a, const std::string& b);
 

@@ -52,6 +52,9 @@ std::string TempPathFor(const std::string& final_path);
 // to `path`. On failure removes the temporary, leaves `path` as it was and fills *error.
 bool WriteFileAtomic(const std::string& path, const std::string& contents, std::string* error);
 
+// The numeric metrics of summary.json, in its order.
+const std::vector<std::string>& SummaryMetricNames();
+
 // The unit of a summary.json metric or sweep column ("sup_error" -> "m", "final_error_x" ->
 // "m"); empty when unknown.
 std::string MetricUnit(const std::string& metric);
