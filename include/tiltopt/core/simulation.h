@@ -148,10 +148,14 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
     double t_break = opt.duration;
     if (opt.align_breakpoints) t_break = std::min(t_break, model.NextBreakpoint(t));
     if (opt.integrator == IntegratorType::kRk4) {
-      // Equal steps no longer than opt.step that end exactly at the breakpoint.
+      // Equal steps that end exactly at the breakpoint, as many as make them closest to
+      // opt.step. Rounding (rather than ceil) puts the jump of the step count at half-integer
+      // span / step, away from the round values a schedule usually has: a gait period of
+      // exactly 2 s with 5 ms steps sits at 200, where ceil would jump to 201 steps under a
+      // perturbation of 1e-6 s and turn finite-difference derivatives into noise.
       const double t0 = t;
       const double span = t_break - t0;
-      const long n = std::max(1L, static_cast<long>(std::ceil(span / opt.step - 1e-9)));
+      const long n = std::max(1L, std::lround(span / opt.step));
       const double h = span / static_cast<double>(n);
       for (long i = 1; i <= n && running; ++i) {
         const double t_next = (i == n) ? t_break : t0 + static_cast<double>(i) * h;
