@@ -17,5 +17,6 @@ void RegisterReproduce(CLI::App& app, CommandRunner* selected);      // cmd_repr
 void RegisterSweep(CLI::App& app, CommandRunner* selected);          // cmd_sweep.cc
 void RegisterOptimize(CLI::App& app, CommandRunner* selected);       // cmd_optimize.cc
 void RegisterGradientCheck(CLI::App& app, CommandRunner* selected);  // cmd_gradient_check.cc
+void RegisterSensitivity(CLI::App& app, CommandRunner* selected);    // cmd_sensitivity.cc
 
 }  // namespace tiltopt::cli

@@ -37,6 +37,7 @@ int Main(int argc, char** argv) {
   RegisterSweep(app, &selected);
   RegisterOptimize(app, &selected);
   RegisterGradientCheck(app, &selected);
+  RegisterSensitivity(app, &selected);
 
   try {
     app.parse(argc, argv);

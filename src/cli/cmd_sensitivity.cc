@@ -1,0 +1,201 @@
+// `tiltopt sensitivity [CONFIG] [--set K=V]... [--params K,...] [--metrics M,...] [--span F]
+// [--points N] [--samples N] [--seed S] [--dist KEY=SPEC]... [--jobs N] [--out DIR] [--force]
+// [--no-local] [--no-sweeps] [--no-mc]`: how fragile a design is (see io/sensitivity.h).
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "commands.h"
+#include "common.h"
+#include "progress.h"
+#include "tiltopt/io/results.h"
+#include "tiltopt/io/sensitivity.h"
+
+namespace tiltopt::cli {
+namespace {
+
+struct SensitivityCommandOptions {
+  ConfigOptions config;
+  std::vector<std::string> params, metrics, dists;
+  std::string objective;
+  double span = 0.5;
+  int points = 21;
+  int samples = 200;
+  uint64_t seed = 1;
+  int jobs = 0;
+  std::string out = "results/sensitivity";
+  bool force = false, no_local = false, no_sweeps = false, no_mc = false;
+};
+
+// With --force, the per-parameter and per-metric files of an earlier report are removed
+// too: a stale sweep_*.png of a parameter not analysed now would pass for this report's.
+void RemoveStaleFiles(const std::string& dir) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    const std::string ext = e.path().extension().string();
+    const bool ours = (name.rfind("sweep_", 0) == 0 && (ext == ".csv" || ext == ".png")) ||
+                      (name.rfind("mc_", 0) == 0 && ext == ".png");
+    if (ours) fs::remove(e.path(), ec);
+  }
+  for (const std::string& name : io::SensitivityResultFiles()) fs::remove(fs::path(dir) / name, ec);
+}
+
+int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
+  // Everything is validated before the output directory is touched.
+  Config config;
+  if (!LoadConfigOrReport(opts.config, &config, std::cerr)) return kExitBadInput;
+  io::SensitivityOptions o;
+  o.params = opts.params;
+  o.metrics = opts.metrics;
+  o.objective = opts.objective;
+  o.span = opts.span;
+  o.sweep_points = opts.points;
+  o.mc_samples = opts.samples;
+  o.seed = opts.seed;
+  o.jobs = opts.jobs;
+  for (const std::string& text : opts.dists) {
+    io::Distribution d;
+    std::string error;
+    if (!io::ParseDistribution(text, &d, &error)) {
+      PrintError(std::cerr, "--dist: " + error);
+      return kExitBadInput;
+    }
+    o.distributions.push_back(d);
+  }
+  std::string error;
+  if (!io::ResolveSensitivityOptions(config, &o, &error)) {
+    PrintError(std::cerr, error);
+    return kExitBadInput;
+  }
+  if (const int code =
+          PrepareOutputDirOrReport(opts.out, opts.force, io::SensitivityResultFiles(), std::cerr);
+      code != kExitOk) {
+    return code;
+  }
+  if (opts.force) RemoveStaleFiles(opts.out);
+
+  const auto start = std::chrono::steady_clock::now();
+  const int np = static_cast<int>(o.params.size());
+  io::LocalSensitivity local;
+  std::vector<io::ParameterSweep> sweeps;
+  io::MonteCarloResult mc;
+  io::SensitivityResults results;
+  if (!opts.no_local) {
+    ProgressLine progress("local", "runs", 1 + 4 * np);
+    local = io::ComputeLocal(config, o, [&](int d, int f) { progress.Update(d, f); });
+    progress.Finish();
+    results.local = &local;
+  }
+  if (!opts.no_sweeps) {
+    // Points dropped for positive-only keys make the total an upper bound.
+    ProgressLine progress("sweeps", "points", np * o.sweep_points + 2 * np);
+    sweeps = io::ComputeSweeps(config, o, [&](int d, int f) { progress.Update(d, f); });
+    progress.Finish();
+    results.sweeps = &sweeps;
+  }
+  if (!opts.no_mc) {
+    ProgressLine progress("monte carlo", "samples", o.mc_samples);
+    mc = io::ComputeMonteCarlo(config, o, [&](int d, int f) { progress.Update(d, f); });
+    progress.Finish();
+    results.monte_carlo = &mc;
+  }
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  std::vector<std::string> written, notes;
+  if (!io::WriteSensitivityReport(opts.out, config, o, results, &written, &notes, &error)) {
+    PrintError(std::cerr, error);
+    return kExitIoError;
+  }
+  std::cout << "sensitivity of " << np << (np == 1 ? " parameter" : " parameters") << " in "
+            << Fmt(wall, 3) << " s";
+  if (results.local) {
+    std::cout << "; local: "
+              << (local.ok ? "nominal run ok" : "nominal run " + local.status + ", skipped");
+  }
+  if (results.monte_carlo) {
+    std::cout << "; monte carlo: " << mc.ok << " ok, " << mc.diverged << " diverged, "
+              << mc.singular << " singular of " << mc.samples.size();
+  }
+  std::cout << "; wrote " << opts.out << "/" << io::kSensitivityReport << " and "
+            << written.size() - 1 << " more files\n";
+  for (const std::string& n : notes) std::cout << "plot: " << n << "\n";
+  return kExitOk;
+}
+
+CLI::Validator NonNegative() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        return text.find('-') == std::string::npos ? "" : "must not be negative";
+      },
+      "N >= 0");
+}
+
+}  // namespace
+
+void RegisterSensitivity(CLI::App& app, CommandRunner* selected) {
+  auto opts = std::make_shared<SensitivityCommandOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "sensitivity",
+      "How fragile a design is: AD gradients, elasticities and the Hessian's poorly "
+      "determined directions; one-at-a-time sweeps with stability and invertibility margins; "
+      "Monte Carlo over uncertain vehicle parameters; writes REPORT.md, CSVs and plots");
+  AddConfigOptions(sub, &opts->config);
+  sub->add_option("--params", opts->params,
+                  "parameters as config dot paths, comma-separated (default: the attitude, "
+                  "altitude and position gains, gait amplitude and period unless fixed, "
+                  "vehicle.mass, vehicle.thrust_coefficient)")
+      ->type_name("KEY,...")
+      ->delimiter(',');
+  sub->add_option("--metrics", opts->metrics,
+                  "metrics, comma-separated (default sup_error,ise,iae,final_error; also effort, "
+                  "max_rotor_speed)")
+      ->type_name("NAME,...")
+      ->delimiter(',');
+  sub->add_option("--objective", opts->objective,
+                  "metric whose Hessian is decomposed (default: the first metric)")
+      ->type_name("NAME");
+  sub->add_option("--span", opts->span, "sweep span, a fraction of each value")
+      ->type_name("F")
+      ->capture_default_str();
+  sub->add_option("--points", opts->points, "points per one-at-a-time sweep")
+      ->type_name("N")
+      ->capture_default_str();
+  sub->add_option("--samples", opts->samples, "Monte Carlo samples")
+      ->type_name("N")
+      ->capture_default_str();
+  sub->add_option("--seed", opts->seed, "Monte Carlo seed")
+      ->type_name("S")
+      ->check(NonNegative())
+      ->capture_default_str();
+  sub->add_option("--dist", opts->dists,
+                  "distribution of an uncertain parameter: KEY=normal:MEAN:SD, "
+                  "KEY=uniform:LO:HI or KEY=normal_rel:SD_FRACTION; repeatable, replaces the "
+                  "default (normal_rel:0.05 on mass, inertia, thrust and drag coefficients, "
+                  "arm length)")
+      ->type_name("KEY=SPEC")
+      ->allow_extra_args(false);
+  sub->add_option("--jobs,-j", opts->jobs, "parallel runs (0: one per hardware thread)")
+      ->type_name("N")
+      ->check(NonNegative())
+      ->capture_default_str();
+  sub->add_option("--out,-o", opts->out, "output directory (created if missing)")
+      ->type_name("DIR")
+      ->capture_default_str();
+  sub->add_flag("--force,-f", opts->force, "overwrite a report already in the output directory");
+  sub->add_flag("--no-local", opts->no_local, "skip gradients, elasticities and the Hessian");
+  sub->add_flag("--no-sweeps", opts->no_sweeps, "skip the one-at-a-time sweeps and margins");
+  sub->add_flag("--no-mc", opts->no_mc, "skip the Monte Carlo");
+  sub->footer(
+      "Exit codes: 0 the report was written (whatever the margins or failed samples), 2 bad "
+      "config, --params, --metrics, --dist or usage, or a report already in DIR without "
+      "--force (nothing written), 3 I/O error writing results.");
+  sub->callback([opts, selected] { *selected = [opts] { return RunSensitivityCommand(*opts); }; });
+}
+
+}  // namespace tiltopt::cli

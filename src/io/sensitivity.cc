@@ -1,0 +1,855 @@
+// The analyses of `tiltopt sensitivity` (see sensitivity.h); the files are written by
+// sensitivity_report.cc.
+#include "tiltopt/io/sensitivity.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <random>
+#include <set>
+#include <utility>
+
+#include "tiltopt/core/conditions.h"
+#include "tiltopt/core/parallel.h"
+#include "tiltopt/io/results.h"
+#include "tiltopt/opt/tiltrotor_problem.h"
+
+namespace tiltopt::io {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// Collects every double of a Config under its dot path ("vehicle.inertia[1]") by walking
+// the same Serialize() methods the YAML loader walks, so the getter can never disagree with
+// the loader about what a path names.
+class NumberCollector {
+ public:
+  NumberCollector(std::map<std::string, double>* out, std::string prefix)
+      : out_(out), prefix_(std::move(prefix)) {}
+
+  void Visit(const char* name, double* v, const char* /*doc*/) { (*out_)[prefix_ + name] = *v; }
+  void Visit(const char* /*name*/, int* /*v*/, const char* /*doc*/) {}
+  void Visit(const char* /*name*/, bool* /*v*/, const char* /*doc*/) {}
+  void Visit(const char* /*name*/, std::string* /*v*/, const char* /*doc*/) {}
+  template <int N, int O, int MR, int MC>
+  void Visit(const char* name, Eigen::Matrix<double, N, 1, O, MR, MC>* v, const char* /*doc*/) {
+    for (int i = 0; i < v->size(); ++i) {
+      (*out_)[prefix_ + name + "[" + std::to_string(i) + "]"] = (*v)[i];
+    }
+  }
+  void Visit(const char* name, std::optional<Eigen::Vector4d>* v, const char* doc) {
+    if (*v) Visit(name, &**v, doc);
+  }
+  void VisitChoice(const char* /*name*/, std::string* /*v*/,
+                   const std::vector<std::string>& /*choices*/, const char* /*doc*/) {}
+  template <class S>
+  void VisitStruct(const char* name, S* sub) {
+    NumberCollector c(out_, prefix_ + name + ".");
+    sub->Serialize(&c);
+  }
+
+ private:
+  std::map<std::string, double>* out_;
+  std::string prefix_;
+};
+
+std::map<std::string, double> ConfigNumbers(const Config& config) {
+  Config copy = config;
+  if (!copy.gait.angles) {
+    // What SetConfigParameter("gait.angles[i]") starts from when no angles are given.
+    const double r = copy.gait.rho;
+    copy.gait.angles = Eigen::Vector4d(-r, -r, r, r);
+  }
+  std::map<std::string, double> out;
+  NumberCollector c(&out, "");
+  copy.Serialize(&c);
+  return out;
+}
+
+// Keys whose value must stay positive for the config to make sense (the loader rejects
+// non-positive vehicle parameters and periods; non-positive gains break (35)-(40) at once).
+bool PositiveOnly(const std::string& key) {
+  for (const char* prefix : {"vehicle.", "controller.attitude.", "controller.altitude.",
+                             "controller.position.", "gait.period"}) {
+    if (key.rfind(prefix, 0) == 0) return true;
+  }
+  return false;
+}
+
+std::string Join(const std::vector<std::string>& v) {
+  std::string out;
+  for (const std::string& s : v) out += (out.empty() ? "" : ", ") + s;
+  return out;
+}
+
+bool ParseDouble(const std::string& text, double* v) {
+  if (text.empty()) return false;
+  char* end = nullptr;
+  *v = std::strtod(text.c_str(), &end);
+  return end == text.c_str() + text.size() && std::isfinite(*v);
+}
+
+std::vector<std::string> Split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  size_t start = 0;
+  while (true) {
+    const size_t p = s.find(sep, start);
+    out.push_back(s.substr(start, p == std::string::npos ? std::string::npos : p - start));
+    if (p == std::string::npos) break;
+    start = p + 1;
+  }
+  return out;
+}
+
+std::vector<std::string> GradientMetricNames() {
+  std::vector<std::string> out;
+  for (const std::string& m : opt::ProblemMetricNames()) {
+    if (m != "max_attitude") out.push_back(m);  // a plain double in the run loop: no gradient
+  }
+  return out;
+}
+
+// What fails in a config's conditions, as text ("" when (20) and (35)-(40) hold).
+struct ConditionVerdict {
+  bool invertibility = false, routh = false;
+  std::string cause;
+};
+
+ConditionVerdict Conditions(const Config& config) {
+  const CheckReport report = CheckConditions(config);
+  ConditionVerdict v;
+  v.invertibility = report.invertibility.holds;
+  v.routh = true;
+  for (const AxisStability& a : report.axes) v.routh = v.routh && a.holds;
+  const std::vector<std::string> failed = FailedConditions(report);
+  v.cause = Join(failed);
+  return v;
+}
+
+// Simulates a config (already with the parameter written in); "invalid" when the loader's
+// rules reject it, so the sweep records it instead of simulating nonsense.
+RunSummary SimulateChecked(const Config& config, std::string* status) {
+  std::string why;
+  if (!IsValid(config, &why)) {
+    RunSummary s;
+    s.cause = why;
+    *status = "invalid";
+    return s;
+  }
+  RunSummary s = Simulate(config);
+  *status = RunStatusName(s.status);
+  return s;
+}
+
+size_t EditDistance(const std::string& a, const std::string& b) {
+  std::vector<size_t> row(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    size_t diagonal = row[0];
+    row[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j) {
+      const size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] != b[j - 1] ? 1 : 0)});
+      diagonal = up;
+    }
+  }
+  return row[b.size()];
+}
+
+// The usable parameter path nearest to a mistyped one (within a third of its length), or "".
+std::string ClosestParameter(const Config& config, const std::string& key) {
+  std::string best;
+  size_t best_distance = key.size() / 3 + 1;
+  for (const auto& [path, value] : ConfigNumbers(config)) {
+    Config probe = config;
+    if (!opt::SetConfigParameter(&probe, path, value)) continue;
+    const size_t d = EditDistance(key, path);
+    if (d < best_distance) {
+      best_distance = d;
+      best = path;
+    }
+  }
+  return best;
+}
+
+}  // namespace
+
+// ---- Options ----------------------------------------------------------------------------
+
+bool ParseDistribution(const std::string& text, Distribution* out, std::string* error) {
+  const size_t eq = text.find('=');
+  if (eq == std::string::npos || eq == 0) {
+    *error = "'" + text +
+             "': expected KEY=normal:MEAN:SD, KEY=uniform:LO:HI or "
+             "KEY=normal_rel:SD_FRACTION";
+    return false;
+  }
+  Distribution d;
+  d.key = text.substr(0, eq);
+  d.spec = text.substr(eq + 1);
+  const std::vector<std::string> parts = Split(d.spec, ':');
+  auto numbers = [&](size_t n) {
+    if (parts.size() != n + 1) return false;
+    double* dst[2] = {&d.a, &d.b};
+    for (size_t i = 0; i < n; ++i) {
+      if (!ParseDouble(parts[i + 1], dst[i])) return false;
+    }
+    return true;
+  };
+  if (parts[0] == "normal" && numbers(2)) {
+    d.kind = Distribution::Kind::kNormal;
+    if (d.b < 0) {
+      *error = "'" + text + "': the standard deviation must not be negative";
+      return false;
+    }
+  } else if (parts[0] == "uniform" && numbers(2)) {
+    d.kind = Distribution::Kind::kUniform;
+    if (!(d.a < d.b)) {
+      *error = "'" + text + "': uniform needs LO < HI";
+      return false;
+    }
+  } else if (parts[0] == "normal_rel" && numbers(1)) {
+    d.kind = Distribution::Kind::kNormalRelative;
+    d.b = 0.0;
+    if (d.a < 0) {
+      *error = "'" + text + "': the standard deviation fraction must not be negative";
+      return false;
+    }
+  } else {
+    *error = "'" + text +
+             "': expected KEY=normal:MEAN:SD, KEY=uniform:LO:HI or "
+             "KEY=normal_rel:SD_FRACTION (numbers finite)";
+    return false;
+  }
+  *out = d;
+  return true;
+}
+
+std::vector<std::string> DefaultSensitivityParams(const Config& config) {
+  std::vector<std::string> p = {"controller.attitude.k1[0]", "controller.attitude.k2[0]",
+                                "controller.attitude.k3[0]", "controller.altitude.k1",
+                                "controller.altitude.k2",    "controller.altitude.k3",
+                                "controller.position.k1[0]", "controller.position.k2[0]"};
+  if (config.gait.type != "fixed") {
+    p.push_back("gait.amplitude");
+    p.push_back("gait.period");
+  }
+  p.push_back("vehicle.mass");
+  p.push_back("vehicle.thrust_coefficient");
+  return p;
+}
+
+std::vector<std::string> DefaultSensitivityMetrics() {
+  return {"sup_error", "ise", "iae", "final_error"};
+}
+
+std::vector<Distribution> DefaultDistributions() {
+  std::vector<Distribution> out;
+  for (const char* key :
+       {"vehicle.mass", "vehicle.inertia[0]", "vehicle.inertia[1]", "vehicle.inertia[2]",
+        "vehicle.thrust_coefficient", "vehicle.drag_coefficient", "vehicle.arm_length"}) {
+    Distribution d;
+    d.key = key;
+    d.kind = Distribution::Kind::kNormalRelative;
+    d.a = 0.05;
+    d.spec = "normal_rel:0.05";
+    out.push_back(d);
+  }
+  return out;
+}
+
+bool GetConfigParameter(const Config& config, const std::string& path, double* value) {
+  const std::map<std::string, double> numbers = ConfigNumbers(config);
+  if (auto it = numbers.find(path); it != numbers.end()) {
+    *value = it->second;
+    return true;
+  }
+  // A whole vector: every entry gets the same value when set, so it has one only if the
+  // entries agree.
+  auto first = numbers.find(path + "[0]");
+  if (first == numbers.end()) return false;
+  for (int i = 1;; ++i) {
+    auto it = numbers.find(path + "[" + std::to_string(i) + "]");
+    if (it == numbers.end()) break;
+    if (it->second != first->second) return false;
+  }
+  *value = first->second;
+  return true;
+}
+
+bool ResolveSensitivityOptions(const Config& config, SensitivityOptions* o, std::string* error) {
+  if (o->params.empty()) o->params = DefaultSensitivityParams(config);
+  if (o->metrics.empty()) o->metrics = DefaultSensitivityMetrics();
+  if (o->objective.empty()) o->objective = o->metrics.front();
+  if (o->distributions.empty()) o->distributions = DefaultDistributions();
+
+  auto check_key = [&](const std::string& key, const std::string& what) {
+    Config probe = config;
+    double v = 0.0;
+    if (!GetConfigParameter(config, key, &v) || !opt::SetConfigParameter(&probe, key, v)) {
+      *error = what + ": '" + key +
+               "' is not a numeric vehicle, gait or controller key (a vector takes an index, "
+               "e.g. controller.attitude.k1[0], unless its entries are equal)";
+      const std::string near = ClosestParameter(config, key);
+      if (!near.empty()) *error += "; did you mean '" + near + "'?";
+      return false;
+    }
+    return true;
+  };
+  std::set<std::string> seen;
+  for (const std::string& p : o->params) {
+    if (!check_key(p, "--params")) return false;
+    if (!seen.insert(p).second) {
+      *error = "--params: '" + p + "' is given twice";
+      return false;
+    }
+  }
+  // One AD run carries at most 16 derivatives (TiltrotorProblem's widest Jet); beyond
+  // that it would silently fall back to differences.
+  if (o->params.size() > 16) {
+    *error = "--params: at most 16 parameters (" + std::to_string(o->params.size()) + " given)";
+    return false;
+  }
+  const std::vector<std::string> known = GradientMetricNames();
+  auto check_metric = [&](const std::string& m, const std::string& what) {
+    if (std::find(known.begin(), known.end(), m) == known.end()) {
+      *error = what + ": unknown metric '" + m + "'; expected one of " + Join(known);
+      return false;
+    }
+    return true;
+  };
+  seen.clear();
+  for (const std::string& m : o->metrics) {
+    if (!check_metric(m, "--metrics")) return false;
+    if (!seen.insert(m).second) {
+      *error = "--metrics: '" + m + "' is given twice";
+      return false;
+    }
+  }
+  if (std::find(o->metrics.begin(), o->metrics.end(), o->objective) == o->metrics.end()) {
+    if (!check_metric(o->objective, "objective")) return false;
+    o->metrics.push_back(o->objective);
+  }
+  seen.clear();
+  for (const Distribution& d : o->distributions) {
+    if (!check_key(d.key, "--dist")) return false;
+    if (!seen.insert(d.key).second) {
+      *error = "--dist: '" + d.key + "' is given twice";
+      return false;
+    }
+  }
+  if (!(o->span > 0.0) || !std::isfinite(o->span)) {
+    *error = "--span: must be positive";
+    return false;
+  }
+  if (o->sweep_points < 3) {
+    *error = "--points: at least 3";
+    return false;
+  }
+  if (o->mc_samples < 1) {
+    *error = "--samples: at least 1";
+    return false;
+  }
+  return true;
+}
+
+double SummaryMetric(const RunSummary& s, const std::string& m) {
+  if (m == "sup_error") return s.sup_error;
+  if (m == "ise") return s.ise;
+  if (m == "iae") return s.iae;
+  if (m == "effort") return s.effort;
+  if (m == "final_error") return s.final_error.norm();
+  if (m == "max_rotor_speed") return s.max_rotor_speed;
+  if (m == "max_attitude") return s.max_attitude;
+  if (m == "min_decoupling_margin") return s.min_decoupling_margin;
+  return kNaN;
+}
+
+// ---- Local ------------------------------------------------------------------------------
+
+namespace {
+
+std::string ShortName(const std::string& path) {
+  for (const char* prefix : {"controller.", "vehicle."}) {
+    if (path.rfind(prefix, 0) == 0) return path.substr(std::string(prefix).size());
+  }
+  return path;
+}
+
+// "0.71 attitude.k1[0] - 0.70 attitude.k2[0]": the entries of a unit vector that carry
+// most of it (|v_i| >= 0.1 max |v|, at most four), largest first.
+std::string Combination(const Eigen::VectorXd& v, const std::vector<std::string>& names) {
+  std::vector<int> order(v.size());
+  for (int i = 0; i < v.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return std::abs(v[a]) > std::abs(v[b]); });
+  const double top = v.size() > 0 ? std::abs(v[order[0]]) : 0.0;
+  std::string out;
+  for (size_t k = 0; k < order.size() && k < 4; ++k) {
+    const double c = v[order[k]];
+    if (std::abs(c) < 0.1 * top) break;
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.2f", std::abs(c));
+    out += (out.empty() ? (c < 0 ? "-" : "") : (c < 0 ? " - " : " + ")) + std::string(buf) + " " +
+           ShortName(names[order[k]]);
+  }
+  return out;
+}
+
+// Parameters whose derivative AD on one fixed integration grid does not see (see the
+// header): the period of a cat trot.
+bool DifferencedParameter(const Config& config, const std::string& param) {
+  return param == "gait.period" && config.gait.type != "fixed";
+}
+
+}  // namespace
+
+LocalSensitivity ComputeLocal(const Config& config, const SensitivityOptions& o,
+                              const SensitivityProgress& progress) {
+  LocalSensitivity r;
+  r.params = o.params;
+  r.metrics = o.metrics;
+  r.objective = o.objective;
+  const int n = static_cast<int>(o.params.size());
+  const int nm = static_cast<int>(o.metrics.size());
+  r.values.resize(n);
+  for (int j = 0; j < n; ++j) GetConfigParameter(config, o.params[j], &r.values[j]);
+
+  opt::ProblemSpec spec;
+  spec.scenarios.push_back({"config", config, 1.0});
+  for (int j = 0; j < n; ++j) {
+    const double p = r.values[j];
+    opt::ParameterSpec ps;
+    ps.name = o.params[j];
+    ps.paths = {o.params[j]};
+    ps.lower = p == 0 ? p - 1 : std::min(0.5 * p, 1.5 * p);
+    ps.upper = p == 0 ? p + 1 : std::max(0.5 * p, 1.5 * p);
+    ps.initial = p;
+    spec.parameters.push_back(ps);
+  }
+  spec.objective.push_back({o.objective, 1.0});
+  spec.constraints.invertibility = false;
+  spec.constraints.routh = false;
+  spec.constraints.run_ok = false;
+  // Row k of g is 0 - metric_k, so one AD run gives every metric's gradient.
+  for (const std::string& m : o.metrics) spec.constraints.metric_bounds.push_back({m, "", 0.0});
+  const opt::TiltrotorProblem problem(spec);
+  const Eigen::VectorXd x = r.values;
+
+  // Steps relative to |p| itself: the problem's own max(1, |x|) would be far larger than
+  // K_f ~ 8e-6 or an inertia ~ 2e-3.
+  Eigen::VectorXd h_fd(n), h_hess(n);
+  for (int j = 0; j < n; ++j) {
+    const double scale = x[j] == 0 ? 1.0 : std::abs(x[j]);
+    h_fd[j] = 1e-6 * scale;
+    h_hess[j] = 1e-4 * scale;
+    // The cat trot's period moves the integration breakpoints: tiny steps appear next to
+    // each switch instant, a jitter of the metrics at the discretization error's level
+    // (~1e-8 relative) that would swamp differences with small steps. Its gradient comes
+    // from h = 1e-3 |T| (jitter / h ~ 1e-5 relative; measured against 1e-4: within 1 %),
+    // checked and differenced for the Hessian with h = 3e-3 |T| (second differences need
+    // the larger step; the metrics' curvature in T makes 1e-2 |T| 6 % off).
+    if (DifferencedParameter(config, o.params[j])) {
+      h_fd[j] = 1e-3 * scale;
+      h_hess[j] = 3e-3 * scale;
+    }
+  }
+
+  // Task 0: the AD run at x; 1..2n: plain runs at x -+ h_fd e_j; 2n+1..4n: AD runs at
+  // x -+ h_hess e_j for the Hessian. Independent, so all in parallel into slots.
+  const int tasks = 1 + 4 * n;
+  std::vector<opt::Evaluation> ev(tasks);
+  std::atomic<int> failed{0};
+  ParallelFor(
+      tasks, o.jobs,
+      [&](int t) {
+        Eigen::VectorXd xt = x;
+        bool grad = true;
+        if (t >= 1 && t <= 2 * n) {
+          const int j = (t - 1) / 2;
+          xt[j] += (t - 1) % 2 == 0 ? -h_fd[j] : h_fd[j];
+          grad = false;
+        } else if (t > 2 * n) {
+          const int j = (t - 1 - 2 * n) / 2;
+          xt[j] += (t - 1 - 2 * n) % 2 == 0 ? -h_hess[j] : h_hess[j];
+        }
+        ev[t] = problem.Evaluate(xt, grad);
+        if (!ev[t].ok) ++failed;
+      },
+      [&](int done) {
+        if (progress) progress(done, failed.load());
+      });
+
+  r.status = ev[0].status;
+  r.ok = ev[0].ok;
+  if (!r.ok) return r;
+  const int rows = nm;  // the metric bound rows are the only constraints
+  r.metric_values = -ev[0].constraints.head(rows);
+  r.gradient_ad = -ev[0].constraint_jacobian.topRows(rows);
+  // The period of a cat trot also places the integration breakpoints (steps end at every
+  // multiple of T/2), which one AD run on a fixed grid does not see; its column comes from
+  // central differences of the simulation instead (h = 1e-4 |T|: well above the breakpoint
+  // jitter), and the report says so.
+  r.by_differences.assign(n, false);
+  r.gradient_fd.resize(nm, n);
+  r.fd_steps = h_fd.transpose();
+  auto difference = [&](const opt::Evaluation& em, const opt::Evaluation& ep, int k, double h) {
+    return (em.ok && ep.ok) ? -(ep.constraints[k] - em.constraints[k]) / (2 * h) : kNaN;
+  };
+  for (int j = 0; j < n; ++j) {
+    const opt::Evaluation &fm = ev[1 + 2 * j], &fp = ev[2 + 2 * j];
+    const opt::Evaluation &hm = ev[2 * n + 1 + 2 * j], &hp = ev[2 * n + 2 + 2 * j];
+    r.by_differences[j] = DifferencedParameter(config, o.params[j]);
+    for (int k = 0; k < nm; ++k) {
+      if (r.by_differences[j]) {
+        r.gradient_ad(k, j) = difference(fm, fp, k, h_fd[j]);
+        r.gradient_fd(k, j) = difference(hm, hp, k, h_hess[j]);
+      } else {
+        r.gradient_fd(k, j) = difference(fm, fp, k, h_fd[j]);
+      }
+    }
+    if (r.by_differences[j]) r.fd_steps(0, j) = h_hess[j];
+  }
+  r.relative_error.resize(nm, n);
+  r.max_relative_error = Eigen::VectorXd::Zero(nm);
+  r.elasticity.resize(nm, n);
+  for (int k = 0; k < nm; ++k) {
+    double scale = 0.0;
+    for (int j = 0; j < n; ++j) scale = std::max(scale, std::abs(r.gradient_fd(k, j) * x[j]));
+    for (int j = 0; j < n; ++j) {
+      const double p = x[j] == 0 ? 1.0 : std::abs(x[j]);
+      const double denom = std::max(std::abs(r.gradient_fd(k, j)) * p, 1e-8 * scale);
+      const double e =
+          denom > 0 ? std::abs(r.gradient_ad(k, j) - r.gradient_fd(k, j)) * p / denom : 0.0;
+      r.relative_error(k, j) = e;
+      if (!(e <= r.max_relative_error[k])) r.max_relative_error[k] = e;  // NaN propagates
+      const double m = r.metric_values[k];
+      r.elasticity(k, j) = m != 0 ? x[j] / m * r.gradient_ad(k, j) : kNaN;
+    }
+  }
+
+  r.hessian.resize(n, n);
+  for (int j = 0; j < n; ++j) {
+    const opt::Evaluation& em = ev[2 * n + 1 + 2 * j];
+    const opt::Evaluation& ep = ev[2 * n + 2 + 2 * j];
+    r.hessian.col(j) =
+        (em.ok && ep.ok)
+            ? Eigen::VectorXd((ep.objective_gradient - em.objective_gradient) / (2 * h_hess[j]))
+            : Eigen::VectorXd::Constant(n, kNaN);
+  }
+  r.hessian = (0.5 * (r.hessian + r.hessian.transpose())).eval();
+  // A differenced parameter's gradient entry is not exact at x +- h e_i either: its row and
+  // column come from the other (exact) entries differenced along it, its diagonal from a
+  // second difference of the objective.
+  for (int d = 0; d < n; ++d) {
+    if (!r.by_differences[d]) continue;
+    const opt::Evaluation& em = ev[2 * n + 1 + 2 * d];
+    const opt::Evaluation& ep = ev[2 * n + 2 + 2 * d];
+    for (int i = 0; i < n; ++i) {
+      if (i == d || r.by_differences[i]) continue;
+      const double hid =
+          (em.ok && ep.ok) ? (ep.objective_gradient[i] - em.objective_gradient[i]) / (2 * h_hess[d])
+                           : kNaN;
+      r.hessian(i, d) = r.hessian(d, i) = hid;
+    }
+    r.hessian(d, d) = (em.ok && ep.ok) ? (ep.objective - 2 * ev[0].objective + em.objective) /
+                                             (h_hess[d] * h_hess[d])
+                                       : kNaN;
+  }
+  Eigen::VectorXd d(n);
+  for (int j = 0; j < n; ++j) d[j] = x[j] == 0 ? 1.0 : x[j];
+  r.scaled_hessian = d.asDiagonal() * r.hessian * d.asDiagonal();
+  if (r.scaled_hessian.allFinite()) {
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(r.scaled_hessian);
+    r.eigenvalues = es.eigenvalues();
+    r.eigenvectors = es.eigenvectors();
+    const double top = r.eigenvalues.cwiseAbs().maxCoeff();
+    for (int i = 0; i < n; ++i) {
+      Eigen::Index big = 0;
+      r.eigenvectors.col(i).cwiseAbs().maxCoeff(&big);
+      if (r.eigenvectors(big, i) < 0) r.eigenvectors.col(i) *= -1.0;  // a fixed sign
+      r.poorly_determined.push_back(std::abs(r.eigenvalues[i]) < 1e-3 * top);
+      r.combinations.push_back(Combination(r.eigenvectors.col(i), o.params));
+    }
+  }
+  return r;
+}
+
+// ---- One-at-a-time sweeps ---------------------------------------------------------------
+
+namespace {
+
+// One evaluated point of a sweep or bisection.
+struct PointEval {
+  bool run_ok = false, cond_ok = false;
+  std::string run_cause, cond_cause;
+  RunSummary summary;  // of the run, when one was made
+};
+
+PointEval EvaluatePoint(const Config& base, const std::string& key, double value, bool run,
+                        bool conditions, SweepSample* sample) {
+  PointEval pe;
+  Config c = base;
+  opt::SetConfigParameter(&c, key, value);
+  if (conditions) {
+    const ConditionVerdict v = Conditions(c);
+    pe.cond_ok = v.invertibility && v.routh;
+    pe.cond_cause = v.cause;
+    if (sample) {
+      sample->invertibility = v.invertibility;
+      sample->routh = v.routh;
+    }
+  }
+  if (run) {
+    std::string status;
+    const RunSummary s = SimulateChecked(c, &status);
+    pe.summary = s;
+    pe.run_ok = status == "ok";
+    pe.run_cause = status + (s.cause.empty() ? "" : " (" + s.cause + ")");
+    if (sample) {
+      sample->status = status;
+      sample->cause = pe.run_ok ? "" : pe.run_cause;
+    }
+  }
+  return pe;
+}
+
+}  // namespace
+
+std::vector<ParameterSweep> ComputeSweeps(const Config& config, const SensitivityOptions& o,
+                                          const SensitivityProgress& progress) {
+  const int np = static_cast<int>(o.params.size());
+  std::vector<ParameterSweep> sweeps(np);
+  for (int j = 0; j < np; ++j) {
+    ParameterSweep& s = sweeps[j];
+    s.param = o.params[j];
+    GetConfigParameter(config, s.param, &s.nominal);
+    const double lo = s.nominal - o.span * std::abs(s.nominal);
+    const double hi = s.nominal + o.span * std::abs(s.nominal);
+    for (int i = 0; i < o.sweep_points; ++i) {
+      // The last point exactly at hi, the grid free of accumulated rounding.
+      const double v = i == o.sweep_points - 1
+                           ? hi
+                           : lo + (hi - lo) * static_cast<double>(i) / (o.sweep_points - 1);
+      if (PositiveOnly(s.param) && !(v > 0)) continue;
+      SweepSample sample;
+      sample.value = v;
+      s.samples.push_back(sample);
+    }
+  }
+  // Flat list of (param, sample) so every point runs in parallel.
+  std::vector<std::pair<int, int>> work;
+  for (int j = 0; j < np; ++j) {
+    for (int i = 0; i < static_cast<int>(sweeps[j].samples.size()); ++i) work.push_back({j, i});
+  }
+  std::atomic<int> failed{0};
+  std::atomic<int> done{0};
+  std::mutex progress_mutex;
+  auto report = [&] {
+    const int d = ++done;
+    if (progress) {
+      std::lock_guard<std::mutex> lock(progress_mutex);
+      progress(d, failed.load());
+    }
+  };
+  ParallelFor(static_cast<int>(work.size()), o.jobs, [&](int w) {
+    ParameterSweep& s = sweeps[work[w].first];
+    SweepSample& sample = s.samples[work[w].second];
+    const PointEval pe = EvaluatePoint(config, s.param, sample.value, true, true, &sample);
+    sample.metrics.assign(o.metrics.size(), kNaN);
+    if (pe.run_ok) {
+      for (size_t k = 0; k < o.metrics.size(); ++k) {
+        sample.metrics[k] = SummaryMetric(pe.summary, o.metrics[k]);
+      }
+    }
+    if (!sample.good()) ++failed;
+    report();
+  });
+
+  // Boundaries: one task per (param, direction), each walking outward from the nominal
+  // and bisecting the first bracket of each criterion.
+  ParallelFor(2 * np, o.jobs, [&](int t) {
+    ParameterSweep& s = sweeps[t / 2];
+    const int dir = t % 2;  // 0 down, 1 up
+    const PointEval nominal = EvaluatePoint(config, s.param, s.nominal, true, true, nullptr);
+    s.nominal_good = nominal.run_ok && nominal.cond_ok;
+    std::vector<const SweepSample*> outward;
+    for (const SweepSample& sample : s.samples) {
+      if (dir == 1 ? sample.value > s.nominal : sample.value < s.nominal)
+        outward.push_back(&sample);
+    }
+    if (dir == 0) std::reverse(outward.begin(), outward.end());
+    const double scale = s.nominal == 0 ? 1.0 : std::abs(s.nominal);
+    for (int criterion = 0; criterion < 2; ++criterion) {  // 0 run, 1 conditions
+      Boundary& b = criterion == 0 ? s.run[dir] : s.conditions[dir];
+      const bool nominal_ok = criterion == 0 ? nominal.run_ok : nominal.cond_ok;
+      if (!nominal_ok) {
+        b.found = true;
+        b.value = s.nominal;
+        b.margin = 0.0;
+        b.cause = "fails at the nominal value: " +
+                  (criterion == 0 ? nominal.run_cause : nominal.cond_cause);
+        continue;
+      }
+      double good = s.nominal;
+      const SweepSample* bad = nullptr;
+      for (const SweepSample* sample : outward) {
+        const bool ok =
+            criterion == 0 ? sample->status == "ok" : sample->invertibility && sample->routh;
+        if (!ok) {
+          bad = sample;
+          break;
+        }
+        good = sample->value;
+      }
+      if (!bad) continue;
+      double bad_value = bad->value;
+      std::string cause;
+      {
+        const PointEval pe =
+            EvaluatePoint(config, s.param, bad_value, criterion == 0, criterion == 1, nullptr);
+        cause = criterion == 0 ? pe.run_cause : pe.cond_cause;
+      }
+      for (int it = 0; it < 20; ++it) {
+        const double mid = 0.5 * (good + bad_value);
+        const PointEval pe =
+            EvaluatePoint(config, s.param, mid, criterion == 0, criterion == 1, nullptr);
+        if (criterion == 0 ? pe.run_ok : pe.cond_ok) {
+          good = mid;
+        } else {
+          bad_value = mid;
+          cause = criterion == 0 ? pe.run_cause : pe.cond_cause;
+        }
+      }
+      b.found = true;
+      b.value = 0.5 * (good + bad_value);
+      b.margin = (b.value - s.nominal) / scale;
+      b.cause = cause;
+    }
+    // The first failure of anything is the nearer of the two boundaries.
+    const Boundary& run = s.run[dir];
+    const Boundary& cond = s.conditions[dir];
+    if (run.found && (!cond.found || std::abs(run.margin) <= std::abs(cond.margin))) {
+      s.any[dir] = run;
+    } else {
+      s.any[dir] = cond;
+    }
+    report();
+  });
+  return sweeps;
+}
+
+// ---- Monte Carlo ------------------------------------------------------------------------
+
+MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOptions& o,
+                                   const SensitivityProgress& progress) {
+  MonteCarloResult r;
+  r.metrics = o.metrics;
+  std::vector<double> nominal(o.distributions.size(), 0.0);
+  for (size_t k = 0; k < o.distributions.size(); ++k) {
+    r.keys.push_back(o.distributions[k].key);
+    GetConfigParameter(config, o.distributions[k].key, &nominal[k]);
+  }
+  r.samples.resize(o.mc_samples);
+  std::atomic<int> failed{0};
+  ParallelFor(
+      o.mc_samples, o.jobs,
+      [&](int i) {
+        MonteCarloSample& sample = r.samples[i];
+        // The stream of sample i depends on (seed, i) alone, never on which thread runs it
+        // or on how many samples came before.
+        std::seed_seq seq{static_cast<uint32_t>(o.seed & 0xffffffffu),
+                          static_cast<uint32_t>(o.seed >> 32), static_cast<uint32_t>(i)};
+        std::mt19937_64 rng(seq);
+        Config c = config;
+        bool valid = true;
+        for (size_t k = 0; k < o.distributions.size(); ++k) {
+          const Distribution& d = o.distributions[k];
+          double v = kNaN;
+          for (int attempt = 0; attempt < 1000; ++attempt) {
+            switch (d.kind) {
+              case Distribution::Kind::kNormal:
+                v = std::normal_distribution<double>(d.a, d.b)(rng);
+                break;
+              case Distribution::Kind::kUniform:
+                v = std::uniform_real_distribution<double>(d.a, d.b)(rng);
+                break;
+              case Distribution::Kind::kNormalRelative:
+                v = std::normal_distribution<double>(nominal[k], d.a * std::abs(nominal[k]))(rng);
+                break;
+            }
+            if (!PositiveOnly(d.key) || v > 0) break;
+            v = kNaN;  // rejected: a non-positive mass, inertia, ... is drawn again
+          }
+          sample.values.push_back(v);
+          if (std::isnan(v)) {
+            valid = false;
+          } else {
+            opt::SetConfigParameter(&c, d.key, v);
+          }
+        }
+        sample.metrics.assign(o.metrics.size(), kNaN);
+        if (!valid) {
+          sample.status = "invalid";
+        } else {
+          const RunSummary s = SimulateChecked(c, &sample.status);
+          if (sample.status == "ok") {
+            for (size_t k = 0; k < o.metrics.size(); ++k) {
+              sample.metrics[k] = SummaryMetric(s, o.metrics[k]);
+            }
+          }
+        }
+        if (sample.status != "ok") ++failed;
+      },
+      [&](int done) {
+        if (progress) progress(done, failed.load());
+      });
+
+  for (const MonteCarloSample& s : r.samples) {
+    if (s.status == "ok") ++r.ok;
+    if (s.status == "diverged") ++r.diverged;
+    if (s.status == "singular") ++r.singular;
+    if (s.status == "invalid") ++r.invalid;
+  }
+  for (size_t k = 0; k < o.metrics.size(); ++k) {
+    std::vector<double> v;
+    for (const MonteCarloSample& s : r.samples) {
+      if (s.status == "ok") v.push_back(s.metrics[k]);
+    }
+    std::sort(v.begin(), v.end());
+    MetricStats st;
+    st.count = static_cast<int>(v.size());
+    if (v.empty()) {
+      st.mean = st.std = st.min = st.p5 = st.p50 = st.p95 = st.max = kNaN;
+    } else {
+      double sum = 0.0;
+      for (double x : v) sum += x;
+      st.mean = sum / v.size();
+      double ss = 0.0;
+      for (double x : v) ss += (x - st.mean) * (x - st.mean);
+      st.std = v.size() > 1 ? std::sqrt(ss / (v.size() - 1)) : 0.0;
+      auto pct = [&](double q) {
+        const double pos = q * (v.size() - 1);
+        const size_t i = static_cast<size_t>(std::floor(pos));
+        if (i + 1 >= v.size()) return v.back();
+        return v[i] + (pos - i) * (v[i + 1] - v[i]);
+      };
+      st.min = v.front();
+      st.p5 = pct(0.05);
+      st.p50 = pct(0.5);
+      st.p95 = pct(0.95);
+      st.max = v.back();
+    }
+    r.stats.push_back(st);
+  }
+  return r;
+}
+
+}  // namespace tiltopt::io
