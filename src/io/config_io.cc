@@ -252,23 +252,12 @@ std::string ConfigError::ToString() const {
 bool LoadConfig(const std::string& path, const std::vector<std::string>& overrides, Config* config,
                 ConfigError* error) {
   if (path.empty()) return LoadConfigFromString("", kDefaultsSource, overrides, config, error);
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) {
-    *error = MakeError(path, 0, "", "cannot read config: is a directory");
+  std::string text, message;
+  if (!internal::ReadTextFile(path, "config", &text, &message)) {
+    *error = MakeError(path, 0, "", message);
     return false;
   }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    *error = MakeError(path, 0, "", std::string("cannot open config: ") + std::strerror(errno));
-    return false;
-  }
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) {
-    *error = MakeError(path, 0, "", std::string("cannot read config: ") + std::strerror(errno));
-    return false;
-  }
-  return LoadConfigFromString(text.str(), path, overrides, config, error);
+  return LoadConfigFromString(text, path, overrides, config, error);
 }
 
 bool LoadConfigFromString(const std::string& yaml, const std::string& source_name,

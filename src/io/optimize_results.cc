@@ -24,14 +24,6 @@ std::string Number(double v) {
   return buf;
 }
 
-// A CSV field: quoted when it holds a separator or a quote.
-std::string CsvField(const std::string& s) {
-  if (s.find_first_of(",\"\n") == std::string::npos) return s;
-  std::string out = "\"";
-  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
-  return out + "\"";
-}
-
 std::string ObjectiveText(const opt::ProblemSpec& spec) {
   std::string text;
   for (const opt::ObjectiveTerm& t : spec.objective) {

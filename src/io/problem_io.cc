@@ -881,23 +881,12 @@ bool LoadProblem(const std::string& path, const std::vector<std::string>& overri
     return LoadProblemFromString(kDefaultProblem, kDefaultProblemSource, "", overrides, catalog,
                                  problem, error);
   }
-  std::error_code ec;
-  if (fs::is_directory(path, ec)) {
-    *error = MakeError(path, 0, "", "cannot read problem: is a directory");
+  std::string text, message;
+  if (!internal::ReadTextFile(path, "problem", &text, &message)) {
+    *error = MakeError(path, 0, "", message);
     return false;
   }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    *error = MakeError(path, 0, "", std::string("cannot open problem: ") + std::strerror(errno));
-    return false;
-  }
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) {
-    *error = MakeError(path, 0, "", std::string("cannot read problem: ") + std::strerror(errno));
-    return false;
-  }
-  return LoadProblemFromString(text.str(), path, fs::path(path).parent_path().string(), overrides,
+  return LoadProblemFromString(text, path, fs::path(path).parent_path().string(), overrides,
                                catalog, problem, error);
 }
 

@@ -191,6 +191,16 @@ constexpr std::pair<const char*, const char*> kMetricUnits[] = {
 };
 }  // namespace
 
+std::string CsvField(const std::string& s) {
+  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"') out += '"';
+    out += c;
+  }
+  return out + "\"";
+}
+
 const std::vector<std::string>& SummaryMetricNames() {
   static const std::vector<std::string> names = [] {
     std::vector<std::string> n;

@@ -20,6 +20,7 @@
 #include "tiltopt/core/parallel.h"
 #include "tiltopt/io/results.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
+#include "yaml_archive.h"  // EditDistance
 
 namespace tiltopt::io {
 namespace {
@@ -148,21 +149,6 @@ RunSummary SimulateChecked(const Config& config, std::string* status) {
   return s;
 }
 
-size_t EditDistance(const std::string& a, const std::string& b) {
-  std::vector<size_t> row(b.size() + 1);
-  for (size_t j = 0; j <= b.size(); ++j) row[j] = j;
-  for (size_t i = 1; i <= a.size(); ++i) {
-    size_t diagonal = row[0];
-    row[0] = i;
-    for (size_t j = 1; j <= b.size(); ++j) {
-      const size_t up = row[j];
-      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] != b[j - 1] ? 1 : 0)});
-      diagonal = up;
-    }
-  }
-  return row[b.size()];
-}
-
 // The usable parameter path nearest to a mistyped one (within a third of its length), or "".
 std::string ClosestParameter(const Config& config, const std::string& key) {
   std::string best;
@@ -170,7 +156,7 @@ std::string ClosestParameter(const Config& config, const std::string& key) {
   for (const auto& [path, value] : ConfigNumbers(config)) {
     Config probe = config;
     if (!opt::SetConfigParameter(&probe, path, value)) continue;
-    const size_t d = EditDistance(key, path);
+    const size_t d = internal::EditDistance(key, path);
     if (d < best_distance) {
       best_distance = d;
       best = path;

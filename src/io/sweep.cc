@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "tiltopt/core/parallel.h"
+#include "tiltopt/io/results.h"
 
 namespace tiltopt::io {
 namespace {
@@ -126,17 +127,6 @@ bool ParseRange(const std::vector<std::string>& fields, std::vector<std::string>
     values->push_back(RangeValueText(v));
   }
   return true;
-}
-
-// RFC 4180 field: quoted when it holds a separator, a quote or a line break.
-std::string CsvField(const std::string& s) {
-  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"') out += '"';
-    out += c;
-  }
-  return out + "\"";
 }
 
 std::string CsvNumber(double v) {

@@ -1,8 +1,13 @@
 #include "yaml_archive.h"
 
+#include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <limits>
+#include <sstream>
 #include <system_error>
 
 namespace tiltopt::io::internal {
@@ -156,6 +161,28 @@ int LineOf(const YAML::Node& node) {
   if (!node.IsDefined()) return 0;
   const YAML::Mark mark = node.Mark();
   return mark.is_null() ? 0 : mark.line + 1;
+}
+
+bool ReadTextFile(const std::string& path, const std::string& what, std::string* text,
+                  std::string* error) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    *error = "cannot read " + what + ": is a directory";
+    return false;
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    *error = "cannot open " + what + ": " + std::strerror(errno);
+    return false;
+  }
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  if (in.bad()) {
+    *error = "cannot read " + what + ": " + std::strerror(errno);
+    return false;
+  }
+  *text = buffer.str();
+  return true;
 }
 
 size_t EditDistance(const std::string& a, const std::string& b) {

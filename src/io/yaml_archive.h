@@ -47,6 +47,11 @@ int LineOf(const YAML::Node& node);
 bool ParseSingleDocument(const std::string& yaml, YAML::Node* root, int* line,
                          std::string* message);
 
+// Reads the whole file at `path`. On failure returns false with *error = "cannot open WHAT:
+// reason" / "cannot read WHAT: ..." (WHAT e.g. "config", "problem").
+bool ReadTextFile(const std::string& path, const std::string& what, std::string* text,
+                  std::string* error);
+
 // Levenshtein distance.
 size_t EditDistance(const std::string& a, const std::string& b);
 

@@ -27,8 +27,8 @@ struct ConfigError {
 // Loads `path` (empty: the embedded defaults, i.e. a default-constructed Config) and applies
 // `overrides` ("KEY=VALUE"). Returns false and fills *error on the first problem found;
 // *config is then left unchanged.
-bool LoadConfig(const std::string& path, const std::vector<std::string>& overrides,
-                Config* config, ConfigError* error);
+bool LoadConfig(const std::string& path, const std::vector<std::string>& overrides, Config* config,
+                ConfigError* error);
 
 // The same from YAML text (`source_name` names it in errors).
 bool LoadConfigFromString(const std::string& yaml, const std::string& source_name,

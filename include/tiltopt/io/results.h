@@ -52,6 +52,10 @@ std::string TempPathFor(const std::string& final_path);
 // to `path`. On failure removes the temporary, leaves `path` as it was and fills *error.
 bool WriteFileAtomic(const std::string& path, const std::string& contents, std::string* error);
 
+// A CSV field as RFC 4180 wants it: quoted when it holds a separator, a quote or a line
+// break, with quotes doubled.
+std::string CsvField(const std::string& s);
+
 // The numeric metrics of summary.json, in its order.
 const std::vector<std::string>& SummaryMetricNames();
 
