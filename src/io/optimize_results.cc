@@ -48,15 +48,6 @@ std::string Header(const OptimizationProblem& loaded, const opt::MultiStartResul
   return h.str();
 }
 
-bool WriteConfigFile(const std::string& path, const Config& config, const std::string& header,
-                     std::string* error) {
-  std::string text;
-  std::istringstream lines(header);
-  for (std::string line; std::getline(lines, line);) text += "# " + line + "\n";
-  text += ConfigToYaml(config);
-  return WriteFileAtomic(path, text, error);
-}
-
 // convergence.png: per start, the best feasible objective so far against the evaluation
 // number within that start.
 PlotStatus WriteConvergencePlot(const std::string& dir, const opt::TiltrotorProblem& problem,
@@ -248,14 +239,14 @@ bool WriteOptimizeResults(const std::string& dir, const OptimizationProblem& loa
   };
   std::string why;
   if (!configs.empty()) {
-    record(WriteConfigFile((d / kBestConfigFile).string(), configs[0],
-                           Header(loaded, result, scenarios[0].name, kBestConfigFile), &why),
+    record(WriteConfigYamlFile((d / kBestConfigFile).string(), configs[0],
+                               Header(loaded, result, scenarios[0].name, kBestConfigFile), &why),
            kBestConfigFile, why);
     if (scenarios.size() > 1) {
       for (size_t i = 0; i < scenarios.size() && i < configs.size(); ++i) {
         const std::string name = BestScenarioFile(scenarios[i].name);
-        record(WriteConfigFile((d / name).string(), configs[i],
-                               Header(loaded, result, scenarios[i].name, name), &why),
+        record(WriteConfigYamlFile((d / name).string(), configs[i],
+                                   Header(loaded, result, scenarios[i].name, name), &why),
                name, why);
       }
     }

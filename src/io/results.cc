@@ -223,14 +223,19 @@ bool WriteSummary(const std::string& dir, const RunSummary& summary, std::string
   return WriteFileAtomic((fs::path(dir) / kSummaryFile).string(), SummaryToJson(summary), error);
 }
 
-bool WriteConfigYaml(const std::string& dir, const Config& config, const std::string& header,
-                     std::string* error) {
+bool WriteConfigYamlFile(const std::string& path, const Config& config, const std::string& header,
+                         std::string* error) {
   std::string text;
   std::istringstream lines(header);
   for (std::string line; std::getline(lines, line);) text += "# " + line + "\n";
   text += ConfigToYaml(config);
   if (!text.empty() && text.back() != '\n') text += '\n';
-  return WriteFileAtomic((fs::path(dir) / kConfigFile).string(), text, error);
+  return WriteFileAtomic(path, text, error);
+}
+
+bool WriteConfigYaml(const std::string& dir, const Config& config, const std::string& header,
+                     std::string* error) {
+  return WriteConfigYamlFile((fs::path(dir) / kConfigFile).string(), config, header, error);
 }
 
 std::string TrajectoryCsvHeader() {

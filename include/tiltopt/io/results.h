@@ -67,7 +67,10 @@ std::string MetricUnit(const std::string& metric);
 std::string SummaryToJson(const RunSummary& summary);
 bool WriteSummary(const std::string& dir, const RunSummary& summary, std::string* error);
 
-// config.yaml: `header` (each line prefixed with "# ") followed by ConfigToYaml(config).
+// A config file at `path` (e.g. best.yaml): `header` (each line prefixed with "# ")
+// followed by ConfigToYaml(config); WriteConfigYaml writes DIR/config.yaml.
+bool WriteConfigYamlFile(const std::string& path, const Config& config, const std::string& header,
+                         std::string* error);
 bool WriteConfigYaml(const std::string& dir, const Config& config, const std::string& header,
                      std::string* error);
 
