@@ -32,13 +32,6 @@ add_library(tiltopt_core STATIC ${TILTOPT_CORE_SRC})
 target_include_directories(tiltopt_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(tiltopt_core PUBLIC Eigen3::Eigen PRIVATE tiltopt_warnings)
 
-# ---- io: YAML config, results (yaml-cpp and json kept out of the public headers)
-file(GLOB TILTOPT_IO_SRC CONFIGURE_DEPENDS src/io/*.cc)
-add_library(tiltopt_io STATIC ${TILTOPT_IO_SRC})
-target_link_libraries(tiltopt_io PUBLIC tiltopt_core tiltopt_opt
-                      PRIVATE ${TILTOPT_YAML} nlohmann_json::nlohmann_json tiltopt_warnings)
-target_compile_definitions(tiltopt_io PRIVATE TILTOPT_VERSION="${PROJECT_VERSION}")
-
 find_package(NLopt 2.7 REQUIRED CONFIG HINTS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/nlopt_cxx)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt>=3.11)
@@ -49,6 +42,20 @@ find_package(Ceres 2.1 REQUIRED)
 file(GLOB TILTOPT_OPT_SRC CONFIGURE_DEPENDS src/opt/*.cc)
 add_library(tiltopt_opt STATIC ${TILTOPT_OPT_SRC})
 target_link_libraries(tiltopt_opt PUBLIC tiltopt_core PRIVATE Ceres::ceres tiltopt_warnings)
+
+# ---- io: formats only (YAML config and problem files, result files, CSV, plots); yaml-cpp
+# and json kept out of the public headers. Above opt: it reads and writes opt's problems.
+file(GLOB TILTOPT_IO_SRC CONFIGURE_DEPENDS src/io/*.cc)
+add_library(tiltopt_io STATIC ${TILTOPT_IO_SRC})
+target_link_libraries(tiltopt_io PUBLIC tiltopt_core tiltopt_opt
+                      PRIVATE ${TILTOPT_YAML} nlohmann_json::nlohmann_json tiltopt_warnings)
+target_compile_definitions(tiltopt_io PRIVATE TILTOPT_VERSION="${PROJECT_VERSION}")
+
+# ---- study: the analyses (sweep, reproduce, sensitivity), batches of independent runs
+file(GLOB TILTOPT_STUDY_SRC CONFIGURE_DEPENDS src/study/*.cc)
+add_library(tiltopt_study STATIC ${TILTOPT_STUDY_SRC})
+target_link_libraries(tiltopt_study PUBLIC tiltopt_io tiltopt_opt tiltopt_core
+                      PRIVATE tiltopt_warnings)
 
 # ---- solver back-ends, each its own target, the solver library linked PRIVATE
 foreach(backend nlopt ipopt ceres)
@@ -72,7 +79,7 @@ endif()
 # ---- the command
 file(GLOB TILTOPT_CLI_SRC CONFIGURE_DEPENDS src/cli/*.cc)
 add_executable(tiltopt ${TILTOPT_CLI_SRC})
-target_link_libraries(tiltopt PRIVATE tiltopt_io CLI11::CLI11 tiltopt_warnings)
+target_link_libraries(tiltopt PRIVATE tiltopt_study tiltopt_io CLI11::CLI11 tiltopt_warnings)
 target_link_libraries(tiltopt PRIVATE tiltopt_nlopt tiltopt_ipopt tiltopt_ceres)
 
 if(TILTOPT_BUILD_TESTS)
@@ -92,13 +99,18 @@ if(TILTOPT_BUILD_TESTS)
       TILTOPT_BINARY="$<TARGET_FILE:tiltopt>")
 
   # One test executable per library layer; one CTest entry per TEST.
-  foreach(layer core io cli opt solvers)
+  foreach(layer core opt solvers io study cli)
     file(GLOB layer_src CONFIGURE_DEPENDS tests/${layer}/*.cc)
     if(layer_src)
       add_executable(test_${layer} ${layer_src})
-      target_link_libraries(test_${layer} PRIVATE tiltopt_test_support tiltopt_io
-                            GTest::gtest_main GTest::gmock nlohmann_json::nlohmann_json
-                            tiltopt_warnings)
+      target_link_libraries(test_${layer} PRIVATE tiltopt_test_support GTest::gtest_main
+                            GTest::gmock nlohmann_json::nlohmann_json tiltopt_warnings)
+      # Each test binary links only the layer it tests (and what that layer links).
+      if(layer STREQUAL "cli")
+        target_link_libraries(test_${layer} PRIVATE tiltopt_io)
+      elseif(NOT layer STREQUAL "solvers")
+        target_link_libraries(test_${layer} PRIVATE tiltopt_${layer})
+      endif()
       if(layer STREQUAL "solvers" OR layer STREQUAL "opt")
         foreach(backend nlopt ipopt ceres)
           if(TARGET tiltopt_${backend})
@@ -125,7 +137,7 @@ if(TILTOPT_BUILD_BENCHMARKS)
   foreach(src ${TILTOPT_BENCH_SRC})
     get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
-    target_link_libraries(${name} PRIVATE tiltopt_io benchmark::benchmark tiltopt_warnings
+    target_link_libraries(${name} PRIVATE tiltopt_study benchmark::benchmark tiltopt_warnings
                           tiltopt_nlopt tiltopt_ipopt tiltopt_ceres)
     target_compile_definitions(${name} PRIVATE TILTOPT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   endforeach()

@@ -8,7 +8,7 @@
 #include <filesystem>
 #include <string>
 
-#include "tiltopt/io/reproduce.h"
+#include "tiltopt/study/reproduce.h"
 
 namespace {
 

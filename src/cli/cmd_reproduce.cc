@@ -7,8 +7,8 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
-#include "tiltopt/io/reproduce.h"
 #include "tiltopt/io/results.h"
+#include "tiltopt/study/reproduce.h"
 
 namespace tiltopt::cli {
 namespace {

@@ -12,7 +12,7 @@
 #include "common.h"
 #include "progress.h"
 #include "tiltopt/io/results.h"
-#include "tiltopt/io/sensitivity.h"
+#include "tiltopt/study/sensitivity.h"
 
 namespace tiltopt::cli {
 namespace {

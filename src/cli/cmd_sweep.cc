@@ -16,7 +16,7 @@
 #include "progress.h"
 #include "tiltopt/core/parallel.h"
 #include "tiltopt/io/results.h"
-#include "tiltopt/io/sweep.h"
+#include "tiltopt/study/sweep.h"
 
 namespace tiltopt::cli {
 namespace {

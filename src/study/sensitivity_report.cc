@@ -8,7 +8,7 @@
 
 #include "tiltopt/io/gnuplot.h"
 #include "tiltopt/io/results.h"
-#include "tiltopt/io/sensitivity.h"
+#include "tiltopt/study/sensitivity.h"
 
 namespace tiltopt::io {
 namespace {

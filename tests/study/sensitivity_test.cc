@@ -2,7 +2,7 @@
 // central differences of core Simulate, the closed-form Routh boundary of the attitude PD,
 // and Monte Carlo reruns with other thread counts and seeds. Flights are a few seconds
 // long to keep the suite fast.
-#include "tiltopt/io/sensitivity.h"
+#include "tiltopt/study/sensitivity.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "tiltopt/io/reproduce.h"
+#include "tiltopt/study/reproduce.h"
 
 #include <algorithm>
 #include <chrono>

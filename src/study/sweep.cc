@@ -1,4 +1,4 @@
-#include "tiltopt/io/sweep.h"
+#include "tiltopt/study/sweep.h"
 
 #include <algorithm>
 #include <cerrno>

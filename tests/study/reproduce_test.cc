@@ -1,6 +1,6 @@
 // `reproduce` regression: the paper's claims 1, 3 and 5 on the line reference with the
 // default gains and the settings of configs/paper/ (README), and Fig. 4 as in the core test.
-#include "tiltopt/io/reproduce.h"
+#include "tiltopt/study/reproduce.h"
 
 #include <gtest/gtest.h>
 

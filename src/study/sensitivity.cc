@@ -1,6 +1,6 @@
 // The analyses of `tiltopt sensitivity` (see sensitivity.h); the files are written by
 // sensitivity_report.cc.
-#include "tiltopt/io/sensitivity.h"
+#include "tiltopt/study/sensitivity.h"
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
@@ -16,11 +16,11 @@
 #include <set>
 #include <utility>
 
+#include "../io/yaml_archive.h"  // EditDistance
 #include "tiltopt/core/conditions.h"
 #include "tiltopt/core/parallel.h"
 #include "tiltopt/io/results.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
-#include "yaml_archive.h"  // EditDistance
 
 namespace tiltopt::io {
 namespace {

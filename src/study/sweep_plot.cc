@@ -8,7 +8,7 @@
 
 #include "tiltopt/io/gnuplot.h"
 #include "tiltopt/io/results.h"
-#include "tiltopt/io/sweep.h"
+#include "tiltopt/study/sweep.h"
 
 namespace tiltopt::io {
 namespace {

@@ -1,10 +1,10 @@
-// Tests of parameter sweeps (tiltopt/io/sweep.h): SPEC parsing, grid expansion, parallel
+// Tests of parameter sweeps (tiltopt/study/sweep.h): SPEC parsing, grid expansion, parallel
 // runs and sweep.csv.
 //
 // Range values are compared as text, exactly: the sweep hands them to the loader as text,
 // so "6" and "6.0000000000000009" would be different configs. The parallel-vs-serial check
 // is byte for byte (no tolerance), which is what sweep.csv promises.
-#include "tiltopt/io/sweep.h"
+#include "tiltopt/study/sweep.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
