@@ -13,7 +13,7 @@
 namespace {
 
 void BM_ReproduceAll(benchmark::State& state) {
-  tiltopt::io::ReproduceOptions o;
+  tiltopt::study::ReproduceOptions o;
   o.configs_dir = std::string(TILTOPT_SOURCE_DIR) + "/configs/paper";
   const std::string dir = (std::filesystem::temp_directory_path() /
                            ("tiltopt-bench-reproduce-" + std::to_string(::getpid())))
@@ -21,15 +21,15 @@ void BM_ReproduceAll(benchmark::State& state) {
   std::filesystem::create_directories(dir);
   int runs = 0;
   for (auto _ : state) {
-    tiltopt::io::Reproduction r;
+    tiltopt::study::Reproduction r;
     tiltopt::io::ConfigError error;
-    if (!tiltopt::io::Reproduce(o, &r, &error)) {
+    if (!tiltopt::study::Reproduce(o, &r, &error)) {
       state.SkipWithError(error.ToString().c_str());
       break;
     }
     std::string write_error;
     std::vector<std::string> warnings;
-    if (!tiltopt::io::WriteReproduction(r, dir, &write_error, &warnings)) {
+    if (!tiltopt::study::WriteReproduction(r, dir, &write_error, &warnings)) {
       state.SkipWithError(write_error.c_str());
       break;
     }

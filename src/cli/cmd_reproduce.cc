@@ -14,7 +14,7 @@ namespace tiltopt::cli {
 namespace {
 
 struct ReproduceCliOptions {
-  io::ReproduceOptions run;
+  study::ReproduceOptions run;
   std::string out = "results/paper";
   bool force = false;
 };
@@ -34,12 +34,12 @@ int RunReproduce(const ReproduceCliOptions& opts) {
     return kExitBadInput;
   }
 
-  io::Reproduction r;
+  study::Reproduction r;
   io::ConfigError error;
   int failed = 0;
   // The total is known once the configs are loaded; the first callback sizes the line.
   std::unique_ptr<ProgressLine> progress;
-  const bool ok = io::Reproduce(opts.run, &r, &error, [&](int done, int total) {
+  const bool ok = study::Reproduce(opts.run, &r, &error, [&](int done, int total) {
     if (!progress) progress = std::make_unique<ProgressLine>("reproduce", "runs", total);
     progress->Update(done, failed);
   });
@@ -60,16 +60,16 @@ int RunReproduce(const ReproduceCliOptions& opts) {
     return code;
   }
   std::vector<std::string> warnings;
-  if (!io::WriteReproduction(r, opts.out, &write_error, &warnings)) {
+  if (!study::WriteReproduction(r, opts.out, &write_error, &warnings)) {
     PrintError(std::cerr, write_error);
     return kExitIoError;
   }
   for (const std::string& w : warnings) PrintWarning(std::cerr, w);
 
   int holding = 0;
-  for (const io::Claim& c : r.claims) holding += c.holds ? 1 : 0;
+  for (const study::Claim& c : r.claims) holding += c.holds ? 1 : 0;
   std::cout << "reproduced " << r.runs << " runs in " << Fmt(r.wall_time_s, 3) << " s\n";
-  for (const io::Claim& c : r.claims) {
+  for (const study::Claim& c : r.claims) {
     std::cout << "claim " << c.number << ": " << (c.holds ? "holds        " : "does not hold")
               << "  " << c.text << "\n";
   }

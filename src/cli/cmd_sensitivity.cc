@@ -42,14 +42,15 @@ void RemoveStaleFiles(const std::string& dir) {
                       (name.rfind("mc_", 0) == 0 && ext == ".png");
     if (ours) fs::remove(e.path(), ec);
   }
-  for (const std::string& name : io::SensitivityResultFiles()) fs::remove(fs::path(dir) / name, ec);
+  for (const std::string& name : study::SensitivityResultFiles())
+    fs::remove(fs::path(dir) / name, ec);
 }
 
 int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
   // Everything is validated before the output directory is touched.
   Config config;
   if (!LoadConfigOrReport(opts.config, &config, std::cerr)) return kExitBadInput;
-  io::SensitivityOptions o;
+  study::SensitivityOptions o;
   o.params = opts.params;
   o.metrics = opts.metrics;
   o.objective = opts.objective;
@@ -59,21 +60,21 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
   o.seed = opts.seed;
   o.jobs = opts.jobs;
   for (const std::string& text : opts.dists) {
-    io::Distribution d;
+    study::Distribution d;
     std::string error;
-    if (!io::ParseDistribution(text, &d, &error)) {
+    if (!study::ParseDistribution(text, &d, &error)) {
       PrintError(std::cerr, "--dist: " + error);
       return kExitBadInput;
     }
     o.distributions.push_back(d);
   }
   std::string error;
-  if (!io::ResolveSensitivityOptions(config, &o, &error)) {
+  if (!study::ResolveSensitivityOptions(config, &o, &error)) {
     PrintError(std::cerr, error);
     return kExitBadInput;
   }
-  if (const int code =
-          PrepareOutputDirOrReport(opts.out, opts.force, io::SensitivityResultFiles(), std::cerr);
+  if (const int code = PrepareOutputDirOrReport(opts.out, opts.force,
+                                                study::SensitivityResultFiles(), std::cerr);
       code != kExitOk) {
     return code;
   }
@@ -81,26 +82,26 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
 
   const auto start = std::chrono::steady_clock::now();
   const int np = static_cast<int>(o.params.size());
-  io::LocalSensitivity local;
-  std::vector<io::ParameterSweep> sweeps;
-  io::MonteCarloResult mc;
-  io::SensitivityResults results;
+  study::LocalSensitivity local;
+  std::vector<study::ParameterSweep> sweeps;
+  study::MonteCarloResult mc;
+  study::SensitivityResults results;
   if (!opts.no_local) {
     ProgressLine progress("local", "runs", 1 + 4 * np);
-    local = io::ComputeLocal(config, o, [&](int d, int f) { progress.Update(d, f); });
+    local = study::ComputeLocal(config, o, [&](int d, int f) { progress.Update(d, f); });
     progress.Finish();
     results.local = &local;
   }
   if (!opts.no_sweeps) {
     // Points dropped for positive-only keys make the total an upper bound.
     ProgressLine progress("sweeps", "points", np * o.sweep_points + 2 * np);
-    sweeps = io::ComputeSweeps(config, o, [&](int d, int f) { progress.Update(d, f); });
+    sweeps = study::ComputeSweeps(config, o, [&](int d, int f) { progress.Update(d, f); });
     progress.Finish();
     results.sweeps = &sweeps;
   }
   if (!opts.no_mc) {
     ProgressLine progress("monte carlo", "samples", o.mc_samples);
-    mc = io::ComputeMonteCarlo(config, o, [&](int d, int f) { progress.Update(d, f); });
+    mc = study::ComputeMonteCarlo(config, o, [&](int d, int f) { progress.Update(d, f); });
     progress.Finish();
     results.monte_carlo = &mc;
   }
@@ -108,7 +109,7 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
   std::vector<std::string> written, notes;
-  if (!io::WriteSensitivityReport(opts.out, config, o, results, &written, &notes, &error)) {
+  if (!study::WriteSensitivityReport(opts.out, config, o, results, &written, &notes, &error)) {
     PrintError(std::cerr, error);
     return kExitIoError;
   }
@@ -122,7 +123,7 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
     std::cout << "; monte carlo: " << mc.ok << " ok, " << mc.diverged << " diverged, "
               << mc.singular << " singular of " << mc.samples.size();
   }
-  std::cout << "; wrote " << opts.out << "/" << io::kSensitivityReport << " and "
+  std::cout << "; wrote " << opts.out << "/" << study::kSensitivityReport << " and "
             << written.size() - 1 << " more files\n";
   for (const std::string& n : notes) std::cout << "plot: " << n << "\n";
   return kExitOk;

@@ -38,8 +38,8 @@ struct SweepOptions {
 // would pass for this sweep's).
 std::vector<std::string> SweepResultFiles() {
   std::vector<std::string> files = {kSweepCsv, io::kConfigFile};
-  for (const std::string& c : io::SweepMetricColumns(io::SweepMetricNames())) {
-    files.push_back(io::SweepPlotFile(c));
+  for (const std::string& c : study::SweepMetricColumns(study::SweepMetricNames())) {
+    files.push_back(study::SweepPlotFile(c));
   }
   return files;
 }
@@ -47,10 +47,10 @@ std::vector<std::string> SweepResultFiles() {
 // A swept value the loader rejected is reported as the --param it came from, with the
 // point, since the same key and value may be fine in other points of the grid.
 std::string DescribeExpandError(const io::ConfigError& error,
-                                const std::vector<io::SweepParameter>& params) {
+                                const std::vector<study::SweepParameter>& params) {
   io::ConfigError e = error;
   if (e.file == "--set") {
-    for (const io::SweepParameter& p : params) {
+    for (const study::SweepParameter& p : params) {
       const std::string& k = e.key;
       if (k == p.key || k.rfind(p.key + ".", 0) == 0 || k.rfind(p.key + "[", 0) == 0 ||
           p.key.rfind(k + "[", 0) == 0) {
@@ -68,11 +68,11 @@ int RunSweepCommand(const SweepOptions& opts) {
   Config base;
   if (!LoadConfigOrReport(opts.config, &base, std::cerr)) return kExitBadInput;
 
-  std::vector<io::SweepParameter> params;
+  std::vector<study::SweepParameter> params;
   for (const std::string& text : opts.params) {
-    io::SweepParameter p;
+    study::SweepParameter p;
     std::string error;
-    if (!io::ParseSweepParameter(text, &p, &error)) {
+    if (!study::ParseSweepParameter(text, &p, &error)) {
       PrintError(std::cerr, "--param: " + error);
       return kExitBadInput;
     }
@@ -81,9 +81,10 @@ int RunSweepCommand(const SweepOptions& opts) {
 
   std::vector<std::string> plot_metrics;
   for (const std::string& m : opts.metrics) {
-    if (!io::IsSweepMetric(m)) {
+    if (!study::IsSweepMetric(m)) {
       std::string names;
-      for (const std::string& n : io::SweepMetricNames()) names += (names.empty() ? "" : ", ") + n;
+      for (const std::string& n : study::SweepMetricNames())
+        names += (names.empty() ? "" : ", ") + n;
       PrintError(std::cerr, "--metric: unknown metric '" + m + "'; expected one of " + names +
                                 " (or final_error_x, final_error_y, final_error_z)");
       return kExitBadInput;
@@ -96,10 +97,10 @@ int RunSweepCommand(const SweepOptions& opts) {
 
   // sweep.csv holds every deterministic metric, plus any other one asked for (wall_time_s,
   // which then makes the file differ from run to run).
-  std::vector<std::string> csv_metrics = io::DefaultSweepMetrics();
+  std::vector<std::string> csv_metrics = study::DefaultSweepMetrics();
   for (const std::string& m : plot_metrics) {
-    const std::vector<std::string> have = io::SweepMetricColumns(csv_metrics);
-    for (const std::string& column : io::SweepMetricColumns({m})) {
+    const std::vector<std::string> have = study::SweepMetricColumns(csv_metrics);
+    for (const std::string& column : study::SweepMetricColumns({m})) {
       if (std::find(have.begin(), have.end(), column) == have.end()) {
         csv_metrics.push_back(m);
         break;
@@ -107,9 +108,10 @@ int RunSweepCommand(const SweepOptions& opts) {
     }
   }
 
-  std::vector<io::SweepPoint> points;
+  std::vector<study::SweepPoint> points;
   io::ConfigError config_error;
-  if (!io::ExpandSweep(opts.config.path, opts.config.overrides, params, &points, &config_error)) {
+  if (!study::ExpandSweep(opts.config.path, opts.config.overrides, params, &points,
+                          &config_error)) {
     PrintError(std::cerr, DescribeExpandError(config_error, params));
     return kExitBadInput;
   }
@@ -125,8 +127,8 @@ int RunSweepCommand(const SweepOptions& opts) {
   const auto start = std::chrono::steady_clock::now();
   {
     ProgressLine progress("sweep", "points", total);
-    io::RunSweep(&points, opts.jobs,
-                 [&progress](int done, int failed) { progress.Update(done, failed); });
+    study::RunSweep(&points, opts.jobs,
+                    [&progress](int done, int failed) { progress.Update(done, failed); });
     progress.Finish();
   }
   const double wall =
@@ -144,7 +146,7 @@ int RunSweepCommand(const SweepOptions& opts) {
   };
   namespace fs = std::filesystem;
   record(io::WriteFileAtomic((fs::path(opts.out) / kSweepCsv).string(),
-                             io::SweepCsv(params, points, csv_metrics), &error),
+                             study::SweepCsv(params, points, csv_metrics), &error),
          kSweepCsv);
   std::string header = std::string("written by tiltopt ") + io::TiltoptVersion() +
                        " sweep: the base config, before the swept parameters\n";
@@ -156,12 +158,12 @@ int RunSweepCommand(const SweepOptions& opts) {
 
   std::string plot_note;
   if (base.output.plot) {
-    for (const std::string& column : io::SweepMetricColumns(plot_metrics)) {
+    for (const std::string& column : study::SweepMetricColumns(plot_metrics)) {
       std::string note;
       // A plot is a convenience: failing to draw it never fails the sweep.
-      switch (io::WriteSweepPlot(opts.out, params, points, column, &note)) {
+      switch (study::WriteSweepPlot(opts.out, params, points, column, &note)) {
         case io::PlotStatus::kWritten:
-          written.insert(io::SweepPlotFile(column));
+          written.insert(study::SweepPlotFile(column));
           break;
         case io::PlotStatus::kSkipped:
           plot_note = note;  // no gnuplot is a normal set-up, not worth a warning
@@ -183,7 +185,7 @@ int RunSweepCommand(const SweepOptions& opts) {
   }
 
   int ok = 0, diverged = 0, singular = 0;
-  for (const io::SweepPoint& p : points) {
+  for (const study::SweepPoint& p : points) {
     switch (p.summary.status) {
       case RunStatus::kOk:
         ++ok;
@@ -197,7 +199,7 @@ int RunSweepCommand(const SweepOptions& opts) {
     }
   }
   std::string keys, files;
-  for (const io::SweepParameter& p : params) {
+  for (const study::SweepParameter& p : params) {
     keys += (keys.empty() ? "" : " x ") + p.key + " (" + std::to_string(p.values.size()) + ")";
   }
   for (const std::string& name : result_files) {

@@ -302,4 +302,8 @@ std::vector<std::string> ConfigKeys() {
   return lister.keys();
 }
 
+size_t EditDistance(const std::string& a, const std::string& b) {
+  return internal::EditDistance(a, b);
+}
+
 }  // namespace tiltopt::io

@@ -16,13 +16,13 @@
 #include <set>
 #include <utility>
 
-#include "../io/yaml_archive.h"  // EditDistance
 #include "tiltopt/core/conditions.h"
 #include "tiltopt/core/parallel.h"
+#include "tiltopt/io/config_io.h"
 #include "tiltopt/io/results.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
 
-namespace tiltopt::io {
+namespace tiltopt::study {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -129,7 +129,7 @@ ConditionVerdict Conditions(const Config& config) {
   v.invertibility = report.invertibility.holds;
   v.routh = true;
   for (const AxisStability& a : report.axes) v.routh = v.routh && a.holds;
-  const std::vector<std::string> failed = FailedConditions(report);
+  const std::vector<std::string> failed = io::FailedConditions(report);
   v.cause = Join(failed);
   return v;
 }
@@ -156,7 +156,7 @@ std::string ClosestParameter(const Config& config, const std::string& key) {
   for (const auto& [path, value] : ConfigNumbers(config)) {
     Config probe = config;
     if (!opt::SetConfigParameter(&probe, path, value)) continue;
-    const size_t d = internal::EditDistance(key, path);
+    const size_t d = io::EditDistance(key, path);
     if (d < best_distance) {
       best_distance = d;
       best = path;
@@ -838,4 +838,4 @@ MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOption
   return r;
 }
 
-}  // namespace tiltopt::io
+}  // namespace tiltopt::study

@@ -10,7 +10,7 @@
 #include "tiltopt/io/results.h"
 #include "tiltopt/study/sensitivity.h"
 
-namespace tiltopt::io {
+namespace tiltopt::study {
 namespace {
 
 namespace fs = std::filesystem;
@@ -98,7 +98,7 @@ std::string EigenCsv(const LocalSensitivity& l) {
   o << "\n";
   for (int i = 0; i < l.eigenvalues.size(); ++i) {
     o << i << "," << Num(l.eigenvalues[i]) << "," << (l.poorly_determined[i] ? 1 : 0) << ","
-      << CsvField(l.combinations[i]);
+      << io::CsvField(l.combinations[i]);
     for (int j = 0; j < l.eigenvectors.rows(); ++j) o << "," << Num(l.eigenvectors(j, i));
     o << "\n";
   }
@@ -115,7 +115,7 @@ std::string SweepCsv(const ParameterSweep& s, const std::vector<std::string>& me
     o << Num(p.value) << "," << Num((p.value - s.nominal) / scale) << "," << p.status << ","
       << (p.invertibility ? 1 : 0) << "," << (p.routh ? 1 : 0) << "," << (p.good() ? 1 : 0);
     for (double v : p.metrics) o << "," << Num(v);
-    o << "," << CsvField(p.cause) << "\n";
+    o << "," << io::CsvField(p.cause) << "\n";
   }
   return o.str();
 }
@@ -130,7 +130,7 @@ std::string MarginsCsv(const std::vector<ParameterSweep>& sweeps) {
       for (const auto& [name, b] : rows) {
         o << s.param << "," << Num(s.nominal) << "," << (dir == 0 ? "down" : "up") << "," << name
           << "," << (b->found ? 1 : 0) << "," << (b->found ? Num(b->value) : "") << ","
-          << (b->found ? Num(b->margin) : "") << "," << CsvField(b->cause) << "\n";
+          << (b->found ? Num(b->margin) : "") << "," << io::CsvField(b->cause) << "\n";
       }
     }
   }
@@ -178,7 +178,7 @@ std::string DataBlock(const std::string& name, const std::string& rows) {
   return "$" + name + " << EOD\n" + rows + "EOD\n";
 }
 
-PlotStatus TornadoPlot(const std::string& png, const LocalSensitivity& l, std::string* note) {
+io::PlotStatus TornadoPlot(const std::string& png, const LocalSensitivity& l, std::string* note) {
   const auto it = std::find(l.metrics.begin(), l.metrics.end(), l.objective);
   const int k = static_cast<int>(it - l.metrics.begin());
   std::vector<int> order;
@@ -187,7 +187,7 @@ PlotStatus TornadoPlot(const std::string& png, const LocalSensitivity& l, std::s
   }
   if (order.empty()) {
     *note = "no finite elasticity; " + png + " not written";
-    return PlotStatus::kFailed;
+    return io::PlotStatus::kFailed;
   }
   // Smallest first: gnuplot draws row 0 at the bottom, so the largest bar ends on top.
   std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
@@ -201,19 +201,20 @@ PlotStatus TornadoPlot(const std::string& png, const LocalSensitivity& l, std::s
   }
   std::ostringstream gp;
   gp << DataBlock("bars", rows.str()) << "set title "
-     << GnuplotQuote("elasticity d ln " + l.objective + " / d ln p at the nominal config") << "\n"
+     << io::GnuplotQuote("elasticity d ln " + l.objective + " / d ln p at the nominal config")
+     << "\n"
      << "set grid x\nset yzeroaxis lt -1\nunset key\n"
      << "set yrange [-0.7:" << order.size() - 0.3 << "]\n"
      << "set xlabel 'elasticity'\n"
      << "set style fill solid 0.6\n"
      << "plot $bars using ($2/2):1:(abs($2)/2):(0.35):ytic(3) with boxxyerror lc rgb "
         "'#3060a0'\n";
-  return RenderGnuplot(png, gp.str(), 900, std::max(300, 80 + 40 * static_cast<int>(order.size())),
-                       note);
+  return io::RenderGnuplot(png, gp.str(), 900,
+                           std::max(300, 80 + 40 * static_cast<int>(order.size())), note);
 }
 
-PlotStatus SweepPlot(const std::string& png, const ParameterSweep& s,
-                     const std::vector<std::string>& metrics, std::string* note) {
+io::PlotStatus SweepPlot(const std::string& png, const ParameterSweep& s,
+                         const std::vector<std::string>& metrics, std::string* note) {
   // Each metric relative to its value nearest the nominal, so curves of different units
   // share one axis.
   std::ostringstream gp;
@@ -239,7 +240,7 @@ PlotStatus SweepPlot(const std::string& png, const ParameterSweep& s,
     const std::string name = "m" + std::to_string(k);
     gp << DataBlock(name, rows.str());
     plots.push_back("$" + name + " using 1:2 with linespoints lw 1.5 pt 7 ps 0.6 title " +
-                    GnuplotQuote(metrics[k]));
+                    io::GnuplotQuote(metrics[k]));
   }
   // Failed points are marked along the lowest curve value, so the curves keep the scale.
   double floor = 1.0;
@@ -267,11 +268,11 @@ PlotStatus SweepPlot(const std::string& png, const ParameterSweep& s,
   }
   if (plots.empty()) {
     *note = "no point to draw; " + png + " not written";
-    return PlotStatus::kFailed;
+    return io::PlotStatus::kFailed;
   }
-  gp << "set title " << GnuplotQuote("one-at-a-time sweep of " + s.param) << "\n"
+  gp << "set title " << io::GnuplotQuote("one-at-a-time sweep of " + s.param) << "\n"
      << "set grid\nset key below\n"
-     << "set xlabel " << GnuplotQuote(s.param) << "\n"
+     << "set xlabel " << io::GnuplotQuote(s.param) << "\n"
      << "set ylabel 'metric / metric at the nominal value'\n"
      << "set arrow from " << Num(s.nominal) << ", graph 0 to " << Num(s.nominal)
      << ", graph 1 nohead dt 3 lc rgb 'gray'\n";
@@ -282,18 +283,18 @@ PlotStatus SweepPlot(const std::string& png, const ParameterSweep& s,
     }
   }
   gp << "plot " << Join(plots, ", \\\n     ") << "\n";
-  return RenderGnuplot(png, gp.str(), 1000, 650, note);
+  return io::RenderGnuplot(png, gp.str(), 1000, 650, note);
 }
 
-PlotStatus HistogramPlot(const std::string& png, const MonteCarloResult& r, size_t k,
-                         std::string* note) {
+io::PlotStatus HistogramPlot(const std::string& png, const MonteCarloResult& r, size_t k,
+                             std::string* note) {
   std::vector<double> v;
   for (const MonteCarloSample& s : r.samples) {
     if (s.status == "ok" && std::isfinite(s.metrics[k])) v.push_back(s.metrics[k]);
   }
   if (v.empty()) {
     *note = "no ok sample; " + png + " not written";
-    return PlotStatus::kFailed;
+    return io::PlotStatus::kFailed;
   }
   const double lo = *std::min_element(v.begin(), v.end());
   const double hi = *std::max_element(v.begin(), v.end());
@@ -305,19 +306,19 @@ PlotStatus HistogramPlot(const std::string& png, const MonteCarloResult& r, size
   }
   std::ostringstream rows;
   for (int b = 0; b < bins; ++b) rows << Num(lo + (b + 0.5) * width) << " " << count[b] << "\n";
-  const std::string unit = MetricUnit(r.metrics[k]);
+  const std::string unit = io::MetricUnit(r.metrics[k]);
   std::ostringstream gp;
   gp << DataBlock("hist", rows.str()) << "set title "
-     << GnuplotQuote("Monte Carlo: " + r.metrics[k] + " over " + std::to_string(v.size()) + " of " +
-                     std::to_string(r.samples.size()) + " samples (ok runs)")
+     << io::GnuplotQuote("Monte Carlo: " + r.metrics[k] + " over " + std::to_string(v.size()) +
+                         " of " + std::to_string(r.samples.size()) + " samples (ok runs)")
      << "\n"
      << "set grid y\nunset key\nset style fill solid 0.6 border -1\n"
      << "set boxwidth " << Num(width * 0.95) << " absolute\n"
      << "set xlabel "
-     << GnuplotQuote(unit.empty() ? r.metrics[k] : r.metrics[k] + " [" + unit + "]")
+     << io::GnuplotQuote(unit.empty() ? r.metrics[k] : r.metrics[k] + " [" + unit + "]")
      << "\nset ylabel 'samples'\nset yrange [0:*]\n"
      << "plot $hist using 1:2 with boxes lc rgb '#3060a0'\n";
-  return RenderGnuplot(png, gp.str(), 900, 550, note);
+  return io::RenderGnuplot(png, gp.str(), 900, 550, note);
 }
 
 // ---- REPORT.md --------------------------------------------------------------------------
@@ -334,7 +335,7 @@ std::string Report(const Config& config, const SensitivityOptions& o, const Sens
   };
   std::ostringstream md;
   md << "# Sensitivity report\n\n"
-     << "Written by tiltopt " << TiltoptVersion() << " `sensitivity` on the config in "
+     << "Written by tiltopt " << io::TiltoptVersion() << " `sensitivity` on the config in "
      << "[config.yaml](config.yaml) (reference " << config.reference.type << ", gait "
      << config.gait.type << ", decoupler " << config.controller.decoupler << ", "
      << Short(config.sim.duration) << " s, metrics over t >= " << Short(config.sim.settle_time)
@@ -360,7 +361,7 @@ std::string Report(const Config& config, const SensitivityOptions& o, const Sens
             "[gradients.csv](gradients.csv).\n\n";
       for (size_t k = 0; k < l->metrics.size(); ++k) {
         md << "### " << l->metrics[k] << " = " << Short(l->metric_values[k], 6) << " "
-           << MetricUnit(l->metrics[k]) << " (largest rel. err. "
+           << io::MetricUnit(l->metrics[k]) << " (largest rel. err. "
            << Short(l->max_relative_error[k], 2) << ")\n\n"
            << "| parameter | value | d/dp (AD) | d/dp (fd) | rel. err. | elasticity |\n"
            << "|---|---|---|---|---|---|\n";
@@ -458,8 +459,8 @@ std::string Report(const Config& config, const SensitivityOptions& o, const Sens
 }  // namespace
 
 std::vector<std::string> SensitivityResultFiles() {
-  return {kSensitivityReport, kConfigFile,    kGradientsCsv,         kHessianCsv, kEigenCsv,
-          kMarginsCsv,        kMonteCarloCsv, kMonteCarloSummaryCsv, kTornadoPng};
+  return {kSensitivityReport, io::kConfigFile, kGradientsCsv,         kHessianCsv, kEigenCsv,
+          kMarginsCsv,        kMonteCarloCsv,  kMonteCarloSummaryCsv, kTornadoPng};
 }
 
 std::string SweepFileStem(const std::string& param) {
@@ -479,13 +480,13 @@ bool WriteSensitivityReport(const std::string& dir, const Config& config,
                             std::vector<std::string>* written, std::vector<std::string>* notes,
                             std::string* error) {
   auto write = [&](const std::string& name, const std::string& text) {
-    if (!WriteFileAtomic((fs::path(dir) / name).string(), text, error)) return false;
+    if (!io::WriteFileAtomic((fs::path(dir) / name).string(), text, error)) return false;
     written->push_back(name);
     return true;
   };
   std::vector<std::string> pngs;
-  auto plot = [&](const std::string& name, PlotStatus status, const std::string& note) {
-    if (status == PlotStatus::kWritten) {
+  auto plot = [&](const std::string& name, io::PlotStatus status, const std::string& note) {
+    if (status == io::PlotStatus::kWritten) {
       pngs.push_back(name);
       written->push_back(name);
     } else if (!note.empty() && std::find(notes->begin(), notes->end(), note) == notes->end()) {
@@ -495,13 +496,13 @@ bool WriteSensitivityReport(const std::string& dir, const Config& config,
   const bool plots = config.output.plot;
   std::string note;
 
-  if (!WriteConfigYaml(dir, config,
-                       std::string("written by tiltopt ") + TiltoptVersion() +
-                           " sensitivity: the analysed config\n",
-                       error)) {
+  if (!io::WriteConfigYaml(dir, config,
+                           std::string("written by tiltopt ") + io::TiltoptVersion() +
+                               " sensitivity: the analysed config\n",
+                           error)) {
     return false;
   }
-  written->push_back(kConfigFile);
+  written->push_back(io::kConfigFile);
 
   if (const LocalSensitivity* l = r.local; l && l->ok) {
     if (!write(kGradientsCsv, GradientsCsv(*l)) ||
@@ -542,4 +543,4 @@ bool WriteSensitivityReport(const std::string& dir, const Config& config,
   return write(kSensitivityReport, Report(config, o, r, pngs));
 }
 
-}  // namespace tiltopt::io
+}  // namespace tiltopt::study

@@ -16,7 +16,7 @@
 #include "tiltopt/core/parallel.h"
 #include "tiltopt/io/results.h"
 
-namespace tiltopt::io {
+namespace tiltopt::study {
 namespace {
 
 constexpr long kMaxRangeValues = 100000;
@@ -136,7 +136,7 @@ std::string CsvNumber(double v) {
   return buf;
 }
 
-const std::vector<std::string>& MetricNames() { return SummaryMetricNames(); }
+const std::vector<std::string>& MetricNames() { return io::SummaryMetricNames(); }
 
 }  // namespace
 
@@ -193,7 +193,7 @@ bool ParseSweepParameter(const std::string& text, SweepParameter* out, std::stri
 
 bool ExpandSweep(const std::string& config_path, const std::vector<std::string>& overrides,
                  const std::vector<SweepParameter>& parameters, std::vector<SweepPoint>* points,
-                 ConfigError* error) {
+                 io::ConfigError* error) {
   // The file is read once; every point reloads the same text, so all points share one
   // base whatever happens to the file meanwhile.
   std::string text;
@@ -248,7 +248,7 @@ bool ExpandSweep(const std::string& config_path, const std::vector<std::string>&
     for (size_t k = 0; k < parameters.size(); ++k) {
       point_overrides.push_back(parameters[k].key + "=" + values[k]);
     }
-    if (!LoadConfigFromString(text, source, point_overrides, &result[i].config, error)) {
+    if (!io::LoadConfigFromString(text, source, point_overrides, &result[i].config, error)) {
       // The same key and value may be fine in other points (e.g. sim.settle_time against a
       // swept sim.duration), so say which point it is.
       std::string point;
@@ -361,12 +361,12 @@ std::string SweepCsv(const std::vector<SweepParameter>& parameters,
                      const std::vector<std::string>& metrics) {
   const std::vector<std::string> columns = SweepMetricColumns(metrics);
   std::string csv;
-  for (const SweepParameter& p : parameters) csv += CsvField(p.key) + ",";
+  for (const SweepParameter& p : parameters) csv += io::CsvField(p.key) + ",";
   csv += "status";
-  for (const std::string& c : columns) csv += "," + CsvField(c);
+  for (const std::string& c : columns) csv += "," + io::CsvField(c);
   csv += "\n";
   for (const SweepPoint& point : points) {
-    for (const std::string& v : point.values) csv += CsvField(v) + ",";
+    for (const std::string& v : point.values) csv += io::CsvField(v) + ",";
     csv += RunStatusName(point.summary.status);
     for (const std::string& c : columns) {
       double v = std::numeric_limits<double>::quiet_NaN();
@@ -378,4 +378,4 @@ std::string SweepCsv(const std::vector<SweepParameter>& parameters,
   return csv;
 }
 
-}  // namespace tiltopt::io
+}  // namespace tiltopt::study

@@ -10,7 +10,7 @@
 #include "tiltopt/io/results.h"
 #include "tiltopt/study/sweep.h"
 
-namespace tiltopt::io {
+namespace tiltopt::study {
 namespace {
 
 namespace fs = std::filesystem;
@@ -35,13 +35,13 @@ std::string Number(double v) {
 
 std::string SweepPlotFile(const std::string& column) { return column + ".png"; }
 
-PlotStatus WriteSweepPlot(const std::string& dir, const std::vector<SweepParameter>& parameters,
-                          const std::vector<SweepPoint>& points, const std::string& column,
-                          std::string* note) {
+io::PlotStatus WriteSweepPlot(const std::string& dir, const std::vector<SweepParameter>& parameters,
+                              const std::vector<SweepPoint>& points, const std::string& column,
+                              std::string* note) {
   const std::string png = (fs::path(dir) / SweepPlotFile(column)).string();
   if (parameters.empty() || points.empty()) {
     *note = "nothing swept; " + png + " not written";
-    return PlotStatus::kFailed;
+    return io::PlotStatus::kFailed;
   }
   const SweepParameter& first = parameters.front();
   const size_t nx = first.values.size();
@@ -86,45 +86,46 @@ PlotStatus WriteSweepPlot(const std::string& dir, const std::vector<SweepParamet
   }
   if (blocks.empty()) {
     *note = "no ok point has a finite " + column + "; " + png + " not written";
-    return PlotStatus::kFailed;
+    return io::PlotStatus::kFailed;
   }
 
-  const std::string data_path = TempPathFor((fs::path(dir) / (column + ".dat")).string());
+  const std::string data_path = io::TempPathFor((fs::path(dir) / (column + ".dat")).string());
   std::string error;
-  if (!WriteFileAtomic(data_path, data.str(), &error)) {
+  if (!io::WriteFileAtomic(data_path, data.str(), &error)) {
     *note = "cannot write the plot data: " + error;
-    return PlotStatus::kFailed;
+    return io::PlotStatus::kFailed;
   }
 
   std::string title = column + " vs " + first.key;
   if (omitted > 0) title += " (" + std::to_string(omitted) + " failed points omitted)";
   std::ostringstream gp;
-  gp << "set title " << GnuplotQuote(title) << "\n"
+  gp << "set title " << io::GnuplotQuote(title) << "\n"
      << "set grid\n"
-     << "set xlabel " << GnuplotQuote(first.key) << "\n"
+     << "set xlabel " << io::GnuplotQuote(first.key) << "\n"
      << "set ylabel "
-     << GnuplotQuote(MetricUnit(column).empty() ? column : column + " [" + MetricUnit(column) + "]")
+     << io::GnuplotQuote(
+            io::MetricUnit(column).empty() ? column : column + " [" + io::MetricUnit(column) + "]")
      << "\n"
      << "set key below\n";
   if (!numeric) {
     gp << "set xrange [-0.5:" << Number(static_cast<double>(nx) - 0.5) << "]\n"
        << "set xtics (";
     for (size_t i = 0; i < nx; ++i) {
-      gp << (i > 0 ? ", " : "") << GnuplotQuote(first.values[i]) << " " << i;
+      gp << (i > 0 ? ", " : "") << io::GnuplotQuote(first.values[i]) << " " << i;
     }
     gp << ")\n";
   }
   gp << "plot ";
   for (size_t b = 0; b < blocks.size(); ++b) {
     const std::string& label = blocks[b].second;
-    gp << (b > 0 ? ", \\\n     " : "") << GnuplotQuote(data_path) << " index " << blocks[b].first
-       << " using 1:2 with linespoints lw 1.5 pt 7 "
-       << (label.empty() ? std::string("notitle") : "title " + GnuplotQuote(label));
+    gp << (b > 0 ? ", \\\n     " : "") << io::GnuplotQuote(data_path) << " index "
+       << blocks[b].first << " using 1:2 with linespoints lw 1.5 pt 7 "
+       << (label.empty() ? std::string("notitle") : "title " + io::GnuplotQuote(label));
   }
   gp << "\n";
-  const PlotStatus status = RenderGnuplot(png, gp.str(), 1000, 700, note);
+  const io::PlotStatus status = io::RenderGnuplot(png, gp.str(), 1000, 700, note);
   std::remove(data_path.c_str());
   return status;
 }
 
-}  // namespace tiltopt::io
+}  // namespace tiltopt::study

@@ -10,32 +10,32 @@
 namespace tiltopt {
 namespace {
 
-io::Reproduction LineReproduction() {
-  io::ReproduceOptions o;
+study::Reproduction LineReproduction() {
+  study::ReproduceOptions o;
   o.configs_dir = std::string(TILTOPT_SOURCE_DIR) + "/configs/paper";
   o.references = {"line"};
-  io::Reproduction r;
+  study::Reproduction r;
   io::ConfigError error;
-  EXPECT_TRUE(io::Reproduce(o, &r, &error)) << error.ToString();
+  EXPECT_TRUE(study::Reproduce(o, &r, &error)) << error.ToString();
   return r;
 }
 
-const io::Reproduction& Line() {
-  static const io::Reproduction r = LineReproduction();
+const study::Reproduction& Line() {
+  static const study::Reproduction r = LineReproduction();
   return r;
 }
 
-const io::Claim& ClaimNumber(const io::Reproduction& r, int n) {
-  for (const io::Claim& c : r.claims) {
+const study::Claim& ClaimNumber(const study::Reproduction& r, int n) {
+  for (const study::Claim& c : r.claims) {
     if (c.number == n) return c;
   }
-  static const io::Claim none;
+  static const study::Claim none;
   ADD_FAILURE() << "no claim " << n;
   return none;
 }
 
 TEST(Reproduce, RunsEveryLineExperiment) {
-  const io::Reproduction& r = Line();
+  const study::Reproduction& r = Line();
   // 10 setpoint runs, 3 gaits x 2 decouplers over time, 2 gaits x 2 decouplers x 12 periods.
   EXPECT_EQ(r.runs, 10 + 6 + 48);
   ASSERT_EQ(r.sweeps.size(), 2u);
@@ -48,21 +48,21 @@ TEST(Reproduce, RunsEveryLineExperiment) {
 
 // Fig. 4 to the printed two decimals (half a unit of the last digit), as tests/core.
 TEST(Reproduce, Fig4MatchesThePrintedValues) {
-  const io::Reproduction& r = Line();
+  const study::Reproduction& r = Line();
   ASSERT_EQ(r.fig4.size(), 10u);
-  for (const io::Fig4Point& p : r.fig4) {
+  for (const study::Fig4Point& p : r.fig4) {
     EXPECT_NEAR(p.run.final_error[0], p.paper[0], 0.005) << p.label;
     EXPECT_NEAR(p.run.final_error[1], p.paper[1], 0.005) << p.label;
   }
 }
 
 TEST(Reproduce, Claim1ModifiedDecouplerReducesSetpointErrorZeroAtRhoZero) {
-  const io::Claim& c = ClaimNumber(Line(), 1);
+  const study::Claim& c = ClaimNumber(Line(), 1);
   EXPECT_TRUE(c.holds) << c.evidence;
   // Independently of the claim's own bookkeeping: pair the points here.
-  const io::Reproduction& r = Line();
+  const study::Reproduction& r = Line();
   for (int i = 0; i < 5; ++i) {
-    const io::Fig4Point &a = r.fig4[i], &b = r.fig4[i + 5];
+    const study::Fig4Point &a = r.fig4[i], &b = r.fig4[i + 5];
     ASSERT_EQ(a.rho, b.rho);
     const double ea = a.run.final_error.head<2>().norm(), eb = b.run.final_error.head<2>().norm();
     if (a.rho == 0.0) {
@@ -75,15 +75,15 @@ TEST(Reproduce, Claim1ModifiedDecouplerReducesSetpointErrorZeroAtRhoZero) {
 }
 
 TEST(Reproduce, Claim5ContinuousSwitchBeatsInstantAtEveryPeriod) {
-  const io::Reproduction& r = Line();
+  const study::Reproduction& r = Line();
   EXPECT_TRUE(ClaimNumber(r, 5).holds) << ClaimNumber(r, 5).evidence;
-  const io::PeriodSweep &inst = r.sweeps[0], &cont = r.sweeps[1];
+  const study::PeriodSweep &inst = r.sweeps[0], &cont = r.sweeps[1];
   ASSERT_EQ(inst.gait, "cat_trot_instant");
   ASSERT_EQ(cont.gait, "cat_trot_continuous");
   for (int d = 0; d < 2; ++d) {
     for (size_t k = 0; k < inst.periods.size(); ++k) {
       EXPECT_LT(cont.run[d][k].sup_error, inst.run[d][k].sup_error)
-          << io::kDecouplers[d] << " T = " << inst.periods[k];
+          << study::kDecouplers[d] << " T = " << inst.periods[k];
     }
   }
 }
@@ -93,8 +93,8 @@ TEST(Reproduce, Claim5ContinuousSwitchBeatsInstantAtEveryPeriod) {
 // error at 6 s is within 3 % of the value at 5.5 s, slightly below it. REPORT.md states
 // this; the claim as a whole is therefore reported as not holding.
 TEST(Reproduce, Claim3LongerPeriodLargerErrorUpToTheSaturationOfOneCurve) {
-  const io::Reproduction& r = Line();
-  for (const io::PeriodSweep& w : r.sweeps) {
+  const study::Reproduction& r = Line();
+  for (const study::PeriodSweep& w : r.sweeps) {
     for (int d = 0; d < 2; ++d) {
       const bool saturating = w.gait == "cat_trot_continuous" && d == 1;
       const size_t n = w.periods.size();
@@ -104,7 +104,7 @@ TEST(Reproduce, Claim3LongerPeriodLargerErrorUpToTheSaturationOfOneCurve) {
           continue;
         }
         EXPECT_GT(w.run[d][k].sup_error, w.run[d][k - 1].sup_error)
-            << w.gait << " " << io::kDecouplers[d] << " T = " << w.periods[k];
+            << w.gait << " " << study::kDecouplers[d] << " T = " << w.periods[k];
       }
     }
   }

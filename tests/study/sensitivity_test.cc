@@ -14,7 +14,7 @@
 #include "tiltopt/core/simulate.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
 
-namespace tiltopt::io {
+namespace tiltopt::study {
 namespace {
 
 Config Short(Config c) {
@@ -364,4 +364,4 @@ TEST(Sensitivity, DefaultsAndValidation) {
 }
 
 }  // namespace
-}  // namespace tiltopt::io
+}  // namespace tiltopt::study

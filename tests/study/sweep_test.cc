@@ -17,7 +17,7 @@
 
 #include "support/test_util.h"
 
-namespace tiltopt::io {
+namespace tiltopt::study {
 namespace {
 
 using ::testing::ElementsAre;
@@ -104,7 +104,7 @@ TEST(SweepSpec, BadSpecsAreExplained) {
 
 TEST(SweepGrid, RowMajorFirstParameterSlowest) {
   std::vector<SweepPoint> points;
-  ConfigError error;
+  io::ConfigError error;
   ASSERT_TRUE(ExpandSweep(
       "", {}, {Param("gait.period=1,2,3"), Param("controller.decoupler=conventional,modified")},
       &points, &error))
@@ -121,7 +121,7 @@ TEST(SweepGrid, RowMajorFirstParameterSlowest) {
 
 TEST(SweepGrid, SizeIsTheProduct) {
   std::vector<SweepPoint> points;
-  ConfigError error;
+  io::ConfigError error;
   ASSERT_TRUE(ExpandSweep("", {},
                           {Param("gait.period=0.5:0.5:6"), Param("gait.amplitude=0.1,0.2"),
                            Param("gait.rho=0,0.1,0.2")},
@@ -136,7 +136,7 @@ TEST(SweepGrid, BaseFileAndOverridesComeFirst) {
   const std::string file = tmp.Path("base.yaml");
   ASSERT_TRUE(WriteFile(file, "gait:\n  amplitude: 0.3\nsim:\n  duration: 7\n  settle_time: 1\n"));
   std::vector<SweepPoint> points;
-  ConfigError error;
+  io::ConfigError error;
   ASSERT_TRUE(ExpandSweep(file, {"sim.duration=9", "gait.period=4"}, {Param("gait.period=1,2")},
                           &points, &error))
       << error.ToString();
@@ -149,7 +149,7 @@ TEST(SweepGrid, BaseFileAndOverridesComeFirst) {
 
 TEST(SweepGrid, UnknownKeyIsNamedWithSuggestion) {
   std::vector<SweepPoint> points;
-  ConfigError error;
+  io::ConfigError error;
   EXPECT_FALSE(ExpandSweep("", {}, {Param("gait.perod=1,2")}, &points, &error));
   EXPECT_EQ(error.key, "gait.perod");
   EXPECT_THAT(error.message, HasSubstr("did you mean 'gait.period'"));
@@ -158,7 +158,7 @@ TEST(SweepGrid, UnknownKeyIsNamedWithSuggestion) {
 
 TEST(SweepGrid, BadValueNamesKeyAndPoint) {
   std::vector<SweepPoint> points;
-  ConfigError error;
+  io::ConfigError error;
   EXPECT_FALSE(ExpandSweep("", {}, {Param("gait.period=1,-1")}, &points, &error));
   EXPECT_EQ(error.key, "gait.period");
   EXPECT_THAT(error.message, HasSubstr("sweep point gait.period=-1"));
@@ -172,7 +172,7 @@ TEST(SweepGrid, ConfigFileErrorsNameTheFile) {
   const std::string file = tmp.Path("bad.yaml");
   ASSERT_TRUE(WriteFile(file, "gait:\n  perod: 1\n"));
   std::vector<SweepPoint> points;
-  ConfigError error;
+  io::ConfigError error;
   EXPECT_FALSE(ExpandSweep(file, {}, {Param("gait.period=1")}, &points, &error));
   EXPECT_EQ(error.file, file);
   EXPECT_EQ(error.line, 2);
@@ -183,7 +183,7 @@ TEST(SweepGrid, ConfigFileErrorsNameTheFile) {
 
 TEST(SweepGrid, KeySweptTwiceIsRejected) {
   std::vector<SweepPoint> points;
-  ConfigError error;
+  io::ConfigError error;
   EXPECT_FALSE(
       ExpandSweep("", {}, {Param("gait.period=1"), Param("gait.period=2")}, &points, &error));
   EXPECT_EQ(error.key, "gait.period");
@@ -228,7 +228,7 @@ TEST(SweepRun, ParallelCsvEqualsSerialByteForByte) {
       Param("gait.type=cat_trot_continuous,cat_trot_instant"), Param("gait.period=0.5:0.5:2"),
       Param("controller.decoupler=conventional,modified")};
   std::vector<SweepPoint> serial, parallel;
-  ConfigError error;
+  io::ConfigError error;
   ASSERT_TRUE(ExpandSweep("", kShort, params, &serial, &error)) << error.ToString();
   parallel = serial;
   int calls = 0, last_done = 0;
@@ -259,7 +259,7 @@ TEST(SweepRun, FailedPointsAreRows) {
   overrides.push_back("controller.attitude.k1=[1,1,1]");
   overrides.push_back("controller.attitude.k3=[50,50,1]");
   std::vector<SweepPoint> points;
-  ConfigError error;
+  io::ConfigError error;
   ASSERT_TRUE(ExpandSweep("", overrides, params, &points, &error)) << error.ToString();
   int last_failed = -1;
   RunSweep(&points, 2, [&](int, int failed) { last_failed = failed; });
@@ -275,7 +275,7 @@ TEST(SweepRun, FailedPointsAreRows) {
 }
 
 TEST(SweepPlot, DrawsOkPointsAndCleansUp) {
-  if (FindGnuplot().empty()) GTEST_SKIP() << "gnuplot not installed";
+  if (io::FindGnuplot().empty()) GTEST_SKIP() << "gnuplot not installed";
   TempDir tmp;
   const std::vector<SweepParameter> params = {Param("controller.decoupler=conventional,modified"),
                                               Param("gait.rho=0,0.5")};
@@ -286,7 +286,8 @@ TEST(SweepPlot, DrawsOkPointsAndCleansUp) {
   }
   points[3].summary.status = RunStatus::kDiverged;
   std::string note;
-  EXPECT_EQ(WriteSweepPlot(tmp.path(), params, points, "sup_error", &note), PlotStatus::kWritten)
+  EXPECT_EQ(WriteSweepPlot(tmp.path(), params, points, "sup_error", &note),
+            io::PlotStatus::kWritten)
       << note;
   EXPECT_EQ(tiltopt::testing::ReadFile(tmp.Path("sup_error.png")).substr(1, 3), "PNG");
   int entries = 0;
@@ -297,10 +298,10 @@ TEST(SweepPlot, DrawsOkPointsAndCleansUp) {
   EXPECT_EQ(entries, 1);
   // Nothing to draw when no point is ok: a failure (a warning for the command), no file.
   for (SweepPoint& p : points) p.summary.status = RunStatus::kSingular;
-  EXPECT_EQ(WriteSweepPlot(tmp.path(), params, points, "ise", &note), PlotStatus::kFailed);
+  EXPECT_EQ(WriteSweepPlot(tmp.path(), params, points, "ise", &note), io::PlotStatus::kFailed);
   EXPECT_THAT(note, HasSubstr("no ok point"));
   EXPECT_FALSE(std::filesystem::exists(tmp.Path("ise.png")));
 }
 
 }  // namespace
-}  // namespace tiltopt::io
+}  // namespace tiltopt::study

@@ -7,6 +7,7 @@
 // rejected naming the file, line and key.
 #pragma once
 
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -40,5 +41,8 @@ std::string ConfigToYaml(const Config& config);
 
 // Every valid dot path, in Serialize order (for help texts and suggestions).
 std::vector<std::string> ConfigKeys();
+
+// Levenshtein distance, for "did you mean" suggestions.
+size_t EditDistance(const std::string& a, const std::string& b);
 
 }  // namespace tiltopt::io

@@ -11,7 +11,7 @@
 #include "tiltopt/core/simulate.h"
 #include "tiltopt/io/config_io.h"
 
-namespace tiltopt::io {
+namespace tiltopt::study {
 
 struct ReproduceOptions {
   std::string configs_dir = "configs/paper";
@@ -78,7 +78,7 @@ struct Reproduction {
 
 // Loads every config (errors: false and *error, before anything runs), runs all experiments
 // in parallel and evaluates the claims. `on_done(done, total)` after each run (serialized).
-bool Reproduce(const ReproduceOptions& options, Reproduction* out, ConfigError* error,
+bool Reproduce(const ReproduceOptions& options, Reproduction* out, io::ConfigError* error,
                const std::function<void(int done, int total)>& on_done = nullptr);
 
 // The claims of section 7 (1-6, see README), from the runs in `r`; claims whose experiments
@@ -91,4 +91,4 @@ std::vector<Claim> EvaluateClaims(const Reproduction& r);
 bool WriteReproduction(const Reproduction& r, const std::string& dir, std::string* error,
                        std::vector<std::string>* warnings);
 
-}  // namespace tiltopt::io
+}  // namespace tiltopt::study

@@ -21,7 +21,7 @@
 #include "tiltopt/core/config.h"
 #include "tiltopt/core/simulate.h"
 
-namespace tiltopt::io {
+namespace tiltopt::study {
 
 // The distribution of one uncertain parameter of the Monte Carlo.
 struct Distribution {
@@ -211,4 +211,4 @@ bool WriteSensitivityReport(const std::string& dir, const Config& config,
                             std::vector<std::string>* written, std::vector<std::string>* notes,
                             std::string* error);
 
-}  // namespace tiltopt::io
+}  // namespace tiltopt::study

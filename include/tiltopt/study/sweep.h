@@ -15,7 +15,7 @@
 #include "tiltopt/io/config_io.h"
 #include "tiltopt/io/results.h"
 
-namespace tiltopt::io {
+namespace tiltopt::study {
 
 // One swept key and its values, each a YAML scalar or flow value as text.
 struct SweepParameter {
@@ -42,7 +42,7 @@ struct SweepPoint {
 // error with file "--param".
 bool ExpandSweep(const std::string& config_path, const std::vector<std::string>& overrides,
                  const std::vector<SweepParameter>& parameters, std::vector<SweepPoint>* points,
-                 ConfigError* error);
+                 io::ConfigError* error);
 
 // Simulates every point on `jobs` threads (<= 0: all cores), without trajectory output.
 // `on_done(done, failed)` is called after each point (serialized). Never throws; a diverged
@@ -79,8 +79,8 @@ std::string SweepPlotFile(const std::string& column);
 // combination of the other parameters' values ("k2=v, k3=w"). Points whose status is not ok
 // are left out, and their number is given in the title. Data and script go to temporaries
 // in DIR, removed afterwards. *note says what happened when not kWritten.
-PlotStatus WriteSweepPlot(const std::string& dir, const std::vector<SweepParameter>& parameters,
-                          const std::vector<SweepPoint>& points, const std::string& column,
-                          std::string* note);
+io::PlotStatus WriteSweepPlot(const std::string& dir, const std::vector<SweepParameter>& parameters,
+                              const std::vector<SweepPoint>& points, const std::string& column,
+                              std::string* note);
 
-}  // namespace tiltopt::io
+}  // namespace tiltopt::study
