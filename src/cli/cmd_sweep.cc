@@ -14,7 +14,7 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
-#include "tiltopt/core/parallel.h"
+#include "tiltopt/core/batch.h"
 #include "tiltopt/io/results.h"
 #include "tiltopt/study/sweep.h"
 

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <stdexcept>
 
+#include "tiltopt/core/batch.h"
 #include "tiltopt/core/simulation.h"
 
 namespace tiltopt {
@@ -132,5 +133,11 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink) {
 
 // The double instance is compiled here once; other translation units include the templates.
 template class ClosedLoop<double>;
+
+void Transfer(Wire& w, RunSummary& s) {
+  w(s.status)(s.cause)(s.t_end)(s.final_error)(s.sup_error)(s.ise)(s.iae)(s.effort);
+  w(s.min_decoupling_margin)(s.max_rotor_speed)(s.max_attitude)(s.wall_time_s);
+  w(s.rhs_evaluations)(s.steps)(s.rejected_steps);
+}
 
 }  // namespace tiltopt

@@ -8,7 +8,7 @@
 #include <numeric>
 #include <random>
 
-#include "tiltopt/core/parallel.h"
+#include "tiltopt/core/batch.h"
 
 namespace tiltopt::opt {
 namespace {
@@ -29,6 +29,15 @@ uint64_t UniformBelow(std::mt19937_64* rng, uint64_t n) {
   } while (r >= limit);
   return r % n;
 }
+
+// One start's outcome, as it travels between ranks.
+struct StartRun {
+  char skipped = 0;  // the stop flag was up before this start began
+  SolverSummary summary;
+  std::vector<EvaluationRecord> history;
+};
+
+void Transfer(Wire& w, StartRun& r) { w(r.skipped)(r.summary)(r.history); }
 
 }  // namespace
 
@@ -68,6 +77,10 @@ std::vector<Eigen::VectorXd> MultiStartPoints(const Problem& problem, const Eige
   return points;
 }
 
+void Transfer(Wire& w, EvaluationRecord& r) {
+  w(r.start)(r.x)(r.objective)(r.constraints)(r.ok)(r.status);
+}
+
 bool BetterStart(const SolverSummary& a, const SolverSummary& b) {
   const bool a_has = a.best_x.size() > 0 && std::isfinite(a.best_objective);
   const bool b_has = b.best_x.size() > 0 && std::isfinite(b.best_objective);
@@ -87,28 +100,33 @@ MultiStartResult RunMultiStart(const Problem& problem, const Solver& solver,
   MultiStartResult result;
   const Eigen::VectorXd initial = x0 != nullptr ? *x0 : problem.initial_point();
   result.start_points = MultiStartPoints(problem, initial, starts, options.seed);
-  result.starts.resize(starts);
-  std::vector<std::vector<EvaluationRecord>> histories(starts);
-  std::vector<char> skipped(starts, 0);  // not vector<bool>: bits share words
   std::mutex observer_mutex;
-
-  ParallelFor(starts, jobs, [&](int k) {
+  std::vector<StartRun> runs = RunBatch<StartRun>(starts, jobs, [&](int k) {
+    StartRun run;
     if (options.stop != nullptr && options.stop->load()) {
-      skipped[k] = 1;
-      return;
+      run.skipped = 1;
+      return run;
     }
     SolverOptions o = options;
     o.seed = options.seed + static_cast<uint64_t>(k);
-    std::vector<EvaluationRecord>& history = histories[k];
     const EvaluationObserver record = [&, k](const Eigen::VectorXd& x, const Evaluation& e) {
-      history.push_back({k, x, e.objective, e.constraints, e.ok, e.status});
+      run.history.push_back({k, x, e.objective, e.constraints, e.ok, e.status});
       if (observer) {
         std::lock_guard<std::mutex> lock(observer_mutex);
         observer(k, x, e);
       }
     };
-    result.starts[k] = solver.Solve(problem, o, record, &result.start_points[k]);
+    run.summary = solver.Solve(problem, o, record, &result.start_points[k]);
+    return run;
   });
+  result.starts.resize(starts);
+  std::vector<std::vector<EvaluationRecord>> histories(starts);
+  std::vector<char> skipped(starts, 0);
+  for (int k = 0; k < starts; ++k) {
+    skipped[k] = runs[k].skipped;
+    result.starts[k] = std::move(runs[k].summary);
+    histories[k] = std::move(runs[k].history);
+  }
 
   SolverSummary& s = result.summary;
   bool interrupted = false;

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "tiltopt/core/batch.h"
+
 namespace tiltopt::opt {
 
 const char* TerminationStatusName(TerminationStatus s) {
@@ -69,6 +71,16 @@ void BestPointTracker::FillSummary(SolverSummary* s) const {
   s->best_objective = best_objective_;
   s->best_violation = best_violation_;
   s->feasible = best_violation_ <= tol_;
+}
+
+void Transfer(Wire& w, Evaluation& e) {
+  w(e.objective)(e.constraints)(e.objective_gradient)(e.constraint_jacobian)(e.ok)(e.status);
+}
+
+void Transfer(Wire& w, SolverSummary& s) {
+  w(s.solver)(s.algorithm)(s.status)(s.message)(s.evaluations)(s.gradient_evaluations);
+  w(s.iterations)(s.wall_time_s)(s.initial_objective)(s.best_objective)(s.best_x);
+  w(s.best_constraints)(s.best_violation)(s.feasible);
 }
 
 }  // namespace tiltopt::opt

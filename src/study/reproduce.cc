@@ -8,7 +8,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "tiltopt/core/parallel.h"
+#include "tiltopt/core/batch.h"
 #include "tiltopt/io/gnuplot.h"
 #include "tiltopt/io/results.h"
 
@@ -70,6 +70,15 @@ struct Job {
   std::vector<double>* t = nullptr;  // set: record (e_X, e_Y) over time
   std::vector<Eigen::Vector2d>* error = nullptr;
 };
+
+// What one Job computes, as it travels between ranks.
+struct JobResult {
+  RunSummary summary;
+  std::vector<double> t;
+  std::vector<Eigen::Vector2d> error;
+};
+
+void Transfer(Wire& w, JobResult& r) { w(r.summary)(r.t)(r.error); }
 
 bool LoadExperiment(const ReproduceOptions& o, const std::string& file,
                     const std::vector<std::string>& extra, Config* config, io::ConfigError* error) {
@@ -178,20 +187,31 @@ bool Reproduce(const ReproduceOptions& o, Reproduction* out, io::ConfigError* er
 
   const auto start = std::chrono::steady_clock::now();
   const int total = static_cast<int>(jobs.size());
-  ParallelFor(
+  std::function<void(int, const JobResult&)> report;
+  if (on_done) report = [&](int done, const JobResult&) { on_done(done, total); };
+  std::vector<JobResult> results = RunBatch<JobResult>(
       total, o.jobs,
       [&jobs](int i) {
-        Job& job = jobs[i];
+        const Job& job = jobs[i];
+        JobResult result;
         TrajectorySink sink;
         if (job.t != nullptr) {
-          sink = [&job](const TrajectorySample& s) {
-            job.t->push_back(s.t);
-            job.error->push_back(s.error.head<2>());
+          sink = [&result](const TrajectorySample& s) {
+            result.t.push_back(s.t);
+            result.error.push_back(s.error.head<2>());
           };
         }
-        *job.summary = Simulate(job.config, sink);
+        result.summary = Simulate(job.config, sink);
+        return result;
       },
-      on_done ? std::function<void(int)>([&](int done) { on_done(done, total); }) : nullptr);
+      report);
+  for (int i = 0; i < total; ++i) {
+    *jobs[i].summary = results[i].summary;
+    if (jobs[i].t != nullptr) {
+      *jobs[i].t = std::move(results[i].t);
+      *jobs[i].error = std::move(results[i].error);
+    }
+  }
   r.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   r.runs = total;
   r.claims = EvaluateClaims(r);

@@ -4,25 +4,31 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
 #include <map>
-#include <mutex>
 #include <optional>
 #include <random>
 #include <set>
 #include <utility>
 
+#include "tiltopt/core/batch.h"
 #include "tiltopt/core/conditions.h"
-#include "tiltopt/core/parallel.h"
 #include "tiltopt/io/config_io.h"
 #include "tiltopt/io/results.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
 
 namespace tiltopt::study {
+
+// Batch results crossing between ranks (tiltopt/core/batch.h): every field.
+void Transfer(Wire& w, SweepSample& s) {
+  w(s.value)(s.status)(s.cause)(s.invertibility)(s.routh)(s.metrics);
+}
+void Transfer(Wire& w, Boundary& b) { w(b.found)(b.value)(b.margin)(b.cause); }
+void Transfer(Wire& w, MonteCarloSample& s) { w(s.values)(s.status)(s.metrics); }
+
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -451,9 +457,15 @@ LocalSensitivity ComputeLocal(const Config& config, const SensitivityOptions& o,
   // Task 0: the AD run at x; 1..2n: plain runs at x -+ h_fd e_j; 2n+1..4n: AD runs at
   // x -+ h_hess e_j for the Hessian. Independent, so all in parallel into slots.
   const int tasks = 1 + 4 * n;
-  std::vector<opt::Evaluation> ev(tasks);
-  std::atomic<int> failed{0};
-  ParallelFor(
+  int failed = 0;
+  std::function<void(int, const opt::Evaluation&)> report;
+  if (progress) {
+    report = [&](int done, const opt::Evaluation& e) {
+      if (!e.ok) ++failed;
+      progress(done, failed);
+    };
+  }
+  const std::vector<opt::Evaluation> ev = RunBatch<opt::Evaluation>(
       tasks, o.jobs,
       [&](int t) {
         Eigen::VectorXd xt = x;
@@ -466,12 +478,9 @@ LocalSensitivity ComputeLocal(const Config& config, const SensitivityOptions& o,
           const int j = (t - 1 - 2 * n) / 2;
           xt[j] += (t - 1 - 2 * n) % 2 == 0 ? -h_hess[j] : h_hess[j];
         }
-        ev[t] = problem.Evaluate(xt, grad);
-        if (!ev[t].ok) ++failed;
+        return problem.Evaluate(xt, grad);
       },
-      [&](int done) {
-        if (progress) progress(done, failed.load());
-      });
+      report);
 
   r.status = ev[0].status;
   r.ok = ev[0].ok;
@@ -607,6 +616,78 @@ PointEval EvaluatePoint(const Config& base, const std::string& key, double value
   return pe;
 }
 
+// The boundaries of one parameter in one direction (0 down, 1 up): walking outward from
+// the nominal over the swept samples and bisecting the first bracket of each criterion.
+struct BoundarySearch {
+  char nominal_good = 0;
+  Boundary run, conditions, any;
+};
+
+void Transfer(Wire& w, BoundarySearch& b) { w(b.nominal_good)(b.run)(b.conditions)(b.any); }
+
+BoundarySearch SearchBoundaries(const Config& config, const ParameterSweep& s, int dir) {
+  BoundarySearch r;
+  const PointEval nominal = EvaluatePoint(config, s.param, s.nominal, true, true, nullptr);
+  r.nominal_good = nominal.run_ok && nominal.cond_ok;
+  std::vector<const SweepSample*> outward;
+  for (const SweepSample& sample : s.samples) {
+    if (dir == 1 ? sample.value > s.nominal : sample.value < s.nominal) outward.push_back(&sample);
+  }
+  if (dir == 0) std::reverse(outward.begin(), outward.end());
+  const double scale = s.nominal == 0 ? 1.0 : std::abs(s.nominal);
+  for (int criterion = 0; criterion < 2; ++criterion) {  // 0 run, 1 conditions
+    Boundary& b = criterion == 0 ? r.run : r.conditions;
+    const bool nominal_ok = criterion == 0 ? nominal.run_ok : nominal.cond_ok;
+    if (!nominal_ok) {
+      b.found = true;
+      b.value = s.nominal;
+      b.margin = 0.0;
+      b.cause = "fails at the nominal value: " +
+                (criterion == 0 ? nominal.run_cause : nominal.cond_cause);
+      continue;
+    }
+    double good = s.nominal;
+    const SweepSample* bad = nullptr;
+    for (const SweepSample* sample : outward) {
+      const bool ok =
+          criterion == 0 ? sample->status == "ok" : sample->invertibility && sample->routh;
+      if (!ok) {
+        bad = sample;
+        break;
+      }
+      good = sample->value;
+    }
+    if (!bad) continue;
+    double bad_value = bad->value;
+    std::string cause;
+    {
+      const PointEval pe =
+          EvaluatePoint(config, s.param, bad_value, criterion == 0, criterion == 1, nullptr);
+      cause = criterion == 0 ? pe.run_cause : pe.cond_cause;
+    }
+    for (int it = 0; it < 20; ++it) {
+      const double mid = 0.5 * (good + bad_value);
+      const PointEval pe =
+          EvaluatePoint(config, s.param, mid, criterion == 0, criterion == 1, nullptr);
+      if (criterion == 0 ? pe.run_ok : pe.cond_ok) {
+        good = mid;
+      } else {
+        bad_value = mid;
+        cause = criterion == 0 ? pe.run_cause : pe.cond_cause;
+      }
+    }
+    b.found = true;
+    b.value = 0.5 * (good + bad_value);
+    b.margin = (b.value - s.nominal) / scale;
+    b.cause = cause;
+  }
+  // The first failure of anything is the nearer of the two boundaries.
+  const bool run_nearer = r.run.found && (!r.conditions.found ||
+                                          std::abs(r.run.margin) <= std::abs(r.conditions.margin));
+  r.any = run_nearer ? r.run : r.conditions;
+  return r;
+}
+
 }  // namespace
 
 std::vector<ParameterSweep> ComputeSweeps(const Config& config, const SensitivityOptions& o,
@@ -635,100 +716,48 @@ std::vector<ParameterSweep> ComputeSweeps(const Config& config, const Sensitivit
   for (int j = 0; j < np; ++j) {
     for (int i = 0; i < static_cast<int>(sweeps[j].samples.size()); ++i) work.push_back({j, i});
   }
-  std::atomic<int> failed{0};
-  std::atomic<int> done{0};
-  std::mutex progress_mutex;
-  auto report = [&] {
-    const int d = ++done;
-    if (progress) {
-      std::lock_guard<std::mutex> lock(progress_mutex);
-      progress(d, failed.load());
-    }
+  // The swept points first, then the boundary searches: one progress count.
+  int failed = 0, offset = 0;
+  auto report = [&](int done, bool good) {
+    if (!good) ++failed;
+    if (progress) progress(offset + done, failed);
   };
-  ParallelFor(static_cast<int>(work.size()), o.jobs, [&](int w) {
-    ParameterSweep& s = sweeps[work[w].first];
-    SweepSample& sample = s.samples[work[w].second];
-    const PointEval pe = EvaluatePoint(config, s.param, sample.value, true, true, &sample);
-    sample.metrics.assign(o.metrics.size(), kNaN);
-    if (pe.run_ok) {
-      for (size_t k = 0; k < o.metrics.size(); ++k) {
-        sample.metrics[k] = SummaryMetric(pe.summary, o.metrics[k]);
-      }
-    }
-    if (!sample.good()) ++failed;
-    report();
-  });
+  const std::vector<SweepSample> swept = RunBatch<SweepSample>(
+      static_cast<int>(work.size()), o.jobs,
+      [&](int w) {
+        const ParameterSweep& s = sweeps[work[w].first];
+        SweepSample sample = s.samples[work[w].second];
+        const PointEval pe = EvaluatePoint(config, s.param, sample.value, true, true, &sample);
+        sample.metrics.assign(o.metrics.size(), kNaN);
+        if (pe.run_ok) {
+          for (size_t k = 0; k < o.metrics.size(); ++k) {
+            sample.metrics[k] = SummaryMetric(pe.summary, o.metrics[k]);
+          }
+        }
+        return sample;
+      },
+      std::function<void(int, const SweepSample&)>(
+          [&](int done, const SweepSample& sample) { report(done, sample.good()); }));
+  for (size_t w = 0; w < work.size(); ++w) {
+    sweeps[work[w].first].samples[work[w].second] = swept[w];
+  }
+  offset = static_cast<int>(work.size());
 
   // Boundaries: one task per (param, direction), each walking outward from the nominal
   // and bisecting the first bracket of each criterion.
-  ParallelFor(2 * np, o.jobs, [&](int t) {
+  const std::vector<BoundarySearch> searches = RunBatch<BoundarySearch>(
+      2 * np, o.jobs, [&](int t) { return SearchBoundaries(config, sweeps[t / 2], t % 2); },
+      std::function<void(int, const BoundarySearch&)>(
+          [&](int done, const BoundarySearch&) { report(done, true); }));
+  for (int t = 0; t < 2 * np; ++t) {
     ParameterSweep& s = sweeps[t / 2];
-    const int dir = t % 2;  // 0 down, 1 up
-    const PointEval nominal = EvaluatePoint(config, s.param, s.nominal, true, true, nullptr);
-    s.nominal_good = nominal.run_ok && nominal.cond_ok;
-    std::vector<const SweepSample*> outward;
-    for (const SweepSample& sample : s.samples) {
-      if (dir == 1 ? sample.value > s.nominal : sample.value < s.nominal)
-        outward.push_back(&sample);
-    }
-    if (dir == 0) std::reverse(outward.begin(), outward.end());
-    const double scale = s.nominal == 0 ? 1.0 : std::abs(s.nominal);
-    for (int criterion = 0; criterion < 2; ++criterion) {  // 0 run, 1 conditions
-      Boundary& b = criterion == 0 ? s.run[dir] : s.conditions[dir];
-      const bool nominal_ok = criterion == 0 ? nominal.run_ok : nominal.cond_ok;
-      if (!nominal_ok) {
-        b.found = true;
-        b.value = s.nominal;
-        b.margin = 0.0;
-        b.cause = "fails at the nominal value: " +
-                  (criterion == 0 ? nominal.run_cause : nominal.cond_cause);
-        continue;
-      }
-      double good = s.nominal;
-      const SweepSample* bad = nullptr;
-      for (const SweepSample* sample : outward) {
-        const bool ok =
-            criterion == 0 ? sample->status == "ok" : sample->invertibility && sample->routh;
-        if (!ok) {
-          bad = sample;
-          break;
-        }
-        good = sample->value;
-      }
-      if (!bad) continue;
-      double bad_value = bad->value;
-      std::string cause;
-      {
-        const PointEval pe =
-            EvaluatePoint(config, s.param, bad_value, criterion == 0, criterion == 1, nullptr);
-        cause = criterion == 0 ? pe.run_cause : pe.cond_cause;
-      }
-      for (int it = 0; it < 20; ++it) {
-        const double mid = 0.5 * (good + bad_value);
-        const PointEval pe =
-            EvaluatePoint(config, s.param, mid, criterion == 0, criterion == 1, nullptr);
-        if (criterion == 0 ? pe.run_ok : pe.cond_ok) {
-          good = mid;
-        } else {
-          bad_value = mid;
-          cause = criterion == 0 ? pe.run_cause : pe.cond_cause;
-        }
-      }
-      b.found = true;
-      b.value = 0.5 * (good + bad_value);
-      b.margin = (b.value - s.nominal) / scale;
-      b.cause = cause;
-    }
-    // The first failure of anything is the nearer of the two boundaries.
-    const Boundary& run = s.run[dir];
-    const Boundary& cond = s.conditions[dir];
-    if (run.found && (!cond.found || std::abs(run.margin) <= std::abs(cond.margin))) {
-      s.any[dir] = run;
-    } else {
-      s.any[dir] = cond;
-    }
-    report();
-  });
+    const int dir = t % 2;
+    const BoundarySearch& b = searches[t];
+    s.nominal_good = b.nominal_good != 0;
+    s.run[dir] = b.run;
+    s.conditions[dir] = b.conditions;
+    s.any[dir] = b.any;
+  }
   return sweeps;
 }
 
@@ -743,12 +772,18 @@ MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOption
     r.keys.push_back(o.distributions[k].key);
     GetConfigParameter(config, o.distributions[k].key, &nominal[k]);
   }
-  r.samples.resize(o.mc_samples);
-  std::atomic<int> failed{0};
-  ParallelFor(
+  int failed = 0;
+  std::function<void(int, const MonteCarloSample&)> report;
+  if (progress) {
+    report = [&](int done, const MonteCarloSample& sample) {
+      if (sample.status != "ok") ++failed;
+      progress(done, failed);
+    };
+  }
+  r.samples = RunBatch<MonteCarloSample>(
       o.mc_samples, o.jobs,
       [&](int i) {
-        MonteCarloSample& sample = r.samples[i];
+        MonteCarloSample sample;
         // The stream of sample i depends on (seed, i) alone, never on which thread runs it
         // or on how many samples came before.
         std::seed_seq seq{static_cast<uint32_t>(o.seed & 0xffffffffu),
@@ -792,11 +827,9 @@ MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOption
             }
           }
         }
-        if (sample.status != "ok") ++failed;
+        return sample;
       },
-      [&](int done) {
-        if (progress) progress(done, failed.load());
-      });
+      report);
 
   for (const MonteCarloSample& s : r.samples) {
     if (s.status == "ok") ++r.ok;

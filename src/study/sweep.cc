@@ -13,7 +13,7 @@
 #include <set>
 #include <sstream>
 
-#include "tiltopt/core/parallel.h"
+#include "tiltopt/core/batch.h"
 #include "tiltopt/io/results.h"
 
 namespace tiltopt::study {
@@ -266,29 +266,31 @@ bool ExpandSweep(const std::string& config_path, const std::vector<std::string>&
 
 void RunSweep(std::vector<SweepPoint>* points, int jobs,
               const std::function<void(int done, int failed)>& on_done) {
-  std::mutex mutex;
-  int done = 0;
-  int failed = 0;
-  // Each point writes only its own slot, so the results do not depend on the schedule.
-  // The counters are updated in the body (not in ParallelFor's on_done) so that `failed`
-  // never counts a point that `done` does not yet.
-  ParallelFor(static_cast<int>(points->size()), jobs, [&](int i) {
-    SweepPoint& point = (*points)[i];
-    Config config = point.config;
-    config.output.trajectory = false;
-    try {
-      point.summary = Simulate(config);
-    } catch (const std::exception& e) {
-      // Not expected (faults are statuses); one bad point must not end the sweep.
-      point.summary = RunSummary{};
-      point.summary.status = RunStatus::kDiverged;
-      point.summary.cause = std::string("exception: ") + e.what();
-    }
-    std::lock_guard<std::mutex> lock(mutex);
-    ++done;
-    if (point.summary.status != RunStatus::kOk) ++failed;
-    if (on_done) on_done(done, failed);
-  });
+  int failed = 0;  // counted in the serialized on_done, so never ahead of `done`
+  std::function<void(int, const RunSummary&)> report;
+  if (on_done) {
+    report = [&](int done, const RunSummary& s) {
+      if (s.status != RunStatus::kOk) ++failed;
+      on_done(done, failed);
+    };
+  }
+  const std::vector<RunSummary> summaries = RunBatch<RunSummary>(
+      static_cast<int>(points->size()), jobs,
+      [points](int i) {
+        Config config = (*points)[i].config;
+        config.output.trajectory = false;
+        try {
+          return Simulate(config);
+        } catch (const std::exception& e) {
+          // Not expected (faults are statuses); one bad point must not end the sweep.
+          RunSummary s;
+          s.status = RunStatus::kDiverged;
+          s.cause = std::string("exception: ") + e.what();
+          return s;
+        }
+      },
+      report);
+  for (size_t i = 0; i < points->size(); ++i) (*points)[i].summary = summaries[i];
 }
 
 std::vector<std::string> SweepMetricNames() { return MetricNames(); }

@@ -59,4 +59,9 @@ using TrajectorySink = std::function<void(const TrajectorySample&)>;
 // set, receives a sample at t = 0, every output.interval, and at t_end.
 RunSummary Simulate(const Config& config, const TrajectorySink& sink = nullptr);
 
+// Every field of a RunSummary, for batch results crossing between processes (batch.h): a
+// field added to RunSummary goes here too.
+class Wire;
+void Transfer(Wire& w, RunSummary& s);
+
 }  // namespace tiltopt

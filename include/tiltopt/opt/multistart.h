@@ -3,9 +3,9 @@
 // Start 0 is the given initial point (the problem's own, as the problem author meant it);
 // starts 1..N-1 are a seeded Latin hypercube over the solver-space bounds (so log-scaled
 // parameters are sampled uniformly in log space). Each start is a complete Solve() with
-// seed = options.seed + start index. Starts run on tiltopt::ParallelFor; every start keeps
-// its own evaluation history, and histories are concatenated in start order, so the result
-// and the history are identical for any number of threads.
+// seed = options.seed + start index. Starts run on tiltopt::RunBatch (threads, and ranks under
+// MPI); every start keeps its own evaluation history, and histories are concatenated in start
+// order, so the result and the history are identical for any number of threads.
 #pragma once
 
 #include <Eigen/Core>
@@ -40,6 +40,7 @@ struct EvaluationRecord {
   bool ok = true;
   std::string status;
 };
+void Transfer(Wire& w, EvaluationRecord& r);  // every field, for batches across ranks
 
 struct MultiStartResult {
   // The combined summary: the best start's best point, objective, status and message;

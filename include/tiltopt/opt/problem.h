@@ -16,6 +16,10 @@
 #include <string>
 #include <vector>
 
+namespace tiltopt {
+class Wire;
+}
+
 namespace tiltopt::opt {
 
 inline constexpr double kInfinity = std::numeric_limits<double>::infinity();
@@ -146,5 +150,9 @@ class BestPointTracker {
   double best_objective_ = kInfinity, best_violation_ = kInfinity;
   Eigen::VectorXd best_x_, best_g_;
 };
+
+// Every field, for batch results crossing between processes (tiltopt/core/batch.h).
+void Transfer(Wire& w, Evaluation& e);
+void Transfer(Wire& w, SolverSummary& s);
 
 }  // namespace tiltopt::opt
