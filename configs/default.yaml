@@ -9,6 +9,24 @@ vehicle:                        # section 2
   thrust_coefficient: 8.048e-06 # K_f [N s^2/rad^2]
   drag_coefficient: 2.423e-07   # K_m [N m s^2/rad^2]
   inertia: [0.00224, 0.00299, 0.0048]  # diag(I_B) [kg m^2]
+plant:                          # the simulated vehicle, where it is not the controller's model
+  # Each key below set to a value overrides vehicle.* in the dynamics (1)-(6) only; the
+  # controller (decoupler, feedback linearization, hover trim) keeps vehicle.*. null = the
+  # vehicle's value. With every key at its default, results are exactly the ideal model's.
+  mass: null                    # m [kg]
+  arm_length: null              # L [m]
+  gravity: null                 # g [m/s^2]
+  thrust_coefficient: null      # K_f [N s^2/rad^2]
+  drag_coefficient: null        # K_m [N m s^2/rad^2]
+  inertia: null                 # diag(I_B) about the center of mass [kg m^2]
+  center_of_mass: [0, 0, 0]     # offset from the arms' center, body frame [m]
+  servo:                        # tilt servos: alpha' = clamp((alpha_cmd - alpha) / tc, +-rate)
+    time_constant: 0            # [s]; 0 = ideal servo (alpha = alpha_cmd)
+    rate_limit: .inf            # [rad/s]; .inf = none (finite needs time_constant > 0)
+  rotor:                        # rotor (ESC) limits
+    min_speed: 0                # |varpi_i| at or below this: diverged [rad/s]
+    max_speed: .inf             # |varpi_i| clipped here [rad/s]
+    max_acceleration: .inf      # |d varpi_i / dt| clipped here [rad/s^2]
 gait:                           # section 4; alpha = (-rho, -rho, rho, rho)
   type: fixed                   # fixed | cat_trot_instant (33) | cat_trot_continuous (34)
   rho: 0.65                     # fixed gait tilt [rad]

@@ -1,14 +1,16 @@
 #include "tiltopt/core/config.h"
 
 #include <cmath>
+#include <cstring>
 #include <sstream>
+#include <type_traits>
 
 namespace tiltopt {
 namespace {
 
 constexpr double kHalfPi = 1.5707963267948966;
 
-void RequirePositive(const char* key, double v, std::vector<ConfigIssue>* out) {
+void RequirePositive(const std::string& key, double v, std::vector<ConfigIssue>* out) {
   if (!(v > 0.0) || !std::isfinite(v)) {
     std::ostringstream s;
     s << "must be a positive finite number, got " << v;
@@ -16,7 +18,7 @@ void RequirePositive(const char* key, double v, std::vector<ConfigIssue>* out) {
   }
 }
 
-void RequireNonNegative(const char* key, double v, std::vector<ConfigIssue>* out) {
+void RequireNonNegative(const std::string& key, double v, std::vector<ConfigIssue>* out) {
   if (!(v >= 0.0) || !std::isfinite(v)) {
     std::ostringstream s;
     s << "must be a non-negative finite number, got " << v;
@@ -25,7 +27,7 @@ void RequireNonNegative(const char* key, double v, std::vector<ConfigIssue>* out
 }
 
 template <int N>
-void RequireFinite(const char* key, const Eigen::Matrix<double, N, 1>& v,
+void RequireFinite(const std::string& key, const Eigen::Matrix<double, N, 1>& v,
                    std::vector<ConfigIssue>* out) {
   if (!v.allFinite()) out->push_back({key, "must contain finite numbers only"});
 }
@@ -40,18 +42,117 @@ void RequireTilt(const char* key, double v, std::vector<ConfigIssue>* out) {
   }
 }
 
+// The rule of one vehicle parameter (vehicle.*, and plant.* where set): K_m may be zero,
+// everything else must be positive.
+void RequireVehicleValue(const std::string& prefix, const char* name, double v,
+                         std::vector<ConfigIssue>* out) {
+  if (std::strcmp(name, "drag_coefficient") == 0) {
+    RequireNonNegative(prefix + name, v, out);
+  } else {
+    RequirePositive(prefix + name, v, out);
+  }
+}
+void RequireVehicleValue(const std::string& prefix, const char* name,
+                         const Eigen::Vector3d& inertia, std::vector<ConfigIssue>* out) {
+  const std::string key = prefix + name;
+  if (!inertia.allFinite() || !(inertia.array() > 0.0).all()) {
+    out->push_back({key, "all three entries must be positive"});
+  }
+}
+
+void ValidatePlant(const Config& c, std::vector<ConfigIssue>* out) {
+  PlantConfig plant = c.plant;  // VisitVehicleFields takes a non-const struct
+  VisitVehicleFields(&plant, [&](const char* name, auto* field, const char*) {
+    if (field->has_value()) RequireVehicleValue("plant.", name, **field, out);
+  });
+  RequireFinite("plant.center_of_mass", c.plant.center_of_mass, out);
+  const ServoConfig& servo = c.plant.servo;
+  RequireNonNegative("plant.servo.time_constant", servo.time_constant, out);
+  if (!(servo.rate_limit > 0.0)) {
+    out->push_back({"plant.servo.rate_limit", "must be positive (.inf for no limit)"});
+  } else if (std::isfinite(servo.rate_limit) && servo.time_constant == 0.0) {
+    out->push_back({"plant.servo.rate_limit",
+                    "a finite rate limit needs plant.servo.time_constant > 0 (the servo "
+                    "angle is then a state; a pure rate limit would chatter)"});
+  }
+  // RK4's stability interval on the negative real axis is |h lambda| < 2.78; the servo lag
+  // has lambda = -1 / time_constant.
+  if (servo.time_constant > 0.0 && c.sim.integrator == "rk4" &&
+      c.sim.step > 2.5 * servo.time_constant) {
+    std::ostringstream s;
+    s << "(" << servo.time_constant << " s) is too short for sim.step " << c.sim.step
+      << " s with rk4 (the step must stay below 2.5 time constants); use a smaller "
+         "sim.step or sim.integrator dopri5";
+    out->push_back({"plant.servo.time_constant", s.str()});
+  }
+  const RotorLimitsConfig& rotor = c.plant.rotor;
+  RequireNonNegative("plant.rotor.min_speed", rotor.min_speed, out);
+  if (!(rotor.max_speed > rotor.min_speed)) {
+    std::ostringstream s;
+    s << "(" << rotor.max_speed << " rad/s) must exceed plant.rotor.min_speed (" << rotor.min_speed
+      << " rad/s)";
+    out->push_back({"plant.rotor.max_speed", s.str()});
+  }
+  if (!(rotor.max_acceleration > 0.0)) {
+    out->push_back({"plant.rotor.max_acceleration", "must be positive (.inf for no limit)"});
+  }
+  // The run would stop, or be clipped, at once.
+  const Eigen::Vector4d speed = c.initial.rotor_speed.cwiseAbs();
+  if (!(speed.minCoeff() > rotor.min_speed)) {
+    out->push_back({"plant.rotor.min_speed", "must be below every |initial.rotor_speed|"});
+  }
+  if (speed.maxCoeff() > rotor.max_speed) {
+    out->push_back({"plant.rotor.max_speed", "must not be below any |initial.rotor_speed|"});
+  }
+}
+
+// f(&plant_field, &vehicle_field) for each pair of fields of the same name (only `name`'s
+// unless empty).
+template <class F>
+void ForEachPlantVehiclePair(PlantConfig* p, VehicleConfig* v, const std::string& name, F&& f) {
+  VisitVehicleFields(p, [&](const char* field_name, auto* plant, const char*) {
+    if (!name.empty() && name != field_name) return;
+    WithVehicleField(v, field_name, [&](auto* vehicle) {
+      using Plain = std::decay_t<decltype(*vehicle)>;
+      using Optional = typename std::decay_t<decltype(*plant)>::value_type;
+      if constexpr (std::is_same_v<Plain, Optional>) f(plant, vehicle);
+    });
+  });
+}
+
 }  // namespace
+
+bool PlantConfig::OverridesVehicle() const {
+  bool any = !center_of_mass.isZero(0.0);
+  PlantConfig copy = *this;
+  VisitVehicleFields(
+      &copy, [&](const char*, auto* field, const char*) { any = any || field->has_value(); });
+  return any;
+}
+
+VehicleConfig PlantConfig::Resolve(const VehicleConfig& nominal) const {
+  VehicleConfig out = nominal;
+  PlantConfig copy = *this;
+  ForEachPlantVehiclePair(&copy, &out, "", [](auto* plant, auto* vehicle) {
+    if (plant->has_value()) *vehicle = **plant;
+  });
+  return out;
+}
+
+void PlantConfig::FillUnset(const VehicleConfig& nominal, const std::string& name) {
+  VehicleConfig copy = nominal;
+  ForEachPlantVehiclePair(this, &copy, name, [](auto* plant, auto* vehicle) {
+    if (!plant->has_value()) *plant = *vehicle;
+  });
+}
 
 std::vector<ConfigIssue> Validate(const Config& c) {
   std::vector<ConfigIssue> out;
-  RequirePositive("vehicle.mass", c.vehicle.mass, &out);
-  RequirePositive("vehicle.arm_length", c.vehicle.arm_length, &out);
-  RequirePositive("vehicle.gravity", c.vehicle.gravity, &out);
-  RequirePositive("vehicle.thrust_coefficient", c.vehicle.thrust_coefficient, &out);
-  RequireNonNegative("vehicle.drag_coefficient", c.vehicle.drag_coefficient, &out);
-  if (!c.vehicle.inertia.allFinite() || !(c.vehicle.inertia.array() > 0.0).all()) {
-    out.push_back({"vehicle.inertia", "all three entries must be positive"});
-  }
+  VehicleConfig vehicle = c.vehicle;
+  VisitVehicleFields(&vehicle, [&](const char* name, auto* field, const char*) {
+    RequireVehicleValue("vehicle.", name, *field, &out);
+  });
+  ValidatePlant(c, &out);
 
   RequireTilt("gait.rho", c.gait.rho, &out);
   if (c.gait.angles) {

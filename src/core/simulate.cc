@@ -73,6 +73,7 @@ TrajectorySample MakeSample(const ClosedLoop<double>& model, double t,
   s.omega_B = ws->plant.omega_B;
   s.rotor_speed = ws->plant.rotor_speed;
   s.tilt = ws->alpha;
+  s.tilt_command = ws->alpha_command;
   s.reference = ws->reference.position;
   s.error = ws->reference.position - ws->plant.position;
   s.attitude_reference = ws->control.attitude_reference;
@@ -123,6 +124,9 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink) {
   s.min_decoupling_margin = r.min_decoupling_margin;
   s.max_rotor_speed = r.max_rotor_speed;
   s.max_attitude = r.max_attitude;
+  s.max_tilt_rate = r.max_tilt_rate;
+  s.rotor_saturation_time = r.rotor_saturation_time;
+  s.max_rotor_acceleration = r.max_rotor_acceleration;
   s.wall_time_s = std::chrono::duration<double>(stop - start - sink_time).count();
   s.rhs_evaluations = r.rhs_evaluations;
   s.steps = r.steps;

@@ -162,8 +162,12 @@ std::optional<ConfigError> ApplyOverride(const Override& o, const YAML::Node& de
   YAML::Node value;
   if (o.index) {
     const YAML::Node current = ConstChild(map, last);
-    const YAML::Node& base =
-        (written_root.empty() && current.IsDefined()) ? current : default_value;
+    YAML::Node base = (written_root.empty() && current.IsDefined()) ? current : default_value;
+    if (base.IsNull() && o.path.size() == 2 && o.path[0] == "plant") {
+      // An unset plant vector is the vehicle's: an element set on it starts from that.
+      base.reset(ConstChild(ConstChild(*root, "vehicle"), last));
+      if (!base.IsDefined()) base.reset(ConstChild(ConstChild(defaults, "vehicle"), last));
+    }
     if (!base.IsSequence()) {
       return MakeError(kOverrideSource, 0, o.key,
                        "cannot set an element: '" + dot_path + "' is " + Describe(base) +

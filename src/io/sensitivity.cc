@@ -45,7 +45,8 @@ class NumberCollector {
       (*out_)[prefix_ + name + "[" + std::to_string(i) + "]"] = (*v)[i];
     }
   }
-  void Visit(const char* name, std::optional<Eigen::Vector4d>* v, const char* doc) {
+  template <class V>
+  void Visit(const char* name, std::optional<V>* v, const char* doc) {
     if (*v) Visit(name, &**v, doc);
   }
   void VisitChoice(const char* /*name*/, std::string* /*v*/,
@@ -68,6 +69,8 @@ std::map<std::string, double> ConfigNumbers(const Config& config) {
     const double r = copy.gait.rho;
     copy.gait.angles = Eigen::Vector4d(-r, -r, r, r);
   }
+  // An unset plant key is the vehicle's value (and SetConfigParameter starts from it).
+  copy.plant.FillUnset(copy.vehicle);
   std::map<std::string, double> out;
   NumberCollector c(&out, "");
   copy.Serialize(&c);
@@ -280,9 +283,10 @@ bool ResolveSensitivityOptions(const Config& config, SensitivityOptions* o, std:
     Config probe = config;
     double v = 0.0;
     if (!GetConfigParameter(config, key, &v) || !opt::SetConfigParameter(&probe, key, v)) {
-      *error = what + ": '" + key +
-               "' is not a numeric vehicle, gait or controller key (a vector takes an index, "
-               "e.g. controller.attitude.k1[0], unless its entries are equal)";
+      *error =
+          what + ": '" + key +
+          "' is not a numeric vehicle, plant, gait or controller key (a vector takes an index, "
+          "e.g. controller.attitude.k1[0], unless its entries are equal)";
       const std::string near = ClosestParameter(config, key);
       if (!near.empty()) *error += "; did you mean '" + near + "'?";
       return false;
@@ -354,6 +358,9 @@ double SummaryMetric(const RunSummary& s, const std::string& m) {
   if (m == "final_error") return s.final_error.norm();
   if (m == "max_rotor_speed") return s.max_rotor_speed;
   if (m == "max_attitude") return s.max_attitude;
+  if (m == "max_tilt_rate") return s.max_tilt_rate;
+  if (m == "rotor_saturation_time") return s.rotor_saturation_time;
+  if (m == "max_rotor_acceleration") return s.max_rotor_acceleration;
   if (m == "min_decoupling_margin") return s.min_decoupling_margin;
   return kNaN;
 }

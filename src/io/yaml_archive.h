@@ -219,6 +219,22 @@ class YamlLoader {
     });
   }
   // Null unsets the optional; anything else must be a valid T.
+  void Visit(const char* name, std::optional<double>* value, const char* /*doc*/) {
+    Load(name, [&](const YAML::Node& n, int* /*line*/, std::string* why) {
+      if (n.IsNull()) {
+        value->reset();
+        return true;
+      }
+      double v = 0.0;
+      std::string reason;
+      if (!ParseDouble(n, &v, &reason)) {
+        *why = "expected null or a number, got " + Describe(n) + reason;
+        return false;
+      }
+      *value = v;
+      return true;
+    });
+  }
   template <int N, int Options, int MaxRows, int MaxCols>
   void Visit(const char* name,
              std::optional<Eigen::Matrix<double, N, 1, Options, MaxRows, MaxCols>>* value,
@@ -358,6 +374,14 @@ class YamlWriter {
              const char* /*doc*/) {
     *out_ << YAML::Key << name << YAML::Value;
     WriteVector(*value);
+  }
+  void Visit(const char* name, std::optional<double>* value, const char* /*doc*/) {
+    *out_ << YAML::Key << name << YAML::Value;
+    if (value->has_value()) {
+      *out_ << FormatDouble(**value);
+    } else {
+      *out_ << YAML::Null;
+    }
   }
   template <int N, int Options, int MaxRows, int MaxCols>
   void Visit(const char* name,

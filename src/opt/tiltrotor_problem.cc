@@ -6,6 +6,7 @@
 #include <cmath>
 #include <map>
 #include <sstream>
+#include <type_traits>
 
 #include "tiltopt/core/conditions.h"
 #include "tiltopt/core/simulation.h"
@@ -47,15 +48,39 @@ std::vector<double*> ConfigFields(Config* c, const ParsedPath& p) {
     }
     return out;
   };
-  VehicleConfig& v = c->vehicle;
+  auto field = [&](auto* f) -> std::vector<double*> {
+    if constexpr (std::is_same_v<std::decay_t<decltype(*f)>, double>) {
+      return scalar(f);
+    } else {
+      return vec(*f);
+    }
+  };
   ControllerConfig& k = c->controller;
   const std::string& b = p.base;
-  if (b == "vehicle.mass") return scalar(&v.mass);
-  if (b == "vehicle.arm_length") return scalar(&v.arm_length);
-  if (b == "vehicle.gravity") return scalar(&v.gravity);
-  if (b == "vehicle.thrust_coefficient") return scalar(&v.thrust_coefficient);
-  if (b == "vehicle.drag_coefficient") return scalar(&v.drag_coefficient);
-  if (b == "vehicle.inertia") return vec(v.inertia);
+  std::vector<double*> out;
+  bool found = false;
+  if (b.rfind("vehicle.", 0) == 0) {
+    WithVehicleField(&c->vehicle, b.substr(8), [&](auto* f) {
+      found = true;
+      out = field(f);
+    });
+  }
+  if (b.rfind("plant.", 0) == 0) {
+    // An unset plant key starts from the vehicle's value.
+    c->plant.FillUnset(c->vehicle, b.substr(6));
+    WithVehicleField(&c->plant, b.substr(6), [&](auto* f) {
+      found = true;
+      out = field(&**f);
+    });
+  }
+  if (found) return out;
+  PlantConfig& plant = c->plant;
+  if (b == "plant.center_of_mass") return vec(plant.center_of_mass);
+  if (b == "plant.servo.time_constant") return scalar(&plant.servo.time_constant);
+  if (b == "plant.servo.rate_limit") return scalar(&plant.servo.rate_limit);
+  if (b == "plant.rotor.min_speed") return scalar(&plant.rotor.min_speed);
+  if (b == "plant.rotor.max_speed") return scalar(&plant.rotor.max_speed);
+  if (b == "plant.rotor.max_acceleration") return scalar(&plant.rotor.max_acceleration);
   if (b == "gait.rho") return scalar(&c->gait.rho);
   if (b == "gait.amplitude") return scalar(&c->gait.amplitude);
   if (b == "gait.period") return scalar(&c->gait.period);
@@ -79,10 +104,13 @@ std::vector<double*> ConfigFields(Config* c, const ParsedPath& p) {
 }
 
 // The same fields in the templated model, with the factor by which each depends on the
-// parameter (the fixed gait's alpha = (-rho, -rho, rho, rho) carries signs).
+// parameter (the fixed gait's alpha = (-rho, -rho, rho, rho) carries signs). A vehicle key
+// also reaches the plant's field where the config leaves that plant key unset (the plant
+// then has the vehicle's value, and must follow it).
 template <class T>
-std::vector<std::pair<T*, double>> ModelFields(Vehicle<T>* v, Gait<T>* g, ControllerParams<T>* k,
-                                               const ParsedPath& p, bool explicit_angles) {
+std::vector<std::pair<T*, double>> ModelFields(Vehicle<T>* v, Plant<T>* plant, Gait<T>* g,
+                                               ControllerParams<T>* k, const ParsedPath& p,
+                                               const Config& c) {
   using Out = std::vector<std::pair<T*, double>>;
   auto scalar = [&](T* f) -> Out { return {{f, 1.0}}; };
   auto vec = [&](auto& f) -> Out {
@@ -92,13 +120,40 @@ std::vector<std::pair<T*, double>> ModelFields(Vehicle<T>* v, Gait<T>* g, Contro
     }
     return out;
   };
+  auto field = [&](auto* f) -> Out {
+    if constexpr (std::is_same_v<std::decay_t<decltype(*f)>, T>) {
+      return scalar(f);
+    } else {
+      return vec(*f);
+    }
+  };
+  const bool explicit_angles = c.gait.angles.has_value();
   const std::string& b = p.base;
-  if (b == "vehicle.mass") return scalar(&v->mass);
-  if (b == "vehicle.arm_length") return scalar(&v->arm_length);
-  if (b == "vehicle.gravity") return scalar(&v->gravity);
-  if (b == "vehicle.thrust_coefficient") return scalar(&v->thrust_coefficient);
-  if (b == "vehicle.drag_coefficient") return scalar(&v->drag_coefficient);
-  if (b == "vehicle.inertia") return vec(v->inertia);
+  Out out;
+  if (b.rfind("vehicle.", 0) == 0) {
+    const std::string name = b.substr(8);
+    WithVehicleField(v, name, [&](auto* f) { out = field(f); });
+    bool plant_set = false;
+    PlantConfig plant_config = c.plant;
+    WithVehicleField(&plant_config, name, [&](auto* f) { plant_set = f->has_value(); });
+    if (plant->separate_body && !plant_set) {
+      WithVehicleField(&plant->body, name, [&](auto* f) {
+        const Out more = field(f);
+        out.insert(out.end(), more.begin(), more.end());
+      });
+    }
+    return out;
+  }
+  if (b.rfind("plant.", 0) == 0) {
+    WithVehicleField(&plant->body, b.substr(6), [&](auto* f) { out = field(f); });
+    if (!out.empty()) return out;
+  }
+  if (b == "plant.center_of_mass") return vec(plant->center_of_mass);
+  if (b == "plant.servo.time_constant") return scalar(&plant->servo_time_constant);
+  if (b == "plant.servo.rate_limit") return scalar(&plant->servo_rate_limit);
+  if (b == "plant.rotor.max_speed") return scalar(&plant->rotor_max_speed);
+  if (b == "plant.rotor.max_acceleration") return scalar(&plant->rotor_max_acceleration);
+  if (b == "plant.rotor.min_speed") return {};  // a fault threshold: by differences
   if (b == "gait.rho") {
     if (explicit_angles) return {};  // explicit angles override rho
     return {{&g->fixed_angles[0], -1.0},
@@ -123,8 +178,16 @@ std::vector<std::pair<T*, double>> ModelFields(Vehicle<T>* v, Gait<T>* g, Contro
 
 // ---- Metrics ----------------------------------------------------------------------------
 
-const char* const kMetrics[] = {"sup_error",       "ise",         "iae", "effort", "final_error",
-                                "max_rotor_speed", "max_attitude"};
+const char* const kMetrics[] = {"sup_error",
+                                "ise",
+                                "iae",
+                                "effort",
+                                "final_error",
+                                "max_rotor_speed",
+                                "max_attitude",
+                                "max_tilt_rate",
+                                "max_rotor_acceleration",
+                                "rotor_saturation_time"};
 
 // A metric of a run, as T where the run loop keeps it as T.
 template <class T>
@@ -136,6 +199,10 @@ T MetricOf(const RunResult<T>& r, const std::string& m) {
   if (m == "effort") return r.effort;
   if (m == "final_error") return sqrt(r.final_error.squaredNorm() + T(1e-300));
   if (m == "max_rotor_speed") return r.max_rotor_speed_value;
+  if (m == "max_tilt_rate") return r.max_tilt_rate_value;
+  if (m == "max_rotor_acceleration") return r.max_rotor_acceleration_value;
+  // The time an indicator is on: AD sees no dependence (the switching instants move).
+  if (m == "rotor_saturation_time") return T(Value(r.rotor_saturation_time));
   return T(r.max_attitude);  // max_attitude: value only
 }
 
@@ -197,7 +264,7 @@ std::vector<std::string> ValidateProblemSpec(const ProblemSpec& spec) {
       Config probe = spec.scenarios.empty() ? Config{} : spec.scenarios[0].config;
       if (!SetConfigParameter(&probe, path, p.initial)) {
         out.push_back("parameter '" + name + "': '" + path +
-                      "' is not a numeric vehicle, gait or controller key");
+                      "' is not a numeric vehicle, plant, gait or controller key");
       }
     }
     if (!(p.lower < p.upper)) {
@@ -427,20 +494,21 @@ ClosedLoop<J> SeededModel(const ProblemSpec& spec, const Eigen::VectorXd& values
   Vehicle<J> vehicle = Vehicle<J>::FromConfig(c.vehicle);
   Gait<J> gait = Gait<J>::FromConfig(c.gait);
   ControllerParams<J> control = ControllerParams<J>::FromConfig(c.controller, c.reference);
+  Plant<J> plant = Plant<J>::FromConfig(c.plant, c.vehicle);
   for (size_t j = 0; j < spec.parameters.size(); ++j) {
     const ParameterSpec& p = spec.parameters[j];
     const double dv = p.log_scale ? values[static_cast<Eigen::Index>(j)] : 1.0;
     for (const std::string& path : p.paths) {
       ParsedPath pp;
       ParsePath(path, &pp);
-      for (auto& [field, factor] :
-           ModelFields<J>(&vehicle, &gait, &control, pp, c.gait.angles.has_value())) {
+      for (auto& [field, factor] : ModelFields<J>(&vehicle, &plant, &gait, &control, pp, c)) {
         field->v[static_cast<Eigen::Index>(j)] += factor * dv;
       }
     }
   }
+  if (!plant.separate_body) plant.body = vehicle;  // the model's own Jets, seeded above
   return ClosedLoop<J>(vehicle, gait, control, Reference<J>::FromConfig(c.reference),
-                       c.sim.settle_time);
+                       c.sim.settle_time, plant);
 }
 
 // Runs every scenario with Jets seeded by the parameters; N >= number of parameters.

@@ -12,6 +12,7 @@
 #include "tiltopt/core/config.h"
 #include "tiltopt/core/controller.h"
 #include "tiltopt/core/gait.h"
+#include "tiltopt/core/plant.h"
 #include "tiltopt/core/reference.h"
 #include "tiltopt/core/types.h"
 #include "tiltopt/core/vehicle.h"
@@ -30,7 +31,12 @@ struct StateIndex {
   static constexpr int kIse = 17;     // int |e|^2 dt
   static constexpr int kIae = 18;     // int |e| dt
   static constexpr int kEffort = 19;  // int |U|^2 dt
-  static constexpr int kSize = 20;
+  // The plant's servo angles alpha_i (rad) and the time a rotor limit was active (s). With
+  // an ideal plant they stay constant and out of the dopri5 error norm.
+  static constexpr int kTilt = 20;
+  static constexpr int kSaturationTime = 24;
+  static constexpr int kSize = 25;
+  static constexpr int kModelSize = 20;  // the states of the paper's model
 };
 
 template <class T>
@@ -85,16 +91,26 @@ Vec4<T> QuaternionFromEuler(const Vec3<T>& rpy) {
 // fault detection), plus counters.
 template <class T>
 struct ClosedLoopWorkspace {
-  PlantView<T> plant;
+  PlantView<T> plant;  // what the controller reads (its model's y'' and Z'')
   ControlOutput<T> control;
   ReferencePoint<T> reference;
-  Vec4<T> alpha;
-  TiltTerms<T> tilt_scratch;   // tilt terms of a time-varying gait (continuous cat trot)
-  T decoupling_margin = T(0);  // |det Delta| / |det Delta_nominal|
-  // Over all evaluations since the last reset:
+  Vec4<T> alpha;                                  // actual tilt angles (the servos')
+  Vec4<T> alpha_command;                          // the gait's
+  Vec4<T> tilt_rate;                              // alpha' (zero for an ideal servo)
+  Vec4<T> rotor_acceleration;                     // U the plant applied (clipped)
+  TiltTerms<T> tilt_scratch;                      // tilt terms of a time-varying tilt
+  PlantTiltTerms<T> plant_scratch;                // the plant's, likewise
+  Vec3<T> plant_acceleration, plant_omega_B_dot;  // the plant's (1) and (4)
+  T decoupling_margin = T(0);                     // |det Delta| / |det Delta_nominal|
+  // Over all evaluations since the last reset (the min/max select one evaluation, whose
+  // derivative the T copy keeps):
   long evaluations = 0;
   double min_margin = std::numeric_limits<double>::infinity();
   T min_margin_value = T(std::numeric_limits<double>::infinity());  // the same, as a T
+  double max_tilt_rate = 0.0;                                       // rad/s, max_i |alpha_i'|
+  T max_tilt_rate_value = T(0);
+  double max_rotor_acceleration = 0.0;  // rad/s^2, max_i |U_i| applied
+  T max_rotor_acceleration_value = T(0);
 };
 
 template <class T>
@@ -102,20 +118,34 @@ class ClosedLoop {
  public:
   using State = ClosedLoopState<T>;
 
+  // A plant that is the controller's model (`vehicle`) exactly.
   ClosedLoop(const Vehicle<T>& vehicle, const Gait<T>& gait, const ControllerParams<T>& control,
              const Reference<T>& reference, double settle_time)
+      : ClosedLoop(vehicle, gait, control, reference, settle_time, Plant<T>::Ideal(vehicle)) {}
+
+  // `vehicle` is the controller's model, `plant` what is simulated.
+  ClosedLoop(const Vehicle<T>& vehicle, const Gait<T>& gait, const ControllerParams<T>& control,
+             const Reference<T>& reference, double settle_time, const Plant<T>& plant)
       : vehicle_(vehicle),
         gait_(gait),
         control_(control),
         reference_(reference),
+        plant_(plant),
         settle_time_(settle_time),
         inverse_mass_(T(1) / vehicle.mass) {
-    if (gait_.type == GaitType::kFixed) {
-      cached_[0] = TiltTerms<T>::Compute(vehicle_, gait_.fixed_angles);
+    // With ideal servos, a fixed gait visits one tilt vector and the instant switch two
+    // (rho = +A and rho = -A): their terms are computed once.
+    if (plant_.ideal_servo && gait_.type == GaitType::kFixed) {
+      CacheTilt(0, gait_.fixed_angles);
+    } else if (plant_.ideal_servo && gait_.type == GaitType::kCatTrotInstant) {
+      CacheTilt(0, gait_.Tilt(0.0, 0.0));
+      CacheTilt(1, -gait_.Tilt(0.0, 0.0));
+    }
+    using std::abs;
+    if (gait_.type == GaitType::kCatTrotContinuous) {
+      ideal_tilt_rate_ = T(4) * abs(gait_.amplitude) / gait_.period;  // |rho'| of (34)
     } else if (gait_.type == GaitType::kCatTrotInstant) {
-      // Only two tilt vectors are ever visited: rho = +A and rho = -A.
-      cached_[0] = TiltTerms<T>::Compute(vehicle_, gait_.Tilt(0.0, 0.0));
-      cached_[1] = TiltTerms<T>::Compute(vehicle_, -gait_.Tilt(0.0, 0.0));
+      ideal_tilt_rate_ = T(std::numeric_limits<double>::infinity());
     }
     // Normalization of the decoupling margin: |det Delta| of an untilted, level vehicle at
     // its hover rotor speed, so the margin reads 1 there.
@@ -140,7 +170,8 @@ class ClosedLoop {
   static ClosedLoop FromConfig(const Config& c) {
     return ClosedLoop(Vehicle<T>::FromConfig(c.vehicle), Gait<T>::FromConfig(c.gait),
                       ControllerParams<T>::FromConfig(c.controller, c.reference),
-                      Reference<T>::FromConfig(c.reference), c.sim.settle_time);
+                      Reference<T>::FromConfig(c.reference), c.sim.settle_time,
+                      Plant<T>::FromConfig(c.plant, c.vehicle));
   }
 
   State InitialState(const InitialConfig& init) const {
@@ -151,6 +182,7 @@ class ClosedLoop {
         QuaternionFromEuler<T>(init.attitude.cast<T>());
     x.template segment<3>(StateIndex::kOmega) = init.body_rates.cast<T>();
     x.template segment<4>(StateIndex::kRotorSpeed) = init.rotor_speed.cast<T>();
+    x.template segment<4>(StateIndex::kTilt) = gait_.Tilt(0.0, 0.0);  // servos at rest
     return x;
   }
 
@@ -168,10 +200,10 @@ class ClosedLoop {
     p.omega_B = x.template segment<3>(StateIndex::kOmega);
     p.rotor_speed = x.template segment<4>(StateIndex::kRotorSpeed);
 
-    const TiltTerms<T>& tilt = TiltAt(t, t_select, &ws->tilt_scratch);
+    const TiltTerms<T>& tilt = TiltAt(t, t_select, x, ws);
     ws->alpha = tilt.alpha;
 
-    // w_i = varpi_i |varpi_i|, eq. (1).
+    // w_i = varpi_i |varpi_i|, eq. (1). The controller's model of (1) and (4):
     Vec4<T> w;
     for (int i = 0; i < 4; ++i) w[i] = p.rotor_speed[i] * abs(p.rotor_speed[i]);
     p.thrust_B = tilt.thrust * w;
@@ -189,16 +221,35 @@ class ClosedLoop {
       ws->min_margin_value = ws->decoupling_margin;
     }
 
+    // What the plant does: its own (1) and (4) where it is not the model, its rotor limits.
+    const Vec3<T>* acceleration = &p.acceleration;
+    const Vec3<T>* omega_B_dot = &p.omega_B_dot;
+    if (plant_.separate_body) {
+      PlantDynamics(t_select, w, ws);
+      acceleration = &ws->plant_acceleration;
+      omega_B_dot = &ws->plant_omega_B_dot;
+    }
+    const Vec4<T>* rotor_acceleration = &ws->control.rotor_acceleration;
+    bool rotor_limited = false;
+    if (plant_.rotor_limits) {
+      ws->rotor_acceleration = ws->control.rotor_acceleration;
+      rotor_limited = plant_.ClipRotorAcceleration(p.rotor_speed, &ws->rotor_acceleration);
+      rotor_acceleration = &ws->rotor_acceleration;
+    }
+    TrackActuators(*rotor_acceleration, ws);
+
     xdot->template segment<3>(StateIndex::kPosition) = p.velocity;
-    xdot->template segment<3>(StateIndex::kVelocity) = p.acceleration;
+    xdot->template segment<3>(StateIndex::kVelocity) = *acceleration;
     // q' = q (x) (0, omega_B) / 2, the quaternion form of (6).
     const Vec3<T>& om = p.omega_B;
     (*xdot)[StateIndex::kQuaternion + 0] = -(q[1] * om[0] + q[2] * om[1] + q[3] * om[2]) * T(0.5);
     (*xdot)[StateIndex::kQuaternion + 1] = (q[0] * om[0] + q[2] * om[2] - q[3] * om[1]) * T(0.5);
     (*xdot)[StateIndex::kQuaternion + 2] = (q[0] * om[1] + q[3] * om[0] - q[1] * om[2]) * T(0.5);
     (*xdot)[StateIndex::kQuaternion + 3] = (q[0] * om[2] + q[1] * om[1] - q[2] * om[0]) * T(0.5);
-    xdot->template segment<3>(StateIndex::kOmega) = p.omega_B_dot;
-    xdot->template segment<4>(StateIndex::kRotorSpeed) = ws->control.rotor_acceleration;
+    xdot->template segment<3>(StateIndex::kOmega) = *omega_B_dot;
+    xdot->template segment<4>(StateIndex::kRotorSpeed) = *rotor_acceleration;
+    xdot->template segment<4>(StateIndex::kTilt) = ws->tilt_rate;
+    (*xdot)[StateIndex::kSaturationTime] = T(rotor_limited ? 1.0 : 0.0);
 
     // Cost integrands, switched on by the piece selector so that settle_time (a breakpoint
     // of the integration) starts the window exactly.
@@ -208,7 +259,7 @@ class ClosedLoop {
     (*xdot)[StateIndex::kIse] = in_window * e2;
     // sqrt has an infinite derivative at 0; |e| = 0 exactly only at a perfect start.
     (*xdot)[StateIndex::kIae] = in_window * sqrt(e2 + T(1e-300));
-    (*xdot)[StateIndex::kEffort] = in_window * ws->control.rotor_acceleration.squaredNorm();
+    (*xdot)[StateIndex::kEffort] = in_window * rotor_acceleration->squaredNorm();
   }
 
   // Projection after an accepted step: keep q a unit quaternion (the ODE preserves |q|; the
@@ -220,6 +271,21 @@ class ClosedLoop {
     q /= n;
   }
 
+  // Normalize, and the plant's rotor speed limit (see plant.h).
+  void Project(State* x) const {
+    Normalize(x);
+    if (!plant_.rotor_limits) return;
+    Vec4<T> speed = x->template segment<4>(StateIndex::kRotorSpeed);
+    plant_.ProjectRotorSpeed(&speed);
+    x->template segment<4>(StateIndex::kRotorSpeed) = speed;
+  }
+
+  // How many leading states the dopri5 error norm covers: the servo and saturation states
+  // only when they move, so that an ideal plant takes today's steps exactly.
+  int ErrorNormSize() const {
+    return plant_.ideal_servo && !plant_.rotor_limits ? StateIndex::kModelSize : StateIndex::kSize;
+  }
+
   // The next instant after t where f is not smooth in t: a gait switch or kink, or the
   // start of the cost window.
   double NextBreakpoint(double t) const {
@@ -229,6 +295,7 @@ class ClosedLoop {
   }
 
   const Vehicle<T>& vehicle() const { return vehicle_; }
+  const Plant<T>& plant() const { return plant_; }
   const Gait<T>& gait() const { return gait_; }
   const ControllerParams<T>& controller() const { return control_; }
   const Reference<T>& reference() const { return reference_; }
@@ -236,26 +303,86 @@ class ClosedLoop {
   const T& nominal_determinant() const { return nominal_determinant_; }
 
  private:
-  const TiltTerms<T>& TiltAt(double t, double t_select, TiltTerms<T>* scratch) const {
+  // The controller's tilt terms at the actual tilt; sets the command and the servo rates.
+  const TiltTerms<T>& TiltAt(double t, double t_select, const State& x,
+                             ClosedLoopWorkspace<T>* ws) const {
+    if (!plant_.ideal_servo) {
+      ws->alpha_command = gait_.Tilt(t, t_select);
+      const Vec4<T> alpha = x.template segment<4>(StateIndex::kTilt);
+      ws->tilt_rate = plant_.ServoRate(ws->alpha_command, alpha);
+      ws->tilt_scratch = TiltTerms<T>::Compute(vehicle_, alpha);
+      return ws->tilt_scratch;
+    }
+    ws->tilt_rate.setZero();
+    if (Value(ideal_tilt_rate_) > ws->max_tilt_rate) {
+      ws->max_tilt_rate = Value(ideal_tilt_rate_);
+      ws->max_tilt_rate_value = ideal_tilt_rate_;
+    }
+    const TiltTerms<T>* tilt = &ws->tilt_scratch;
     switch (gait_.type) {
       case GaitType::kFixed:
-        return cached_[0];
+        tilt = &cached_[0];
+        break;
       case GaitType::kCatTrotInstant:
-        return cached_[gait_.InFirstHalf(t_select) ? 0 : 1];
+        tilt = &cached_[gait_.InFirstHalf(t_select) ? 0 : 1];
+        break;
       case GaitType::kCatTrotContinuous:
+        ws->tilt_scratch = TiltTerms<T>::Compute(vehicle_, gait_.Tilt(t, t_select));
         break;
     }
-    *scratch = TiltTerms<T>::Compute(vehicle_, gait_.Tilt(t, t_select));
-    return *scratch;
+    ws->alpha_command = tilt->alpha;
+    return *tilt;
+  }
+
+  // The plant's (1) and (4) at the actual tilt ws->alpha, into the workspace.
+  void PlantDynamics(double t_select, const Vec4<T>& w, ClosedLoopWorkspace<T>* ws) const {
+    const PlantTiltTerms<T>* terms = &ws->plant_scratch;
+    if (plant_.ideal_servo && gait_.type == GaitType::kFixed) {
+      terms = &cached_plant_[0];
+    } else if (plant_.ideal_servo && gait_.type == GaitType::kCatTrotInstant) {
+      terms = &cached_plant_[gait_.InFirstHalf(t_select) ? 0 : 1];
+    } else {
+      ws->plant_scratch = PlantTiltTerms<T>::Compute(plant_, ws->alpha);
+    }
+    const Vec3<T> thrust_B = terms->thrust * w;
+    ws->plant_omega_B_dot = terms->torque_per_inertia * w;
+    ws->plant_acceleration = ws->plant.R_WB * thrust_B / plant_.body.mass;
+    ws->plant_acceleration[2] -= plant_.body.gravity;
+  }
+
+  // The largest servo rate and applied rotor acceleration over all evaluations.
+  void TrackActuators(const Vec4<T>& rotor_acceleration, ClosedLoopWorkspace<T>* ws) const {
+    for (int i = 0; i < 4; ++i) {
+      const double u = std::abs(Value(rotor_acceleration[i]));
+      if (u > ws->max_rotor_acceleration) {
+        using std::abs;
+        ws->max_rotor_acceleration = u;
+        ws->max_rotor_acceleration_value = abs(rotor_acceleration[i]);
+      }
+      const double rate = std::abs(Value(ws->tilt_rate[i]));
+      if (!plant_.ideal_servo && rate > ws->max_tilt_rate) {
+        using std::abs;
+        ws->max_tilt_rate = rate;
+        ws->max_tilt_rate_value = abs(ws->tilt_rate[i]);
+      }
+    }
+  }
+
+  void CacheTilt(int k, const Vec4<T>& alpha) {
+    cached_[k] = TiltTerms<T>::Compute(vehicle_, alpha);
+    if (plant_.separate_body) cached_plant_[k] = PlantTiltTerms<T>::Compute(plant_, alpha);
   }
 
   Vehicle<T> vehicle_;
   Gait<T> gait_;
   ControllerParams<T> control_;
   Reference<T> reference_;
+  Plant<T> plant_;
   double settle_time_;
   T inverse_mass_;
   TiltTerms<T> cached_[2];
+  PlantTiltTerms<T> cached_plant_[2];
+  T ideal_tilt_rate_ = T(0);  // |alpha'| of the gait itself (reported for ideal servos)
   T nominal_determinant_;
 };
 

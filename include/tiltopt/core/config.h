@@ -8,19 +8,45 @@
 // Archive protocol (what an archive passed to Serialize() must provide):
 //   a->Visit(name, &double | &int | &bool | &std::string | &Eigen::Matrix<double, N, 1>,
 //            doc)
-//   a->Visit(name, &std::optional<Eigen::Vector4d>, doc)   // null when unset
+//   a->Visit(name, &std::optional<double> | &std::optional<Eigen::Matrix<double, N, 1>>,
+//            doc)                                          // null when unset
 //   a->VisitChoice(name, &std::string, choices, doc)       // one word from `choices`
 //   a->VisitStruct(name, &sub_struct)                      // recurses into sub.Serialize(a)
 #pragma once
 
 #include <Eigen/Core>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
 
 namespace tiltopt {
 
-// Vehicle parameters of eqs. (1)-(5); defaults are the paper's (section 2).
+// The vehicle parameters of eqs. (1)-(5), listed once for every struct that has them under
+// these names: VehicleConfig (double), PlantConfig (std::optional<double>: unset = the
+// vehicle's) and Vehicle<T> (the templated model). `f(name, &field, doc)` per field.
+template <class V, class F>
+void VisitVehicleFields(V* v, F&& f) {
+  f("mass", &v->mass, "total mass m [kg]");
+  f("arm_length", &v->arm_length, "arm length L [m]");
+  f("gravity", &v->gravity, "gravitational acceleration g [m/s^2]");
+  f("thrust_coefficient", &v->thrust_coefficient, "K_f [N s^2/rad^2]");
+  f("drag_coefficient", &v->drag_coefficient, "K_m [N m s^2/rad^2]");
+  f("inertia", &v->inertia, "diagonal of I_B [kg m^2]");
+}
+
+// Calls g(&field) on the field of `v` called `name` (nothing for an unknown name); g must
+// accept every field type (use if constexpr on it).
+template <class V, class G>
+void WithVehicleField(V* v, const std::string& name, G&& g) {
+  VisitVehicleFields(v, [&](const char* n, auto* field, const char*) {
+    if (name == n) g(field);
+  });
+}
+
+// Vehicle parameters of eqs. (1)-(5); defaults are the paper's (section 2). With no `plant:`
+// block they describe both the simulated vehicle and the controller's model of it; with
+// one, the controller's model only.
 struct VehicleConfig {
   double mass = 0.429;                                 // kg
   double arm_length = 0.1785;                          // m
@@ -31,13 +57,71 @@ struct VehicleConfig {
 
   template <class Archive>
   void Serialize(Archive* a) {
-    a->Visit("mass", &mass, "total mass m [kg]");
-    a->Visit("arm_length", &arm_length, "arm length L [m]");
-    a->Visit("gravity", &gravity, "gravitational acceleration g [m/s^2]");
-    a->Visit("thrust_coefficient", &thrust_coefficient, "K_f [N s^2/rad^2]");
-    a->Visit("drag_coefficient", &drag_coefficient, "K_m [N m s^2/rad^2]");
-    a->Visit("inertia", &inertia, "diagonal of I_B [kg m^2]");
+    VisitVehicleFields(
+        this, [a](const char* name, auto* field, const char* doc) { a->Visit(name, field, doc); });
   }
+};
+
+// The tilt servos of the plant: a first-order lag toward the gait's commanded angle with a
+// rate limit, alpha_i' = clamp((alpha_cmd_i - alpha_i) / time_constant, -rate_limit,
+// rate_limit). time_constant 0 (with rate_limit infinite) is the paper's ideal servo,
+// alpha = alpha_cmd.
+struct ServoConfig {
+  double time_constant = 0.0;                                   // s
+  double rate_limit = std::numeric_limits<double>::infinity();  // rad/s
+
+  template <class Archive>
+  void Serialize(Archive* a) {
+    a->Visit("time_constant", &time_constant, "servo lag time constant [s]; 0 = ideal servo");
+    a->Visit("rate_limit", &rate_limit, "servo rate limit [rad/s]; .inf = none");
+  }
+};
+
+// Rotor (ESC) limits of the plant on the speed magnitude |varpi_i| and on |U_i| = |varpi_i'|.
+// A command beyond max_speed or max_acceleration is clipped (the run goes on); a speed
+// magnitude at or below min_speed ends the run `diverged` (the spin direction is fixed).
+struct RotorLimitsConfig {
+  double min_speed = 0.0;                                             // rad/s
+  double max_speed = std::numeric_limits<double>::infinity();         // rad/s
+  double max_acceleration = std::numeric_limits<double>::infinity();  // rad/s^2
+
+  template <class Archive>
+  void Serialize(Archive* a) {
+    a->Visit("min_speed", &min_speed, "|varpi_i| at or below this: diverged [rad/s]");
+    a->Visit("max_speed", &max_speed, "|varpi_i| clipped at this [rad/s]; .inf = none");
+    a->Visit("max_acceleration", &max_acceleration,
+             "|d varpi_i/dt| clipped at this [rad/s^2]; .inf = none");
+  }
+};
+
+// The simulated (true) vehicle where it differs from the controller's model `vehicle`.
+// Each vehicle key given here overrides vehicle.* in the dynamics (1)-(6) only; an unset
+// key is the vehicle's value. center_of_mass offsets the center of mass from the arms'
+// center (the point the arm vectors of (5) start from) in the body frame.
+struct PlantConfig {
+  std::optional<double> mass, arm_length, gravity, thrust_coefficient, drag_coefficient;
+  std::optional<Eigen::Vector3d> inertia;
+  Eigen::Vector3d center_of_mass{0.0, 0.0, 0.0};  // m, body frame
+  ServoConfig servo;
+  RotorLimitsConfig rotor;
+
+  template <class Archive>
+  void Serialize(Archive* a) {
+    VisitVehicleFields(
+        this, [a](const char* name, auto* field, const char* doc) { a->Visit(name, field, doc); });
+    a->Visit("center_of_mass", &center_of_mass, "center-of-mass offset, body frame [m]");
+    a->VisitStruct("servo", &servo);
+    a->VisitStruct("rotor", &rotor);
+  }
+
+  // True when any vehicle key is set or the center of mass is offset: the dynamics then
+  // use their own parameters (even when equal to the vehicle's, so that their derivatives
+  // stay separate). False: the dynamics are the controller's model, today's arithmetic.
+  bool OverridesVehicle() const;
+  // The plant's vehicle parameters: each set key, else `nominal`'s.
+  VehicleConfig Resolve(const VehicleConfig& nominal) const;
+  // Sets each unset vehicle key (only the one called `name` unless empty) to `nominal`'s.
+  void FillUnset(const VehicleConfig& nominal, const std::string& name = "");
 };
 
 // Tilt gait, section 4. alpha = (-rho, -rho, rho, rho) (eqs. (21)-(24), NOTES erratum of
@@ -240,6 +324,7 @@ struct OutputConfig {
 // The whole configuration of one simulated flight.
 struct Config {
   VehicleConfig vehicle;
+  PlantConfig plant;
   GaitConfig gait;
   ControllerConfig controller;
   ReferenceConfig reference;
@@ -250,6 +335,7 @@ struct Config {
   template <class Archive>
   void Serialize(Archive* a) {
     a->VisitStruct("vehicle", &vehicle);
+    a->VisitStruct("plant", &plant);
     a->VisitStruct("gait", &gait);
     a->VisitStruct("controller", &controller);
     a->VisitStruct("reference", &reference);

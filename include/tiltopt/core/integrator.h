@@ -1,5 +1,7 @@
 // Explicit Runge-Kutta steps over any system with
 //   void Derivative(double t, double t_select, const State& x, State* xdot, Workspace* ws) const
+// and, for the embedded error estimate, int ErrorNormSize() const (the leading states whose
+// error counts; trailing states that never move stay out of the norm).
 // `t_select` is the step's midpoint: piecewise-smooth right-hand sides (the instant-switch
 // gait) use it to evaluate every stage of a step on the same piece. Callers end steps at the
 // system's breakpoints, so each step integrates a smooth function and keeps full order.
@@ -63,13 +65,14 @@ double Dopri5Step(const System& sys, double t, double h, const State& x, State* 
   const State err =
       hh * (S(e1) * k1 + S(e3) * k3 + S(e4) * k4 + S(e5) * k5 + S(e6) * k6 + S(e7) * k7);
   double sum = 0.0;
-  for (int i = 0; i < x.size(); ++i) {
+  const int n = sys.ErrorNormSize();
+  for (int i = 0; i < n; ++i) {
     const double scale =
         atol + rtol * std::max(std::abs(Value(x[i])), std::abs(Value((*x_next)[i])));
     const double r = Value(err[i]) / scale;
     sum += r * r;
   }
-  const double norm = std::sqrt(sum / static_cast<double>(x.size()));
+  const double norm = std::sqrt(sum / static_cast<double>(n));
   return std::isfinite(norm) ? norm : std::numeric_limits<double>::infinity();
 }
 

@@ -32,7 +32,12 @@ struct RunSummary {
   double min_decoupling_margin = 0.0;  // smallest normalized |det| of the decoupling matrix
   double max_rotor_speed = 0.0;        // rad/s, largest |varpi_i|
   double max_attitude = 0.0;           // rad, largest |roll| or |pitch|
-  double wall_time_s = 0.0;            // the integration's own wall time
+  // The plant's actuators, over every evaluation of the dynamics (plant.h):
+  double max_tilt_rate = 0.0;  // rad/s, largest servo rate |alpha_i'|; for an ideal servo the
+                               // gait's own (4 A / T, infinite for an instant switch)
+  double rotor_saturation_time = 0.0;   // s, time any rotor limit (plant.rotor) was active
+  double max_rotor_acceleration = 0.0;  // rad/s^2, largest |U_i| the plant applied
+  double wall_time_s = 0.0;             // the integration's own wall time
   long rhs_evaluations = 0;
   long steps = 0;           // accepted steps
   long rejected_steps = 0;  // dopri5 only
@@ -46,7 +51,8 @@ struct TrajectorySample {
   Eigen::Vector3d attitude;            // roll, pitch, yaw (Z-Y-X Euler angles of R_WB) [rad]
   Eigen::Vector3d omega_B;             // body rates [rad/s]
   Eigen::Vector4d rotor_speed;         // signed varpi_i [rad/s]
-  Eigen::Vector4d tilt;                // alpha_i [rad]
+  Eigen::Vector4d tilt;                // alpha_i, the servos' actual angles [rad]
+  Eigen::Vector4d tilt_command;        // alpha_cmd_i, the gait's [rad]
   Eigen::Vector3d reference;           // P_r [m]
   Eigen::Vector3d error;               // P_r - P [m]
   Eigen::Vector2d attitude_reference;  // phi_r, theta_r from the decoupler [rad]

@@ -51,6 +51,10 @@ struct RunResult {
   T min_decoupling_margin_value = T(std::numeric_limits<double>::infinity());
   T max_rotor_speed_value = T(0);
   double max_attitude = 0.0;
+  // The plant's actuators (see RunSummary), with the T copies for gradients.
+  double max_tilt_rate = 0.0, max_rotor_acceleration = 0.0;
+  T max_tilt_rate_value = T(0), max_rotor_acceleration_value = T(0);
+  T rotor_saturation_time = T(0);
   long rhs_evaluations = 0;
   long steps = 0;
   long rejected_steps = 0;
@@ -96,14 +100,18 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
     for (int i = 0; i < 4; ++i) {
       // Eq. (16) needs varpi_1,3 < 0 and varpi_2,4 > 0 throughout.
       const double signed_speed = (i % 2 == 0 ? -1.0 : 1.0) * Value(speed[i]);
+      const double min_speed = model.plant().rotor_min_speed;
       if (std::abs(Value(speed[i])) > r.max_rotor_speed) {
         using std::abs;
         r.max_rotor_speed = std::abs(Value(speed[i]));
         r.max_rotor_speed_value = abs(speed[i]);
       }
-      if (signed_speed <= 0.0) {
+      if (signed_speed <= min_speed) {
         r.status = RunStatus::kDiverged;
-        r.cause = "rotor " + std::to_string(i + 1) + " speed crossed zero";
+        r.cause = "rotor " + std::to_string(i + 1) +
+                  (min_speed == 0.0 ? " speed crossed zero"
+                                    : " speed fell to plant.rotor.min_speed (" +
+                                          std::to_string(min_speed) + " rad/s)");
         return false;
       }
     }
@@ -160,7 +168,7 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
       for (long i = 1; i <= n && running; ++i) {
         const double t_next = (i == n) ? t_break : t0 + static_cast<double>(i) * h;
         Rk4Step(model, t, t_next - t, x, &x_new, &ws);
-        ClosedLoop<T>::Normalize(&x_new);
+        model.Project(&x_new);
         ++r.steps;
         running = after_step(t_next, x_new);
         if (running) {
@@ -176,7 +184,7 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
         if (t_break - (t + h) < 1e-3 * h) h = t_break - t;
         const double err = Dopri5Step(model, t, h, x, &x_new, &ws, opt.rtol, opt.atol);
         if (err <= 1.0) {
-          ClosedLoop<T>::Normalize(&x_new);
+          model.Project(&x_new);
           ++r.steps;
           const double t_next = (h == t_break - t) ? t_break : t + h;
           running = after_step(t_next, x_new);
@@ -209,6 +217,11 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
   r.ise = r.final_state[StateIndex::kIse];
   r.iae = r.final_state[StateIndex::kIae];
   r.effort = r.final_state[StateIndex::kEffort];
+  r.rotor_saturation_time = r.final_state[StateIndex::kSaturationTime];
+  r.max_tilt_rate = ws.max_tilt_rate;
+  r.max_tilt_rate_value = ws.max_tilt_rate_value;
+  r.max_rotor_acceleration = ws.max_rotor_acceleration;
+  r.max_rotor_acceleration_value = ws.max_rotor_acceleration_value;
   return r;
 }
 
