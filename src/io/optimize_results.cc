@@ -201,6 +201,9 @@ std::string OptimizeSummaryJson(const OptimizationProblem& loaded,
     m["final_error"] = Num(r.final_error.norm());
     m["min_decoupling_margin"] = Num(r.min_decoupling_margin);
     m["max_rotor_speed"] = Num(r.max_rotor_speed);
+    m["max_tilt_rate"] = Num(r.max_tilt_rate);
+    m["rotor_saturation_time"] = Num(r.rotor_saturation_time);
+    m["max_rotor_acceleration"] = Num(r.max_rotor_acceleration);
     scenarios[problem.spec().scenarios[i].name] = m;
   }
   j["scenarios"] = scenarios;

@@ -157,16 +157,15 @@ std::string SummaryToJson(const RunSummary& s) {
   j["min_decoupling_margin"] = Num(s.min_decoupling_margin);
   j["max_rotor_speed"] = Num(s.max_rotor_speed);
   j["max_attitude"] = Num(s.max_attitude);
+  j["max_tilt_rate"] = Num(s.max_tilt_rate);
+  j["rotor_saturation_time"] = Num(s.rotor_saturation_time);
+  j["max_rotor_acceleration"] = Num(s.max_rotor_acceleration);
   j["wall_time_s"] = Num(s.wall_time_s);
   j["rhs_evaluations"] = s.rhs_evaluations;
   j["steps"] = s.steps;
   j["rejected_steps"] = s.rejected_steps;
   Json units = Json::object();
-  for (const char* key : {"t_end", "final_error", "sup_error", "ise", "iae", "effort",
-                          "min_decoupling_margin", "max_rotor_speed", "max_attitude", "wall_time_s",
-                          "rhs_evaluations", "steps", "rejected_steps"}) {
-    units[key] = MetricUnit(key);
-  }
+  for (const std::string& key : SummaryMetricNames()) units[key] = MetricUnit(key);
   j["units"] = units;
   j["tiltopt_version"] = TiltoptVersion();
   return j.dump(2) + "\n";
@@ -184,6 +183,9 @@ constexpr std::pair<const char*, const char*> kMetricUnits[] = {
     {"min_decoupling_margin", "-"},
     {"max_rotor_speed", "rad/s"},
     {"max_attitude", "rad"},
+    {"max_tilt_rate", "rad/s"},
+    {"rotor_saturation_time", "s"},
+    {"max_rotor_acceleration", "rad/s^2"},
     {"wall_time_s", "s"},
     {"rhs_evaluations", "count"},
     {"steps", "count"},
@@ -242,7 +244,8 @@ std::string TrajectoryCsvHeader() {
   return "t[s],X[m],Y[m],Z[m],VX[m/s],VY[m/s],VZ[m/s],roll[rad],pitch[rad],yaw[rad],"
          "p[rad/s],q[rad/s],r[rad/s],varpi1[rad/s],varpi2[rad/s],varpi3[rad/s],varpi4[rad/s],"
          "alpha1[rad],alpha2[rad],alpha3[rad],alpha4[rad],X_r[m],Y_r[m],Z_r[m],"
-         "e_X[m],e_Y[m],e_Z[m],roll_r[rad],pitch_r[rad],decoupling_margin[-]";
+         "e_X[m],e_Y[m],e_Z[m],roll_r[rad],pitch_r[rad],decoupling_margin[-],"
+         "alpha_cmd1[rad],alpha_cmd2[rad],alpha_cmd3[rad],alpha_cmd4[rad]";
 }
 
 TrajectoryWriter::~TrajectoryWriter() {
@@ -269,7 +272,7 @@ bool TrajectoryWriter::Open(const std::string& dir, std::string* error) {
 
 void TrajectoryWriter::Append(const TrajectorySample& s) {
   if (file_ == nullptr || !write_error_.empty()) return;
-  double v[30];
+  double v[34];
   int n = 0;
   v[n++] = s.t;
   for (int i = 0; i < 3; ++i) v[n++] = s.position[i];
@@ -282,7 +285,8 @@ void TrajectoryWriter::Append(const TrajectorySample& s) {
   for (int i = 0; i < 3; ++i) v[n++] = s.error[i];
   for (int i = 0; i < 2; ++i) v[n++] = s.attitude_reference[i];
   v[n++] = s.decoupling_margin;
-  char line[30 * 24];
+  for (int i = 0; i < 4; ++i) v[n++] = s.tilt_command[i];
+  char line[34 * 24];
   int len = 0;
   for (int i = 0; i < n; ++i) {
     len += std::snprintf(line + len, sizeof line - len, i == 0 ? "%.10g" : ",%.10g", v[i]);

@@ -324,6 +324,12 @@ bool SweepMetricValue(const RunSummary& s, const std::string& column, double* va
     *value = s.max_rotor_speed;
   } else if (column == "max_attitude") {
     *value = s.max_attitude;
+  } else if (column == "max_tilt_rate") {
+    *value = s.max_tilt_rate;
+  } else if (column == "rotor_saturation_time") {
+    *value = s.rotor_saturation_time;
+  } else if (column == "max_rotor_acceleration") {
+    *value = s.max_rotor_acceleration;
   } else if (column == "wall_time_s") {
     *value = s.wall_time_s;
   } else if (column == "rhs_evaluations") {
