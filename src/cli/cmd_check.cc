@@ -20,8 +20,12 @@ struct CheckOptions {
 
 const char* Verdict(bool holds) { return holds ? "PASS" : "FAIL"; }
 
-void PrintTable(const CheckReport& r) {
+void PrintTable(const CheckReport& r, bool plant_differs) {
   const InvertibilityReport& inv = r.invertibility;
+  std::printf("judged on the controller's model (vehicle.*)%s\n\n",
+              plant_differs ? "; the plant: block (the simulated vehicle, servos, rotor limits) "
+                              "differs from it and is not judged here"
+                            : "");
   const Eigen::Vector4d& a = inv.alpha_at_min;
   const std::string where = "rho " + Fmt(inv.rho_at_min, 4) + ", alpha (" + Fmt(a[0], 4) + ", " +
                             Fmt(a[1], 4) + ", " + Fmt(a[2], 4) + ", " + Fmt(a[3], 4) + ")";
@@ -61,9 +65,9 @@ int RunCheck(const CheckOptions& opts) {
   if (!LoadConfigOrReport(opts.config, &config, std::cerr)) return kExitBadInput;
   const CheckReport report = CheckConditions(config);
   if (opts.json) {
-    std::cout << io::CheckReportToJson(report);
+    std::cout << io::CheckReportToJson(report, !config.plant.IsIdeal());
   } else {
-    PrintTable(report);
+    PrintTable(report, !config.plant.IsIdeal());
   }
   std::cout.flush();
   return report.all_hold ? kExitOk : kExitFailed;

@@ -130,6 +130,14 @@ bool PlantConfig::OverridesVehicle() const {
   return any;
 }
 
+bool PlantConfig::IsIdeal() const {
+  const PlantConfig ideal;
+  return !OverridesVehicle() && servo.time_constant == ideal.servo.time_constant &&
+         servo.rate_limit == ideal.servo.rate_limit && rotor.min_speed == ideal.rotor.min_speed &&
+         rotor.max_speed == ideal.rotor.max_speed &&
+         rotor.max_acceleration == ideal.rotor.max_acceleration;
+}
+
 VehicleConfig PlantConfig::Resolve(const VehicleConfig& nominal) const {
   VehicleConfig out = nominal;
   PlantConfig copy = *this;

@@ -19,6 +19,19 @@ const char* RunStatusName(RunStatus s) {
   return "unknown";
 }
 
+const char* FailureCause(RunStatus status, const std::string& cause) {
+  if (status == RunStatus::kOk) return "";
+  if (status == RunStatus::kSingular) return "singular";
+  // The texts RunClosedLoop (simulation.h) writes.
+  auto starts = [&](const char* prefix) { return cause.rfind(prefix, 0) == 0; };
+  if (starts("rotor ")) return "rotor_speed";
+  if (starts("attitude beyond")) return "attitude";
+  if (starts("position error beyond")) return "position";
+  if (starts("non-finite")) return "non_finite";
+  if (starts("step size underflow")) return "step_underflow";
+  return "other";
+}
+
 GaitType ParseGaitType(const std::string& name) {
   if (name == "fixed") return GaitType::kFixed;
   if (name == "cat_trot_instant") return GaitType::kCatTrotInstant;

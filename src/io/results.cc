@@ -471,9 +471,11 @@ std::string FormatPoles(const std::vector<std::complex<double>>& poles) {
   return out;
 }
 
-std::string CheckReportToJson(const CheckReport& report) {
+std::string CheckReportToJson(const CheckReport& report, bool plant_differs) {
   const InvertibilityReport& inv = report.invertibility;
   Json j;
+  j["model"] = "controller (vehicle.*)";
+  j["plant_differs"] = plant_differs;
   j["invertibility"] = {
       {"condition", "(20)"},
       {"min_abs_value", Num(inv.min_abs_value)},

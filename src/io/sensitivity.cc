@@ -84,7 +84,13 @@ bool PositiveOnly(const std::string& key) {
                              "controller.position.", "gait.period"}) {
     if (key.rfind(prefix, 0) == 0) return true;
   }
-  return false;
+  // The plant's vehicle keys (not its center of mass, servo or rotor keys, which may be 0).
+  bool plant_vehicle_key = false;
+  VehicleConfig names;
+  VisitVehicleFields(&names, [&](const char* name, auto*, const char*) {
+    plant_vehicle_key = plant_vehicle_key || key.rfind(std::string("plant.") + name, 0) == 0;
+  });
+  return plant_vehicle_key;
 }
 
 std::string Join(const std::vector<std::string>& v) {
@@ -242,8 +248,8 @@ std::vector<std::string> DefaultSensitivityMetrics() {
 std::vector<Distribution> DefaultDistributions() {
   std::vector<Distribution> out;
   for (const char* key :
-       {"vehicle.mass", "vehicle.inertia[0]", "vehicle.inertia[1]", "vehicle.inertia[2]",
-        "vehicle.thrust_coefficient", "vehicle.drag_coefficient", "vehicle.arm_length"}) {
+       {"plant.mass", "plant.inertia[0]", "plant.inertia[1]", "plant.inertia[2]",
+        "plant.thrust_coefficient", "plant.drag_coefficient", "plant.arm_length"}) {
     Distribution d;
     d.key = key;
     d.kind = Distribution::Kind::kNormalRelative;
@@ -741,6 +747,18 @@ std::vector<ParameterSweep> ComputeSweeps(const Config& config, const Sensitivit
 
 // ---- Monte Carlo ------------------------------------------------------------------------
 
+std::string DrawnModel(const std::vector<std::string>& keys) {
+  bool plant = false, other = false;
+  for (const std::string& k : keys) {
+    (k.rfind("plant.", 0) == 0 ? plant : other) = true;
+  }
+  if (plant && !other) return "plant";
+  bool vehicle = false;
+  for (const std::string& k : keys) vehicle = vehicle || k.rfind("vehicle.", 0) == 0;
+  if (!plant && vehicle) return "vehicle";
+  return "mixed";
+}
+
 MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOptions& o,
                                    const SensitivityProgress& progress) {
   MonteCarloResult r;
@@ -791,8 +809,10 @@ MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOption
         sample.metrics.assign(o.metrics.size(), kNaN);
         if (!valid) {
           sample.status = "invalid";
+          sample.cause = "invalid";
         } else {
           const RunSummary s = SimulateChecked(c, &sample.status);
+          sample.cause = sample.status == "invalid" ? "invalid" : FailureCause(s.status, s.cause);
           if (sample.status == "ok") {
             for (size_t k = 0; k < o.metrics.size(); ++k) {
               sample.metrics[k] = SummaryMetric(s, o.metrics[k]);
@@ -810,7 +830,18 @@ MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOption
     if (s.status == "diverged") ++r.diverged;
     if (s.status == "singular") ++r.singular;
     if (s.status == "invalid") ++r.invalid;
+    if (s.status == "ok") continue;
+    auto it =
+        std::find_if(r.causes.begin(), r.causes.end(),
+                     [&](const std::pair<std::string, int>& c) { return c.first == s.cause; });
+    if (it == r.causes.end()) {
+      r.causes.emplace_back(s.cause, 1);
+    } else {
+      ++it->second;
+    }
   }
+  std::stable_sort(r.causes.begin(), r.causes.end(),
+                   [](const auto& a, const auto& b) { return a.second > b.second; });
   for (size_t k = 0; k < o.metrics.size(); ++k) {
     std::vector<double> v;
     for (const MonteCarloSample& s : r.samples) {

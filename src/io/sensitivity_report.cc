@@ -141,14 +141,14 @@ std::string MonteCarloCsv(const MonteCarloResult& r) {
   std::ostringstream o;
   o << "sample";
   for (const std::string& k : r.keys) o << "," << k;
-  o << ",status";
+  o << ",status,cause";
   for (const std::string& m : r.metrics) o << "," << m;
   o << "\n";
   for (size_t i = 0; i < r.samples.size(); ++i) {
     const MonteCarloSample& s = r.samples[i];
     o << i;
     for (double v : s.values) o << "," << Num(v);
-    o << "," << s.status;
+    o << "," << s.status << "," << s.cause;
     for (double v : s.metrics) o << "," << Num(v);
     o << "\n";
   }
@@ -322,6 +322,32 @@ PlotStatus HistogramPlot(const std::string& png, const MonteCarloResult& r, size
 
 // ---- REPORT.md --------------------------------------------------------------------------
 
+// What the Monte Carlo drew (DrawnModel), in words.
+std::string DrawnText(const std::string& drawn) {
+  if (drawn == "plant") {
+    return "Drawn: the plant (plant.*, the simulated vehicle); the controller keeps the "
+           "nominal vehicle.* of config.yaml and does not know the sample.";
+  }
+  if (drawn == "vehicle") {
+    return "Drawn: vehicle.*, which is both the controller's model and the plant (unless "
+           "config.yaml sets the plant key): each sample gets a perfectly matched controller.";
+  }
+  return "Drawn: plant.* keys perturb the simulated vehicle only, the others the controller "
+         "(and the plant where its key is unset) as well.";
+}
+
+// A FailureCause() word, readable.
+std::string CauseText(const std::string& cause) {
+  if (cause == "rotor_speed") return "rotor speed through zero (or plant.rotor.min_speed)";
+  if (cause == "attitude") return "attitude beyond sim.max_attitude";
+  if (cause == "position") return "position error beyond sim.max_position_error";
+  if (cause == "non_finite") return "non-finite state";
+  if (cause == "step_underflow") return "dopri5 step size underflow";
+  if (cause == "singular") return "decoupling matrix singular (sim.min_decoupling_margin)";
+  if (cause == "invalid") return "invalid sample (rejected by the config rules)";
+  return cause;
+}
+
 std::string MarginText(const Boundary& b) {
   if (!b.found) return "> span";
   return Percent(b.margin) + " (" + Short(b.value, 6) + ")";
@@ -437,7 +463,15 @@ std::string Report(const Config& config, const SensitivityOptions& o, const Sens
        << " diverged (" << Short(100 * mc->diverged / n, 3) << " %), " << mc->singular
        << " singular (" << Short(100 * mc->singular / n, 3) << " %)"
        << (mc->invalid > 0 ? ", " + std::to_string(mc->invalid) + " invalid" : std::string())
-       << ". Statistics over the ok runs.\n\n"
+       << ". " << DrawnText(DrawnModel(mc->keys)) << "\n\n";
+    if (!mc->causes.empty()) {
+      md << "| failure cause | samples |\n|---|---|\n";
+      for (const auto& [cause, count] : mc->causes) {
+        md << "| " << CauseText(cause) << " | " << count << " |\n";
+      }
+      md << "\n";
+    }
+    md << "Statistics over the ok runs.\n\n"
        << "| metric | mean | std | min | p5 | p50 | p95 | max "
           "|\n|---|---|---|---|---|---|---|---|\n";
     for (size_t k = 0; k < mc->metrics.size(); ++k) {

@@ -118,6 +118,8 @@ struct PlantConfig {
   // use their own parameters (even when equal to the vehicle's, so that their derivatives
   // stay separate). False: the dynamics are the controller's model, today's arithmetic.
   bool OverridesVehicle() const;
+  // True when every key is at its default: the plant is the controller's model, ideal.
+  bool IsIdeal() const;
   // The plant's vehicle parameters: each set key, else `nominal`'s.
   VehicleConfig Resolve(const VehicleConfig& nominal) const;
   // Sets each unset vehicle key (only the one called `name` unless empty) to `nominal`'s.

@@ -17,6 +17,11 @@ enum class RunStatus {
 };
 const char* RunStatusName(RunStatus s);  // "ok", "diverged", "singular"
 
+// Why a run stopped, as one word for counting failures: "" (ok), "rotor_speed" (a rotor
+// speed through zero or plant.rotor.min_speed), "attitude" (sim.max_attitude), "position"
+// (sim.max_position_error), "non_finite", "step_underflow" (dopri5), "singular", "other".
+const char* FailureCause(RunStatus status, const std::string& cause);
+
 // What summary.json holds. Errors are reference minus actual (e_X = X_r - X).
 struct RunSummary {
   RunStatus status = RunStatus::kOk;

@@ -125,7 +125,9 @@ std::string FormatPolynomial(const Eigen::VectorXd& coefficients);
 std::string FormatPole(const std::complex<double>& pole);
 // Poles as text, a conjugate pair shown once: "-20, -0.5±0.866i".
 std::string FormatPoles(const std::vector<std::complex<double>>& poles);
-// The report as a JSON object (2-space indent); non-finite numbers as null.
-std::string CheckReportToJson(const CheckReport& report);
+// The report as a JSON object (2-space indent); non-finite numbers as null. `model` says the
+// conditions are the controller's model's; `plant_differs` whether the simulated plant is
+// another (config block plant:).
+std::string CheckReportToJson(const CheckReport& report, bool plant_differs = false);
 
 }  // namespace tiltopt::io

@@ -7,8 +7,9 @@
 //    scaled Hessian of one objective metric (differences of exact gradients);
 //  - one-at-a-time sweeps of each parameter over +-span with the margins: how far each may
 //    move before the run stops being ok or (20) / Routh-Hurwitz (35)-(40) stop holding;
-//  - Monte Carlo over uncertain (vehicle) parameters, seeded per sample so the outcome does
-//    not depend on the number of threads.
+//  - Monte Carlo over uncertain parameters, by default the plant's (plant.*: the simulated
+//    vehicle differs from the controller's nominal vehicle.*), seeded per sample so the
+//    outcome does not depend on the number of threads.
 // WriteSensitivityReport() writes REPORT.md, the CSVs behind every number and the plots.
 #pragma once
 
@@ -16,6 +17,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "tiltopt/core/config.h"
@@ -56,7 +58,7 @@ struct SensitivityOptions {
   int mc_samples = 200;
   uint64_t seed = 1;
   int jobs = 0;  // threads (0: one per hardware thread)
-  // Empty: DefaultDistributions() (normal_rel:0.05 on the vehicle parameters).
+  // Empty: DefaultDistributions() (normal_rel:0.05 on the plant's vehicle parameters).
   std::vector<Distribution> distributions;
 };
 
@@ -65,8 +67,10 @@ struct SensitivityOptions {
 // fixed), vehicle.mass, vehicle.thrust_coefficient.
 std::vector<std::string> DefaultSensitivityParams(const Config& config);
 std::vector<std::string> DefaultSensitivityMetrics();
-// normal_rel:0.05 on vehicle.mass, vehicle.inertia[0..2], vehicle.thrust_coefficient,
-// vehicle.drag_coefficient, vehicle.arm_length.
+// normal_rel:0.05 on plant.mass, plant.inertia[0..2], plant.thrust_coefficient,
+// plant.drag_coefficient, plant.arm_length: each sample is a true vehicle that the
+// controller (on the nominal vehicle.*) does not know. vehicle.* keys draw the old way
+// (controller and plant together, a perfectly matched controller per sample).
 std::vector<Distribution> DefaultDistributions();
 
 // The numeric value of a config dot path ("vehicle.mass", "controller.attitude.k1[0]"; a
@@ -166,6 +170,7 @@ std::vector<ParameterSweep> ComputeSweeps(const Config& config, const Sensitivit
 struct MonteCarloSample {
   std::vector<double> values;   // per distribution
   std::string status;           // ok, diverged, singular, invalid
+  std::string cause;            // FailureCause() of the run, "invalid", or "" when ok
   std::vector<double> metrics;  // per metric (NaN unless ok)
 };
 
@@ -179,7 +184,12 @@ struct MonteCarloResult {
   std::vector<MonteCarloSample> samples;
   std::vector<MetricStats> stats;  // per metric, over ok runs
   int ok = 0, diverged = 0, singular = 0, invalid = 0;
+  std::vector<std::pair<std::string, int>> causes;  // failed samples per cause, most first
 };
+
+// Which model the Monte Carlo perturbs, from its keys: "plant" (plant.* only: the controller
+// stays nominal), "vehicle" (vehicle.*: controller and plant together), "mixed".
+std::string DrawnModel(const std::vector<std::string>& keys);
 
 // Sample i draws every distribution in order from std::mt19937_64 seeded by seed_seq{seed
 // (two 32-bit halves), i}; a value <= 0 of a key that must be positive is drawn again (up
