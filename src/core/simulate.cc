@@ -20,6 +20,19 @@ const char* RunStatusName(RunStatus s) {
   return "unknown";
 }
 
+const char* FailureCause(RunStatus status, const std::string& cause) {
+  if (status == RunStatus::kOk) return "";
+  if (status == RunStatus::kSingular) return "singular";
+  // The texts RunClosedLoop (simulation.h) writes.
+  auto starts = [&](const char* prefix) { return cause.rfind(prefix, 0) == 0; };
+  if (starts("rotor ")) return "rotor_speed";
+  if (starts("attitude beyond")) return "attitude";
+  if (starts("position error beyond")) return "position";
+  if (starts("non-finite")) return "non_finite";
+  if (starts("step size underflow")) return "step_underflow";
+  return "other";
+}
+
 GaitType ParseGaitType(const std::string& name) {
   if (name == "fixed") return GaitType::kFixed;
   if (name == "cat_trot_instant") return GaitType::kCatTrotInstant;
@@ -74,6 +87,7 @@ TrajectorySample MakeSample(const ClosedLoop<double>& model, double t,
   s.omega_B = ws->plant.omega_B;
   s.rotor_speed = ws->plant.rotor_speed;
   s.tilt = ws->alpha;
+  s.tilt_command = ws->alpha_command;
   s.reference = ws->reference.position;
   s.error = ws->reference.position - ws->plant.position;
   s.attitude_reference = ws->control.attitude_reference;
@@ -124,6 +138,9 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink) {
   s.min_decoupling_margin = r.min_decoupling_margin;
   s.max_rotor_speed = r.max_rotor_speed;
   s.max_attitude = r.max_attitude;
+  s.max_tilt_rate = r.max_tilt_rate;
+  s.rotor_saturation_time = r.rotor_saturation_time;
+  s.max_rotor_acceleration = r.max_rotor_acceleration;
   s.wall_time_s = std::chrono::duration<double>(stop - start - sink_time).count();
   s.rhs_evaluations = r.rhs_evaluations;
   s.steps = r.steps;

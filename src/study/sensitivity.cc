@@ -51,7 +51,8 @@ class NumberCollector {
       (*out_)[prefix_ + name + "[" + std::to_string(i) + "]"] = (*v)[i];
     }
   }
-  void Visit(const char* name, std::optional<Eigen::Vector4d>* v, const char* doc) {
+  template <class V>
+  void Visit(const char* name, std::optional<V>* v, const char* doc) {
     if (*v) Visit(name, &**v, doc);
   }
   void VisitChoice(const char* /*name*/, std::string* /*v*/,
@@ -74,6 +75,8 @@ std::map<std::string, double> ConfigNumbers(const Config& config) {
     const double r = copy.gait.rho;
     copy.gait.angles = Eigen::Vector4d(-r, -r, r, r);
   }
+  // An unset plant key is the vehicle's value (and SetConfigParameter starts from it).
+  copy.plant.FillUnset(copy.vehicle);
   std::map<std::string, double> out;
   NumberCollector c(&out, "");
   copy.Serialize(&c);
@@ -87,7 +90,13 @@ bool PositiveOnly(const std::string& key) {
                              "controller.position.", "gait.period"}) {
     if (key.rfind(prefix, 0) == 0) return true;
   }
-  return false;
+  // The plant's vehicle keys (not its center of mass, servo or rotor keys, which may be 0).
+  bool plant_vehicle_key = false;
+  VehicleConfig names;
+  VisitVehicleFields(&names, [&](const char* name, auto*, const char*) {
+    plant_vehicle_key = plant_vehicle_key || key.rfind(std::string("plant.") + name, 0) == 0;
+  });
+  return plant_vehicle_key;
 }
 
 std::string Join(const std::vector<std::string>& v) {
@@ -245,8 +254,8 @@ std::vector<std::string> DefaultSensitivityMetrics() {
 std::vector<Distribution> DefaultDistributions() {
   std::vector<Distribution> out;
   for (const char* key :
-       {"vehicle.mass", "vehicle.inertia[0]", "vehicle.inertia[1]", "vehicle.inertia[2]",
-        "vehicle.thrust_coefficient", "vehicle.drag_coefficient", "vehicle.arm_length"}) {
+       {"plant.mass", "plant.inertia[0]", "plant.inertia[1]", "plant.inertia[2]",
+        "plant.thrust_coefficient", "plant.drag_coefficient", "plant.arm_length"}) {
     Distribution d;
     d.key = key;
     d.kind = Distribution::Kind::kNormalRelative;
@@ -286,9 +295,10 @@ bool ResolveSensitivityOptions(const Config& config, SensitivityOptions* o, std:
     Config probe = config;
     double v = 0.0;
     if (!GetConfigParameter(config, key, &v) || !opt::SetConfigParameter(&probe, key, v)) {
-      *error = what + ": '" + key +
-               "' is not a numeric vehicle, gait or controller key (a vector takes an index, "
-               "e.g. controller.attitude.k1[0], unless its entries are equal)";
+      *error =
+          what + ": '" + key +
+          "' is not a numeric vehicle, plant, gait or controller key (a vector takes an index, "
+          "e.g. controller.attitude.k1[0], unless its entries are equal)";
       const std::string near = ClosestParameter(config, key);
       if (!near.empty()) *error += "; did you mean '" + near + "'?";
       return false;
@@ -360,6 +370,9 @@ double SummaryMetric(const RunSummary& s, const std::string& m) {
   if (m == "final_error") return s.final_error.norm();
   if (m == "max_rotor_speed") return s.max_rotor_speed;
   if (m == "max_attitude") return s.max_attitude;
+  if (m == "max_tilt_rate") return s.max_tilt_rate;
+  if (m == "rotor_saturation_time") return s.rotor_saturation_time;
+  if (m == "max_rotor_acceleration") return s.max_rotor_acceleration;
   if (m == "min_decoupling_margin") return s.min_decoupling_margin;
   return kNaN;
 }
@@ -763,6 +776,18 @@ std::vector<ParameterSweep> ComputeSweeps(const Config& config, const Sensitivit
 
 // ---- Monte Carlo ------------------------------------------------------------------------
 
+std::string DrawnModel(const std::vector<std::string>& keys) {
+  bool plant = false, other = false;
+  for (const std::string& k : keys) {
+    (k.rfind("plant.", 0) == 0 ? plant : other) = true;
+  }
+  if (plant && !other) return "plant";
+  bool vehicle = false;
+  for (const std::string& k : keys) vehicle = vehicle || k.rfind("vehicle.", 0) == 0;
+  if (!plant && vehicle) return "vehicle";
+  return "mixed";
+}
+
 MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOptions& o,
                                    const SensitivityProgress& progress) {
   MonteCarloResult r;
@@ -819,8 +844,10 @@ MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOption
         sample.metrics.assign(o.metrics.size(), kNaN);
         if (!valid) {
           sample.status = "invalid";
+          sample.cause = "invalid";
         } else {
           const RunSummary s = SimulateChecked(c, &sample.status);
+          sample.cause = sample.status == "invalid" ? "invalid" : FailureCause(s.status, s.cause);
           if (sample.status == "ok") {
             for (size_t k = 0; k < o.metrics.size(); ++k) {
               sample.metrics[k] = SummaryMetric(s, o.metrics[k]);
@@ -836,7 +863,18 @@ MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOption
     if (s.status == "diverged") ++r.diverged;
     if (s.status == "singular") ++r.singular;
     if (s.status == "invalid") ++r.invalid;
+    if (s.status == "ok") continue;
+    auto it =
+        std::find_if(r.causes.begin(), r.causes.end(),
+                     [&](const std::pair<std::string, int>& c) { return c.first == s.cause; });
+    if (it == r.causes.end()) {
+      r.causes.emplace_back(s.cause, 1);
+    } else {
+      ++it->second;
+    }
   }
+  std::stable_sort(r.causes.begin(), r.causes.end(),
+                   [](const auto& a, const auto& b) { return a.second > b.second; });
   for (size_t k = 0; k < o.metrics.size(); ++k) {
     std::vector<double> v;
     for (const MonteCarloSample& s : r.samples) {
