@@ -18,11 +18,13 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
+#include "tiltopt/core/parallel.h"
 #include "tiltopt/io/optimize_results.h"
 #include "tiltopt/io/problem_io.h"
 #include "tiltopt/io/results.h"
 #include "tiltopt/opt/multistart.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
+#include "tiltopt/opt/verification.h"
 #include "tiltopt/solvers/solvers.h"
 
 namespace tiltopt::cli {
@@ -143,6 +145,28 @@ void PrintSummary(const io::OptimizationProblem& loaded, const opt::TiltrotorPro
   if (!plot_note.empty()) std::cout << "plot         " << plot_note << "\n";
 }
 
+std::string HeldOutLine(const opt::HeldOutPoint& p, int samples) {
+  std::string text = std::to_string(p.ok) + "/" + std::to_string(samples) + " ok (" +
+                     Fmt(100.0 * p.ok_fraction, 4) + " %)";
+  for (const opt::HeldOutMetric& m : p.metrics) {
+    text += ", " + m.metric + " mean " + Fmt(m.mean, 4) + " p95 " + Fmt(m.p95, 4) + " max " +
+            Fmt(m.max, 4);
+  }
+  return text;
+}
+
+void PrintVerification(const opt::Verification& v, bool interrupted) {
+  if (v.samples <= 0) {
+    std::cout << "held-out     "
+              << (interrupted ? "skipped (interrupted)" : "off (verify.samples: 0)") << "\n";
+    return;
+  }
+  std::cout << "held-out     " << v.samples << " plants (seed " << v.seed << ")\n"
+            << "  initial    " << HeldOutLine(v.initial, v.samples) << "\n"
+            << "  best       " << HeldOutLine(v.best, v.samples) << "\n";
+  if (!v.warning.empty()) std::cout << "WARNING      " << v.warning << "\n";
+}
+
 int RunOptimize(const OptimizeOptions& opts) {
   // Nothing touches the disk until the problem and every scenario config are known good.
   io::OptimizationProblem loaded;
@@ -158,7 +182,11 @@ int RunOptimize(const OptimizeOptions& opts) {
     return code;
   }
 
-  const opt::TiltrotorProblem problem(loaded.spec);
+  opt::TiltrotorProblem problem(loaded.spec);
+  // Threads: the starts run in parallel, and each evaluation runs its scenarios x sampled
+  // plants in parallel on what the starts leave over.
+  const int threads = EffectiveJobs(opts.jobs, 1 << 20);
+  problem.set_jobs(std::max(1, threads / std::min(loaded.multistart, threads)));
   const std::unique_ptr<opt::Solver> solver = MakeSolver(loaded.backend);
   opt::SolverOptions options = loaded.solver;
   options.stop = &g_stop;
@@ -201,10 +229,22 @@ int RunOptimize(const OptimizeOptions& opts) {
   const Eigen::VectorXd x = io::ReportedPoint(result);
   const std::vector<RunSummary> at_best =
       x.size() > 0 ? problem.SimulateAt(x) : std::vector<RunSummary>();
+  opt::Verification verification;
+  verification.samples = 0;
+  if (!interrupted && x.size() > 0 && loaded.verify.samples > 0) {
+    if (status.enabled()) {
+      status.Update("[optimize] verifying on " + std::to_string(loaded.verify.samples) +
+                    " held-out plants");
+    }
+    verification =
+        opt::VerifyOnHeldOutPlants(problem, loaded.verify, problem.initial_point(), x, opts.jobs);
+    if (status.enabled()) status.Finish("[optimize] verified");
+  }
   std::vector<std::string> written;
   std::string plot_note;
-  const bool io_ok = io::WriteOptimizeResults(opts.out, loaded, problem, result, at_best, &written,
-                                              &plot_note, &error);
+  const bool io_ok =
+      io::WriteOptimizeResults(opts.out, loaded, problem, result, at_best, &written, &plot_note,
+                               &error, verification.samples > 0 ? &verification : nullptr);
   if (!io_ok) PrintError(std::cerr, error);
   // With --force, files of an earlier run this one did not rewrite (say, its plot) would
   // pass for ours.
@@ -219,6 +259,7 @@ int RunOptimize(const OptimizeOptions& opts) {
   std::string file_list;
   for (const std::string& name : written) file_list += (file_list.empty() ? "" : ", ") + name;
   PrintSummary(loaded, problem, result, opts.out, file_list, plot_note);
+  PrintVerification(verification, interrupted);
   std::cout.flush();
 
   const opt::TerminationStatus st = result.summary.status;

@@ -144,10 +144,53 @@ std::string HistoryCsv(const opt::TiltrotorProblem& problem, const opt::MultiSta
   return out;
 }
 
+namespace {
+
+Json UncertaintyJson(const opt::UncertaintySpec& u, bool with_aggregate) {
+  Json j;
+  j["samples"] = u.samples;
+  j["seed"] = u.seed;
+  if (with_aggregate) j["aggregate"] = u.aggregate.text;
+  Json d = Json::object();
+  for (const opt::Distribution& dist : u.distributions) d[dist.key] = dist.spec;
+  j["distributions"] = d;
+  return j;
+}
+
+Json HeldOutJson(const opt::HeldOutPoint& p) {
+  Json j;
+  j["ok"] = p.ok;
+  j["ok_fraction"] = Num(p.ok_fraction);
+  for (const opt::HeldOutMetric& m : p.metrics) {
+    j[m.metric] = {{"mean", Num(m.mean)}, {"p95", Num(m.p95)}, {"max", Num(m.max)}};
+  }
+  Json failures = Json::object();
+  for (const auto& [status, count] : p.failures) failures[status] = count;
+  j["failures"] = failures;
+  return j;
+}
+
+Json VerificationJson(const opt::Verification& v) {
+  opt::UncertaintySpec u;
+  u.samples = v.samples;
+  u.seed = v.seed;
+  u.distributions = v.distributions;
+  Json j = UncertaintyJson(u, false);
+  if (v.samples > 0) {
+    j["initial"] = HeldOutJson(v.initial);
+    j["best"] = HeldOutJson(v.best);
+  }
+  j["warning"] = v.warning.empty() ? Json(nullptr) : Json(v.warning);
+  return j;
+}
+
+}  // namespace
+
 std::string OptimizeSummaryJson(const OptimizationProblem& loaded,
                                 const opt::TiltrotorProblem& problem,
                                 const opt::MultiStartResult& result,
-                                const std::vector<RunSummary>& at_best) {
+                                const std::vector<RunSummary>& at_best,
+                                const opt::Verification* verification) {
   const opt::SolverSummary& s = result.summary;
   Json j;
   j["problem"] = loaded.source;
@@ -215,6 +258,8 @@ std::string OptimizeSummaryJson(const OptimizationProblem& loaded,
                       {"feasible", one.feasible}});
   }
   j["per_start"] = starts;
+  j["uncertainty"] = UncertaintyJson(problem.spec().uncertainty, true);
+  if (verification != nullptr) j["verification"] = VerificationJson(*verification);
   j["tiltopt_version"] = TiltoptVersion();
   return j.dump(2) + "\n";
 }
@@ -222,7 +267,8 @@ std::string OptimizeSummaryJson(const OptimizationProblem& loaded,
 bool WriteOptimizeResults(const std::string& dir, const OptimizationProblem& loaded,
                           const opt::TiltrotorProblem& problem, const opt::MultiStartResult& result,
                           const std::vector<RunSummary>& at_best, std::vector<std::string>* written,
-                          std::string* plot_note, std::string* error) {
+                          std::string* plot_note, std::string* error,
+                          const opt::Verification* verification) {
   const fs::path d(dir);
   const Eigen::VectorXd x = ReportedPoint(result);
   const std::vector<Config> configs = x.size() > 0 ? problem.ConfigsAt(x) : std::vector<Config>();
@@ -254,7 +300,7 @@ bool WriteOptimizeResults(const std::string& dir, const OptimizationProblem& loa
   record(WriteFileAtomic((d / kHistoryFile).string(), HistoryCsv(problem, result), &why),
          kHistoryFile, why);
   record(WriteFileAtomic((d / kOptimizeSummaryFile).string(),
-                         OptimizeSummaryJson(loaded, problem, result, at_best), &why),
+                         OptimizeSummaryJson(loaded, problem, result, at_best, verification), &why),
          kOptimizeSummaryFile, why);
   std::string note;
   if (WriteConvergencePlot(dir, problem, result, loaded.solver.constraint_tol, &note) ==

@@ -316,6 +316,9 @@ class ProblemLoader {
   void LoadObjective(const Field& f, OptimizationProblem* out);
   void LoadConstraints(const Field& f, OptimizationProblem* out);
   void LoadSolver(const Field* f, OptimizationProblem* out);
+  void LoadRunHealth(const Field* f, opt::ConstraintSpec* c) const;
+  void LoadPoles(const Field* f, opt::ConstraintSpec* c) const;
+  void LoadUncertainty(const Field* f, const std::string& name, opt::UncertaintySpec* u) const;
   Config ResolveConfig(const std::vector<ConfigOverride>& overrides) const;
 
   std::string file_, base_dir_;
@@ -452,7 +455,7 @@ void FlattenConfig(const YAML::Node& node, const std::string& prefix,
 void ProblemLoader::Load(const YAML::Node& root, OptimizationProblem* out) {
   const Fields top = Map(root, "", LineOf(root),
                          {"base", "config", "scenarios", "parameters", "objective", "constraints",
-                          "gradient", "solver"});
+                          "uncertainty", "verify", "gradient", "solver"});
   LoadConfigs(top, out);
   const Field* parameters = top.Find("parameters");
   if (parameters == nullptr)
@@ -463,6 +466,17 @@ void ProblemLoader::Load(const YAML::Node& root, OptimizationProblem* out) {
     Fail("objective", 0, "missing key 'objective' (a list of {metric, weight})");
   LoadObjective(*objective, out);
   if (const Field* f = top.Find("constraints")) LoadConstraints(*f, out);
+  LoadUncertainty(top.Find("uncertainty"), "uncertainty", &out->spec.uncertainty);
+  // Held-out plants: by default the optimization's distributions (or the plant defaults)
+  // with another seed, so the verification never sees the plants the solver saw.
+  out->verify.samples = 200;
+  out->verify.seed = out->spec.uncertainty.seed + 1000003;
+  LoadUncertainty(top.Find("verify"), "verify", &out->verify);
+  if (out->verify.distributions.empty()) {
+    out->verify.distributions = out->spec.uncertainty.distributions.empty()
+                                    ? opt::DefaultPlantDistributions()
+                                    : out->spec.uncertainty.distributions;
+  }
   if (const Field* f = top.Find("gradient")) {
     out->spec.gradient = Choice(*f, "gradient", {"ad", "finite_difference"}, "gradient method");
   }
@@ -471,6 +485,24 @@ void ProblemLoader::Load(const YAML::Node& root, OptimizationProblem* out) {
   // The problem layer's own checks (paths differentiable, metrics, ...): anything the
   // checks above let through is still reported against the problem file.
   const std::vector<std::string> issues = opt::ValidateProblemSpec(out->spec);
+  for (const char* block : {"uncertainty", "constraints"}) {
+    const Field* f = top.Find(block);
+    if (!issues.empty() && StartsWith(issues.front(), block)) {
+      Fail(block, f != nullptr ? LineOf(f->key) : 0, issues.front());
+    }
+  }
+  if (issues.empty()) {
+    // The held-out plants obey the same rules (keys known, not a free parameter, drawable).
+    opt::ProblemSpec held_out = out->spec;
+    held_out.uncertainty = out->verify;
+    const std::vector<std::string> v = opt::ValidateProblemSpec(held_out);
+    if (!v.empty()) {
+      const Field* f = top.Find("verify");
+      const std::string& why = v.front();
+      Fail("verify", f != nullptr ? LineOf(f->key) : 0,
+           StartsWith(why, "uncertainty") ? "verify" + why.substr(11) : why);
+    }
+  }
   if (!issues.empty()) {
     std::string key = "parameters";
     int line = parameters != nullptr ? LineOf(parameters->key) : 0;
@@ -695,9 +727,9 @@ void ProblemLoader::LoadObjective(const Field& f, OptimizationProblem* out) {
 void ProblemLoader::LoadConstraints(const Field& f, OptimizationProblem* out) {
   if (f.value.IsNull()) return;
   opt::ConstraintSpec& c = out->spec.constraints;
-  const Fields fields = Map(
-      f.value, "constraints", LineOf(f.key),
-      {"invertibility", "routh", "run_ok", "max_rotor_speed", "max_tilt_rate", "metric_bounds"});
+  const Fields fields = Map(f.value, "constraints", LineOf(f.key),
+                            {"invertibility", "routh", "run_ok", "poles", "max_rotor_speed",
+                             "max_tilt_rate", "metric_bounds"});
   // One built-in: `true`/`false`, or {enabled, <margin key>}.
   const auto builtin = [&](const char* name, const char* margin_key, bool* enabled,
                            double* margin) {
@@ -718,7 +750,8 @@ void ProblemLoader::LoadConstraints(const Field& f, OptimizationProblem* out) {
   };
   builtin("invertibility", "margin", &c.invertibility, &c.invertibility_margin);
   builtin("routh", "margin", &c.routh, &c.routh_margin);
-  builtin("run_ok", "min_decoupling_margin", &c.run_ok, &c.min_decoupling_margin);
+  LoadRunHealth(fields.Find("run_ok"), &c);
+  LoadPoles(fields.Find("poles"), &c);
   const auto optional_positive = [&](const char* name, std::optional<double>* value) {
     const Field* v = fields.Find(name);
     if (v == nullptr || v->value.IsNull()) return;
@@ -747,6 +780,97 @@ void ProblemLoader::LoadConstraints(const Field& f, OptimizationProblem* out) {
       bound.upper = Double(Required(m, "upper", path, line), path + ".upper");
       c.metric_bounds.push_back(bound);
     }
+  }
+}
+
+void ProblemLoader::LoadRunHealth(const Field* f, opt::ConstraintSpec* c) const {
+  if (f == nullptr) return;
+  const std::string path = "constraints.run_ok";
+  bool flag = false;
+  if (internal::ParseBool(f->value, &flag)) {
+    c->run_ok = flag;
+    return;
+  }
+  const Fields sub = Map(f->value, path, LineOf(f->key),
+                         {"enabled", "min_decoupling_margin", "rotor_speed_margin", "smoothing"});
+  if (const Field* e = sub.Find("enabled")) c->run_ok = Bool(*e, path + ".enabled");
+  const auto number = [&](const char* name, double* value, bool positive) {
+    const Field* m = sub.Find(name);
+    if (m == nullptr) return;
+    *value = Double(*m, JoinPath(path, name));
+    if (positive ? !(*value > 0) : *value < 0) {
+      Fail(JoinPath(path, name), LineOf(m->key),
+           positive ? "must be positive" : "must not be negative");
+    }
+  };
+  number("min_decoupling_margin", &c->min_decoupling_margin, false);
+  number("rotor_speed_margin", &c->rotor_speed_margin, false);
+  number("smoothing", &c->smoothing, true);
+}
+
+void ProblemLoader::LoadPoles(const Field* f, opt::ConstraintSpec* c) const {
+  if (f == nullptr || f->value.IsNull()) return;
+  const std::string path = "constraints.poles";
+  const Fields sub = Map(f->value, path, LineOf(f->key), {"max_real_part", "min_damping"});
+  if (const Field* m = sub.Find("max_real_part")) {
+    c->max_real_part = Double(*m, path + ".max_real_part");
+  }
+  if (const Field* m = sub.Find("min_damping")) {
+    c->min_damping = Double(*m, path + ".min_damping");
+    if (!(*c->min_damping >= 0 && *c->min_damping <= 1)) {
+      Fail(path + ".min_damping", LineOf(m->key), "must lie in [0, 1]");
+    }
+  }
+}
+
+void ProblemLoader::LoadUncertainty(const Field* f, const std::string& name,
+                                    opt::UncertaintySpec* u) const {
+  if (f == nullptr || f->value.IsNull()) return;
+  std::vector<std::string> keys = {"samples", "seed", "distributions"};
+  if (name == "uncertainty") keys.push_back("aggregate");
+  const Fields sub = Map(f->value, name, LineOf(f->key), keys);
+  if (const Field* n = sub.Find("samples")) {
+    u->samples = Int(*n, name + ".samples");
+    if (u->samples < 0) Fail(name + ".samples", LineOf(n->key), "must not be negative");
+  }
+  if (const Field* n = sub.Find("seed")) {
+    const int seed = Int(*n, name + ".seed");
+    if (seed < 0) Fail(name + ".seed", LineOf(n->key), "must not be negative");
+    u->seed = static_cast<uint64_t>(seed);
+  }
+  if (const Field* a = sub.Find("aggregate")) {
+    std::string why;
+    if (!opt::ParseAggregate(String(*a, name + ".aggregate"), &u->aggregate, &why)) {
+      Fail(name + ".aggregate", LineOf(a->key), why);
+    }
+  }
+  const Field* d = sub.Find("distributions");
+  if (d == nullptr || d->value.IsNull()) return;
+  const std::string dpath = name + ".distributions";
+  if (!d->value.IsMap()) {
+    Fail(dpath, LineOf(d->key),
+         "expected a mapping of config dot paths to SPEC (normal:MEAN:SD, uniform:LO:HI, "
+         "normal_rel:SD_FRACTION), got " +
+             Describe(d->value));
+  }
+  u->distributions.clear();
+  for (YAML::const_iterator it = d->value.begin(); it != d->value.end(); ++it) {
+    const YAML::Node key = it->first;
+    const YAML::Node value = it->second;
+    const std::string key_path = JoinPath(dpath, key.Scalar());
+    if (!value.IsScalar()) Fail(key_path, LineOf(key), "expected a SPEC, got " + Describe(value));
+    double nominal = 0.0;
+    if (!opt::ConfigParameter(base_config_, key.Scalar(), &nominal)) {
+      Fail(key_path, LineOf(key),
+           "unknown key '" + key.Scalar() + "' (not a numeric config value)" +
+               PathSuggestion(key.Scalar()));
+    }
+    opt::Distribution dist;
+    std::string why;
+    if (!opt::ParseDistributionSpec(key.Scalar(), value.Scalar(), &dist, &why)) {
+      Fail(key_path, LineOf(key), why);
+    }
+    u->distributions.push_back(dist);
   }
 }
 

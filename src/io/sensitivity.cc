@@ -74,38 +74,9 @@ std::map<std::string, double> ConfigNumbers(const Config& config) {
   return out;
 }
 
-// Keys whose value must stay positive for the config to make sense (the loader rejects
-// non-positive vehicle parameters and periods; non-positive gains break (35)-(40) at once).
-bool PositiveOnly(const std::string& key) {
-  for (const char* prefix : {"vehicle.", "controller.attitude.", "controller.altitude.",
-                             "controller.position.", "gait.period"}) {
-    if (key.rfind(prefix, 0) == 0) return true;
-  }
-  return false;
-}
-
 std::string Join(const std::vector<std::string>& v) {
   std::string out;
   for (const std::string& s : v) out += (out.empty() ? "" : ", ") + s;
-  return out;
-}
-
-bool ParseDouble(const std::string& text, double* v) {
-  if (text.empty()) return false;
-  char* end = nullptr;
-  *v = std::strtod(text.c_str(), &end);
-  return end == text.c_str() + text.size() && std::isfinite(*v);
-}
-
-std::vector<std::string> Split(const std::string& s, char sep) {
-  std::vector<std::string> out;
-  size_t start = 0;
-  while (true) {
-    const size_t p = s.find(sep, start);
-    out.push_back(s.substr(start, p == std::string::npos ? std::string::npos : p - start));
-    if (p == std::string::npos) break;
-    start = p + 1;
-  }
   return out;
 }
 
@@ -169,55 +140,6 @@ std::string ClosestParameter(const Config& config, const std::string& key) {
 
 // ---- Options ----------------------------------------------------------------------------
 
-bool ParseDistribution(const std::string& text, Distribution* out, std::string* error) {
-  const size_t eq = text.find('=');
-  if (eq == std::string::npos || eq == 0) {
-    *error = "'" + text +
-             "': expected KEY=normal:MEAN:SD, KEY=uniform:LO:HI or "
-             "KEY=normal_rel:SD_FRACTION";
-    return false;
-  }
-  Distribution d;
-  d.key = text.substr(0, eq);
-  d.spec = text.substr(eq + 1);
-  const std::vector<std::string> parts = Split(d.spec, ':');
-  auto numbers = [&](size_t n) {
-    if (parts.size() != n + 1) return false;
-    double* dst[2] = {&d.a, &d.b};
-    for (size_t i = 0; i < n; ++i) {
-      if (!ParseDouble(parts[i + 1], dst[i])) return false;
-    }
-    return true;
-  };
-  if (parts[0] == "normal" && numbers(2)) {
-    d.kind = Distribution::Kind::kNormal;
-    if (d.b < 0) {
-      *error = "'" + text + "': the standard deviation must not be negative";
-      return false;
-    }
-  } else if (parts[0] == "uniform" && numbers(2)) {
-    d.kind = Distribution::Kind::kUniform;
-    if (!(d.a < d.b)) {
-      *error = "'" + text + "': uniform needs LO < HI";
-      return false;
-    }
-  } else if (parts[0] == "normal_rel" && numbers(1)) {
-    d.kind = Distribution::Kind::kNormalRelative;
-    d.b = 0.0;
-    if (d.a < 0) {
-      *error = "'" + text + "': the standard deviation fraction must not be negative";
-      return false;
-    }
-  } else {
-    *error = "'" + text +
-             "': expected KEY=normal:MEAN:SD, KEY=uniform:LO:HI or "
-             "KEY=normal_rel:SD_FRACTION (numbers finite)";
-    return false;
-  }
-  *out = d;
-  return true;
-}
-
 std::vector<std::string> DefaultSensitivityParams(const Config& config) {
   std::vector<std::string> p = {"controller.attitude.k1[0]", "controller.attitude.k2[0]",
                                 "controller.attitude.k3[0]", "controller.altitude.k1",
@@ -236,20 +158,7 @@ std::vector<std::string> DefaultSensitivityMetrics() {
   return {"sup_error", "ise", "iae", "final_error"};
 }
 
-std::vector<Distribution> DefaultDistributions() {
-  std::vector<Distribution> out;
-  for (const char* key :
-       {"vehicle.mass", "vehicle.inertia[0]", "vehicle.inertia[1]", "vehicle.inertia[2]",
-        "vehicle.thrust_coefficient", "vehicle.drag_coefficient", "vehicle.arm_length"}) {
-    Distribution d;
-    d.key = key;
-    d.kind = Distribution::Kind::kNormalRelative;
-    d.a = 0.05;
-    d.spec = "normal_rel:0.05";
-    out.push_back(d);
-  }
-  return out;
-}
+std::vector<Distribution> DefaultDistributions() { return opt::DefaultPlantDistributions(); }
 
 bool GetConfigParameter(const Config& config, const std::string& path, double* value) {
   const std::map<std::string, double> numbers = ConfigNumbers(config);
@@ -624,7 +533,7 @@ std::vector<ParameterSweep> ComputeSweeps(const Config& config, const Sensitivit
       const double v = i == o.sweep_points - 1
                            ? hi
                            : lo + (hi - lo) * static_cast<double>(i) / (o.sweep_points - 1);
-      if (PositiveOnly(s.param) && !(v > 0)) continue;
+      if (opt::MustBePositive(s.param) && !(v > 0)) continue;
       SweepSample sample;
       sample.value = v;
       s.samples.push_back(sample);
@@ -749,36 +658,14 @@ MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOption
       o.mc_samples, o.jobs,
       [&](int i) {
         MonteCarloSample& sample = r.samples[i];
-        // The stream of sample i depends on (seed, i) alone, never on which thread runs it
-        // or on how many samples came before.
-        std::seed_seq seq{static_cast<uint32_t>(o.seed & 0xffffffffu),
-                          static_cast<uint32_t>(o.seed >> 32), static_cast<uint32_t>(i)};
-        std::mt19937_64 rng(seq);
+        sample.values = opt::DrawSample(o.distributions, nominal, o.seed, i);
         Config c = config;
         bool valid = true;
         for (size_t k = 0; k < o.distributions.size(); ++k) {
-          const Distribution& d = o.distributions[k];
-          double v = kNaN;
-          for (int attempt = 0; attempt < 1000; ++attempt) {
-            switch (d.kind) {
-              case Distribution::Kind::kNormal:
-                v = std::normal_distribution<double>(d.a, d.b)(rng);
-                break;
-              case Distribution::Kind::kUniform:
-                v = std::uniform_real_distribution<double>(d.a, d.b)(rng);
-                break;
-              case Distribution::Kind::kNormalRelative:
-                v = std::normal_distribution<double>(nominal[k], d.a * std::abs(nominal[k]))(rng);
-                break;
-            }
-            if (!PositiveOnly(d.key) || v > 0) break;
-            v = kNaN;  // rejected: a non-positive mass, inertia, ... is drawn again
-          }
-          sample.values.push_back(v);
-          if (std::isnan(v)) {
+          if (std::isnan(sample.values[k])) {
             valid = false;
           } else {
-            opt::SetConfigParameter(&c, d.key, v);
+            opt::SetConfigParameter(&c, o.distributions[k].key, sample.values[k]);
           }
         }
         sample.metrics.assign(o.metrics.size(), kNaN);

@@ -4,10 +4,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <complex>
+#include <functional>
+#include <limits>
 #include <map>
 #include <sstream>
+#include <type_traits>
 
 #include "tiltopt/core/conditions.h"
+#include "tiltopt/core/parallel.h"
 #include "tiltopt/core/simulation.h"
 
 namespace tiltopt::opt {
@@ -139,7 +144,17 @@ T MetricOf(const RunResult<T>& r, const std::string& m) {
   return T(r.max_attitude);  // max_attitude: value only
 }
 
-// Everything Evaluate() needs from the simulations, for one scenario, as T.
+// How the smooth run-health rows of one scenario are formed (see ConstraintSpec::run_ok).
+struct HealthSettings {
+  bool enabled = false;
+  double min_decoupling_margin = 0.05;
+  double rotor_speed_floor = 0.0;  // |varpi| at which the run fails [rad/s]
+  double rotor_speed_margin = 30.0;
+  double rotor_speed_scale = 1.0;  // normalization [rad/s]: the nominal hover speed
+  double smoothing = 2e-3;
+};
+
+// Everything Evaluate() needs from the simulation of one scenario on one plant, as T.
 template <class T>
 struct ScenarioOutcome {
   bool ok = false;
@@ -147,15 +162,67 @@ struct ScenarioOutcome {
   std::map<std::string, T> metrics;
   T min_margin = T(0);
   T max_rotor_speed = T(0);
+  T decoupling_health = T(0), rotor_health = T(0);  // the smooth rows (>= 0: healthy)
   std::string status;
+};
+
+// The smooth run-health rows: a soft minimum over the step ends of the decoupling margin
+// and of each rotor's speed above the floor, normalized; a failed run adds its last state
+// (the rotor through the floor) and its smallest margin (a singular matrix) to the soft
+// minimum, and an offset 1 + (1 - t_end / duration) that grows with how early it failed.
+template <class T>
+class HealthTracker {
+ public:
+  explicit HealthTracker(const HealthSettings& h)
+      : h_(h), decoupling_(1.0 / h.smoothing), rotor_(1.0 / (h.smoothing * h.rotor_speed_scale)) {}
+
+  void Observe(const ClosedLoop<T>& model, double t, const ClosedLoopState<T>& x) {
+    // The margin is a by-product of the right-hand side: one more evaluation at the step end.
+    model.Derivative(t, t, x, &xdot_, &ws_);
+    decoupling_.Add(ws_.decoupling_margin);
+    AddRotors(x);
+  }
+
+  void Finish(const RunResult<T>& r, double duration, ScenarioOutcome<T>* out) {
+    const bool ok = r.status == RunStatus::kOk;
+    if (!ok) {
+      AddRotors(r.final_state);
+      if (std::isfinite(Value(r.min_decoupling_margin_value))) {
+        decoupling_.Add(r.min_decoupling_margin_value);
+      }
+    }
+    const double offset = ok ? 0.0 : 1.0 + (1.0 - r.t_end / duration);
+    out->decoupling_health = decoupling_.Result() - T(h_.min_decoupling_margin + offset);
+    out->rotor_health =
+        (rotor_.Result() - T(h_.rotor_speed_floor + h_.rotor_speed_margin)) / h_.rotor_speed_scale -
+        T(offset);
+  }
+
+ private:
+  void AddRotors(const ClosedLoopState<T>& x) {
+    // Eq. (16) needs varpi_1,3 < 0 and varpi_2,4 > 0: the signed speed is the distance
+    // from zero in the rotor's own direction.
+    for (int i = 0; i < 4; ++i) {
+      rotor_.Add((i % 2 == 0 ? -1.0 : 1.0) * x[StateIndex::kRotorSpeed + i]);
+    }
+  }
+
+  HealthSettings h_;
+  SoftMin<T> decoupling_, rotor_;
+  ClosedLoopWorkspace<T> ws_;
+  ClosedLoopState<T> xdot_;
 };
 
 template <class T>
 ScenarioOutcome<T> RunScenario(const ClosedLoop<T>& model, const Config& c,
-                               const std::vector<std::string>& metric_names) {
+                               const std::vector<std::string>& metric_names,
+                               const HealthSettings& health) {
+  HealthTracker<T> tracker(health);
+  const auto observer = [&](double t, const ClosedLoopState<T>& x) {
+    if (health.enabled) tracker.Observe(model, t, x);
+  };
   const RunResult<T> r =
-      RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim),
-                    [](double, const ClosedLoopState<T>&) {});
+      RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim), observer);
   ScenarioOutcome<T> out;
   out.ok = r.status == RunStatus::kOk;
   out.status = RunStatusName(r.status);
@@ -164,6 +231,7 @@ ScenarioOutcome<T> RunScenario(const ClosedLoop<T>& model, const Config& c,
   for (const std::string& m : metric_names) out.metrics[m] = MetricOf(r, m);
   out.min_margin = r.min_decoupling_margin_value;
   out.max_rotor_speed = r.max_rotor_speed_value;
+  if (health.enabled) tracker.Finish(r, c.sim.duration, &out);
   return out;
 }
 
@@ -180,6 +248,89 @@ bool SetConfigParameter(Config* config, const std::string& path, double value) {
   for (double* f : fields) *f = value;
   return !fields.empty();
 }
+
+bool ConfigParameter(const Config& config, const std::string& path, double* value) {
+  ParsedPath p;
+  if (!ParsePath(path, &p)) return false;
+  Config copy = config;
+  const std::vector<double*> fields = ConfigFields(&copy, p);
+  if (fields.empty()) return false;
+  *value = *fields.front();
+  return true;
+}
+
+namespace {
+
+// The base path of a parameter or distribution key ("vehicle.inertia" of
+// "vehicle.inertia[1]").
+std::string BasePath(const std::string& path) { return path.substr(0, path.find('[')); }
+
+// Two paths that may write the same config value.
+bool PathsOverlap(const std::string& a, const std::string& b) {
+  if (a == b) return true;
+  return BasePath(a) == BasePath(b) &&
+         (a.find('[') == std::string::npos || b.find('[') == std::string::npos);
+}
+
+// The nominal values of the distributions' keys in a scenario config.
+std::vector<double> NominalValues(const UncertaintySpec& u, const Config& c) {
+  std::vector<double> nominal;
+  for (const Distribution& d : u.distributions) {
+    double v = 0.0;
+    ConfigParameter(c, d.key, &v);
+    nominal.push_back(v);
+  }
+  return nominal;
+}
+
+void ValidateUncertainty(const ProblemSpec& spec, std::vector<std::string>* out) {
+  const UncertaintySpec& u = spec.uncertainty;
+  if (u.samples < 0) out->push_back("uncertainty.samples: must not be negative");
+  for (size_t k = 0; k < u.distributions.size(); ++k) {
+    const Distribution& d = u.distributions[k];
+    Config probe = spec.scenarios.empty() ? Config{} : spec.scenarios[0].config;
+    double v = 0.0;
+    ParsedPath parsed;
+    if (!ConfigParameter(probe, d.key, &v) || !ParsePath(d.key, &parsed)) {
+      out->push_back("uncertainty.distributions: '" + d.key + "' is not a numeric config key");
+    } else if (ConfigFields(&probe, parsed).size() != 1) {
+      // One draw for a whole vector would give every entry the first entry's value.
+      out->push_back("uncertainty.distributions: '" + d.key +
+                     "' names a vector; give one entry per distribution, e.g. '" + d.key + "[0]'");
+    }
+    for (size_t j = 0; j < k; ++j) {
+      if (PathsOverlap(u.distributions[j].key, d.key)) {
+        out->push_back("uncertainty.distributions: '" + d.key + "' is given twice");
+      }
+    }
+    for (const ParameterSpec& p : spec.parameters) {
+      for (const std::string& path : p.paths) {
+        if (PathsOverlap(path, d.key)) {
+          out->push_back("uncertainty.distributions: '" + d.key + "' is also the free parameter '" +
+                         path + "'");
+        }
+      }
+    }
+  }
+  if (!out->empty()) return;
+  for (const ScenarioSpec& s : spec.scenarios) {
+    const std::vector<double> nominal = NominalValues(u, s.config);
+    for (int i = 1; i <= u.samples; ++i) {
+      const std::vector<double> v = DrawSample(u.distributions, nominal, u.seed, i);
+      for (size_t k = 0; k < v.size(); ++k) {
+        if (std::isnan(v[k])) {
+          out->push_back("uncertainty.distributions: '" + u.distributions[k].key + "=" +
+                         u.distributions[k].spec +
+                         "' draws no positive value in 1000 tries (sample " + std::to_string(i) +
+                         ")");
+          return;
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
 
 std::vector<std::string> ValidateProblemSpec(const ProblemSpec& spec) {
   std::vector<std::string> out;
@@ -230,6 +381,12 @@ std::vector<std::string> ValidateProblemSpec(const ProblemSpec& spec) {
     std::string why;
     if (!IsValid(s.config, &why)) out.push_back("scenario '" + s.name + "': " + why);
   }
+  const ConstraintSpec& c = spec.constraints;
+  if (!(c.smoothing > 0.0)) out.push_back("constraints.run_ok.smoothing: must be positive");
+  if (c.min_damping && !(*c.min_damping >= 0.0 && *c.min_damping <= 1.0)) {
+    out.push_back("constraints.poles.min_damping: must lie in [0, 1]");
+  }
+  if (out.empty()) ValidateUncertainty(spec, &out);
   return out;
 }
 
@@ -261,7 +418,10 @@ TiltrotorProblem::TiltrotorProblem(ProblemSpec spec) : spec_(std::move(spec)) {
   // scenario; then Routh on the first scenario's gains.
   const ConstraintSpec& c = spec_.constraints;
   for (const ScenarioSpec& s : spec_.scenarios) {
-    if (c.run_ok) constraint_names_.push_back("run_ok[" + s.name + "]");
+    if (c.run_ok) {
+      constraint_names_.push_back("decoupling_margin[" + s.name + "]");
+      constraint_names_.push_back("rotor_speed_margin[" + s.name + "]");
+    }
     if (c.max_rotor_speed) constraint_names_.push_back("max_rotor_speed[" + s.name + "]");
     for (const MetricBound& b : c.metric_bounds) {
       if (b.scenario.empty() || b.scenario == s.name) {
@@ -283,6 +443,22 @@ TiltrotorProblem::TiltrotorProblem(ProblemSpec spec) : spec_(std::move(spec)) {
                                     kRouthAxes[a] + "]");
       }
     }
+  }
+  for (int a = 0; a < 6; ++a) {
+    if (c.max_real_part)
+      constraint_names_.push_back(std::string("pole_real[") + kRouthAxes[a] + "]");
+    if (c.min_damping)
+      constraint_names_.push_back(std::string("pole_damping[") + kRouthAxes[a] + "]");
+  }
+  // Common random numbers: the sampled plants are drawn once, here, and every evaluation
+  // simulates the same ones.
+  const UncertaintySpec& u = spec_.uncertainty;
+  for (const ScenarioSpec& s : spec_.scenarios) {
+    const std::vector<double> nominal = NominalValues(u, s.config);
+    std::vector<std::vector<double>> draws;
+    for (int i = 1; i <= u.samples; ++i)
+      draws.push_back(DrawSample(u.distributions, nominal, u.seed, i));
+    sample_values_.push_back(std::move(draws));
   }
 }
 
@@ -364,32 +540,85 @@ std::vector<std::string> NeededMetrics(const ProblemSpec& spec) {
   return m;
 }
 
-// Objective and simulation-based constraints from the scenario outcomes, as T, in the order
-// of constraint_names_ (the simulation-based part).
+// The one place where the runs of an evaluation fan out: body(k) for k in [0, n) on `jobs`
+// threads, each writing its own slot, so the outcome does not depend on `jobs`.
+void ForEachRun(int n, int jobs, const std::function<void(int)>& body) {
+  ParallelFor(n, jobs, body);
+}
+
+// The smallest of values, as T (the selected one keeps its derivative).
 template <class T>
-void Assemble(const ProblemSpec& spec, const std::vector<ScenarioOutcome<T>>& outcomes,
+T Worst(const std::vector<T>& v) {
+  return *std::min_element(v.begin(), v.end(),
+                           [](const T& a, const T& b) { return Value(a) < Value(b); });
+}
+
+// The soft minimum of values (the rows of one constraint over the sampled plants).
+template <class T>
+T SoftWorst(const std::vector<T>& v, double smoothing) {
+  SoftMin<T> s(1.0 / smoothing);
+  for (const T& x : v) s.Add(x);
+  return s.Result();
+}
+
+// Objective and simulation-based constraints from the outcomes [scenario][sample] (sample 0
+// the nominal plant), as T, in the order of constraint_names_ (the simulation-based part).
+template <class T>
+void Assemble(const ProblemSpec& spec, const std::vector<std::vector<ScenarioOutcome<T>>>& outcomes,
               T* objective, std::vector<T>* g) {
   const ConstraintSpec& c = spec.constraints;
   *objective = T(0);
   for (size_t s = 0; s < outcomes.size(); ++s) {
-    const ScenarioOutcome<T>& o = outcomes[s];
-    const double early = 2.0 - o.t_end / o.duration;  // 1 at the end, 2 at t = 0
+    const std::vector<ScenarioOutcome<T>>& runs = outcomes[s];
+    // Per sample, what a row or term reads; a failed run reads -(2 - t_end / duration).
+    auto per_sample = [&](const auto& f) {
+      std::vector<T> v;
+      for (const ScenarioOutcome<T>& o : runs) v.push_back(f(o, 2.0 - o.t_end / o.duration));
+      return v;
+    };
     for (const ObjectiveTerm& t : spec.objective) {
       // A failed run: a finite penalty growing the earlier it stopped (documented in the
       // header), with zero derivative.
-      const T term = o.ok ? o.metrics.at(t.metric) : T(spec.failure_penalty * early);
-      *objective += T(spec.scenarios[s].weight * t.weight) * term;
+      const std::vector<T> terms = per_sample([&](const ScenarioOutcome<T>& o, double early) {
+        return o.ok ? o.metrics.at(t.metric) : T(spec.failure_penalty * early);
+      });
+      *objective += T(spec.scenarios[s].weight * t.weight) *
+                    AggregateValues(terms, spec.uncertainty.aggregate);
     }
     if (c.run_ok) {
-      g->push_back(o.ok ? o.min_margin - T(c.min_decoupling_margin) : T(-early));
+      g->push_back(SoftWorst(
+          per_sample([](const ScenarioOutcome<T>& o, double) { return o.decoupling_health; }),
+          c.smoothing));
+      g->push_back(
+          SoftWorst(per_sample([](const ScenarioOutcome<T>& o, double) { return o.rotor_health; }),
+                    c.smoothing));
     }
     if (c.max_rotor_speed) {
-      g->push_back(o.ok ? T(*c.max_rotor_speed) - o.max_rotor_speed : T(-early));
+      g->push_back(Worst(per_sample([&](const ScenarioOutcome<T>& o, double early) {
+        return o.ok ? T(*c.max_rotor_speed) - o.max_rotor_speed : T(-early);
+      })));
     }
     for (const MetricBound& b : c.metric_bounds) {
       if (!b.scenario.empty() && b.scenario != spec.scenarios[s].name) continue;
-      g->push_back(o.ok ? T(b.upper) - o.metrics.at(b.metric) : T(-early));
+      g->push_back(Worst(per_sample([&](const ScenarioOutcome<T>& o, double early) {
+        return o.ok ? T(b.upper) - o.metrics.at(b.metric) : T(-early);
+      })));
     }
+  }
+}
+
+// Per axis: the largest real part of the closed-loop poles and the smallest damping ratio
+// -Re p / |p| (1 for a negative real pole).
+void PoleValues(const ConstraintSpec& c, const Config& config, std::vector<double>* g) {
+  const std::vector<AxisStability> axes = CheckConditions(config, 0.0, 2).axes;
+  for (const AxisStability& a : axes) {
+    double max_real = -kInfinity, min_damping = kInfinity;
+    for (const std::complex<double>& p : a.poles) {
+      max_real = std::max(max_real, p.real());
+      min_damping = std::min(min_damping, std::abs(p) > 0 ? -p.real() / std::abs(p) : 0.0);
+    }
+    if (c.max_real_part) g->push_back(*c.max_real_part - max_real);
+    if (c.min_damping) g->push_back(min_damping - *c.min_damping);
   }
 }
 
@@ -413,6 +642,7 @@ std::vector<double> CheapValues(const ProblemSpec& spec, const std::vector<Confi
       for (const RouthInequality& i : a.inequalities) g.push_back(i.value - c.routh_margin);
     }
   }
+  if (c.max_real_part || c.min_damping) PoleValues(c, configs[0], &g);
   return g;
 }
 
@@ -443,6 +673,108 @@ ClosedLoop<J> SeededModel(const ProblemSpec& spec, const Eigen::VectorXd& values
                        c.sim.settle_time);
 }
 
+// The model of one run: double, or Jets seeded by the parameters.
+template <class T>
+ClosedLoop<T> ModelOf(const ProblemSpec& spec, const Eigen::VectorXd& values, const Config& c) {
+  if constexpr (std::is_same_v<T, double>) {
+    return ClosedLoop<double>::FromConfig(c);
+  } else {
+    return SeededModel<T>(spec, values, c);
+  }
+}
+
+// A scenario config with sample k's values written in (k = 0: the nominal plant).
+Config SampleConfig(const ProblemSpec& spec, const Config& scenario,
+                    const std::vector<std::vector<double>>& draws, int k) {
+  if (k == 0) return scenario;
+  Config c = scenario;
+  const std::vector<Distribution>& d = spec.uncertainty.distributions;
+  for (size_t i = 0; i < d.size(); ++i) SetConfigParameter(&c, d[i].key, draws[k - 1][i]);
+  return c;
+}
+
+// The speed |varpi| at which a run fails: zero, where eq. (16) loses a rotor's sign.
+double RotorSpeedFloor(const Config& /*c*/) { return 0.0; }
+
+HealthSettings HealthOf(const ProblemSpec& spec, int scenario, const Config& c) {
+  HealthSettings h;
+  const ConstraintSpec& k = spec.constraints;
+  h.enabled = k.run_ok;
+  h.min_decoupling_margin = k.min_decoupling_margin;
+  h.rotor_speed_floor = RotorSpeedFloor(c);
+  h.rotor_speed_margin = k.rotor_speed_margin;
+  // The nominal scenario's hover speed, the same for every sample (a fixed normalization).
+  h.rotor_speed_scale =
+      Vehicle<double>::FromConfig(spec.scenarios[scenario].config.vehicle).HoverRotorSpeed();
+  h.smoothing = k.smoothing;
+  return h;
+}
+
+// Runs every scenario on the nominal and the sampled plants, in parallel: [scenario][sample].
+template <class T>
+std::vector<std::vector<ScenarioOutcome<T>>> RunAllSamples(
+    const TiltrotorProblem& problem, const Eigen::VectorXd& x, const std::vector<Config>& configs,
+    const std::vector<std::string>& metrics) {
+  const ProblemSpec& spec = problem.spec();
+  const Eigen::VectorXd values = problem.ParameterValues(x);
+  const int per_scenario = spec.uncertainty.samples + 1;
+  const int scenarios = static_cast<int>(configs.size());
+  std::vector<std::vector<ScenarioOutcome<T>>> out(scenarios,
+                                                   std::vector<ScenarioOutcome<T>>(per_scenario));
+  ForEachRun(scenarios * per_scenario, problem.jobs(), [&](int k) {
+    const int s = k / per_scenario, i = k % per_scenario;
+    const Config c = SampleConfig(spec, configs[s], problem.sample_values()[s], i);
+    out[s][i] = RunScenario(ModelOf<T>(spec, values, c), c, metrics, HealthOf(spec, s, c));
+  });
+  return out;
+}
+
+}  // namespace
+
+std::vector<std::vector<TiltrotorProblem::SampleRun>> TiltrotorProblem::SampleRunsAt(
+    const Eigen::VectorXd& x) const {
+  const std::vector<std::string> metrics = ProblemMetricNames();
+  const std::vector<std::vector<ScenarioOutcome<double>>> outcomes =
+      RunAllSamples<double>(*this, x, ConfigsAt(x), metrics);
+  std::vector<std::vector<SampleRun>> out;
+  for (const auto& runs : outcomes) {
+    std::vector<SampleRun> row;
+    for (const ScenarioOutcome<double>& o : runs) {
+      SampleRun r;
+      r.status = o.status;
+      for (const std::string& m : metrics) {
+        r.metric_values.push_back(o.ok ? o.metrics.at(m)
+                                       : std::numeric_limits<double>::quiet_NaN());
+      }
+      row.push_back(std::move(r));
+    }
+    out.push_back(std::move(row));
+  }
+  return out;
+}
+
+namespace {
+
+// The outcome of the runs of one evaluation as T: objective, simulation-based rows, status.
+template <class T>
+void EvaluateRuns(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
+                  const std::vector<Config>& configs, T* objective, std::vector<T>* g, bool* ok,
+                  std::string* status) {
+  const std::vector<std::vector<ScenarioOutcome<T>>> outcomes =
+      RunAllSamples<T>(problem, x, configs, NeededMetrics(problem.spec()));
+  *ok = true;
+  *status = "ok";
+  for (const auto& runs : outcomes) {
+    for (const ScenarioOutcome<T>& o : runs) {
+      if (!o.ok && *ok) {
+        *ok = false;
+        *status = o.status;
+      }
+    }
+  }
+  Assemble(problem.spec(), outcomes, objective, g);
+}
+
 // Runs every scenario with Jets seeded by the parameters; N >= number of parameters.
 template <int N>
 void EvaluateWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
@@ -450,23 +782,9 @@ void EvaluateWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
                       Eigen::VectorXd* gradient, std::vector<double>* g, Eigen::MatrixXd* jacobian,
                       bool* ok, std::string* status) {
   using J = JetN<N>;
-  const ProblemSpec& spec = problem.spec();
-  const Eigen::VectorXd values = problem.ParameterValues(x);
-  const std::vector<std::string> metrics = NeededMetrics(spec);
-  std::vector<ScenarioOutcome<J>> outcomes;
-  *ok = true;
-  *status = "ok";
-  for (const Config& c : configs) {
-    const ClosedLoop<J> model = SeededModel<J>(spec, values, c);
-    outcomes.push_back(RunScenario(model, c, metrics));
-    if (!outcomes.back().ok) {
-      *ok = false;
-      *status = outcomes.back().status;
-    }
-  }
   J f;
   std::vector<J> gj;
-  Assemble(spec, outcomes, &f, &gj);
+  EvaluateRuns(problem, x, configs, &f, &gj, ok, status);
   *objective = f.a;
   const int n = problem.num_variables();
   *gradient = f.v.head(n);
@@ -495,7 +813,6 @@ Evaluation TiltrotorProblem::Evaluate(const Eigen::VectorXd& x, bool gradients) 
     return e;
   }
   const std::vector<Config> configs = ConfigsAt(x);
-  const std::vector<std::string> metrics = NeededMetrics(spec_);
 
   // Simulation-based part.
   double objective = 0.0;
@@ -513,17 +830,7 @@ Evaluation TiltrotorProblem::Evaluate(const Eigen::VectorXd& x, bool gradients) 
                            &e.status);
     }
   } else {
-    std::vector<ScenarioOutcome<double>> outcomes;
-    e.status = "ok";
-    for (const Config& c : configs) {
-      const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
-      outcomes.push_back(RunScenario(model, c, metrics));
-      if (!outcomes.back().ok) {
-        e.ok = false;
-        e.status = outcomes.back().status;
-      }
-    }
-    Assemble(spec_, outcomes, &objective, &g_sim);
+    EvaluateRuns(*this, x, configs, &objective, &g_sim, &e.ok, &e.status);
   }
   const std::vector<double> g_cheap = CheapValues(spec_, configs);
 

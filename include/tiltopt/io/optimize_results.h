@@ -13,6 +13,7 @@
 #include "tiltopt/io/problem_io.h"
 #include "tiltopt/opt/multistart.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
+#include "tiltopt/opt/verification.h"
 
 namespace tiltopt::io {
 
@@ -38,11 +39,13 @@ std::string HistoryCsv(const opt::TiltrotorProblem& problem, const opt::MultiSta
 Eigen::VectorXd ReportedPoint(const opt::MultiStartResult& result);
 
 // summary.json text. `at_best` holds the scenario summaries at ReportedPoint(result)
-// (problem.SimulateAt), in scenario order.
+// (problem.SimulateAt), in scenario order; `verification` (optional) the held-out Monte
+// Carlo of the initial and the best point.
 std::string OptimizeSummaryJson(const OptimizationProblem& loaded,
                                 const opt::TiltrotorProblem& problem,
                                 const opt::MultiStartResult& result,
-                                const std::vector<RunSummary>& at_best);
+                                const std::vector<RunSummary>& at_best,
+                                const opt::Verification* verification = nullptr);
 
 // Writes every file into `dir` (which PrepareOutputDir made ready). Returns false on the
 // first I/O error (in *error); *written gets the names written. The plot is optional: a
@@ -50,6 +53,7 @@ std::string OptimizeSummaryJson(const OptimizationProblem& loaded,
 bool WriteOptimizeResults(const std::string& dir, const OptimizationProblem& loaded,
                           const opt::TiltrotorProblem& problem, const opt::MultiStartResult& result,
                           const std::vector<RunSummary>& at_best, std::vector<std::string>* written,
-                          std::string* plot_note, std::string* error);
+                          std::string* plot_note, std::string* error,
+                          const opt::Verification* verification = nullptr);
 
 }  // namespace tiltopt::io

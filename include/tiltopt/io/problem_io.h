@@ -34,6 +34,10 @@ struct OptimizationProblem {
   std::string backend;        // "nlopt", "ipopt", "ceres"
   opt::SolverOptions solver;  // algorithm, tolerances, limits, seed (stop left unset)
   int multistart = 1;         // number of starts (>= 1)
+  // Held-out plants for the verification after the solve (`verify:`; samples 0: none):
+  // default 200 samples, the uncertainty's distributions (else the plant defaults), a seed
+  // other than the optimization's.
+  opt::UncertaintySpec verify;
   // Lines of the problem file for reports (0 when unknown or set by --set).
   std::vector<int> parameter_lines;
   std::vector<int> objective_lines;

@@ -20,25 +20,15 @@
 
 #include "tiltopt/core/config.h"
 #include "tiltopt/core/simulate.h"
+#include "tiltopt/opt/uncertainty.h"
 
 namespace tiltopt::io {
 
-// The distribution of one uncertain parameter of the Monte Carlo.
-struct Distribution {
-  enum class Kind {
-    kNormal,          // normal:MEAN:SD
-    kUniform,         // uniform:LO:HI
-    kNormalRelative,  // normal_rel:SD_FRACTION, mean = the config value, sd = fraction * |mean|
-  };
-  std::string key;  // config dot path, as for --set (e.g. vehicle.inertia[0])
-  Kind kind = Kind::kNormalRelative;
-  double a = 0.0, b = 0.05;  // (mean, sd), (lo, hi) or (sd fraction, unused)
-  std::string spec;          // the text after '=', as given
-};
-
-// Parses "KEY=normal:MEAN:SD", "KEY=uniform:LO:HI" or "KEY=normal_rel:SD_FRACTION". The key
-// is checked later (ResolveSensitivityOptions), against the config. False with *error set.
-bool ParseDistribution(const std::string& text, Distribution* out, std::string* error);
+// Distributions and their parser are the problem layer's (opt/uncertainty.h), shared with a
+// problem's `uncertainty:` and `verify:` blocks: "KEY=normal:MEAN:SD", "KEY=uniform:LO:HI"
+// or "KEY=normal_rel:SD_FRACTION". The key is checked later (ResolveSensitivityOptions).
+using opt::Distribution;
+using opt::ParseDistribution;
 
 // Called after each finished item of a phase (serialized): done so far, failed so far.
 using SensitivityProgress = std::function<void(int done, int failed)>;

@@ -15,6 +15,7 @@
 #include "tiltopt/core/config.h"
 #include "tiltopt/core/simulate.h"
 #include "tiltopt/opt/problem.h"
+#include "tiltopt/opt/uncertainty.h"
 
 namespace tiltopt::opt {
 
@@ -56,9 +57,21 @@ struct ConstraintSpec {
   // gains' units).
   bool routh = true;
   double routh_margin = 1e-3;
-  // The run ends ok with the decoupling margin along the trajectory above this bound.
+  // Run health, two smooth rows per scenario (see problems/README.md, "Run health"): the
+  // decoupling margin along the trajectory above min_decoupling_margin, and every rotor's
+  // |varpi_i| above the speed at which the run fails (0 today) by rotor_speed_margin
+  // [rad/s], each a soft minimum (Kreisselmeier-Steinhauser, KS) over the step ends with
+  // `smoothing` as its width in normalized units; a run that fails adds 1 + (1 - t_end /
+  // duration) to the violation, and its last state enters the soft minimum, so the row
+  // still has a derivative that points back. Over the sampled plants: KS again.
   bool run_ok = true;
   double min_decoupling_margin = 0.05;
+  double rotor_speed_margin = 30.0;
+  double smoothing = 2e-3;
+  // Closed-loop poles of every axis' (35)-(40) polynomial: largest real part at most
+  // max_real_part [1/s] and damping ratio -Re p / |p| at least min_damping (optional).
+  std::optional<double> max_real_part;
+  std::optional<double> min_damping;
   std::optional<double> max_rotor_speed;  // rad/s, largest |varpi_i| along the run
   // rad/s: the continuous gait tilts at 4 A / T; the instant gait's tilt rate is unbounded in
   // the model, so the constraint fails for it whenever set.
@@ -79,6 +92,10 @@ struct ProblemSpec {
   // A scenario that does not end ok contributes this penalty, scaled by how early it
   // stopped: penalty * (2 - t_end / duration), to each of its objective terms.
   double failure_penalty = 1e3;
+  // Plants every evaluation simulates besides the nominal one (samples = 0: the nominal
+  // only). The objective term of each metric is uncertainty.aggregate over the nominal and
+  // the sampled runs of a scenario; every simulation-based constraint must hold on each.
+  UncertaintySpec uncertainty;
 };
 
 // Names of the metrics an objective term or bound may use.
@@ -93,6 +110,9 @@ std::vector<std::string> ValidateProblemSpec(const ProblemSpec& spec);
 // for all three entries, "controller.attitude.k1[0]"). False if the path is not a numeric
 // parameter.
 bool SetConfigParameter(Config* config, const std::string& path, double value);
+// Reads the value at a parameter path (a whole vector path: its first entry). False if the
+// path is not a numeric parameter.
+bool ConfigParameter(const Config& config, const std::string& path, double* value);
 
 class TiltrotorProblem : public Problem {
  public:
@@ -128,11 +148,31 @@ class TiltrotorProblem : public Problem {
   // Gradients by central differences of Evaluate() (for gradient-check).
   Evaluation EvaluateFiniteDifference(const Eigen::VectorXd& x) const;
 
+  // One run of a scenario on one plant, as reports need it.
+  struct SampleRun {
+    std::string status;                 // ok, diverged, singular
+    std::vector<double> metric_values;  // per ProblemMetricNames() (NaN unless ok)
+  };
+  // The runs of every scenario at x on the nominal plant (index 0) and the N sampled ones
+  // (1..N): [scenario][sample].
+  std::vector<std::vector<SampleRun>> SampleRunsAt(const Eigen::VectorXd& x) const;
+
+  // Threads for the runs of one evaluation (scenarios x samples; 0: one per core). The
+  // results do not depend on it.
+  void set_jobs(int jobs) { jobs_ = jobs; }
+  int jobs() const { return jobs_; }
+  // The sampled plants' values, [scenario][sample - 1][distribution].
+  const std::vector<std::vector<std::vector<double>>>& sample_values() const {
+    return sample_values_;
+  }
+
   const ProblemSpec& spec() const { return spec_; }
 
  private:
   ProblemSpec spec_;
   std::vector<std::string> constraint_names_;
+  std::vector<std::vector<std::vector<double>>> sample_values_;
+  int jobs_ = 0;
 };
 
 }  // namespace tiltopt::opt
