@@ -317,6 +317,7 @@ class ProblemLoader {
   void LoadConstraints(const Field& f, OptimizationProblem* out);
   void LoadSolver(const Field* f, OptimizationProblem* out);
   void LoadRunHealth(const Field* f, opt::ConstraintSpec* c) const;
+  void RefuseConstraintsForCeres(const Fields& top, const OptimizationProblem& out) const;
   void LoadPoles(const Field* f, opt::ConstraintSpec* c) const;
   void LoadUncertainty(const Field* f, const std::string& name, opt::UncertaintySpec* u) const;
   Config ResolveConfig(const std::vector<ConfigOverride>& overrides) const;
@@ -503,6 +504,7 @@ void ProblemLoader::Load(const YAML::Node& root, OptimizationProblem* out) {
            StartsWith(why, "uncertainty") ? "verify" + why.substr(11) : why);
     }
   }
+  if (issues.empty() && out->backend == "ceres") RefuseConstraintsForCeres(top, *out);
   if (!issues.empty()) {
     std::string key = "parameters";
     int line = parameters != nullptr ? LineOf(parameters->key) : 0;
@@ -781,6 +783,41 @@ void ProblemLoader::LoadConstraints(const Field& f, OptimizationProblem* out) {
       c.metric_bounds.push_back(bound);
     }
   }
+}
+
+// Ceres solves bound-constrained least squares on the nominal plant's tracking error: it
+// would end wherever the constraints and the sampled plants say it must not.
+void ProblemLoader::RefuseConstraintsForCeres(const Fields& top,
+                                              const OptimizationProblem& out) const {
+  const opt::TiltrotorProblem problem(out.spec);
+  std::string why;
+  if (problem.num_constraints() > 0) {
+    const opt::ConstraintSpec& c = out.spec.constraints;
+    std::string kinds;
+    const auto add = [&](bool on, const char* name) {
+      if (on) kinds += (kinds.empty() ? "" : ", ") + std::string(name);
+    };
+    add(c.invertibility, "invertibility");
+    add(c.routh, "routh");
+    add(c.run_ok, "run_ok");
+    add(c.max_real_part || c.min_damping, "poles");
+    add(c.max_rotor_speed.has_value(), "max_rotor_speed");
+    add(c.max_tilt_rate.has_value(), "max_tilt_rate");
+    add(!c.metric_bounds.empty(), "metric_bounds");
+    why = "the problem has " + std::to_string(problem.num_constraints()) + " constraint rows (" +
+          kinds +
+          "); disable them (e.g. constraints: {invertibility: false, routh: false, "
+          "run_ok: false}) or use ipopt or nlopt";
+  } else if (out.spec.uncertainty.samples > 0) {
+    why =
+        "its residuals are the nominal plant's tracking errors; set uncertainty.samples: 0 "
+        "or use ipopt or nlopt";
+  }
+  if (why.empty()) return;
+  const Field* solver = top.Find("solver");
+  Fail(
+      "solver.backend", solver != nullptr ? LineOf(solver->key) : 0,
+      "ceres solves least squares with bounds only and would ignore what it cannot honour: " + why);
 }
 
 void ProblemLoader::LoadRunHealth(const Field* f, opt::ConstraintSpec* c) const {

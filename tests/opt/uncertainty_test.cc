@@ -1,0 +1,321 @@
+// Robust problems: aggregates and the soft minimum against closed forms, seeded draws, the
+// uncertainty block (samples: 0 is the nominal problem; the objective is the aggregate of
+// independent simulations of the sampled plants; any thread count gives the same numbers),
+// the smooth run-health rows' AD Jacobian against central differences across a failing
+// sample, pole constraints against closed-form roots, and the held-out verification.
+#include "tiltopt/opt/uncertainty.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "tiltopt/core/simulate.h"
+#include "tiltopt/opt/tiltrotor_problem.h"
+#include "tiltopt/opt/verification.h"
+
+namespace tiltopt::opt {
+namespace {
+
+Aggregate Parsed(const std::string& text) {
+  Aggregate a;
+  std::string why;
+  EXPECT_TRUE(ParseAggregate(text, &a, &why)) << why;
+  return a;
+}
+
+TEST(AggregateValues, MeanMaxAndCvarMatchTheirDefinitions) {
+  const std::vector<double> v = {1.0, 4.0, 2.0, 3.0};
+  EXPECT_DOUBLE_EQ(AggregateValues(v, Parsed("mean")), 2.5);
+  EXPECT_DOUBLE_EQ(AggregateValues(v, Parsed("max")), 4.0);
+  // Worst half of four values: (4 + 3) / 2.
+  EXPECT_DOUBLE_EQ(AggregateValues(v, Parsed("cvar:0.5")), 3.5);
+  // k = 0.4 * 4 = 1.6 values: (4 + 0.6 * 3) / 1.6.
+  EXPECT_DOUBLE_EQ(AggregateValues(v, Parsed("cvar:0.6")), (4.0 + 0.6 * 3.0) / 1.6);
+  EXPECT_DOUBLE_EQ(AggregateValues(v, Parsed("cvar:0")), 2.5);  // alpha 0: the mean
+  Aggregate a;
+  std::string why;
+  EXPECT_FALSE(ParseAggregate("cvar:1", &a, &why));
+  EXPECT_FALSE(ParseAggregate("median", &a, &why));
+}
+
+TEST(SoftMin, EqualsTheKsFormulaAndBracketsTheMinimum) {
+  const std::vector<double> v = {0.3, 0.1, 0.25, 0.7, 0.1001};
+  const double rho = 40.0;
+  SoftMin<double> s(rho);
+  double sum = 0.0;
+  for (double x : v) {
+    s.Add(x);
+    sum += std::exp(-rho * x);
+  }
+  // The direct formula (no overflow at this rho) to rounding.
+  EXPECT_NEAR(s.Result(), -std::log(sum) / rho, 1e-14);
+  EXPECT_LE(s.Result(), 0.1);
+  EXPECT_GE(s.Result(), 0.1 - std::log(5.0) / rho);
+  SoftMin<double> one(1e3);
+  one.Add(0.42);
+  EXPECT_EQ(one.Result(), 0.42);  // one value: exact
+}
+
+TEST(DrawSample, DependsOnSeedAndIndexOnlyAndHonoursTheMoments) {
+  std::vector<Distribution> d(2);
+  std::string why;
+  ASSERT_TRUE(ParseDistribution("vehicle.mass=normal_rel:0.1", &d[0], &why));
+  ASSERT_TRUE(ParseDistribution("gait.rho=uniform:-1:1", &d[1], &why));
+  const std::vector<double> nominal = {0.5, 0.0};
+  EXPECT_EQ(DrawSample(d, nominal, 7, 3), DrawSample(d, nominal, 7, 3));
+  EXPECT_NE(DrawSample(d, nominal, 7, 3), DrawSample(d, nominal, 8, 3));
+  // 20000 draws: the mean of normal_rel within 5 standard errors (0.05 / sqrt(20000)), the
+  // uniform's within [-1, 1] and its mean within 5 standard errors (0.577 / sqrt(20000)).
+  double sum_mass = 0.0, sum_u = 0.0;
+  const int n = 20000;
+  for (int i = 0; i < n; ++i) {
+    const std::vector<double> s = DrawSample(d, nominal, 1, i);
+    sum_mass += s[0];
+    sum_u += s[1];
+    ASSERT_GE(s[1], -1.0);
+    ASSERT_LT(s[1], 1.0);
+  }
+  EXPECT_NEAR(sum_mass / n, 0.5, 5 * 0.05 / std::sqrt(n));
+  EXPECT_NEAR(sum_u / n, 0.0, 5 * 0.577 / std::sqrt(n));
+}
+
+// A short line flight tuning the tied roll/pitch attitude gains k2 and k3.
+ProblemSpec RobustSpec(int samples) {
+  ProblemSpec spec;
+  ScenarioSpec s;
+  s.name = "line";
+  s.config.reference.type = "line";
+  s.config.gait.type = "cat_trot_continuous";
+  s.config.sim.duration = 4.0;
+  s.config.sim.settle_time = 1.0;
+  spec.scenarios.push_back(s);
+  spec.parameters.push_back({"k2",
+                             {"controller.attitude.k2[0]", "controller.attitude.k2[1]"},
+                             100.0,
+                             20000.0,
+                             1200.0,
+                             true});
+  spec.parameters.push_back({"k3",
+                             {"controller.attitude.k3[0]", "controller.attitude.k3[1]"},
+                             500.0,
+                             200000.0,
+                             8000.0,
+                             true});
+  spec.objective = {{"ise", 1.0}};
+  spec.uncertainty.samples = samples;
+  spec.uncertainty.seed = 5;
+  std::string why;
+  for (const char* text :
+       {"vehicle.mass=normal_rel:0.05", "vehicle.thrust_coefficient=normal_rel:0.05",
+        "vehicle.inertia[0]=normal_rel:0.05"}) {
+    Distribution d;
+    EXPECT_TRUE(ParseDistribution(text, &d, &why)) << why;
+    spec.uncertainty.distributions.push_back(d);
+  }
+  return spec;
+}
+
+// Gains the nominal default problem ends at (k1 = 73.7, k2 = 315, k3 = 11228): they fly the
+// nominal plant but lose a rotor on lighter or stronger-thrust ones.
+ProblemSpec FragileSpec(int samples) {
+  ProblemSpec spec = RobustSpec(samples);
+  spec.scenarios[0].config.controller.attitude.k1 = Eigen::Vector3d(73.7, 73.7, 60.0);
+  spec.parameters[0].initial = 315.0;
+  spec.parameters[1].initial = 11228.0;
+  return spec;
+}
+
+TEST(Uncertainty, ZeroSamplesIsTheNominalProblemBitForBit) {
+  ProblemSpec nominal = RobustSpec(0);
+  nominal.uncertainty = UncertaintySpec{};  // no block at all
+  const TiltrotorProblem with_block(RobustSpec(0)), without(nominal);
+  const Eigen::VectorXd x = without.initial_point();
+  const Evaluation a = with_block.Evaluate(x, true), b = without.Evaluate(x, true);
+  EXPECT_EQ(a.objective, b.objective);
+  EXPECT_EQ(a.constraints, b.constraints);
+  EXPECT_EQ(a.objective_gradient, b.objective_gradient);
+  // And the objective is the plain simulation's ise (today's meaning of the problem).
+  EXPECT_EQ(with_block.Evaluate(x, false).objective, Simulate(without.ConfigsAt(x)[0]).ise);
+}
+
+TEST(Uncertainty, ObjectiveIsTheAggregateOfIndependentSimulations) {
+  for (const char* aggregate : {"mean", "max", "cvar:0.5"}) {
+    ProblemSpec spec = RobustSpec(3);
+    spec.uncertainty.aggregate = Parsed(aggregate);
+    const TiltrotorProblem p(spec);
+    const Eigen::VectorXd x = p.initial_point();
+    std::vector<double> ise = {Simulate(p.ConfigsAt(x)[0]).ise};
+    for (const std::vector<double>& values : p.sample_values()[0]) {
+      Config c = p.ConfigsAt(x)[0];
+      c.vehicle.mass = values[0];
+      c.vehicle.thrust_coefficient = values[1];
+      c.vehicle.inertia[0] = values[2];
+      ise.push_back(Simulate(c).ise);
+    }
+    ASSERT_EQ(ise.size(), 4u);
+    EXPECT_NE(ise[1], ise[0]);  // the samples do differ from the nominal plant
+    const double expected = AggregateValues(ise, Parsed(aggregate));
+    // The problem's run and Simulate() are the same double computation.
+    EXPECT_NEAR(p.Evaluate(x, false).objective, expected, 1e-12 * expected) << aggregate;
+  }
+}
+
+TEST(Uncertainty, SameNumbersForAnyThreadCount) {
+  TiltrotorProblem p(RobustSpec(5));
+  const Eigen::VectorXd x = p.initial_point();
+  p.set_jobs(1);
+  const Evaluation a = p.Evaluate(x, true);
+  p.set_jobs(3);
+  const Evaluation b = p.Evaluate(x, true);
+  EXPECT_EQ(a.objective, b.objective);
+  EXPECT_EQ(a.constraints, b.constraints);
+  EXPECT_EQ(a.objective_gradient, b.objective_gradient);
+  EXPECT_EQ(a.constraint_jacobian, b.constraint_jacobian);
+}
+
+TEST(Uncertainty, RejectsVectorKeysParametersAndUnknownKeys) {
+  ProblemSpec spec = RobustSpec(2);
+  spec.uncertainty.distributions[2].key = "vehicle.inertia";
+  EXPECT_FALSE(ValidateProblemSpec(spec).empty());
+  spec = RobustSpec(2);
+  spec.uncertainty.distributions[2].key = "controller.attitude.k3[1]";  // a free parameter
+  EXPECT_FALSE(ValidateProblemSpec(spec).empty());
+  spec = RobustSpec(2);
+  spec.uncertainty.distributions[2].key = "vehicle.mas";
+  EXPECT_FALSE(ValidateProblemSpec(spec).empty());
+  EXPECT_TRUE(ValidateProblemSpec(RobustSpec(2)).empty());
+}
+
+// Central differences of every simulation-based row, step h in solver space.
+Eigen::MatrixXd DifferencedRows(const TiltrotorProblem& p, const Eigen::VectorXd& x, int rows,
+                                double h) {
+  Eigen::MatrixXd fd(rows, x.size());
+  for (int j = 0; j < x.size(); ++j) {
+    Eigen::VectorXd xp = x, xm = x;
+    xp[j] += h;
+    xm[j] -= h;
+    fd.col(j) = (p.Evaluate(xp, false).constraints.head(rows) -
+                 p.Evaluate(xm, false).constraints.head(rows)) /
+                (2 * h);
+  }
+  return fd;
+}
+
+TEST(RunHealth, AdJacobianMatchesCentralDifferencesAcrossAFailingSample) {
+  // The nominal default problem's optimum: at 5 % plant spread some sampled plants fail (a
+  // rotor through zero) while the nominal one flies.
+  ProblemSpec spec = FragileSpec(6);
+  spec.constraints.invertibility = spec.constraints.routh = false;
+  const TiltrotorProblem p(spec);
+  const Eigen::VectorXd x = p.initial_point();
+  const std::vector<std::vector<TiltrotorProblem::SampleRun>> runs = p.SampleRunsAt(x);
+  int failed = 0;
+  for (const TiltrotorProblem::SampleRun& r : runs[0]) failed += r.status != "ok";
+  ASSERT_EQ(runs[0][0].status, "ok");
+  ASSERT_GE(failed, 1) << "the test needs a failing sample";
+  ASSERT_LT(failed, 7);
+
+  const Evaluation e = p.Evaluate(x, true);
+  ASSERT_EQ(p.constraint_names()[0], "decoupling_margin[line]");
+  ASSERT_EQ(p.constraint_names()[1], "rotor_speed_margin[line]");
+  const Eigen::MatrixXd fd = DifferencedRows(p, x, 2, 1e-6);
+  for (int i = 0; i < 2; ++i) {
+    for (int j = 0; j < x.size(); ++j) {
+      // Both are exact up to the difference's truncation and rounding (~1e-8 here); the
+      // rows are O(1), so 1e-5 of the row's gradient scale separates a wrong derivative.
+      const double scale = std::max(1e-3, fd.row(i).cwiseAbs().maxCoeff());
+      EXPECT_NEAR(e.constraint_jacobian(i, j), fd(i, j), 1e-5 * scale)
+          << p.constraint_names()[i] << " d/d" << p.variable_names()[j];
+    }
+    EXPECT_GT(fd.row(i).cwiseAbs().maxCoeff(), 0.0);  // a direction back, not a flat penalty
+  }
+}
+
+TEST(RunHealth, FailedRunViolatesBothRowsByAtLeastOne) {
+  ProblemSpec spec = RobustSpec(0);
+  spec.scenarios[0].config.controller.attitude.k3 = Eigen::Vector3d(8000, 8000, 8000);
+  spec.parameters[0].initial = 100.0;  // k1 k2 - k3 < 0: (38) fails and the run diverges
+  const TiltrotorProblem p(spec);
+  const Evaluation e = p.Evaluate(p.initial_point(), false);
+  ASSERT_FALSE(e.ok);
+  EXPECT_LE(e.constraints[0], -1.0);
+  EXPECT_LE(e.constraints[1], -1.0);
+}
+
+TEST(PoleConstraints, MatchClosedFormRoots) {
+  ProblemSpec spec = RobustSpec(0);
+  spec.constraints.run_ok = false;
+  spec.constraints.routh = false;
+  spec.constraints.invertibility = false;
+  spec.constraints.max_real_part = -0.5;
+  spec.constraints.min_damping = 0.3;
+  Config& c = spec.scenarios[0].config;
+  // Altitude s^3 + 3 s^2 + 7 s + 5 = (s + 1)(s^2 + 2 s + 5): poles -1, -1 +- 2i, damping of
+  // the pair 1 / sqrt(5). Position s^2 + s + 1: -1/2 +- i sqrt(3)/2, damping 1/2.
+  c.controller.altitude = {3.0, 7.0, 5.0};
+  // Attitude (s + 1)(s + 2)(s + 3) = s^3 + 6 s^2 + 11 s + 6 (roll, pitch; the parameters
+  // set k2, k3 of roll and pitch), yaw the default (s + 20)^3.
+  c.controller.attitude.k1 = Eigen::Vector3d(6, 6, 60);
+  spec.parameters[0].initial = 11.0;
+  spec.parameters[0].lower = 1.0;
+  spec.parameters[1].initial = 6.0;
+  spec.parameters[1].lower = 1.0;
+  const TiltrotorProblem p(spec);
+  const Evaluation e = p.Evaluate(p.initial_point(), false);
+  const std::vector<std::string> names = p.constraint_names();
+  auto row = [&](const std::string& name) {
+    const auto it = std::find(names.begin(), names.end(), name);
+    EXPECT_NE(it, names.end()) << name;
+    return e.constraints[it - names.begin()];
+  };
+  // Root finding to ~1e-12 on well-separated roots.
+  EXPECT_NEAR(row("pole_real[roll]"), -0.5 - (-1.0), 1e-9);
+  EXPECT_NEAR(row("pole_damping[roll]"), 1.0 - 0.3, 1e-9);
+  EXPECT_NEAR(row("pole_real[yaw]"), -0.5 - (-20.0), 1e-3);  // a triple root: ~eps^(1/3)
+  EXPECT_NEAR(row("pole_real[altitude]"), -0.5 - (-1.0), 1e-9);
+  EXPECT_NEAR(row("pole_damping[altitude]"), 1.0 / std::sqrt(5.0) - 0.3, 1e-9);
+  EXPECT_NEAR(row("pole_real[x]"), -0.5 - (-0.5), 1e-9);
+  EXPECT_NEAR(row("pole_damping[y]"), 0.5 - 0.3, 1e-9);
+}
+
+TEST(Verification, CountsHeldOutFlightsAndWarnsWhenTheBestIsLessRobust) {
+  ProblemSpec spec = FragileSpec(0);
+  spec.parameters[0].initial = 1200.0;
+  spec.parameters[1].initial = 8000.0;
+  const TiltrotorProblem p(spec);
+  UncertaintySpec verify = RobustSpec(12).uncertainty;
+  verify.seed = 99;
+  const Eigen::VectorXd x0 = p.initial_point();
+  const Eigen::VectorXd fragile = TiltrotorProblem(FragileSpec(0)).initial_point();
+  const Verification v = VerifyOnHeldOutPlants(p, verify, x0, fragile, 2);
+  ASSERT_EQ(v.samples, 12);
+  // Independently: simulate each held-out plant at the fragile point.
+  int ok = 0;
+  std::vector<double> ise;
+  ProblemSpec held = spec;
+  held.uncertainty = verify;
+  const TiltrotorProblem drawn(held);
+  for (const std::vector<double>& values : drawn.sample_values()[0]) {
+    Config c = p.ConfigsAt(fragile)[0];
+    c.vehicle.mass = values[0];
+    c.vehicle.thrust_coefficient = values[1];
+    c.vehicle.inertia[0] = values[2];
+    const RunSummary s = Simulate(c);
+    if (s.status == RunStatus::kOk) {
+      ++ok;
+      ise.push_back(s.ise);
+    }
+  }
+  EXPECT_EQ(v.best.ok, ok);
+  EXPECT_DOUBLE_EQ(v.best.ok_fraction, ok / 12.0);
+  ASSERT_LT(ok, v.initial.ok) << "the fragile point must fail on some plants";
+  EXPECT_FALSE(v.warning.empty());
+  std::sort(ise.begin(), ise.end());
+  ASSERT_EQ(v.best.metrics.size(), 1u);
+  EXPECT_NEAR(v.best.metrics[0].max, ise.back(), 1e-12 * ise.back());
+  // Same point twice: no warning.
+  EXPECT_TRUE(VerifyOnHeldOutPlants(p, verify, x0, x0, 1).warning.empty());
+}
+
+}  // namespace
+}  // namespace tiltopt::opt
