@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.22)
-project(tiltopt VERSION 0.1.0 LANGUAGES CXX)
+project(tiltopt VERSION 0.2.0 LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -29,7 +29,8 @@ endif()
 # ---- core: Eigen only (model, gaits, controller, references, integrator, metrics, conditions)
 file(GLOB TILTOPT_CORE_SRC CONFIGURE_DEPENDS src/core/*.cc)
 add_library(tiltopt_core STATIC ${TILTOPT_CORE_SRC})
-target_include_directories(tiltopt_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(tiltopt_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                              $<INSTALL_INTERFACE:include>)
 target_link_libraries(tiltopt_core PUBLIC Eigen3::Eigen PRIVATE tiltopt_warnings)
 
 # ---- io: YAML config, results (yaml-cpp and json kept out of the public headers)
@@ -68,12 +69,25 @@ endif()
 if(TARGET tiltopt_ceres)
   target_link_libraries(tiltopt_ceres PRIVATE Ceres::ceres)
 endif()
+# Every back-end by name (solvers::MakeSolver, SolverCatalog), for the command and Python.
+add_library(tiltopt_solvers STATIC src/solvers/registry.cc)
+target_link_libraries(tiltopt_solvers PUBLIC tiltopt_nlopt tiltopt_ipopt tiltopt_ceres
+                      PRIVATE tiltopt_warnings)
 
 # ---- the command
 file(GLOB TILTOPT_CLI_SRC CONFIGURE_DEPENDS src/cli/*.cc)
 add_executable(tiltopt ${TILTOPT_CLI_SRC})
 target_link_libraries(tiltopt PRIVATE tiltopt_io CLI11::CLI11 tiltopt_warnings)
-target_link_libraries(tiltopt PRIVATE tiltopt_nlopt tiltopt_ipopt tiltopt_ceres)
+target_link_libraries(tiltopt PRIVATE tiltopt_solvers)
+
+# ---- the Python module `tiltopt` (pybind11, against Debian's /usr/bin/python3)
+option(TILTOPT_BUILD_PYTHON "Build the Python module tiltopt" ON)
+if(TILTOPT_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
+
+# ---- cmake --install: headers, libraries, the program, the tiltopt CMake package
+include(cmake/Install.cmake)
 
 if(TILTOPT_BUILD_TESTS)
   enable_testing()
@@ -111,7 +125,7 @@ if(TILTOPT_BUILD_TESTS)
       endif()
       if(layer STREQUAL "cli")
         add_dependencies(test_${layer} tiltopt)
-        target_link_libraries(test_${layer} PRIVATE tiltopt_nlopt tiltopt_ipopt tiltopt_ceres)
+        target_link_libraries(test_${layer} PRIVATE tiltopt_solvers)
       endif()
       gtest_discover_tests(test_${layer} TEST_PREFIX "${layer}." DISCOVERY_TIMEOUT 60
                            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
@@ -126,7 +140,7 @@ if(TILTOPT_BUILD_BENCHMARKS)
     get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
     target_link_libraries(${name} PRIVATE tiltopt_io benchmark::benchmark tiltopt_warnings
-                          tiltopt_nlopt tiltopt_ipopt tiltopt_ceres)
+                          tiltopt_solvers)
     target_compile_definitions(${name} PRIVATE TILTOPT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   endforeach()
 endif()

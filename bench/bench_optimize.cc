@@ -23,26 +23,14 @@ namespace {
 
 using namespace tiltopt;
 
-io::SolverCatalog Catalog() {
-  return {{"nlopt", solvers::MakeNloptSolver()->algorithms()},
-          {"ipopt", solvers::MakeIpoptSolver()->algorithms()},
-          {"ceres", solvers::MakeCeresSolver()->algorithms()}};
-}
-
 io::OptimizationProblem Load(const std::string& name, std::vector<std::string> overrides) {
   io::OptimizationProblem p;
   io::ConfigError e;
   const std::string path = std::string(TILTOPT_SOURCE_DIR) + "/problems/" + name + ".yaml";
-  if (!io::LoadProblem(path, overrides, Catalog(), &p, &e)) {
+  if (!io::LoadProblem(path, overrides, solvers::SolverCatalog(), &p, &e)) {
     throw std::runtime_error(e.ToString());
   }
   return p;
-}
-
-std::unique_ptr<opt::Solver> MakeSolver(const std::string& backend) {
-  if (backend == "ipopt") return solvers::MakeIpoptSolver();
-  if (backend == "ceres") return solvers::MakeCeresSolver();
-  return solvers::MakeNloptSolver();
 }
 
 constexpr int kEvaluations = 10;
@@ -51,7 +39,7 @@ void BM_Problem(benchmark::State& state, const std::string& name) {
   const io::OptimizationProblem p =
       Load(name, {"solver.max_evaluations=" + std::to_string(kEvaluations), "solver.multistart=1"});
   const opt::TiltrotorProblem problem(p.spec);
-  const auto solver = MakeSolver(p.backend);
+  const auto solver = solvers::MakeSolver(p.backend);
   long evaluations = 0;
   for (auto _ : state) {
     const opt::MultiStartResult r = opt::RunMultiStart(problem, *solver, p.solver, 1, 1);
@@ -93,7 +81,7 @@ double RunStarts(const opt::TiltrotorProblem& problem, const opt::Solver& solver
 void BM_MultiStart(benchmark::State& state) {
   const io::OptimizationProblem p = SpeedupProblem();
   const opt::TiltrotorProblem problem(p.spec);
-  const auto solver = MakeSolver(p.backend);
+  const auto solver = solvers::MakeSolver(p.backend);
   for (auto _ : state) RunStarts(problem, *solver, p.solver, static_cast<int>(state.range(0)));
   state.counters["evals_per_s"] = benchmark::Counter(
       static_cast<double>(state.iterations() * kStarts * 10), benchmark::Counter::kIsRate);
@@ -108,7 +96,7 @@ BENCHMARK(BM_MultiStart)
 void BM_MultiStartSpeedup(benchmark::State& state) {
   const io::OptimizationProblem p = SpeedupProblem();
   const opt::TiltrotorProblem problem(p.spec);
-  const auto solver = MakeSolver(p.backend);
+  const auto solver = solvers::MakeSolver(p.backend);
   double one = 0.0, two = 0.0;
   for (auto _ : state) {
     one += RunStarts(problem, *solver, p.solver, 1);

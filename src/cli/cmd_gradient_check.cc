@@ -26,13 +26,6 @@ struct GradientCheckOptions {
   double tolerance = 1e-4;
 };
 
-// The loader checks the solver block against the back-ends' own algorithm lists.
-io::SolverCatalog Catalog() {
-  return {{"nlopt", solvers::MakeNloptSolver()->algorithms()},
-          {"ipopt", solvers::MakeIpoptSolver()->algorithms()},
-          {"ceres", solvers::MakeCeresSolver()->algorithms()}};
-}
-
 // |ad - fd| / max(|fd|, 1e-8 * scale), scale the largest derivative magnitude of the row:
 // relative where the derivative is sizeable, and a derivative that is zero up to rounding
 // (next to others 1e8 times larger) is not blown up into a huge relative error.
@@ -46,7 +39,7 @@ double RelativeError(double ad, double fd, double scale) {
 int RunGradientCheck(const GradientCheckOptions& opts) {
   io::OptimizationProblem loaded;
   io::ConfigError error;
-  if (!io::LoadProblem(opts.problem, opts.overrides, Catalog(), &loaded, &error)) {
+  if (!io::LoadProblem(opts.problem, opts.overrides, solvers::SolverCatalog(), &loaded, &error)) {
     PrintError(std::cerr, error.ToString());
     return kExitBadInput;
   }

@@ -68,21 +68,6 @@ class SigintGuard {
   bool installed_ = false;
 };
 
-std::unique_ptr<opt::Solver> MakeSolver(const std::string& backend) {
-  if (backend == "nlopt") return solvers::MakeNloptSolver();
-  if (backend == "ipopt") return solvers::MakeIpoptSolver();
-  if (backend == "ceres") return solvers::MakeCeresSolver();
-  return nullptr;
-}
-
-io::SolverCatalog Catalog() {
-  io::SolverCatalog catalog;
-  for (const char* backend : {"nlopt", "ipopt", "ceres"}) {
-    catalog.emplace_back(backend, MakeSolver(backend)->algorithms());
-  }
-  return catalog;
-}
-
 std::string Percent(double before, double after) {
   if (!(before != 0.0) || !std::isfinite(before) || !std::isfinite(after)) return "";
   return " (" + std::string(after <= before ? "" : "+") +
@@ -147,7 +132,8 @@ int RunOptimize(const OptimizeOptions& opts) {
   // Nothing touches the disk until the problem and every scenario config are known good.
   io::OptimizationProblem loaded;
   io::ConfigError load_error;
-  if (!io::LoadProblem(opts.problem, opts.overrides, Catalog(), &loaded, &load_error)) {
+  if (!io::LoadProblem(opts.problem, opts.overrides, solvers::SolverCatalog(), &loaded,
+                       &load_error)) {
     PrintError(std::cerr, load_error.ToString());
     return kExitBadInput;
   }
@@ -159,7 +145,7 @@ int RunOptimize(const OptimizeOptions& opts) {
   }
 
   const opt::TiltrotorProblem problem(loaded.spec);
-  const std::unique_ptr<opt::Solver> solver = MakeSolver(loaded.backend);
+  const std::unique_ptr<opt::Solver> solver = solvers::MakeSolver(loaded.backend);
   opt::SolverOptions options = loaded.solver;
   options.stop = &g_stop;
 

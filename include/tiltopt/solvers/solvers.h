@@ -5,6 +5,8 @@
 
 #include <memory>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "tiltopt/opt/problem.h"
 
@@ -19,5 +21,11 @@ std::unique_ptr<opt::Solver> MakeIpoptSolver();
 // Ceres: nonlinear least squares on the problem's residuals, bounds only;
 // algorithm: "levenberg_marquardt" or "dogleg".
 std::unique_ptr<opt::Solver> MakeCeresSolver();
+
+// Every back-end by name (target tiltopt_solvers, which links all three): "nlopt", "ipopt",
+// "ceres"; null for any other name.
+std::unique_ptr<opt::Solver> MakeSolver(const std::string& backend);
+// The back-ends and, for each, the algorithm names it takes (what io::LoadProblem accepts).
+std::vector<std::pair<std::string, std::vector<std::string>>> SolverCatalog();
 
 }  // namespace tiltopt::solvers

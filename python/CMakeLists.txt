@@ -1,0 +1,1 @@
+# The Python module tiltopt (being written).
