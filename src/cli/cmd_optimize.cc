@@ -194,14 +194,7 @@ int RunOptimize(const OptimizeOptions& opts) {
   if (!io_ok) PrintError(std::cerr, error);
   // With --force, files of an earlier run this one did not rewrite (say, its plot) would
   // pass for ours.
-  if (io_ok) {
-    for (const std::string& name : files) {
-      if (std::find(written.begin(), written.end(), name) == written.end()) {
-        std::error_code ec;
-        std::filesystem::remove(std::filesystem::path(opts.out) / name, ec);
-      }
-    }
-  }
+  if (io_ok) io::RemoveStaleResults(opts.out, files, written);
   std::string file_list;
   for (const std::string& name : written) file_list += (file_list.empty() ? "" : ", ") + name;
   PrintSummary(loaded, problem, result, opts.out, file_list, plot_note);

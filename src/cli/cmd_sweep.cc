@@ -44,24 +44,6 @@ std::vector<std::string> SweepResultFiles() {
   return files;
 }
 
-// A swept value the loader rejected is reported as the --param it came from, with the
-// point, since the same key and value may be fine in other points of the grid.
-std::string DescribeExpandError(const io::ConfigError& error,
-                                const std::vector<io::SweepParameter>& params) {
-  io::ConfigError e = error;
-  if (e.file == "--set") {
-    for (const io::SweepParameter& p : params) {
-      const std::string& k = e.key;
-      if (k == p.key || k.rfind(p.key + ".", 0) == 0 || k.rfind(p.key + "[", 0) == 0 ||
-          p.key.rfind(k + "[", 0) == 0) {
-        e.file = "--param";
-        break;
-      }
-    }
-  }
-  return e.ToString();
-}
-
 int RunSweepCommand(const SweepOptions& opts) {
   // Nothing touches the disk until the base config, every --param, every --metric and
   // every point of the grid are known to be good.
@@ -110,7 +92,7 @@ int RunSweepCommand(const SweepOptions& opts) {
   std::vector<io::SweepPoint> points;
   io::ConfigError config_error;
   if (!io::ExpandSweep(opts.config.path, opts.config.overrides, params, &points, &config_error)) {
-    PrintError(std::cerr, DescribeExpandError(config_error, params));
+    PrintError(std::cerr, io::DescribeSweepError(config_error, params));
     return kExitBadInput;
   }
 

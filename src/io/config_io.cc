@@ -23,6 +23,7 @@ using internal::Origin;
 
 constexpr char kOverrideSource[] = "--set";
 constexpr char kDefaultsSource[] = "<defaults>";
+constexpr char kConfigObjectSource[] = "<config>";
 
 ConfigError MakeError(std::string file, int line, std::string key, std::string message) {
   return ConfigError{std::move(file), line, std::move(key), std::move(message)};
@@ -197,8 +198,10 @@ Origin OriginOfIssue(const LoadContext& ctx, const std::string& key) {
 }
 
 // The loader proper; may throw YAML::Exception, which the caller turns into an error.
+// `validate`: also reject impossible values (Validate()).
 std::optional<ConfigError> Load(const std::string& yaml, const std::string& source_name,
-                                const std::vector<std::string>& overrides, Config* config) {
+                                const std::vector<std::string>& overrides, Config* config,
+                                bool validate) {
   YAML::Node root;
   int parse_line = 0;
   std::string parse_message;
@@ -230,6 +233,7 @@ std::optional<ConfigError> Load(const std::string& yaml, const std::string& sour
 
   internal::YamlLoader::LoadStruct(root, "", LineOf(root), config, &ctx);
   if (ctx.error) return ctx.error;
+  if (!validate) return std::nullopt;
 
   const std::vector<ConfigIssue> issues = Validate(*config);
   if (!issues.empty()) {
@@ -260,15 +264,18 @@ bool LoadConfig(const std::string& path, const std::vector<std::string>& overrid
   return LoadConfigFromString(text, path, overrides, config, error);
 }
 
-bool LoadConfigFromString(const std::string& yaml, const std::string& source_name,
-                          const std::vector<std::string>& overrides, Config* config,
-                          ConfigError* error) {
+namespace {
+
+// LoadConfigFromString, optionally without Validate().
+bool LoadChecked(const std::string& yaml, const std::string& source_name,
+                 const std::vector<std::string>& overrides, bool validate, Config* config,
+                 ConfigError* error) {
   // Missing keys take the defaults, not *config's values, and *config is only written once
   // everything passed.
   Config loaded;
   std::optional<ConfigError> failure;
   try {
-    failure = Load(yaml, source_name, overrides, &loaded);
+    failure = Load(yaml, source_name, overrides, &loaded, validate);
   } catch (const YAML::Exception& e) {
     // Not expected (the loader checks node types before using them); kept so that a
     // yaml-cpp surprise is a config error, not a crash.
@@ -281,6 +288,29 @@ bool LoadConfigFromString(const std::string& yaml, const std::string& source_nam
   }
   *config = loaded;
   return true;
+}
+
+}  // namespace
+
+bool LoadConfigFromString(const std::string& yaml, const std::string& source_name,
+                          const std::vector<std::string>& overrides, Config* config,
+                          ConfigError* error) {
+  return LoadChecked(yaml, source_name, overrides, /*validate=*/true, config, error);
+}
+
+bool SetConfigValues(const std::vector<std::string>& overrides, Config* config,
+                     ConfigError* error) {
+  // The config's own values are written out exactly (FormatDouble) and loaded back under
+  // the overrides, so every key is checked as by --set and nothing else changes.
+  return LoadChecked(ConfigToYaml(*config), kConfigObjectSource, overrides, /*validate=*/false,
+                     config, error);
+}
+
+bool ValidateConfig(const Config& config, ConfigError* error) {
+  const std::vector<ConfigIssue> issues = Validate(config);
+  if (issues.empty()) return true;
+  *error = MakeError("", 0, issues.front().key, issues.front().message);
+  return false;
 }
 
 std::string ConfigToYaml(const Config& config) {

@@ -223,6 +223,16 @@ bool WriteSummary(const std::string& dir, const RunSummary& summary, std::string
   return WriteFileAtomic((fs::path(dir) / kSummaryFile).string(), SummaryToJson(summary), error);
 }
 
+void RemoveStaleResults(const std::string& dir, const std::vector<std::string>& result_files,
+                        const std::vector<std::string>& written) {
+  for (const std::string& name : result_files) {
+    if (std::find(written.begin(), written.end(), name) == written.end()) {
+      std::error_code ec;
+      fs::remove(fs::path(dir) / name, ec);
+    }
+  }
+}
+
 bool WriteConfigYamlFile(const std::string& path, const Config& config, const std::string& header,
                          std::string* error) {
   std::string text;
@@ -267,9 +277,8 @@ bool TrajectoryWriter::Open(const std::string& dir, std::string* error) {
   return true;
 }
 
-void TrajectoryWriter::Append(const TrajectorySample& s) {
-  if (file_ == nullptr || !write_error_.empty()) return;
-  double v[30];
+std::array<double, kTrajectoryColumns> TrajectoryRow(const TrajectorySample& s) {
+  std::array<double, kTrajectoryColumns> v;
   int n = 0;
   v[n++] = s.t;
   for (int i = 0; i < 3; ++i) v[n++] = s.position[i];
@@ -282,9 +291,15 @@ void TrajectoryWriter::Append(const TrajectorySample& s) {
   for (int i = 0; i < 3; ++i) v[n++] = s.error[i];
   for (int i = 0; i < 2; ++i) v[n++] = s.attitude_reference[i];
   v[n++] = s.decoupling_margin;
-  char line[30 * 24];
+  return v;
+}
+
+void TrajectoryWriter::Append(const TrajectorySample& s) {
+  if (file_ == nullptr || !write_error_.empty()) return;
+  const std::array<double, kTrajectoryColumns> v = TrajectoryRow(s);
+  char line[kTrajectoryColumns * 24];
   int len = 0;
-  for (int i = 0; i < n; ++i) {
+  for (int i = 0; i < kTrajectoryColumns; ++i) {
     len += std::snprintf(line + len, sizeof line - len, i == 0 ? "%.10g" : ",%.10g", v[i]);
   }
   line[len++] = '\n';

@@ -264,6 +264,22 @@ bool ExpandSweep(const std::string& config_path, const std::vector<std::string>&
   return true;
 }
 
+std::string DescribeSweepError(const ConfigError& error,
+                               const std::vector<SweepParameter>& parameters) {
+  ConfigError e = error;
+  if (e.file == "--set") {
+    for (const SweepParameter& p : parameters) {
+      const std::string& k = e.key;
+      if (k == p.key || k.rfind(p.key + ".", 0) == 0 || k.rfind(p.key + "[", 0) == 0 ||
+          p.key.rfind(k + "[", 0) == 0) {
+        e.file = "--param";
+        break;
+      }
+    }
+  }
+  return e.ToString();
+}
+
 void RunSweep(std::vector<SweepPoint>* points, int jobs,
               const std::function<void(int done, int failed)>& on_done) {
   std::mutex mutex;

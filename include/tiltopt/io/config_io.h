@@ -35,6 +35,15 @@ bool LoadConfigFromString(const std::string& yaml, const std::string& source_nam
                           const std::vector<std::string>& overrides, Config* config,
                           ConfigError* error);
 
+// Sets `overrides` ("KEY=VALUE") on *config, each key and value checked exactly as by --set,
+// but without Validate(): for building a config one key at a time (the Python module's
+// attributes), where a value may be out of range until another key is set (sim.settle_time
+// against sim.duration). On failure *config is unchanged.
+bool SetConfigValues(const std::vector<std::string>& overrides, Config* config, ConfigError* error);
+
+// Validate() as a ConfigError naming the first offending key (file and line unknown).
+bool ValidateConfig(const Config& config, ConfigError* error);
+
 // The fully resolved config as YAML (every key, loadable by LoadConfig with the same result).
 std::string ConfigToYaml(const Config& config);
 

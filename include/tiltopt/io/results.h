@@ -6,6 +6,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <complex>
 #include <cstdio>
 #include <string>
@@ -67,6 +68,11 @@ std::string MetricUnit(const std::string& metric);
 std::string SummaryToJson(const RunSummary& summary);
 bool WriteSummary(const std::string& dir, const RunSummary& summary, std::string* error);
 
+// After a run with --force: removes the `result_files` in `dir` that this run did not write
+// (`written`), so that an earlier run's file (say, a plot) does not pass for this one's.
+void RemoveStaleResults(const std::string& dir, const std::vector<std::string>& result_files,
+                        const std::vector<std::string>& written);
+
 // A config file at `path` (e.g. best.yaml): `header` (each line prefixed with "# ")
 // followed by ConfigToYaml(config); WriteConfigYaml writes DIR/config.yaml.
 bool WriteConfigYamlFile(const std::string& path, const Config& config, const std::string& header,
@@ -76,6 +82,10 @@ bool WriteConfigYaml(const std::string& dir, const Config& config, const std::st
 
 // Header line of trajectory.csv: comma-separated `name[unit]` columns.
 std::string TrajectoryCsvHeader();
+
+// One trajectory.csv row as numbers, in TrajectoryCsvHeader() order.
+inline constexpr int kTrajectoryColumns = 30;
+std::array<double, kTrajectoryColumns> TrajectoryRow(const TrajectorySample& sample);
 
 // Streams trajectory.csv row by row (a long run is never buffered in memory) into a
 // temporary file; Commit() renames it into place. A writer destroyed without Commit()

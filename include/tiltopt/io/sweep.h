@@ -44,6 +44,12 @@ bool ExpandSweep(const std::string& config_path, const std::vector<std::string>&
                  const std::vector<SweepParameter>& parameters, std::vector<SweepPoint>* points,
                  ConfigError* error);
 
+// ExpandSweep's error as text. A swept value the loader rejected is reported as the --param
+// it came from (not "--set"), with the point, since the same key and value may be fine in
+// other points of the grid.
+std::string DescribeSweepError(const ConfigError& error,
+                               const std::vector<SweepParameter>& parameters);
+
 // Simulates every point on `jobs` threads (<= 0: all cores), without trajectory output.
 // `on_done(done, failed)` is called after each point (serialized). Never throws; a diverged
 // or singular point keeps its status in its summary.
