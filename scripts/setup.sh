@@ -11,6 +11,7 @@ PACKAGES=(
   libnlopt-cxx-dev coinor-libipopt-dev libceres-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox
+  python3-dev python3-pybind11 python3-numpy python3-pytest python3-matplotlib
 )
 
 missing=()

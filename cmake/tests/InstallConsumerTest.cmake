@@ -88,7 +88,7 @@ if(PYTHON)
   endif()
   get_filename_component(site "${module}" DIRECTORY)
   run(${CMAKE_COMMAND} -E env "PYTHONPATH=${site}" ${PYTHON} -c
-      "import tiltopt; print(tiltopt.__file__); print(tiltopt.simulate(tiltopt.load_config(set=['sim.duration=1'])).status)")
+      "import tiltopt; print(tiltopt.__file__); print(tiltopt.simulate(tiltopt.load_config(set=['sim.duration=1', 'sim.settle_time=0'])).status)")
   if(NOT out MATCHES "^${prefix}/[^\n]*\nok\n$")
     fail("the installed module did not import from the prefix:\n${out}")
   endif()

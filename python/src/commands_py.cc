@@ -129,14 +129,12 @@ void BindCheck(py::module_& m) {
         Interruptible run;
         run.Run([&] { report = CheckConditions(c); });
         if (run.interrupted()) run.Reraise();
-        py::dict result = Json(io::CheckReportToJson(report));
-        result["failed"] = io::FailedConditions(report);
-        return result;
+        return Json(io::CheckReportToJson(report));
       },
       py::arg("config") = py::none(), py::kw_only(), py::arg("set") = py::none(),
       "Checks the invertibility condition (20) over the gait's tilt range and the "
-      "Routh-Hurwitz conditions (35)-(40) per axis, as `tiltopt check --json`: the same dict, "
-      "plus 'failed', the list of failed conditions (e.g. '(38) k1*k2 - k3 > 0 on roll').");
+      "Routh-Hurwitz conditions (35)-(40) per axis, as `tiltopt check --json`: the same dict "
+      "(all_hold; failed, e.g. '(38) k1*k2 - k3 > 0 on roll'; invertibility; axes).");
 }
 
 // params={key: SPEC or [values]} as sweep parameters, in the dict's order.
