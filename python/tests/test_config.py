@@ -116,13 +116,13 @@ def test_file_errors_name_file_line_and_key(tmp_path):
 
 def test_attribute_errors():
     cfg = tiltopt.Config()
-    with pytest.raises(AttributeError, match="did you mean 'gait.period'"):
+    with pytest.raises(AttributeError, match="^unknown key 'gait.perod'; did you mean 'gait.period'"):
         cfg.gait.perod = 1
     with pytest.raises(AttributeError, match="did you mean 'gait.period'"):
         cfg.gait.perod
-    with pytest.raises(ValueError, match="key 'gait.type': expected one of fixed, "):
+    with pytest.raises(ValueError, match="^key 'gait.type': expected one of fixed, "):
         cfg.gait.type = "trot"
-    with pytest.raises(ValueError, match="key 'vehicle.mass': expected a number"):
+    with pytest.raises(ValueError, match="^key 'vehicle.mass': expected a number"):
         cfg.vehicle.mass = "0.5"
     with pytest.raises(ValueError, match="expected true or false"):
         cfg.output.plot = 1
