@@ -70,21 +70,6 @@ class SigintGuard {
   bool installed_ = false;
 };
 
-std::unique_ptr<opt::Solver> MakeSolver(const std::string& backend) {
-  if (backend == "nlopt") return solvers::MakeNloptSolver();
-  if (backend == "ipopt") return solvers::MakeIpoptSolver();
-  if (backend == "ceres") return solvers::MakeCeresSolver();
-  return nullptr;
-}
-
-io::SolverCatalog Catalog() {
-  io::SolverCatalog catalog;
-  for (const char* backend : {"nlopt", "ipopt", "ceres"}) {
-    catalog.emplace_back(backend, MakeSolver(backend)->algorithms());
-  }
-  return catalog;
-}
-
 std::string Percent(double before, double after) {
   if (!(before != 0.0) || !std::isfinite(before) || !std::isfinite(after)) return "";
   return " (" + std::string(after <= before ? "" : "+") +
@@ -171,7 +156,8 @@ int RunOptimize(const OptimizeOptions& opts) {
   // Nothing touches the disk until the problem and every scenario config are known good.
   io::OptimizationProblem loaded;
   io::ConfigError load_error;
-  if (!io::LoadProblem(opts.problem, opts.overrides, Catalog(), &loaded, &load_error)) {
+  if (!io::LoadProblem(opts.problem, opts.overrides, solvers::SolverCatalog(), &loaded,
+                       &load_error)) {
     PrintError(std::cerr, load_error.ToString());
     return kExitBadInput;
   }
@@ -187,7 +173,7 @@ int RunOptimize(const OptimizeOptions& opts) {
   // plants in parallel on what the starts leave over.
   const int threads = EffectiveJobs(opts.jobs, 1 << 20);
   problem.set_jobs(std::max(1, threads / std::min(loaded.multistart, threads)));
-  const std::unique_ptr<opt::Solver> solver = MakeSolver(loaded.backend);
+  const std::unique_ptr<opt::Solver> solver = solvers::MakeSolver(loaded.backend);
   opt::SolverOptions options = loaded.solver;
   options.stop = &g_stop;
 
@@ -248,14 +234,7 @@ int RunOptimize(const OptimizeOptions& opts) {
   if (!io_ok) PrintError(std::cerr, error);
   // With --force, files of an earlier run this one did not rewrite (say, its plot) would
   // pass for ours.
-  if (io_ok) {
-    for (const std::string& name : files) {
-      if (std::find(written.begin(), written.end(), name) == written.end()) {
-        std::error_code ec;
-        std::filesystem::remove(std::filesystem::path(opts.out) / name, ec);
-      }
-    }
-  }
+  if (io_ok) io::RemoveStaleResults(opts.out, files, written);
   std::string file_list;
   for (const std::string& name : written) file_list += (file_list.empty() ? "" : ", ") + name;
   PrintSummary(loaded, problem, result, opts.out, file_list, plot_note);

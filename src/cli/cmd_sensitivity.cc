@@ -1,6 +1,6 @@
 // `tiltopt sensitivity [CONFIG] [--set K=V]... [--params K,...] [--metrics M,...] [--span F]
 // [--points N] [--samples N] [--seed S] [--dist KEY=SPEC]... [--jobs N] [--out DIR] [--force]
-// [--no-local] [--no-sweeps] [--no-mc]`: how fragile a design is (see io/sensitivity.h).
+// [--no-local] [--no-sweeps] [--no-mc]`: how fragile a design is (see study/sensitivity.h).
 #include <chrono>
 #include <filesystem>
 #include <iostream>

@@ -264,6 +264,22 @@ bool ExpandSweep(const std::string& config_path, const std::vector<std::string>&
   return true;
 }
 
+std::string DescribeSweepError(const io::ConfigError& error,
+                               const std::vector<SweepParameter>& parameters) {
+  io::ConfigError e = error;
+  if (e.file == "--set") {
+    for (const SweepParameter& p : parameters) {
+      const std::string& k = e.key;
+      if (k == p.key || k.rfind(p.key + ".", 0) == 0 || k.rfind(p.key + "[", 0) == 0 ||
+          p.key.rfind(k + "[", 0) == 0) {
+        e.file = "--param";
+        break;
+      }
+    }
+  }
+  return e.ToString();
+}
+
 void RunSweep(std::vector<SweepPoint>* points, int jobs,
               const std::function<void(int done, int failed)>& on_done) {
   int failed = 0;  // counted in the serialized on_done, so never ahead of `done`

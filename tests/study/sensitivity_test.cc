@@ -1,4 +1,4 @@
-// Tests of the sensitivity analyses (io/sensitivity.h) against independent computations:
+// Tests of the sensitivity analyses (study/sensitivity.h) against independent computations:
 // central differences of core Simulate, the closed-form Routh boundary of the attitude PD,
 // and Monte Carlo reruns with other thread counts and seeds. Flights are a few seconds
 // long to keep the suite fast.
