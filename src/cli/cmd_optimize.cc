@@ -78,7 +78,9 @@ std::unique_ptr<opt::Solver> MakeSolver(const std::string& backend) {
 io::SolverCatalog Catalog() {
   io::SolverCatalog catalog;
   for (const char* backend : {"nlopt", "ipopt", "ceres"}) {
-    catalog.emplace_back(backend, MakeSolver(backend)->algorithms());
+    if (const std::unique_ptr<opt::Solver> solver = MakeSolver(backend)) {
+      catalog.emplace_back(backend, solver->algorithms());
+    }
   }
   return catalog;
 }
@@ -151,6 +153,14 @@ int RunOptimize(const OptimizeOptions& opts) {
     PrintError(std::cerr, load_error.ToString());
     return kExitBadInput;
   }
+  // The loader checks the back-end against Catalog(); a name it let through that no back-end
+  // answers to is still refused before anything is written.
+  const std::unique_ptr<opt::Solver> solver = MakeSolver(loaded.backend);
+  if (!solver) {
+    PrintError(std::cerr, loaded.source + ": solver back-end '" + loaded.backend +
+                              "' is not built into this tiltopt");
+    return kExitBadInput;
+  }
   const std::vector<std::string> files = io::OptimizeResultFiles(loaded.spec);
   std::string error;
   if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, files, std::cerr);
@@ -159,7 +169,6 @@ int RunOptimize(const OptimizeOptions& opts) {
   }
 
   const opt::TiltrotorProblem problem(loaded.spec);
-  const std::unique_ptr<opt::Solver> solver = MakeSolver(loaded.backend);
   opt::SolverOptions options = loaded.solver;
   options.stop = &g_stop;
 

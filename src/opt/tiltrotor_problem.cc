@@ -28,6 +28,7 @@ bool ParsePath(const std::string& path, ParsedPath* out) {
   if (path.back() != ']' || path.size() < bracket + 3) return false;
   const std::string digits = path.substr(bracket + 1, path.size() - bracket - 2);
   if (digits.find_first_not_of("0123456789") != std::string::npos) return false;
+  if (digits.size() > 9) return false;  // as the io loaders: stoi would throw past int
   out->index = std::stoi(digits);
   return true;
 }
@@ -239,12 +240,6 @@ namespace {
 
 const char* const kRouthAxes[] = {"roll", "pitch", "yaw", "altitude", "x", "y"};
 
-// The constraints that need no simulation (closed forms of the config): (20), Routh, tilt
-// rate. Their derivatives come from central differences, which are cheap here.
-struct CheapConstraints {
-  std::vector<double> values;
-};
-
 double TiltRate(const Config& c) {
   if (c.gait.type == "fixed") return 0.0;
   if (c.gait.type == "cat_trot_continuous") return 4.0 * std::abs(c.gait.amplitude) / c.gait.period;
@@ -393,6 +388,9 @@ void Assemble(const ProblemSpec& spec, const std::vector<ScenarioOutcome<T>>& ou
   }
 }
 
+// The constraints that need no simulation (closed forms of the config): tilt rate and (20)
+// per scenario, Routh on the first. Their derivatives come from central differences, which
+// are cheap here.
 std::vector<double> CheapValues(const ProblemSpec& spec, const std::vector<Config>& configs) {
   std::vector<double> g;
   const ConstraintSpec& c = spec.constraints;
@@ -419,23 +417,34 @@ std::vector<double> CheapValues(const ProblemSpec& spec, const std::vector<Confi
 template <int N>
 using JetN = ceres::Jet<double, N>;
 
-// The closed loop of one scenario config with parameter j's Jet derivative component seeded
-// in every model field it sets: d field / d x_j = factor * (1, or the value under log
-// scaling).
+// Problems with more parameters than a Jet has derivative slots are differentiated in
+// chunks: one run per block of kJetChunk parameters (forward mode costs the same per
+// direction either way).
+constexpr int kJetChunk = 16;
+
+// The parameters one Jet run differentiates: [first, first + count), count <= N.
+struct JetBlock {
+  int first = 0, count = 0;
+};
+
+// The closed loop of one scenario config with the Jet derivative component j - first of
+// every parameter j of the block seeded in every model field it sets: d field / d x_j =
+// factor * (1, or the value under log scaling). Parameters outside the block are constants.
 template <class J>
-ClosedLoop<J> SeededModel(const ProblemSpec& spec, const Eigen::VectorXd& values, const Config& c) {
+ClosedLoop<J> SeededModel(const ProblemSpec& spec, const Eigen::VectorXd& values, const Config& c,
+                          JetBlock block) {
   Vehicle<J> vehicle = Vehicle<J>::FromConfig(c.vehicle);
   Gait<J> gait = Gait<J>::FromConfig(c.gait);
   ControllerParams<J> control = ControllerParams<J>::FromConfig(c.controller, c.reference);
-  for (size_t j = 0; j < spec.parameters.size(); ++j) {
-    const ParameterSpec& p = spec.parameters[j];
-    const double dv = p.log_scale ? values[static_cast<Eigen::Index>(j)] : 1.0;
+  for (int j = block.first; j < block.first + block.count; ++j) {
+    const ParameterSpec& p = spec.parameters[static_cast<size_t>(j)];
+    const double dv = p.log_scale ? values[j] : 1.0;
     for (const std::string& path : p.paths) {
       ParsedPath pp;
       ParsePath(path, &pp);
       for (auto& [field, factor] :
            ModelFields<J>(&vehicle, &gait, &control, pp, c.gait.angles.has_value())) {
-        field->v[static_cast<Eigen::Index>(j)] += factor * dv;
+        field->v[j - block.first] += factor * dv;
       }
     }
   }
@@ -443,12 +452,27 @@ ClosedLoop<J> SeededModel(const ProblemSpec& spec, const Eigen::VectorXd& values
                        c.sim.settle_time);
 }
 
-// Runs every scenario with Jets seeded by the parameters; N >= number of parameters.
+// Calls run(std::integral_constant<int, N>, block) for blocks covering the n parameters,
+// with N >= block.count: one Jet run of the smallest size for small problems, runs of
+// kJetChunk slots otherwise. A Jet never holds more directions than it has slots.
+template <class Run>
+void ForEachJetBlock(int n, Run run) {
+  if (n <= 4) return run(std::integral_constant<int, 4>{}, JetBlock{0, n});
+  if (n <= 8) return run(std::integral_constant<int, 8>{}, JetBlock{0, n});
+  for (int first = 0; first < n; first += kJetChunk) {
+    run(std::integral_constant<int, kJetChunk>{}, JetBlock{first, std::min(kJetChunk, n - first)});
+  }
+}
+
+// Runs every scenario with Jets seeded by the block's parameters; writes the objective and
+// constraint values, and the block's gradient entries and Jacobian columns (gradient and
+// jacobian sized for all parameters by the block at first = 0).
 template <int N>
 void EvaluateWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
-                      const std::vector<Config>& configs, double* objective,
+                      const std::vector<Config>& configs, JetBlock block, double* objective,
                       Eigen::VectorXd* gradient, std::vector<double>* g, Eigen::MatrixXd* jacobian,
                       bool* ok, std::string* status) {
+  static_assert(N <= kJetChunk, "a block never exceeds the chunk size");
   using J = JetN<N>;
   const ProblemSpec& spec = problem.spec();
   const Eigen::VectorXd values = problem.ParameterValues(x);
@@ -457,7 +481,7 @@ void EvaluateWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
   *ok = true;
   *status = "ok";
   for (const Config& c : configs) {
-    const ClosedLoop<J> model = SeededModel<J>(spec, values, c);
+    const ClosedLoop<J> model = SeededModel<J>(spec, values, c, block);
     outcomes.push_back(RunScenario(model, c, metrics));
     if (!outcomes.back().ok) {
       *ok = false;
@@ -469,13 +493,31 @@ void EvaluateWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
   Assemble(spec, outcomes, &f, &gj);
   *objective = f.a;
   const int n = problem.num_variables();
-  *gradient = f.v.head(n);
+  if (block.first == 0) {
+    gradient->setZero(n);
+    jacobian->setZero(static_cast<Eigen::Index>(gj.size()), n);
+  }
+  gradient->segment(block.first, block.count) = f.v.head(block.count);
   g->clear();
-  jacobian->resize(static_cast<Eigen::Index>(gj.size()), n);
   for (size_t i = 0; i < gj.size(); ++i) {
     g->push_back(gj[i].a);
-    jacobian->row(static_cast<Eigen::Index>(i)) = gj[i].v.head(n).transpose();
+    jacobian->row(static_cast<Eigen::Index>(i)).segment(block.first, block.count) =
+        gj[i].v.head(block.count).transpose();
   }
+}
+
+// Parameter j's dependences a Jet run cannot see: the period of an instant-switch gait moves
+// its switch instants, which the fixed integration grid of one run does not see, and the
+// yaw reference enters through sin/cos outside the seeded fields. Those columns come from
+// central differences of the simulations.
+bool BlindToJets(const ProblemSpec& spec, const std::vector<Config>& configs, int j) {
+  for (const std::string& path : spec.parameters[static_cast<size_t>(j)].paths) {
+    if (path == "controller.yaw_reference") return true;
+    for (const Config& c : configs) {
+      if (path == "gait.period" && c.gait.type == "cat_trot_instant") return true;
+    }
+  }
+  return false;
 }
 
 }  // namespace
@@ -502,16 +544,12 @@ Evaluation TiltrotorProblem::Evaluate(const Eigen::VectorXd& x, bool gradients) 
   std::vector<double> g_sim;
   Eigen::VectorXd grad = Eigen::VectorXd::Zero(n);
   Eigen::MatrixXd jac_sim;
-  const bool use_ad = gradients && spec_.gradient == "ad" && n <= 16;
+  const bool use_ad = gradients && spec_.gradient == "ad";
   if (use_ad) {
-    if (n <= 4) {
-      EvaluateWithJets<4>(*this, x, configs, &objective, &grad, &g_sim, &jac_sim, &e.ok, &e.status);
-    } else if (n <= 8) {
-      EvaluateWithJets<8>(*this, x, configs, &objective, &grad, &g_sim, &jac_sim, &e.ok, &e.status);
-    } else {
-      EvaluateWithJets<16>(*this, x, configs, &objective, &grad, &g_sim, &jac_sim, &e.ok,
-                           &e.status);
-    }
+    ForEachJetBlock(n, [&](auto slots, JetBlock block) {
+      EvaluateWithJets<decltype(slots)::value>(*this, x, configs, block, &objective, &grad, &g_sim,
+                                               &jac_sim, &e.ok, &e.status);
+    });
   } else {
     std::vector<ScenarioOutcome<double>> outcomes;
     e.status = "ok";
@@ -552,17 +590,7 @@ Evaluation TiltrotorProblem::Evaluate(const Eigen::VectorXd& x, bool gradients) 
       e.constraint_jacobian(static_cast<Eigen::Index>(g_sim.size() + i), j) =
           (gp[i] - gm[i]) / (2 * h);
     }
-    // The period of an instant-switch gait moves its switch instants, which the fixed
-    // integration grid of one AD run does not see: that column comes from differences of
-    // the simulations.
-    bool period_of_instant = false;
-    for (const std::string& path : spec_.parameters[j].paths) {
-      for (const Config& c : configs) {
-        if (path == "gait.period" && c.gait.type == "cat_trot_instant") period_of_instant = true;
-      }
-      if (path == "controller.yaw_reference") period_of_instant = true;  // not seeded either
-    }
-    if (period_of_instant) {
+    if (BlindToJets(spec_, configs, j)) {
       const Evaluation ep = Evaluate(xp, false), em = Evaluate(xm, false);
       e.objective_gradient[j] = (ep.objective - em.objective) / (2 * h);
       for (size_t i = 0; i < g_sim.size(); ++i) {
@@ -623,9 +651,12 @@ void SampleResiduals(const ClosedLoop<T>& model, const Config& c, double interva
   while (static_cast<int>(r->size() - start) < 2 * n) r->push_back(T(scale * 1e2));
 }
 
+// The residuals and the block's Jacobian columns (jacobian sized for all parameters by the
+// block at first = 0).
 template <int N>
-void ResidualsWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
+void ResidualsWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x, JetBlock block,
                        Eigen::VectorXd* r, Eigen::MatrixXd* jacobian) {
+  static_assert(N <= kJetChunk, "a block never exceeds the chunk size");
   using J = JetN<N>;
   const ProblemSpec& spec = problem.spec();
   const Eigen::VectorXd values = problem.ParameterValues(x);
@@ -633,16 +664,17 @@ void ResidualsWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x
   std::vector<J> res;
   for (size_t s = 0; s < configs.size(); ++s) {
     const Config& c = configs[s];
-    const ClosedLoop<J> model = SeededModel<J>(spec, values, c);
+    const ClosedLoop<J> model = SeededModel<J>(spec, values, c, block);
     const double scale = std::sqrt(spec.scenarios[s].weight * problem.residual_interval());
     SampleResiduals(model, c, problem.residual_interval(), scale, &res);
   }
-  const int n = problem.num_variables();
-  r->resize(static_cast<Eigen::Index>(res.size()));
-  if (jacobian) jacobian->resize(static_cast<Eigen::Index>(res.size()), n);
-  for (size_t i = 0; i < res.size(); ++i) {
-    (*r)[static_cast<Eigen::Index>(i)] = res[i].a;
-    if (jacobian) jacobian->row(static_cast<Eigen::Index>(i)) = res[i].v.head(n).transpose();
+  const Eigen::Index rows = static_cast<Eigen::Index>(res.size());
+  r->resize(rows);
+  if (block.first == 0) jacobian->setZero(rows, problem.num_variables());
+  for (Eigen::Index i = 0; i < rows; ++i) {
+    (*r)[i] = res[static_cast<size_t>(i)].a;
+    jacobian->row(i).segment(block.first, block.count) =
+        res[static_cast<size_t>(i)].v.head(block.count).transpose();
   }
 }
 
@@ -658,7 +690,7 @@ bool TiltrotorProblem::EvaluateResiduals(const Eigen::VectorXd& x, Eigen::Vector
                                          Eigen::MatrixXd* jacobian) const {
   if (!x.allFinite()) return false;
   const int n = num_variables();
-  if (jacobian == nullptr || n > 16) {
+  if (jacobian == nullptr) {
     std::vector<double> res;
     const std::vector<Config> configs = ConfigsAt(x);
     for (size_t s = 0; s < configs.size(); ++s) {
@@ -667,14 +699,21 @@ bool TiltrotorProblem::EvaluateResiduals(const Eigen::VectorXd& x, Eigen::Vector
                       std::sqrt(spec_.scenarios[s].weight * residual_interval()), &res);
     }
     *r = Eigen::Map<const Eigen::VectorXd>(res.data(), static_cast<Eigen::Index>(res.size()));
-    if (jacobian == nullptr) return r->allFinite();
+    return r->allFinite();
   }
-  if (n <= 4) {
-    ResidualsWithJets<4>(*this, x, r, jacobian);
-  } else if (n <= 8) {
-    ResidualsWithJets<8>(*this, x, r, jacobian);
-  } else {
-    ResidualsWithJets<16>(*this, x, r, jacobian);
+  ForEachJetBlock(n, [&](auto slots, JetBlock block) {
+    ResidualsWithJets<decltype(slots)::value>(*this, x, block, r, jacobian);
+  });
+  // The columns no Jet run sees, by central differences of the residuals.
+  const std::vector<Config> configs = ConfigsAt(x);
+  for (int j = 0; j < n; ++j) {
+    if (!BlindToJets(spec_, configs, j)) continue;
+    const double h = spec_.finite_difference_step * std::max(1.0, std::abs(x[j]));
+    Eigen::VectorXd xp = x, xm = x, rp, rm;
+    xp[j] += h;
+    xm[j] -= h;
+    if (!EvaluateResiduals(xp, &rp, nullptr) || !EvaluateResiduals(xm, &rm, nullptr)) return false;
+    jacobian->col(j) = (rp - rm) / (2 * h);
   }
   return r->allFinite() && jacobian->allFinite();
 }

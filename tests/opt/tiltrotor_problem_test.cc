@@ -140,7 +140,10 @@ TEST(TiltrotorProblem, AutomaticGradientsMatchCentralDifferences) {
 }
 
 // Least squares: 1/2 |r|^2 samples the planar errors every 50 ms with weight interval, so it
-// approximates 1/2 of the planar ise (a Riemann sum of a smooth periodic error: within 5 %).
+// approximates 1/2 of the planar ise: a Riemann sum of a smooth error with 121 samples over
+// [2, 8] s, both ends included, is off by about dt (e(2)^2 + e(8)^2) / 2 / ise ~ 1 % plus
+// O(dt^2); 5 % leaves room. The planar ise comes independently from the trajectory (every
+// step a row, trapezoid rule, as Simulate.MetricsAgreeWithTheTrajectory checks).
 TEST(TiltrotorProblem, ResidualsApproximateHalfThePlanarIseAndHaveExactJacobians) {
   ProblemSpec spec = LineSpec();
   spec.scenarios[0].config.reference.line.velocity << 1.5, 1.5, 0;  // planar motion
@@ -151,6 +154,17 @@ TEST(TiltrotorProblem, ResidualsApproximateHalfThePlanarIseAndHaveExactJacobians
   ASSERT_TRUE(p.EvaluateResiduals(x, &r, &jac));
   ASSERT_EQ(r.size(), p.num_residuals());
   EXPECT_EQ(p.num_residuals(), 2 * (static_cast<int>(std::floor(6.0 / 0.05 + 1e-9)) + 1));
+  Config c = p.ConfigsAt(x)[0];
+  c.output.interval = 0.0;
+  double planar_ise = 0.0, t_prev = 0.0, e2_prev = 0.0;
+  Simulate(c, [&](const TrajectorySample& row) {
+    const double e2 = row.error.head<2>().squaredNorm();
+    if (t_prev >= c.sim.settle_time - 1e-12) planar_ise += 0.5 * (row.t - t_prev) * (e2 + e2_prev);
+    t_prev = row.t;
+    e2_prev = e2;
+  });
+  ASSERT_GT(planar_ise, 0.0);
+  EXPECT_NEAR(0.5 * r.squaredNorm(), 0.5 * planar_ise, 0.05 * 0.5 * planar_ise);
   for (int j = 0; j < p.num_variables(); ++j) {
     const double h = 1e-6 * std::max(1.0, std::abs(x[j]));
     Eigen::VectorXd xp = x, xm = x, rp, rm;
@@ -161,6 +175,94 @@ TEST(TiltrotorProblem, ResidualsApproximateHalfThePlanarIseAndHaveExactJacobians
     const Eigen::VectorXd fd = (rp - rm) / (2 * h);
     EXPECT_LE((jac.col(j) - fd).norm(), 1e-5 * std::max(fd.norm(), 1e-3 * r.norm()))
         << p.variable_names()[j];
+  }
+}
+
+// More parameters than one Jet has derivative slots (16): every attitude, altitude and
+// position gain on its own, the gait amplitude, the mass and the yaw reference (whose column
+// no Jet run sees), 19 in all, so the Jets run in two chunks of 16 and 3.
+ProblemSpec ManyParameterSpec() {
+  ProblemSpec spec = LineSpec();
+  spec.scenarios[0].config.reference.line.velocity << 1.5, 1.5, 0;  // planar motion
+  spec.parameters.clear();
+  const Config c;
+  auto add = [&](const std::string& path, double value, bool log_scale) {
+    spec.parameters.push_back({path, {path}, 0.5 * value, 2.0 * value, value, log_scale});
+  };
+  for (const char* gain : {"k1", "k2", "k3"}) {
+    const Eigen::Vector3d& k = gain[1] == '1'   ? c.controller.attitude.k1
+                               : gain[1] == '2' ? c.controller.attitude.k2
+                                                : c.controller.attitude.k3;
+    for (int i = 0; i < 3; ++i) {
+      add(std::string("controller.attitude.") + gain + "[" + std::to_string(i) + "]", k[i], i == 2);
+    }
+  }
+  add("controller.altitude.k1", c.controller.altitude.k1, false);
+  add("controller.altitude.k2", c.controller.altitude.k2, false);
+  add("controller.altitude.k3", c.controller.altitude.k3, false);
+  for (int i = 0; i < 2; ++i) {
+    add("controller.position.k1[" + std::to_string(i) + "]", c.controller.position.k1[i], false);
+    add("controller.position.k2[" + std::to_string(i) + "]", c.controller.position.k2[i], false);
+  }
+  add("gait.amplitude", 0.65, false);
+  add("vehicle.mass", c.vehicle.mass, false);
+  // A small yaw reference: a large step from yaw 0 drives a rotor speed through zero.
+  spec.parameters.push_back({"yaw", {"controller.yaw_reference"}, -0.5, 0.5, 0.02, false});
+  return spec;
+}
+
+// With 19 parameters the residual Jacobian (two Jet runs of 16 and 3 directions, plus the
+// yaw column by differences) matches central differences column by column, with the
+// tolerance of the test above; and asking for the Jacobian leaves the residuals as the
+// double run gives them (1e-10 relative: the same flight in Jet and double arithmetic, which
+// agree to ~1e-12; a Jet written past its slots moved them by 6e-6 in issue 8).
+TEST(TiltrotorProblem, ResidualJacobianWithMoreParametersThanJetSlotsMatchesDifferences) {
+  const TiltrotorProblem p(ManyParameterSpec());
+  ASSERT_EQ(p.num_variables(), 19);
+  const Eigen::VectorXd x = p.initial_point();
+  Eigen::VectorXd r, r_plain;
+  Eigen::MatrixXd jac;
+  ASSERT_TRUE(p.EvaluateResiduals(x, &r, &jac));
+  ASSERT_TRUE(p.EvaluateResiduals(x, &r_plain, nullptr));
+  ASSERT_EQ(r.size(), r_plain.size());
+  EXPECT_LE((r - r_plain).norm(), 1e-10 * r_plain.norm());
+  ASSERT_EQ(jac.cols(), 19);
+  for (int j = 0; j < p.num_variables(); ++j) {
+    const double h = 1e-6 * std::max(1.0, std::abs(x[j]));
+    Eigen::VectorXd xp = x, xm = x, rp, rm;
+    xp[j] += h;
+    xm[j] -= h;
+    ASSERT_TRUE(p.EvaluateResiduals(xp, &rp, nullptr));
+    ASSERT_TRUE(p.EvaluateResiduals(xm, &rm, nullptr));
+    const Eigen::VectorXd fd = (rp - rm) / (2 * h);
+    EXPECT_GT(fd.norm(), 0.0) << p.variable_names()[j];  // every column carries information
+    EXPECT_LE((jac.col(j) - fd).norm(), 1e-5 * std::max(fd.norm(), 1e-3 * r.norm()))
+        << p.variable_names()[j];
+  }
+}
+
+// The same problem through Evaluate: exact gradients in chunks instead of the former
+// fall-back to differences, against EvaluateFiniteDifference (tolerances as above).
+TEST(TiltrotorProblem, GradientWithMoreParametersThanJetSlotsMatchesDifferences) {
+  const TiltrotorProblem p(ManyParameterSpec());
+  const Eigen::VectorXd x = p.initial_point();
+  const Evaluation ad = p.Evaluate(x, true);
+  const Evaluation fd = p.EvaluateFiniteDifference(x);
+  ASSERT_TRUE(ad.ok) << ad.status;
+  EXPECT_NEAR(ad.objective, fd.objective, 1e-12 * std::abs(fd.objective));
+  for (int j = 0; j < p.num_variables(); ++j) {
+    const double scale =
+        std::max(std::abs(fd.objective_gradient[j]), 1e-3 * std::abs(fd.objective));
+    EXPECT_NEAR(ad.objective_gradient[j], fd.objective_gradient[j], 1e-5 * scale)
+        << p.variable_names()[j];
+  }
+  for (int i = 0; i < p.num_constraints(); ++i) {
+    for (int j = 0; j < p.num_variables(); ++j) {
+      const double d = fd.constraint_jacobian(i, j);
+      const double scale = std::max({std::abs(d), 1e-3 * std::abs(fd.constraints[i]), 1e-9});
+      EXPECT_NEAR(ad.constraint_jacobian(i, j), d, 1e-4 * scale)
+          << p.constraint_names()[i] << " / " << p.variable_names()[j];
+    }
   }
 }
 
