@@ -1,5 +1,5 @@
 // Fig. 4 regression: the setpoint steady-state errors for five fixed tilts and both
-// decouplers, from full simulations and from the algebraic steady state (NOTES.md).
+// decouplers, from full simulations and from the algebraic steady state (docs/conventions.md).
 #include <gtest/gtest.h>
 
 #include <Eigen/LU>
@@ -14,7 +14,7 @@ struct Fig4Point {
   const char* label;
   const char* decoupler;
   double rho;
-  double e_x, e_y;  // printed in Fig. 4 (labels A/B as the numbers settle it, NOTES)
+  double e_x, e_y;  // printed in Fig. 4 (labels A/B as the numbers settle it, docs/conventions.md)
 };
 
 // A: conventional decoupler (7)-(8); B: modified decoupler (9)-(11).

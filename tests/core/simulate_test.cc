@@ -17,7 +17,7 @@ TEST(Simulate, PaperPrintedAttitudeGainsDivergeWithAStatus) {
   c.controller.attitude.k3 << 50, 50, 1;
   RunSummary s;
   ASSERT_NO_THROW(s = Simulate(c));
-  // NOTES: attitude passes 1.5 rad within 0.5 s; sim.max_attitude = 1.2 rad stops it.
+  // docs/conventions.md: attitude passes 1.5 rad within 0.5 s; sim.max_attitude = 1.2 rad stops it.
   EXPECT_NE(s.status, RunStatus::kOk);
   EXPECT_LT(s.t_end, 1.0);
   EXPECT_FALSE(s.cause.empty());
@@ -25,8 +25,8 @@ TEST(Simulate, PaperPrintedAttitudeGainsDivergeWithAStatus) {
 }
 
 TEST(Simulate, CircleFromTheOriginWithModifiedDecouplerStopsSingular) {
-  // NOTES: starting 5 m off the circle, a rotor speed crosses zero within 0.25 s and the
-  // decoupling matrix, which carries 2|varpi_i|, becomes singular.
+  // docs/conventions.md: starting 5 m off the circle, a rotor speed crosses zero within 0.25 s and
+  // the decoupling matrix, which carries 2|varpi_i|, becomes singular.
   Config c;
   c.reference.type = "circle";
   c.controller.decoupler = "modified";

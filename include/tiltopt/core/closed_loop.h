@@ -108,8 +108,7 @@ class ClosedLoop {
         gait_(gait),
         control_(control),
         reference_(reference),
-        settle_time_(settle_time),
-        inverse_mass_(T(1) / vehicle.mass) {
+        settle_time_(settle_time) {
     if (gait_.type == GaitType::kFixed) {
       cached_[0] = TiltTerms<T>::Compute(vehicle_, gait_.fixed_angles);
     } else if (gait_.type == GaitType::kCatTrotInstant) {
@@ -254,7 +253,6 @@ class ClosedLoop {
   ControllerParams<T> control_;
   Reference<T> reference_;
   double settle_time_;
-  T inverse_mass_;
   TiltTerms<T> cached_[2];
   T nominal_determinant_;
 };

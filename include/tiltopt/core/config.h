@@ -40,8 +40,8 @@ struct VehicleConfig {
   }
 };
 
-// Tilt gait, section 4. alpha = (-rho, -rho, rho, rho) (eqs. (21)-(24), NOTES erratum of
-// (31)-(32)).
+// Tilt gait, section 4. alpha = (-rho, -rho, rho, rho) (eqs. (21)-(24), docs/conventions.md
+// erratum of (31)-(32)).
 struct GaitConfig {
   std::string type = "fixed";             // fixed | cat_trot_instant | cat_trot_continuous
   double rho = 0.65;                      // rad, fixed gait (section 4.1)
@@ -172,8 +172,8 @@ struct ReferenceConfig {
   }
 };
 
-// Initial state, section 6.4 and NOTES: at rest at the origin, level, |varpi_i| = 300 rad/s
-// with varpi_1,3 < 0 and varpi_2,4 > 0.
+// Initial state, section 6.4 and docs/conventions.md: at rest at the origin, level,
+// |varpi_i| = 300 rad/s with varpi_1,3 < 0 and varpi_2,4 > 0.
 struct InitialConfig {
   Eigen::Vector3d position{0.0, 0.0, 0.0};                    // m
   Eigen::Vector3d velocity{0.0, 0.0, 0.0};                    // m/s

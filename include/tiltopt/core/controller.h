@@ -1,6 +1,6 @@
 // The paper's controller (section 3): position PD (28), attitude-position decoupler
 // (conventional (7)-(8) or modified (9)-(11), (29)-(30)), third-order PD (26)-(27) and
-// feedback linearization (18)-(19), with the conventions of NOTES.md:
+// feedback linearization (18)-(19), with the conventions of docs/conventions.md:
 //  - attitude rows use body rates: y'(1..3) := omega_B, y''(1..3) := omega_B' =
 //    I_B^-1 tau(alpha) w, so the attitude rows of the decoupling matrix are
 //    I_B^-1 tau(alpha) 2 diag|varpi|; the altitude row is exact, with the drift term Ma;
@@ -95,9 +95,10 @@ struct TiltTerms {
       // Cofactor of entry (4, j + 1): sign (-1)^(4 + j + 1).
       r.last_row_cofactors[j] = (j % 2 == 0 ? T(-1) : T(1)) * minor.determinant();
     }
-    // (11) as NOTES reads it: the hover thrust vector w* solves [M; [0 0 1] F / m] w* =
-    // (0, 0, 0, g), i.e. w* = c g / (a0 . c) with a0 = [0 0 1] F / m; (F_X, F_Y) are the
-    // first two rows of F w*. (11) prints K_f a second time; F already contains it.
+    // (11) as docs/conventions.md reads it: the hover thrust vector w* solves
+    // [M; [0 0 1] F / m] w* = (0, 0, 0, g), i.e. w* = c g / (a0 . c) with a0 = [0 0 1] F / m;
+    // (F_X, F_Y) are the first two rows of F w*. (11) prints K_f a second time; F already
+    // contains it.
     const Vec4<T> a0 = r.thrust.row(2).transpose() / v.mass;
     const Vec4<T> w_hover = r.last_row_cofactors * (v.gravity / a0.dot(r.last_row_cofactors));
     r.hover_lateral_force = r.thrust.template topRows<2>() * w_hover;
@@ -130,9 +131,9 @@ struct ControlOutput {
   T determinant;               // det of the decoupling matrix Delta of (18)
 };
 
-// One evaluation of the control law. The decoupling matrix is inverted by partial-pivot LU,
-// which works for any scalar; its determinant is returned so the caller can stop a run
-// that approaches a singularity.
+// One evaluation of the control law. Delta U = v is solved by the branch-free block formula
+// of TiltTerms (no pivoting, so it works for any scalar); the determinant of Delta is
+// returned so the caller can stop a run that approaches a singularity.
 template <class T>
 ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& k,
                                 const TiltTerms<T>& tilt, const PlantView<T>& x,

@@ -76,7 +76,8 @@ Mat34<T> TorqueMatrix(const Vehicle<T>& v, const TiltTrig<T>& a) {
 
 // The near-hover decoupling matrix whose determinant is behind condition (20) and whose
 // inverse gives the hover thrust vector of (11): D = [I_B^-1 tau(alpha); [0 0 1] F(alpha)/m].
-// (11) prints K_f a second time; F already contains it (NOTES erratum), so it is not repeated.
+// (11) prints K_f a second time; F already contains it (docs/conventions.md erratum), so it is not
+// repeated.
 template <class T>
 Mat4<T> HoverDecouplingMatrix(const Vehicle<T>& v, const Mat34<T>& thrust, const Mat34<T>& torque) {
   Mat4<T> d;

@@ -26,7 +26,8 @@ struct ReproduceOptions {
 // The decouplers, in the order every two-element array below uses.
 inline constexpr const char* kDecouplers[2] = {"conventional", "modified"};
 
-// One point of Fig. 4: A = conventional, B = modified (NOTES: the text swaps the labels).
+// One point of Fig. 4: A = conventional, B = modified (docs/conventions.md: the text swaps the
+// labels).
 struct Fig4Point {
   std::string label;  // A1..A5, B1..B5
   int decoupler = 0;  // index into kDecouplers
