@@ -54,8 +54,8 @@ TEST(Integrator, Rk4KeepsFourthOrderAcrossInstantSwitchesWhenStepsEndAtThem) {
   EXPECT_NEAR(order, 4.0, 0.4);
 }
 
-// The negative control: steps that straddle a switch drop to first order (NOTES), which is
-// why the run loop ends steps at the switch instants.
+// The negative control: steps that straddle a switch drop to first order (docs/conventions.md),
+// which is why the run loop ends steps at the switch instants.
 TEST(Integrator, StepsStraddlingSwitchesDropToFirstOrder) {
   const double order = ObservedOrder(ShortRun("cat_trot_instant", "line"), 0.02, false);
   EXPECT_LT(order, 2.0);
@@ -85,18 +85,30 @@ TEST(Integrator, Dopri5ErrorFollowsItsTolerance) {
   }
 }
 
-// The README's claim: with the default settings (RK4, h = 5 ms) the default 100 s run's
-// final position error is accurate to 1e-6 m, against the same run at h = 5/16 ms (whose
-// own error is 16^4 times smaller).
-TEST(Integrator, DefaultSettingsAreAccurateToOneMicrometre) {
-  const Config c;
-  const RunSummary coarse = Simulate(c);
-  Config fine = c;
-  fine.sim.step = c.sim.step / 16.0;
-  const RunSummary reference = Simulate(fine);
-  ASSERT_EQ(coarse.status, RunStatus::kOk);
-  ASSERT_EQ(reference.status, RunStatus::kOk);
-  EXPECT_LT((coarse.final_error - reference.final_error).norm(), 1e-6);
+// The README's figures for the default settings (RK4, h = 5 ms) on the default run: the
+// final position error after 100 s is accurate to 1e-6 m, and during the start-up transient
+// (at 0.5 s and 2 s), where the integrator's own error is largest, to 2e-5 m (measured
+// 5.3e-6 and 9.2e-6 m; at 100 s the flight sits at its steady state, which any consistent
+// integrator reaches, so only the transient tells a fourth-order RK4 from a worse one). The
+// reference is independent of the RK4 code: Dormand-Prince 5(4) with rtol = atol = 1e-12
+// (its own error is ~1e-11 m here, see Dopri5ErrorFollowsItsTolerance). An RK4 with wrong
+// stages (the midpoint rule, second order) is off by 1e-3 m in the transient and fails.
+TEST(Integrator, DefaultSettingsAreAccurateToOneMicrometreAtTheEnd) {
+  for (double duration : {0.5, 2.0, 100.0}) {
+    Config c;
+    c.sim.duration = duration;
+    if (duration < c.sim.settle_time) c.sim.settle_time = 0.0;
+    const RunSummary coarse = Simulate(c);
+    Config fine = c;
+    fine.sim.integrator = "dopri5";
+    fine.sim.rtol = fine.sim.atol = 1e-12;
+    const RunSummary reference = Simulate(fine);
+    ASSERT_EQ(coarse.status, RunStatus::kOk) << duration;
+    ASSERT_EQ(reference.status, RunStatus::kOk) << duration;
+    EXPECT_LT((coarse.final_error - reference.final_error).norm(), duration < 50 ? 2e-5 : 1e-6)
+        << duration;
+    EXPECT_GT(reference.final_error.norm(), 0.05) << duration;  // an error worth resolving
+  }
 }
 
 }  // namespace

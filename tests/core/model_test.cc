@@ -1,13 +1,16 @@
 // Model: eqs. (1)-(5), the hover equilibrium, and the determinant behind condition (20).
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <Eigen/LU>
 #include <cmath>
 #include <random>
+#include <unsupported/Eigen/MatrixFunctions>
 
 #include "tiltopt/core/closed_loop.h"
 #include "tiltopt/core/conditions.h"
 #include "tiltopt/core/config.h"
+#include "tiltopt/core/simulate.h"
 #include "tiltopt/core/vehicle.h"
 
 namespace tiltopt {
@@ -63,7 +66,7 @@ TEST(Model, UntiltedHoverIsAnEquilibriumAtTheAnalyticRotorSpeed) {
   const ClosedLoop<double> loop = ClosedLoop<double>::FromConfig(c);
   const double hover = std::sqrt(kMass * kG / (4.0 * kKf));
   EXPECT_NEAR(loop.vehicle().HoverRotorSpeed(), hover, 1e-12 * hover);
-  EXPECT_NEAR(hover, 361.4, 0.1);  // NOTES: "the hover speed is about 361 rad/s"
+  EXPECT_NEAR(hover, 361.4, 0.1);  // docs/conventions.md: "about 361 rad/s"
   InitialConfig init;
   init.rotor_speed << -hover, hover, -hover, hover;
   const ClosedLoopState<double> x = loop.InitialState(init);
@@ -76,9 +79,13 @@ TEST(Model, UntiltedHoverIsAnEquilibriumAtTheAnalyticRotorSpeed) {
   EXPECT_NEAR(ws.decoupling_margin, 1.0, 1e-12);  // the margin's normalization point
 }
 
-// The controller's block solve of Delta U = v (cofactor formula, controller.h) against a
-// pivoting LU of the assembled 4x4 Delta, at a tilted, rotated, spinning state.
-TEST(Model, DecouplingSolveMatchesLuOfTheAssembledMatrix) {
+// The control law at a tilted, rotated, spinning, moving state, rebuilt here from the
+// paper's equations without any of controller.h: (28) for the planar acceleration, the
+// modified decoupler (9)-(11) with w* from the near-hover matrix, (26)-(27) for v, the drift
+// Ma of (18), and U = Delta^-1 (v - [0 0 0 Ma]) by a pivoting LU of the assembled 4x4 Delta.
+// The controller solves by its cofactor block formula; the two agree to roundoff (1e-9
+// relative: Delta has a condition number of ~1e4 here).
+TEST(Model, ControlLawMatchesTheEquationsAssembledByHand) {
   Config c;
   c.gait.angles = Eigen::Vector4d(0.3, -0.5, 0.2, 0.6);
   const ClosedLoop<double> loop = ClosedLoop<double>::FromConfig(c);
@@ -87,32 +94,99 @@ TEST(Model, DecouplingSolveMatchesLuOfTheAssembledMatrix) {
   init.body_rates << 0.5, -0.3, 0.2;
   init.rotor_speed << -350, 370, -330, 390;
   init.position << 0.3, -0.2, 0.1;
+  init.velocity << 0.2, -0.1, 0.05;
   const ClosedLoopState<double> x = loop.InitialState(init);
   ClosedLoopState<double> xdot;
   ClosedLoopWorkspace<double> ws;
   loop.Derivative(0.0, 0.0, x, &xdot, &ws);
-  // Assemble Delta and the drift Ma of (18) independently from F, tau and R.
+
+  const double roll = init.attitude[0], pitch = init.attitude[1], yaw = init.attitude[2];
+  const Mat3<double> r = (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
+                          Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+                          Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
+                             .toRotationMatrix();  // (2), Z-Y-X
+  EXPECT_LE((ws.plant.R_WB - r).norm(), 1e-12);
   const Vehicle<double>& v = loop.vehicle();
   const TiltTrig<double> trig = TiltTrig<double>::Of(*c.gait.angles);
-  const Mat34<double> f = ThrustMatrix(v, trig);
+  const Mat34<double> f = ThrustMatrix(v, trig);  // checked against (3) above
   const Mat34<double> tau = TorqueMatrix(v, trig);
-  const Mat3<double> r = ws.plant.R_WB;
-  Eigen::Matrix4d delta;
   Eigen::Vector4d w;
   for (int i = 0; i < 4; ++i) w[i] = init.rotor_speed[i] * std::abs(init.rotor_speed[i]);
+  const Eigen::Vector3d omega = init.body_rates;
+  const Eigen::Vector3d omega_dot = kInertia.cwiseInverse().cwiseProduct(tau * w);  // (4)
+  const Eigen::Vector3d accel = r * f * w / kMass - Eigen::Vector3d(0, 0, kG);      // (1)
+
+  // (28) towards the setpoint at the origin, then the modified decoupler with psi_r = 0:
+  // phi_r = -a_Y / g + F_Y / (m g), theta_r = a_X / g - F_X / (m g), where (F_X, F_Y) are
+  // the first two rows of F w* and w* solves [I_B^-1 tau; [0 0 1] F / m] w* = (0, 0, 0, g).
+  const ControllerConfig& k = c.controller;
+  const Eigen::Vector2d a_d = -k.position.k1.cwiseProduct(init.velocity.head<2>()) -
+                              k.position.k2.cwiseProduct(init.position.head<2>());
+  Eigen::Matrix4d hover;
+  for (int i = 0; i < 3; ++i) hover.row(i) = tau.row(i) / kInertia[i];
+  hover.row(3) = f.row(2) / kMass;
+  const Eigen::Vector4d w_star = hover.partialPivLu().solve(Eigen::Vector4d(0, 0, 0, kG));
+  const Eigen::Vector3d f_star = f * w_star;
+  const double phi_r = -a_d[1] / kG + f_star[1] / (kMass * kG);
+  const double theta_r = a_d[0] / kG - f_star[0] / (kMass * kG);
+  EXPECT_NEAR(ws.control.attitude_reference[0], phi_r, 1e-12);
+  EXPECT_NEAR(ws.control.attitude_reference[1], theta_r, 1e-12);
+
+  // (26) with zero reference derivatives, (27) with Z_r = 0, and the drift of the exact
+  // altitude row: Z''' = [0 0 1] R (omega^ F w + F 2 diag|varpi| U) / m = Ma + Delta_4 U.
+  const Eigen::Vector3d angle_error(phi_r - roll, theta_r - pitch, 0.0 - yaw);
+  Eigen::Vector4d demand;
+  demand.head<3>() = -k.attitude.k1.cwiseProduct(omega_dot) - k.attitude.k2.cwiseProduct(omega) +
+                     k.attitude.k3.cwiseProduct(angle_error);
+  demand[3] = -k.altitude.k1 * accel[2] - k.altitude.k2 * init.velocity[2] -
+              k.altitude.k3 * init.position[2];
+  const double ma = (r * omega.cross(f * w))[2] / kMass;
   const Eigen::Vector4d two_abs = 2.0 * init.rotor_speed.cwiseAbs();
-  for (int i = 0; i < 3; ++i) delta.row(i) = tau.row(i) / v.inertia[i];
-  delta.row(3) = (r * f).row(2) / v.mass;
+  Eigen::Matrix4d delta;
+  for (int i = 0; i < 3; ++i) delta.row(i) = tau.row(i) / kInertia[i];
+  delta.row(3) = (r * f).row(2) / kMass;
   delta = delta * two_abs.asDiagonal();
+  const Eigen::Vector4d u_hand = delta.partialPivLu().solve(demand - Eigen::Vector4d(0, 0, 0, ma));
   const Eigen::Vector4d u = xdot.segment<4>(StateIndex::kRotorSpeed);
-  // Delta U + [0 0 0 Ma] is the third derivative the controller demanded; recover the
-  // demand from U and compare with Delta^-1 applied to it.
-  const double ma = (r * Hat<double>(init.body_rates) * f * w)[2] / v.mass;
-  Eigen::Vector4d demand = delta * u;
-  demand[3] += ma;
-  Eigen::Vector4d u_lu = delta.partialPivLu().solve(demand - Eigen::Vector4d(0, 0, 0, ma));
-  EXPECT_LE((u - u_lu).norm(), 1e-9 * u.norm());
+  EXPECT_LE((u - u_hand).norm(), 1e-9 * u_hand.norm())
+      << u.transpose() << " vs " << u_hand.transpose();
+  EXPECT_GT(std::abs(ma), 1e-2 * std::abs(demand[3]));  // the drift matters at this state
   EXPECT_NEAR(ws.control.determinant, delta.determinant(), 1e-10 * std::abs(delta.determinant()));
+}
+
+// The altitude row of (18) is exact (docs/conventions.md): with the drift Ma subtracted, the
+// altitude error of a setpoint run obeys e''' + k1 e'' + k2 e' + k3 e = 0 exactly (fixed
+// gait: alpha' = 0, so (17) drops nothing), whatever the attitude loop does, and on a flight
+// with large body rates (the modified decoupler tilts the vehicle by ~0.4 rad in the first
+// second, from initial body rates (0.5, -0.3, 0.2) rad/s) Ma is large. The closed form
+// e(t) = [1 0 0] exp(A t) (e(0), e'(0), e''(0)), A the companion matrix, starts from
+// e = e' = 0 and e'' = -Z''(0) = g - 4 K_f 300^2 cos(rho) / m (level, |varpi_i| = 300,
+// alpha = (-rho, -rho, rho, rho)). The simulation's distance from it is the RK4 error alone:
+// 1.4e-5, 7.8e-7 and 4.6e-8 m at h = 5, 2.5 and 1.25 ms (fourth order), so at h = 1.25 ms
+// a tolerance of 1e-6 m has a factor 20 of room, and a wrong drift (sign flipped) is off by
+// far more.
+TEST(Model, AltitudeErrorFollowsItsLinearClosedLoopOnAFlightWithBodyRates) {
+  Config c;  // fixed gait rho = 0.65, modified decoupler, setpoint at the origin
+  c.initial.body_rates << 0.5, -0.3, 0.2;
+  c.sim.duration = 5.0;
+  c.sim.step = 1.25e-3;
+  c.output.interval = 0.05;
+  const double rho = c.gait.rho;
+  const AltitudeGains& k = c.controller.altitude;
+  Eigen::Matrix3d a;
+  a << 0, 1, 0, 0, 0, 1, -k.k3, -k.k2, -k.k1;
+  const Eigen::Vector3d e0(0.0, 0.0, kG - 4.0 * kKf * 300.0 * 300.0 * std::cos(rho) / kMass);
+  double max_error = 0.0, max_attitude = 0.0;
+  const RunSummary s = Simulate(c, [&](const TrajectorySample& row) {
+    const Eigen::Matrix3d at = a * row.t;
+    const double expected = (at.exp() * e0)[0];
+    EXPECT_NEAR(row.error[2], expected, 1e-6) << "t = " << row.t;
+    max_error = std::max(max_error, std::abs(expected));
+    max_attitude = std::max(max_attitude, row.attitude.head<2>().cwiseAbs().maxCoeff());
+  });
+  ASSERT_EQ(s.status, RunStatus::kOk) << s.cause;
+  EXPECT_GT(max_error, 0.1);     // a real altitude transient, not a flat line
+  EXPECT_GT(max_attitude, 0.2);  // and a real attitude manoeuvre during it
 }
 
 // Condition (20): the normalized determinant against its 16-term expansion. Each column of
@@ -174,8 +248,8 @@ TEST(Condition20, ModelDeterminantEqualsTheSixteenTermExpansion) {
 }
 
 // The expansion's coefficients against the printed (20), to the printed digits (half a unit
-// of the last printed digit), with NOTES' correction of the 0.9716 group: the model gives
-// s1s2c3c4 and s1c2c3s4 where the paper prints s1c2s3s4 and s1s2c3s4.
+// of the last printed digit), with the correction of the 0.9716 group in docs/conventions.md: the
+// model gives s1s2c3c4 and s1c2c3s4 where the paper prints s1c2s3s4 and s1s2c3s4.
 TEST(Condition20, CoefficientsMatchThePrintedPolynomialUpToTheNotedMisprint) {
   const Expansion e = ExpandCondition20();
   struct Term {

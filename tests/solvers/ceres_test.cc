@@ -135,6 +135,10 @@ TEST(Ceres, DefaultAlgorithmIsLevenbergMarquardt) {
   const opt::SolverSummary s = solver->Solve(problem, TightOptions(""));
   EXPECT_EQ(s.algorithm, "levenberg_marquardt");
   EXPECT_EQ(s.status, TerminationStatus::kConverged) << s.message;
+  ASSERT_EQ(s.best_x.size(), 2);
+  EXPECT_NEAR(s.best_x[0], 1.0, 1e-6);  // Rosenbrock's minimum (1, 1), f = 0
+  EXPECT_NEAR(s.best_x[1], 1.0, 1e-6);
+  EXPECT_LT(s.best_objective, 1e-12);
 }
 
 TEST(Ceres, StartsFromTheGivenPoint) {

@@ -143,8 +143,12 @@ TEST(NloptSolverTest, GradientAlgorithmsCountGradientEvaluations) {
   const opt::SolverSummary slsqp = Solve(p, Options("slsqp"));
   EXPECT_GT(slsqp.gradient_evaluations, 0);
   EXPECT_LE(slsqp.gradient_evaluations, slsqp.evaluations);
+  ASSERT_EQ(slsqp.best_x.size(), 2);
+  EXPECT_LT((slsqp.best_x - kRosenbrockOptimum).norm(), 1e-4) << Describe(slsqp);
   const opt::SolverSummary bobyqa = Solve(p, Options("bobyqa"));
   EXPECT_EQ(bobyqa.gradient_evaluations, 0);
+  ASSERT_EQ(bobyqa.best_x.size(), 2);
+  EXPECT_LT((bobyqa.best_x - kRosenbrockOptimum).norm(), 1e-4) << Describe(bobyqa);
 }
 
 // ---- local, constrained
@@ -282,6 +286,8 @@ TEST(NloptSolverTest, MlslDefaultsToCobylaWithoutGradients) {
   EXPECT_EQ(s.algorithm, "mlsl+cobyla") << Describe(s);
   EXPECT_NE(s.status, TerminationStatus::kFailure) << Describe(s);
   EXPECT_EQ(s.gradient_evaluations, 0);
+  ASSERT_EQ(s.best_x.size(), 2) << Describe(s);
+  EXPECT_LT((s.best_x - kRosenbrockOptimum).norm(), 1e-2) << Describe(s);
 }
 
 TEST(NloptSolverTest, IsresOnTheDiskIsFeasibleAndGood) {
@@ -356,7 +362,7 @@ TEST(NloptSolverTest, MaxEvaluations) {
   EXPECT_LT(s.best_objective, s.initial_objective);
 }
 
-TEST(NloptSolverTest, MaxTime) {
+TEST(NloptSolverTest, TimeLimit) {
   Rosenbrock inner;
   BoxedRosenbrock p(inner);
   opt::SolverOptions o = Options("crs2", 0);  // no evaluation limit
