@@ -11,6 +11,7 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 option(TILTOPT_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(TILTOPT_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
+include(cmake/Sanitizers.cmake)  # TILTOPT_SANITIZE, TILTOPT_BUILD_FUZZERS
 
 # Warnings for our own targets only (never for third-party headers, included as SYSTEM).
 add_library(tiltopt_warnings INTERFACE)
@@ -113,7 +114,15 @@ if(TILTOPT_BUILD_TESTS)
         add_dependencies(test_${layer} tiltopt)
         target_link_libraries(test_${layer} PRIVATE tiltopt_nlopt tiltopt_ipopt tiltopt_ceres)
       endif()
+      # Tests whose subject is a clock (a solver's time limit, a signal sent after a delay)
+      # carry the label `timing` (`ctest -LE timing` leaves them out); no other test may
+      # depend on timing.
+      set(timing_tests "*TimeLimit*:*Sigint*:*Sigterm*:*Timing*")
       gtest_discover_tests(test_${layer} TEST_PREFIX "${layer}." DISCOVERY_TIMEOUT 60
+                           TEST_FILTER "-${timing_tests}"
+                           WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+      gtest_discover_tests(test_${layer} TEST_PREFIX "${layer}." DISCOVERY_TIMEOUT 60
+                           TEST_FILTER "${timing_tests}" PROPERTIES LABELS timing
                            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
     endif()
   endforeach()
@@ -129,4 +138,8 @@ if(TILTOPT_BUILD_BENCHMARKS)
                           tiltopt_nlopt tiltopt_ipopt tiltopt_ceres)
     target_compile_definitions(${name} PRIVATE TILTOPT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   endforeach()
+endif()
+
+if(TILTOPT_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()

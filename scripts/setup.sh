@@ -11,6 +11,7 @@ PACKAGES=(
   libnlopt-cxx-dev coinor-libipopt-dev libceres-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox
+  clang libclang-rt-14-dev
 )
 
 missing=()

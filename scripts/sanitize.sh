@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# The standing memory-safety checks CI runs after the test suite (.ci/run):
+#   asan  the whole suite built with -fsanitize=address,undefined (GCC, -O1, no benchmarks)
+#         in build-asan/; UBSan halts on its first finding, so any finding fails a test;
+#   fuzz  libFuzzer on the config and problem loaders (clang) in build-fuzz/, seeded with
+#         configs/, problems/ and the checked-in regression inputs under tests/fuzz/, for
+#         FUZZ_SECONDS (default 60) each; a crash, sanitizer finding, hang (> 10 s on one
+#         input) or out-of-memory fails, and the input is left in build-fuzz/ as
+#         crash-*/timeout-*/oom-* (check it in under tests/fuzz/ once fixed).
+# Usage: scripts/sanitize.sh [asan] [fuzz]   (both when none is named). Run scripts/setup.sh
+# first (it installs clang and the sanitizer runtimes).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+JOBS=$(nproc)
+FUZZ_SECONDS=${FUZZ_SECONDS:-60}
+SANITIZED=(-DTILTOPT_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1"
+           -DTILTOPT_BUILD_BENCHMARKS=OFF)
+parts=("$@")
+[ ${#parts[@]} -gt 0 ] || parts=(asan fuzz)
+
+for part in "${parts[@]}"; do
+  case "$part" in
+    asan)
+      cmake -S . -B build-asan "${SANITIZED[@]}" >/dev/null
+      cmake --build build-asan -j "$JOBS"
+      ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 \
+      UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+        ctest --test-dir build-asan --output-on-failure -j "$JOBS"
+      ;;
+    fuzz)
+      cmake -S . -B build-fuzz -DCMAKE_CXX_COMPILER=clang++ -DTILTOPT_BUILD_FUZZERS=ON \
+        -DTILTOPT_BUILD_TESTS=OFF "${SANITIZED[@]}" >/dev/null
+      cmake --build build-fuzz -j "$JOBS" --target fuzz_config fuzz_problem
+      for target in config problem; do
+        seeds=(configs tests/fuzz/config)
+        [ "$target" = problem ] && seeds=(problems tests/fuzz/problem)
+        corpus="build-fuzz/corpus-$target"  # new inputs go here, the seed folders stay as they are
+        mkdir -p "$corpus"
+        echo "fuzz: $target loader for ${FUZZ_SECONDS} s (seeds: ${seeds[*]})" >&2
+        UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+          "build-fuzz/fuzz/fuzz_$target" -max_total_time="$FUZZ_SECONDS" -timeout=10 \
+          -rss_limit_mb=2048 -max_len=16384 -print_final_stats=1 \
+          -artifact_prefix="build-fuzz/" "$corpus" "${seeds[@]}" 2>"build-fuzz/fuzz_$target.log" \
+          || { tail -60 "build-fuzz/fuzz_$target.log" >&2; exit 1; }
+        grep -E "^stat::(number_of_executed_units|new_units_added)" "build-fuzz/fuzz_$target.log" >&2 || true
+      done
+      ;;
+    *)
+      echo "usage: scripts/sanitize.sh [asan] [fuzz]" >&2
+      exit 2
+      ;;
+  esac
+done
