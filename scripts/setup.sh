@@ -12,6 +12,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox
   python3-dev python3-pybind11 python3-numpy python3-pytest python3-matplotlib
+  clang libclang-rt-14-dev
 )
 
 missing=()

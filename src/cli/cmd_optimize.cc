@@ -161,6 +161,14 @@ int RunOptimize(const OptimizeOptions& opts) {
     PrintError(std::cerr, load_error.ToString());
     return kExitBadInput;
   }
+  // The loader checks the back-end against Catalog(); a name it let through that no back-end
+  // answers to is still refused before anything is written.
+  const std::unique_ptr<opt::Solver> solver = solvers::MakeSolver(loaded.backend);
+  if (!solver) {
+    PrintError(std::cerr, loaded.source + ": solver back-end '" + loaded.backend +
+                              "' is not built into this tiltopt");
+    return kExitBadInput;
+  }
   const std::vector<std::string> files = io::OptimizeResultFiles(loaded.spec);
   std::string error;
   if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, files, std::cerr);
@@ -173,7 +181,6 @@ int RunOptimize(const OptimizeOptions& opts) {
   // plants in parallel on what the starts leave over.
   const int threads = EffectiveJobs(opts.jobs, 1 << 20);
   problem.set_jobs(std::max(1, threads / std::min(loaded.multistart, threads)));
-  const std::unique_ptr<opt::Solver> solver = solvers::MakeSolver(loaded.backend);
   opt::SolverOptions options = loaded.solver;
   options.stop = &g_stop;
 

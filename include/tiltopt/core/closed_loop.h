@@ -131,8 +131,7 @@ class ClosedLoop {
         control_(control),
         reference_(reference),
         plant_(plant),
-        settle_time_(settle_time),
-        inverse_mass_(T(1) / vehicle.mass) {
+        settle_time_(settle_time) {
     // With ideal servos, a fixed gait visits one tilt vector and the instant switch two
     // (rho = +A and rho = -A): their terms are computed once.
     if (plant_.ideal_servo && gait_.type == GaitType::kFixed) {
@@ -379,7 +378,6 @@ class ClosedLoop {
   Reference<T> reference_;
   Plant<T> plant_;
   double settle_time_;
-  T inverse_mass_;
   TiltTerms<T> cached_[2];
   PlantTiltTerms<T> cached_plant_[2];
   T ideal_tilt_rate_ = T(0);  // |alpha'| of the gait itself (reported for ideal servos)
