@@ -13,7 +13,9 @@ std::unique_ptr<opt::Solver> MakeSolver(const std::string& backend) {
 std::vector<std::pair<std::string, std::vector<std::string>>> SolverCatalog() {
   std::vector<std::pair<std::string, std::vector<std::string>>> catalog;
   for (const char* backend : {"nlopt", "ipopt", "ceres"}) {
-    catalog.emplace_back(backend, MakeSolver(backend)->algorithms());
+    if (const std::unique_ptr<opt::Solver> solver = MakeSolver(backend)) {
+      catalog.emplace_back(backend, solver->algorithms());
+    }
   }
   return catalog;
 }
