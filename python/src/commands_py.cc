@@ -10,7 +10,7 @@
 
 #include "bindings.h"
 #include "tiltopt/core/conditions.h"
-#include "tiltopt/core/parallel.h"
+#include "tiltopt/core/batch.h"
 #include "tiltopt/core/simulate.h"
 #include "tiltopt/io/optimize_results.h"
 #include "tiltopt/io/problem_io.h"

@@ -18,7 +18,7 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
-#include "tiltopt/core/parallel.h"
+#include "tiltopt/core/batch.h"
 #include "tiltopt/io/optimize_results.h"
 #include "tiltopt/io/problem_io.h"
 #include "tiltopt/io/results.h"

@@ -12,7 +12,7 @@
 #include <type_traits>
 
 #include "tiltopt/core/conditions.h"
-#include "tiltopt/core/parallel.h"
+#include "tiltopt/core/batch.h"
 #include "tiltopt/core/simulation.h"
 
 namespace tiltopt::opt {
@@ -603,9 +603,11 @@ std::vector<std::string> NeededMetrics(const ProblemSpec& spec) {
 }
 
 // The one place where the runs of an evaluation fan out: body(k) for k in [0, n) on `jobs`
-// threads, each writing its own slot, so the outcome does not depend on `jobs`.
+// threads of the batch engine, each writing its own slot, so the outcome does not depend on
+// `jobs`. Threads only: the outcomes hold Jets, and an evaluation is one job of a solve,
+// which is never split across processes (inside a multi-start run it gets one thread).
 void ForEachRun(int n, int jobs, const std::function<void(int)>& body) {
-  ParallelFor(n, jobs, body);
+  internal::RunOnThreads(n, jobs, body, nullptr);
 }
 
 // The smallest of values, as T (the selected one keeps its derivative).
