@@ -56,6 +56,19 @@ file(GLOB TILTOPT_STUDY_SRC CONFIGURE_DEPENDS src/study/*.cc)
 add_library(tiltopt_study STATIC ${TILTOPT_STUDY_SRC})
 target_link_libraries(tiltopt_study PUBLIC tiltopt_io tiltopt_opt tiltopt_core
                       PRIVATE tiltopt_warnings)
+# MPI (optional): the batch engine's Distributor across processes (src/study/mpi_session.cc).
+option(TILTOPT_WITH_MPI "Share batches across MPI ranks when MPI is found" ON)
+if(TILTOPT_WITH_MPI)
+  find_package(MPI COMPONENTS CXX)
+endif()
+if(MPI_CXX_FOUND)
+  target_link_libraries(tiltopt_study PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(tiltopt_study PRIVATE TILTOPT_HAVE_MPI=1)
+  message(STATUS "tiltopt: MPI found (${MPI_CXX_LIBRARY_VERSION_STRING}): sweep, reproduce, "
+                 "sensitivity and optimize run under mpirun")
+else()
+  message(STATUS "tiltopt: MPI not found: one process per run (threads only)")
+endif()
 
 # ---- solver back-ends, each its own target, the solver library linked PRIVATE
 foreach(backend nlopt ipopt ceres)

@@ -18,6 +18,7 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
+#include "tiltopt/core/batch.h"
 #include "tiltopt/io/optimize_results.h"
 #include "tiltopt/io/problem_io.h"
 #include "tiltopt/io/results.h"
@@ -197,6 +198,7 @@ int RunOptimize(const OptimizeOptions& opts) {
   const bool interrupted =
       g_stop.load() || result.summary.status == opt::TerminationStatus::kInterrupted;
   if (status.enabled()) status.Finish(line(interrupted ? "interrupted: " : "done: "));
+  if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
   const Eigen::VectorXd x = io::ReportedPoint(result);
   const std::vector<RunSummary> at_best =

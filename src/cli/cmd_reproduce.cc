@@ -7,6 +7,7 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
+#include "tiltopt/core/batch.h"
 #include "tiltopt/io/results.h"
 #include "tiltopt/study/reproduce.h"
 
@@ -29,7 +30,7 @@ int RunReproduce(const ReproduceCliOptions& opts) {
   // Refuse before running anything when an earlier report would be overwritten; the
   // folder itself is made only once every config has loaded and every run is done.
   const std::filesystem::path report = std::filesystem::path(opts.out) / "REPORT.md";
-  if (!opts.force && std::filesystem::exists(report)) {
+  if (FromRoot(!opts.force && std::filesystem::exists(report)) != 0) {
     PrintError(std::cerr, "results exist in " + opts.out + "; pass --force to overwrite");
     return kExitBadInput;
   }
@@ -48,6 +49,7 @@ int RunReproduce(const ReproduceCliOptions& opts) {
     PrintError(std::cerr, error.ToString());
     return kExitBadInput;
   }
+  if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
   std::vector<std::string> names = {"REPORT.md"};
   for (int f = 4; f <= 14; ++f) {

@@ -11,6 +11,7 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
+#include "tiltopt/core/batch.h"
 #include "tiltopt/io/results.h"
 #include "tiltopt/study/sensitivity.h"
 
@@ -78,7 +79,7 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
       code != kExitOk) {
     return code;
   }
-  if (opts.force) RemoveStaleFiles(opts.out);
+  if (opts.force && IsRootProcess()) RemoveStaleFiles(opts.out);
 
   const auto start = std::chrono::steady_clock::now();
   const int np = static_cast<int>(o.params.size());
@@ -107,6 +108,7 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
   }
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
   std::vector<std::string> written, notes;
   if (!study::WriteSensitivityReport(opts.out, config, o, results, &written, &notes, &error)) {

@@ -133,6 +133,7 @@ int RunSweepCommand(const SweepOptions& opts) {
   }
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
   bool io_ok = true;
   std::set<std::string> written;

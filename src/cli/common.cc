@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <ostream>
 
+#include "tiltopt/core/batch.h"
 #include "tiltopt/io/config_io.h"
 #include "tiltopt/io/results.h"
 
@@ -31,8 +32,10 @@ bool LoadConfigOrReport(const ConfigOptions& options, Config* config, std::ostre
   return true;
 }
 
-int PrepareOutputDirOrReport(const std::string& dir, bool force,
-                             const std::vector<std::string>& result_files, std::ostream& err) {
+namespace {
+
+int PrepareHere(const std::string& dir, bool force, const std::vector<std::string>& result_files,
+                std::ostream& err) {
   std::string error;
   const io::OutputDirStatus status = result_files.empty()
                                          ? io::PrepareOutputDir(dir, force, &error)
@@ -48,6 +51,14 @@ int PrepareOutputDirOrReport(const std::string& dir, bool force,
       return kExitIoError;
   }
   return kExitIoError;
+}
+
+}  // namespace
+
+int PrepareOutputDirOrReport(const std::string& dir, bool force,
+                             const std::vector<std::string>& result_files, std::ostream& err) {
+  // In a distributed run rank 0 alone looks at and creates DIR, and decides for all.
+  return FromRoot(IsRootProcess() ? PrepareHere(dir, force, result_files, err) : kExitOk);
 }
 
 void PrintError(std::ostream& err, const std::string& message) {

@@ -39,7 +39,9 @@ bool LoadConfigOrReport(const ConfigOptions& options, Config* config, std::ostre
 
 // Makes the output directory ready (io::PrepareOutputDir with `result_files`, or the
 // simulate files when empty). Returns kExitOk, or prints the reason and returns
-// kExitBadInput (results exist, no --force) or kExitIoError (cannot create it).
+// kExitBadInput (results exist, no --force) or kExitIoError (cannot create it). In a
+// distributed run (tiltopt/study/mpi_session.h) rank 0 decides and every rank returns its
+// code; only rank 0 writes results afterwards (IsRootProcess()).
 int PrepareOutputDirOrReport(const std::string& dir, bool force,
                              const std::vector<std::string>& result_files, std::ostream& err);
 

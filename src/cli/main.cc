@@ -7,7 +7,9 @@
 
 #include "commands.h"
 #include "common.h"
+#include "tiltopt/core/batch.h"
 #include "tiltopt/io/results.h"
+#include "tiltopt/study/mpi_session.h"
 
 namespace {
 
@@ -22,7 +24,7 @@ constexpr char kFooter[] =
     "\n"
     "Run 'tiltopt SUBCOMMAND --help' for the options of each subcommand.";
 
-int Main(int argc, char** argv) {
+int Main(int argc, char** argv, tiltopt::study::MpiSession* session) {
   using namespace tiltopt::cli;
   CLI::App app{"tiltopt: tilt-rotor quadrotor simulation, stability conditions and results",
                "tiltopt"};
@@ -48,17 +50,30 @@ int Main(int argc, char** argv) {
     return code == 0 ? kExitOk : kExitBadInput;
   }
   if (!selected) return kExitBadInput;  // unreachable with require_subcommand(1)
-  return selected();
+  // Under mpirun/srun the batch commands share their work over the ranks; any other
+  // command is one run, made by rank 0 alone.
+  bool distributed = false;
+  for (const char* name : {"sweep", "reproduce", "sensitivity", "optimize"}) {
+    distributed = distributed || app.got_subcommand(name);
+  }
+  if (distributed) {
+    session->Distribute();
+  } else if (session->rank() != 0) {
+    return kExitOk;
+  }
+  const int code = selected();
+  return tiltopt::FromRoot(code);  // every rank exits with rank 0's code
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
+  tiltopt::study::MpiSession session(&argc, &argv);
   // A fault in a run is a result, not an exception; what arrives here is unexpected.
   // Filesystem trouble means results could not be written (3); anything else is blamed on
   // the input (2), the documented catch-all.
   try {
-    return Main(argc, argv);
+    return Main(argc, argv, &session);
   } catch (const std::filesystem::filesystem_error& e) {
     std::cerr << "tiltopt: error: " << e.what() << "\n";
     return tiltopt::cli::kExitIoError;

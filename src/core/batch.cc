@@ -37,6 +37,16 @@ bool IsRootProcess() {
   return d == nullptr || d->rank() == 0;
 }
 
+int FromRoot(int value) {
+  const Distributor* d = ActiveDistributor();
+  if (d == nullptr) return value;
+  std::string bytes;
+  if (d->rank() == 0) Wire::Writer (&bytes)(value);
+  d->Broadcast(&bytes);
+  Wire::Reader(bytes)(value);
+  return value;
+}
+
 int EffectiveJobs(int jobs, int n) {
   if (jobs <= 0) jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   return std::max(1, std::min(jobs, n));

@@ -10,6 +10,7 @@
 #include <sstream>
 #include <utility>
 
+#include "tiltopt/core/batch.h"
 #include "yaml_archive.h"
 
 namespace tiltopt::io {
@@ -253,7 +254,7 @@ bool LoadConfig(const std::string& path, const std::vector<std::string>& overrid
                 ConfigError* error) {
   if (path.empty()) return LoadConfigFromString("", kDefaultsSource, overrides, config, error);
   std::string text, message;
-  if (!internal::ReadTextFile(path, "config", &text, &message)) {
+  if (!ReadInputFile(path, "config", &text, &message)) {
     *error = MakeError(path, 0, "", message);
     return false;
   }
@@ -300,6 +301,21 @@ std::vector<std::string> ConfigKeys() {
   internal::KeyLister lister(true);
   config.Serialize(&lister);
   return lister.keys();
+}
+
+bool ReadInputFile(const std::string& path, const std::string& what, std::string* text,
+                   std::string* error) {
+  const Distributor* d = ActiveDistributor();
+  if (d == nullptr) return internal::ReadTextFile(path, what, text, error);
+  std::string packet;
+  if (d->rank() == 0) {
+    char ok = internal::ReadTextFile(path, what, text, error) ? 1 : 0;
+    Wire::Writer (&packet)(ok) (*text)(*error);
+  }
+  d->Broadcast(&packet);
+  char ok = 0;
+  Wire::Reader(packet)(ok) (*text)(*error);
+  return ok != 0;
 }
 
 size_t EditDistance(const std::string& a, const std::string& b) {

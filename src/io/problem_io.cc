@@ -882,7 +882,7 @@ bool LoadProblem(const std::string& path, const std::vector<std::string>& overri
                                  problem, error);
   }
   std::string text, message;
-  if (!internal::ReadTextFile(path, "problem", &text, &message)) {
+  if (!ReadInputFile(path, "problem", &text, &message)) {
     *error = MakeError(path, 0, "", message);
     return false;
   }

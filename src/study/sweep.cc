@@ -1,17 +1,13 @@
 #include "tiltopt/study/sweep.h"
 
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <exception>
-#include <fstream>
 #include <limits>
-#include <mutex>
 #include <set>
-#include <sstream>
 
 #include "tiltopt/core/batch.h"
 #include "tiltopt/io/results.h"
@@ -200,18 +196,11 @@ bool ExpandSweep(const std::string& config_path, const std::vector<std::string>&
   std::string source = "<defaults>";
   if (!config_path.empty()) {
     source = config_path;
-    std::ifstream in(config_path, std::ios::binary);
-    if (!in) {
-      *error = {config_path, 0, "", std::string("cannot open config: ") + std::strerror(errno)};
+    std::string message;
+    if (!io::ReadInputFile(config_path, "config", &text, &message)) {
+      *error = {config_path, 0, "", message};
       return false;
     }
-    std::ostringstream s;
-    s << in.rdbuf();
-    if (in.bad()) {
-      *error = {config_path, 0, "", std::string("cannot read config: ") + std::strerror(errno)};
-      return false;
-    }
-    text = s.str();
   }
 
   double total = 1.0;

@@ -113,6 +113,10 @@ const Distributor* ActiveDistributor();
 // that reports and writes results.
 bool IsRootProcess();
 
+// Collective in a distributed run: rank 0's `value` on every rank (else `value`). For the
+// decisions rank 0 alone makes, e.g. whether the output directory may be written.
+int FromRoot(int value);
+
 // The number of threads a batch of n jobs uses for `jobs` (<= 0: one per hardware thread).
 int EffectiveJobs(int jobs, int n);
 

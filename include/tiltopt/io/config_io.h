@@ -42,6 +42,13 @@ std::string ConfigToYaml(const Config& config);
 // Every valid dot path, in Serialize order (for help texts and suggestions).
 std::vector<std::string> ConfigKeys();
 
+// Reads an input file (a config, a problem) whole; on failure *error is "cannot open WHAT:
+// reason" (WHAT e.g. "config"). In a distributed run (tiltopt/core/batch.h) rank 0 alone
+// reads it and broadcasts the bytes, or the error, to the other ranks, so every rank parses
+// and validates the same input (a collective call there, like a batch).
+bool ReadInputFile(const std::string& path, const std::string& what, std::string* text,
+                   std::string* error);
+
 // Levenshtein distance, for "did you mean" suggestions.
 size_t EditDistance(const std::string& a, const std::string& b);
 
