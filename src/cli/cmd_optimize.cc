@@ -218,6 +218,7 @@ int RunOptimize(const OptimizeOptions& opts) {
   const bool interrupted =
       g_stop.load() || result.summary.status == opt::TerminationStatus::kInterrupted;
   if (status.enabled()) status.Finish(line(interrupted ? "interrupted: " : "done: "));
+  if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
   const Eigen::VectorXd x = io::ReportedPoint(result);
   const std::vector<RunSummary> at_best =
