@@ -43,6 +43,26 @@ TEST(Check, DefaultConfigHolds) {
   EXPECT_FALSE(std::filesystem::exists(tmp.Path("results"))) << "check writes nothing";
 }
 
+// The conditions are the controller's model's: a plant that differs (here a heavier vehicle
+// and slow servos) changes nothing in them, and the output says it is not judged.
+TEST(Check, JudgesTheControllersModelNotThePlant) {
+  TempDir tmp;
+  const CommandResult plain = Tiltopt("check --json", tmp.path());
+  const CommandResult mismatched =
+      Tiltopt("check --json --set plant.mass=0.6 --set plant.servo.time_constant=0.05", tmp.path());
+  ASSERT_EQ(mismatched.exit_code, 0) << Describe(mismatched);
+  const nlohmann::json a = nlohmann::json::parse(plain.out, nullptr, false);
+  const nlohmann::json b = nlohmann::json::parse(mismatched.out, nullptr, false);
+  ASSERT_FALSE(a.is_discarded() || b.is_discarded());
+  EXPECT_EQ(a["axes"], b["axes"]);
+  EXPECT_EQ(a["invertibility"], b["invertibility"]);
+  EXPECT_EQ(b["model"], "controller (vehicle.*)");
+  EXPECT_FALSE(a["plant_differs"].get<bool>());
+  EXPECT_TRUE(b["plant_differs"].get<bool>());
+  const CommandResult text = Tiltopt("check --set plant.mass=0.6", tmp.path());
+  EXPECT_THAT(text.out, HasSubstr("judged on the controller's model (vehicle.*); the plant:"));
+}
+
 TEST(Check, PaperGainsFailCondition38OnRoll) {
   TempDir tmp;
   const CommandResult r = Tiltopt(std::string("check ") + kPaperGains, tmp.path());

@@ -28,8 +28,8 @@ TEST(ReproduceCommand, WritesReportCsvsAndPlots) {
   TempDir tmp;
   const CommandResult r = Tiltopt(Args(), tmp.path());
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
-  for (const char* f : {"REPORT.md", "fig4.csv", "fig5.csv", "fig6.csv", "fig7.csv", "fig8.csv",
-                        "fig9.csv"}) {
+  for (const char* f :
+       {"REPORT.md", "fig4.csv", "fig5.csv", "fig6.csv", "fig7.csv", "fig8.csv", "fig9.csv"}) {
     EXPECT_TRUE(fs::exists(tmp.Path(std::string("out/") + f))) << f;
   }
   EXPECT_FALSE(fs::exists(tmp.Path("out/fig10.csv")));  // no circle asked for

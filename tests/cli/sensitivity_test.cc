@@ -63,6 +63,11 @@ TEST(SensitivityCommand, WritesReportAndCsvs) {
   EXPECT_THAT(report, HasSubstr("## Local sensitivity"));
   EXPECT_THAT(report, HasSubstr("## One-at-a-time sweeps and margins"));
   EXPECT_THAT(report, HasSubstr("## Monte Carlo robustness"));
+  // The default draws perturb the plant, and the report says so.
+  EXPECT_THAT(report, HasSubstr("Drawn: the plant (plant.*"));
+  EXPECT_THAT(report, HasSubstr("plant.mass=normal_rel:0.05"));
+  const std::vector<std::string> mc = Lines(ReadFile(tmp.Path("out/montecarlo.csv")));
+  EXPECT_THAT(mc[0], HasSubstr(",status,cause,"));
   if (GnuplotInstalled()) {
     for (const char* f : {"tornado.png", "sweep_vehicle.mass.png", "mc_ise.png"}) {
       EXPECT_TRUE(fs::exists(tmp.Path(std::string("out/") + f))) << f;

@@ -235,6 +235,9 @@ TEST(SimulateRun, ShortRunWritesEveryResult) {
                                             "min_decoupling_margin",
                                             "max_rotor_speed",
                                             "max_attitude",
+                                            "max_tilt_rate",
+                                            "rotor_saturation_time",
+                                            "max_rotor_acceleration",
                                             "wall_time_s",
                                             "rhs_evaluations",
                                             "steps",
@@ -259,9 +262,10 @@ TEST(SimulateRun, ShortRunWritesEveryResult) {
             "t[s],X[m],Y[m],Z[m],VX[m/s],VY[m/s],VZ[m/s],roll[rad],pitch[rad],yaw[rad],"
             "p[rad/s],q[rad/s],r[rad/s],varpi1[rad/s],varpi2[rad/s],varpi3[rad/s],"
             "varpi4[rad/s],alpha1[rad],alpha2[rad],alpha3[rad],alpha4[rad],X_r[m],Y_r[m],"
-            "Z_r[m],e_X[m],e_Y[m],e_Z[m],roll_r[rad],pitch_r[rad],decoupling_margin[-]");
+            "Z_r[m],e_X[m],e_Y[m],e_Z[m],roll_r[rad],pitch_r[rad],decoupling_margin[-],"
+            "alpha_cmd1[rad],alpha_cmd2[rad],alpha_cmd3[rad],alpha_cmd4[rad]");
   for (size_t i = 1; i < rows.size(); ++i) {
-    ASSERT_EQ(std::count(rows[i].begin(), rows[i].end(), ','), 29) << "row " << i;
+    ASSERT_EQ(std::count(rows[i].begin(), rows[i].end(), ','), 33) << "row " << i;
   }
   EXPECT_EQ(rows[1].substr(0, 2), "0,");
   EXPECT_NEAR(std::stod(rows.back().substr(0, rows.back().find(','))), 2.0, 1e-9);

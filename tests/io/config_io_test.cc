@@ -14,6 +14,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -639,9 +641,9 @@ TEST(ConfigIo, ConfigKeysListsLeavesOnly) {
   std::vector<std::string> sorted = keys;
   std::sort(sorted.begin(), sorted.end());
   EXPECT_EQ(std::adjacent_find(sorted.begin(), sorted.end()), sorted.end()) << "duplicate key";
-  // 6 vehicle + 5 gait + 2 + 3 + 3 + 2 controller + 2 + 1 + 2 + 3 reference + 5 initial +
-  // 10 sim + 3 output, counted from config.h.
-  EXPECT_EQ(keys.size(), 47u);
+  // 6 vehicle + 6 + 1 + 2 + 3 plant + 5 gait + 2 + 3 + 3 + 2 controller + 2 + 1 + 2 + 3
+  // reference + 5 initial + 10 sim + 3 output, counted from config.h.
+  EXPECT_EQ(keys.size(), 59u);
 }
 
 TEST(ConfigIo, EveryKeyIsSettableBySet) {
@@ -656,6 +658,81 @@ TEST(ConfigIo, EveryKeyIsSettableBySet) {
     EXPECT_THAT(error.message, HasSubstr("expected")) << error.ToString();
     EXPECT_THAT(error.message, Not(HasSubstr("unknown key")));
   }
+}
+
+// plant: an unset key is null (the vehicle's value); set keys, the servo and the rotor
+// limits (with YAML's .inf) survive the writer exactly.
+TEST(ConfigIo, PlantBlockRoundTrips) {
+  Config c;
+  ConfigError error;
+  ASSERT_TRUE(
+      Load("plant:\n  mass: 0.45\n  servo:\n    time_constant: 0.02\n"
+           "    rate_limit: 3\n  rotor:\n    max_speed: 600\n",
+           &c, &error))
+      << error.ToString();
+  EXPECT_EQ(c.plant.mass, std::optional<double>(0.45));
+  EXPECT_FALSE(c.plant.arm_length.has_value());
+  EXPECT_FALSE(c.plant.inertia.has_value());
+  EXPECT_EQ(c.plant.rotor.max_acceleration, std::numeric_limits<double>::infinity());
+  const std::string text = ConfigToYaml(c);
+  EXPECT_THAT(text, HasSubstr("plant:\n  mass: 0.45\n  arm_length: null\n"));
+  EXPECT_THAT(text, HasSubstr("    max_acceleration: .inf\n"));
+  Config back;
+  ASSERT_TRUE(Load(text, &back, &error)) << error.ToString();
+  EXPECT_EQ(ConfigToYaml(back), text);
+  EXPECT_EQ(back.plant.mass, c.plant.mass);
+  EXPECT_FALSE(back.plant.arm_length.has_value());
+  EXPECT_EQ(back.plant.Resolve(back.vehicle).arm_length, back.vehicle.arm_length);
+  // An empty block is no block.
+  Config empty;
+  ASSERT_TRUE(Load("plant:\n", &empty, &error));
+  EXPECT_TRUE(empty.plant.IsIdeal());
+}
+
+TEST(ConfigIo, PlantKeysBySet) {
+  Config c;
+  ConfigError error;
+  ASSERT_TRUE(Load("", &c, &error, {"plant.mass=0.45"})) << error.ToString();
+  EXPECT_EQ(c.plant.mass, std::optional<double>(0.45));
+  EXPECT_EQ(c.vehicle.mass, 0.429);  // the controller's model is untouched
+  // One element of an unset plant vector starts from the vehicle's (the file's, else the
+  // default).
+  ASSERT_TRUE(Load("vehicle:\n  inertia: [1, 2, 3]\n", &c, &error, {"plant.inertia[0]=5"}))
+      << error.ToString();
+  EXPECT_EQ(*c.plant.inertia, Eigen::Vector3d(5, 2, 3));
+  ASSERT_TRUE(Load("", &c, &error, {"plant.inertia[2]=0.005"})) << error.ToString();
+  EXPECT_EQ(*c.plant.inertia, Eigen::Vector3d(2.24e-3, 2.99e-3, 0.005));
+}
+
+TEST(ConfigIo, PlantValuesAreValidatedStrictly) {
+  ConfigError e = Reject("plant:\n  servo:\n    time_constant: -0.1\n");
+  EXPECT_EQ(e.file, kFile);
+  EXPECT_EQ(e.line, 3);
+  EXPECT_EQ(e.key, "plant.servo.time_constant");
+  e = Reject("plant:\n  rotor:\n    min_speed: 100\n    max_speed: 50\n");
+  EXPECT_EQ(e.key, "plant.rotor.max_speed");
+  EXPECT_EQ(e.line, 4);
+  e = Reject("plant:\n  mas: 0.5\n");
+  EXPECT_EQ(e.key, "plant.mas");
+  EXPECT_EQ(e.line, 2);
+  EXPECT_THAT(e.message, HasSubstr("did you mean 'plant.mass'?"));
+  e = Reject("plant:\n  mass: -0.5\n");
+  EXPECT_EQ(e.key, "plant.mass");
+  e = Reject("plant:\n  inertia: [1, 0, 1]\n");
+  EXPECT_EQ(e.key, "plant.inertia");
+  e = Reject("plant:\n  mass: \"heavy\"\n");
+  EXPECT_THAT(e.message, HasSubstr("expected null or a number"));
+  // A rate limit without a lag would chatter; a lag RK4 cannot resolve is unstable.
+  e = Reject("", {"plant.servo.rate_limit=3"});
+  EXPECT_EQ(e.key, "plant.servo.rate_limit");
+  e = Reject("", {"plant.servo.time_constant=0.001"});
+  EXPECT_EQ(e.key, "plant.servo.time_constant");
+  EXPECT_THAT(e.message, HasSubstr("dopri5"));
+  // The rotors must start inside their limits.
+  e = Reject("", {"plant.rotor.min_speed=300"});
+  EXPECT_EQ(e.key, "plant.rotor.min_speed");
+  e = Reject("", {"plant.rotor.max_speed=299"});
+  EXPECT_EQ(e.key, "plant.rotor.max_speed");
 }
 
 TEST(ConfigIo, ErrorToString) {

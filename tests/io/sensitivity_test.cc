@@ -321,6 +321,50 @@ TEST(Sensitivity, MonteCarloIsIdenticalForAnyThreadCountAndDependsOnTheSeed) {
   }
 }
 
+// The default Monte Carlo draws the plant (the controller keeps the nominal vehicle), counts
+// failures per cause, and each sample is the run of the config with that plant value.
+TEST(Sensitivity, MonteCarloDrawsThePlantAndCountsFailureCauses) {
+  Config c = LineContinuous();
+  c.gait.type = "cat_trot_instant";
+  SensitivityOptions o;
+  o.mc_samples = 16;
+  o.jobs = 2;
+  std::string error;
+  ASSERT_TRUE(ResolveSensitivityOptions(c, &o, &error)) << error;
+  std::vector<std::string> keys;
+  for (const Distribution& d : o.distributions) keys.push_back(d.key);
+  EXPECT_EQ(keys.size(), 7u);
+  EXPECT_EQ(DrawnModel(keys), "plant");
+  EXPECT_EQ(DrawnModel({"vehicle.mass", "vehicle.inertia[0]"}), "vehicle");
+  EXPECT_EQ(DrawnModel({"vehicle.mass", "plant.mass"}), "mixed");
+  double v = 0.0;
+  ASSERT_TRUE(GetConfigParameter(c, "plant.mass", &v));  // unset: the vehicle's
+  EXPECT_EQ(v, c.vehicle.mass);
+  // A wide plant mass, so that some samples fail.
+  ASSERT_TRUE(ParseDistribution("plant.mass=uniform:0.1:0.6", &o.distributions[0], &error));
+  const MonteCarloResult r = ComputeMonteCarlo(c, o);
+  int failed = 0, counted = 0;
+  for (size_t i = 0; i < r.samples.size(); ++i) {
+    const MonteCarloSample& sample = r.samples[i];
+    Config again = c;
+    for (size_t k = 0; k < r.keys.size(); ++k) {
+      opt::SetConfigParameter(&again, r.keys[k], sample.values[k]);
+    }
+    EXPECT_EQ(again.vehicle.mass, c.vehicle.mass);  // the controller's model is nominal
+    const RunSummary s = Simulate(again);
+    EXPECT_EQ(sample.status, RunStatusName(s.status)) << i;
+    EXPECT_EQ(sample.cause, FailureCause(s.status, s.cause)) << i;
+    if (sample.status != "ok") ++failed;
+  }
+  for (const auto& [cause, n] : r.causes) {
+    EXPECT_FALSE(cause.empty());
+    counted += n;
+  }
+  EXPECT_EQ(counted, failed);
+  EXPECT_GT(failed, 0) << "the wide mass range should make some plants fail";
+  EXPECT_LT(failed, 16);
+}
+
 TEST(Sensitivity, DefaultsAndValidation) {
   Config c;
   EXPECT_EQ(DefaultSensitivityParams(c).size(), 10u);  // fixed gait: no amplitude, period

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <optional>
 
 #include "tiltopt/core/conditions.h"
 
@@ -161,6 +162,51 @@ TEST(TiltrotorProblem, ResidualsApproximateHalfThePlanarIseAndHaveExactJacobians
     const Eigen::VectorXd fd = (rp - rm) / (2 * h);
     EXPECT_LE((jac.col(j) - fd).norm(), 1e-5 * std::max(fd.norm(), 1e-3 * r.norm()))
         << p.variable_names()[j];
+  }
+}
+
+TEST(SetConfigParameter, PlantKeysStartFromTheVehicle) {
+  Config c;
+  EXPECT_TRUE(SetConfigParameter(&c, "plant.inertia[1]", 4e-3));
+  EXPECT_EQ(*c.plant.inertia, Eigen::Vector3d(2.24e-3, 4e-3, 4.80e-3));
+  EXPECT_FALSE(c.plant.mass.has_value());  // only the key set is filled in
+  EXPECT_TRUE(SetConfigParameter(&c, "plant.mass", 0.5));
+  EXPECT_EQ(c.plant.mass, std::optional<double>(0.5));
+  EXPECT_EQ(c.vehicle.mass, 0.429);
+  EXPECT_TRUE(SetConfigParameter(&c, "plant.servo.time_constant", 0.03));
+  EXPECT_EQ(c.plant.servo.time_constant, 0.03);
+  EXPECT_TRUE(SetConfigParameter(&c, "plant.center_of_mass[2]", 0.01));
+  EXPECT_EQ(c.plant.center_of_mass[2], 0.01);
+  EXPECT_FALSE(SetConfigParameter(&c, "plant.mas", 1.0));
+}
+
+// Plant keys are Jet-seeded like vehicle keys. With a plant of its own (here: its inertia
+// set), an unset plant key follows the vehicle, so d/d vehicle.mass must move the plant's
+// mass too; forgetting that shows as an AD gradient that differences do not confirm.
+TEST(TiltrotorProblem, PlantKeyGradientsMatchCentralDifferences) {
+  ProblemSpec spec = LineSpec();
+  Config& c = spec.scenarios[0].config;
+  c.plant.inertia = Eigen::Vector3d(2.4e-3, 2.9e-3, 5.0e-3);
+  c.plant.servo.time_constant = 0.05;
+  spec.parameters = {{"plant_mass", {"plant.mass"}, 0.3, 0.6, 0.45, false},
+                     {"vehicle_mass", {"vehicle.mass"}, 0.3, 0.6, 0.429, false},
+                     {"servo", {"plant.servo.time_constant"}, 0.02, 0.1, 0.05, false},
+                     {"com_x", {"plant.center_of_mass[0]"}, -0.02, 0.02, 0.002, false}};
+  spec.objective = {{"ise", 1.0}};
+  spec.constraints = ConstraintSpec{};
+  ASSERT_TRUE(ValidateProblemSpec(spec).empty());
+  const TiltrotorProblem p(spec);
+  const Eigen::VectorXd x = p.initial_point();
+  const Evaluation ad = p.Evaluate(x, true);
+  const Evaluation fd = p.EvaluateFiniteDifference(x);
+  ASSERT_TRUE(ad.ok) << ad.status;
+  for (int j = 0; j < p.num_variables(); ++j) {
+    // Central differences with h = 1e-6: truncation and rounding near 1e-6 relative.
+    const double scale =
+        std::max(std::abs(fd.objective_gradient[j]), 1e-3 * std::abs(fd.objective));
+    EXPECT_NEAR(ad.objective_gradient[j], fd.objective_gradient[j], 1e-5 * scale)
+        << p.variable_names()[j];
+    EXPECT_NE(ad.objective_gradient[j], 0.0) << p.variable_names()[j];
   }
 }
 
