@@ -121,7 +121,8 @@ std::vector<std::string> Split(const std::string& s, char sep) {
 std::vector<std::string> GradientMetricNames() {
   std::vector<std::string> out;
   for (const std::string& m : opt::ProblemMetricNames()) {
-    if (m != "max_attitude") out.push_back(m);  // a plain double in the run loop: no gradient
+    // A plain double in the run loop, and the time an indicator is on: no gradient by AD.
+    if (m != "max_attitude" && m != "rotor_saturation_time") out.push_back(m);
   }
   return out;
 }

@@ -81,6 +81,7 @@ TEST(Results, UncommittedTrajectoryIsRemoved) {
   sample.omega_B.setZero();
   sample.rotor_speed.setConstant(300.0);
   sample.tilt.setZero();
+  sample.tilt_command.setConstant(0.5);
   sample.reference.setZero();
   sample.error.setConstant(-1.0);
   sample.attitude_reference.setZero();
@@ -90,7 +91,8 @@ TEST(Results, UncommittedTrajectoryIsRemoved) {
   EXPECT_EQ(w.rows(), 1);
   EXPECT_EQ(ReadFile(tmp.Path("trajectory.csv")),
             TrajectoryCsvHeader() +
-                "\n0.25,1,1,1,0,0,0,0,0,0,0,0,0,300,300,300,300,0,0,0,0,0,0,0,-1,-1,-1,0,0,0\n");
+                "\n0.25,1,1,1,0,0,0,0,0,0,0,0,0,300,300,300,300,0,0,0,0,0,0,0,-1,-1,-1,0,0,0,"
+                "0.5,0.5,0.5,0.5\n");
 }
 
 TEST(Results, Formatting) {
