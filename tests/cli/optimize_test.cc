@@ -75,7 +75,28 @@ INSTANTIATE_TEST_SUITE_P(
                                  "parameters:\n  - path: gait.period\n    lower: 1\n    upper: 3\n"
                                  "objective: [{metric: ise}]\nsolver:\n  max_evaluation: 3\n",
                                  "bad.yaml:7: key 'solver.max_evaluation'",
-                                 "did you mean 'solver.max_evaluations'?"}),
+                                 "did you mean 'solver.max_evaluations'?"},
+                      BadProblem{"UnknownDistributionKey",
+                                 "parameters:\n  - path: gait.period\n    lower: 1\n    upper: 3\n"
+                                 "objective: [{metric: ise}]\nuncertainty:\n  samples: 2\n"
+                                 "  distributions:\n    vehicle.mas: normal_rel:0.05\n",
+                                 "bad.yaml:9: key 'uncertainty.distributions.vehicle.mas'",
+                                 "did you mean 'vehicle.mass'?"},
+                      BadProblem{"BadDistributionSpec",
+                                 "parameters:\n  - path: gait.period\n    lower: 1\n    upper: 3\n"
+                                 "objective: [{metric: ise}]\nverify:\n"
+                                 "  distributions:\n    vehicle.mass: uniform:2:1\n",
+                                 "bad.yaml:8: key 'verify.distributions.vehicle.mass'",
+                                 "uniform needs LO < HI"},
+                      BadProblem{"BadAggregate",
+                                 "parameters:\n  - path: gait.period\n    lower: 1\n    upper: 3\n"
+                                 "objective: [{metric: ise}]\nuncertainty: {aggregate: cvar:1}\n",
+                                 "bad.yaml:6: key 'uncertainty.aggregate'", "cvar:ALPHA"},
+                      BadProblem{"CeresWithConstraints",
+                                 "parameters:\n  - path: gait.period\n    lower: 1\n    upper: 3\n"
+                                 "objective: [{metric: ise}]\nsolver: {backend: ceres}\n",
+                                 "bad.yaml:6: key 'solver.backend'",
+                                 "constraint rows (invertibility, routh, run_ok)"}),
     [](const ::testing::TestParamInfo<BadProblem>& info) { return info.param.name; });
 
 TEST(OptimizeCommand, BadSetAndMissingFileExitTwo) {
