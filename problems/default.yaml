@@ -1,8 +1,11 @@
 # The default problem of `tiltopt optimize` (run without PROBLEM): the attitude gains of the
 # third-order PD (26), roll and pitch tied (yaw keeps its default), for the line reference
-# with the continuous cat trot (T = 2 s) and the modified decoupler, minimizing the
-# integrated squared position error over t in [10, 30] s. It starts from the default gains
-# (a triple attitude pole at -20). Runs in about a second. See problems/README.md.
+# with the continuous cat trot (T = 2 s) and the modified decoupler, minimizing the mean
+# integrated squared position error over t in [10, 30] s on the nominal plant and 8 plants
+# with 5 % normal uncertainty on mass, inertia, thrust and drag coefficients and arm length,
+# each of which must keep every rotor 150 rad/s clear of zero. It starts from the default
+# gains (a triple attitude pole at -20); SLSQP with AD gradients. After the solve, both
+# points fly 200 held-out plants. See problems/README.md.
 config:
   gait: {type: cat_trot_continuous, amplitude: 0.65, period: 2}
   controller: {decoupler: modified}
@@ -32,13 +35,26 @@ objective:
 constraints:
   invertibility: {enabled: true, margin: 0.1}
   routh: {enabled: true, margin: 0.001}
-  run_ok: {enabled: true, min_decoupling_margin: 0.05}
+  run_ok: {enabled: true, min_decoupling_margin: 0.05, rotor_speed_margin: 150}
+uncertainty:
+  samples: 8
+  seed: 1
+  aggregate: mean
+  distributions:
+    vehicle.mass: normal_rel:0.05
+    vehicle.inertia[0]: normal_rel:0.05
+    vehicle.inertia[1]: normal_rel:0.05
+    vehicle.inertia[2]: normal_rel:0.05
+    vehicle.thrust_coefficient: normal_rel:0.05
+    vehicle.drag_coefficient: normal_rel:0.05
+    vehicle.arm_length: normal_rel:0.05
+verify: {samples: 200, seed: 2}
 gradient: ad
 solver:
   backend: nlopt
-  algorithm: cobyla
+  algorithm: slsqp
   ftol_rel: 1e-6
   xtol_rel: 1e-6
-  max_evaluations: 80
+  max_evaluations: 100
   seed: 1
   multistart: 1

@@ -110,11 +110,13 @@ TEST(OptimizeCommand, BadSetAndMissingFileExitTwo) {
   EXPECT_FALSE(fs::exists(tmp.Path("out")));
 }
 
-// The default problem (problems/default.yaml, the attitude gains on the line with the
-// continuous cat trot) lowers the objective by at least 30 % against the default gains,
-// computed independently by `tiltopt simulate` of the same flight; every constraint holds;
-// and simulating best.yaml reproduces the optimizer's best objective to 1e-9 relative.
-TEST(OptimizeCommand, DefaultProblemLowersTheObjectiveByThirtyPercent) {
+// The default problem (problems/default.yaml: the attitude gains on the line with the
+// continuous cat trot, on the nominal and 8 sampled plants) with its own solver (SLSQP):
+// it converges (exit 0) to a point whose nominal objective, computed independently by
+// `tiltopt simulate` of best.yaml, is at least 30 % below the default gains'; every
+// constraint holds; and on the 200 held-out plants the result ends ok on at least 99 % and
+// on at least as many as the default gains.
+TEST(OptimizeCommand, DefaultProblemIsThirtyPercentBetterAndAsRobust) {
   TempDir tmp;
   const CommandResult r = Tiltopt("optimize --out out", tmp.path());
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
@@ -126,20 +128,22 @@ TEST(OptimizeCommand, DefaultProblemLowersTheObjectiveByThirtyPercent) {
   ASSERT_TRUE(s.is_object());
   EXPECT_TRUE(s["feasible"].get<bool>());
   EXPECT_EQ(s["solver"], "nlopt");
-  EXPECT_EQ(s["algorithm"], "cobyla");
+  EXPECT_EQ(s["algorithm"], "slsqp");
+  EXPECT_EQ(s["status"], "converged");
   for (const auto& [name, value] : s["constraints"].items()) {
     ASSERT_TRUE(value.is_number()) << name;
     const Json& bounds = s["constraint_bounds"][name];
     if (bounds[0].is_number()) {
-      EXPECT_GE(value.get<double>(), bounds[0].get<double>()) << name;
+      // SLSQP's own feasibility tolerance (1e-6) on the active rows.
+      EXPECT_GE(value.get<double>(), bounds[0].get<double>() - 1e-6) << name;
     }
     if (bounds[1].is_number()) {
       EXPECT_LE(value.get<double>(), bounds[1].get<double>()) << name;
     }
   }
-  EXPECT_GT(s["constraints"].size(), 20u);  // run_ok, (20), and 22 Routh rows at least
+  EXPECT_GT(s["constraints"].size(), 20u);  // run health, (20), and 22 Routh rows at least
 
-  // The default gains' objective, independently: the same flight with the default gains.
+  // The default gains' nominal objective, independently: the same flight, default gains.
   const CommandResult base = Tiltopt(
       "simulate --set gait.type=cat_trot_continuous --set gait.amplitude=0.65 "
       "--set gait.period=2 --set controller.decoupler=modified --set reference.type=line "
@@ -147,23 +151,42 @@ TEST(OptimizeCommand, DefaultProblemLowersTheObjectiveByThirtyPercent) {
       tmp.path());
   ASSERT_EQ(base.exit_code, 0) << Describe(base);
   const double default_ise = ReadJson(tmp.Path("base/summary.json"))["ise"].get<double>();
-  EXPECT_NEAR(s["initial_objective"].get<double>(), default_ise, 1e-9 * default_ise);
-  const double best = s["best_objective"].get<double>();
-  EXPECT_LE(best, 0.7 * default_ise) << "best " << best << ", default gains " << default_ise;
 
   // best.yaml is a complete config: simulate and check accept it as is.
   const CommandResult again = Tiltopt("simulate out/best.yaml --out again", tmp.path());
   ASSERT_EQ(again.exit_code, 0) << Describe(again);
-  const double resimulated = ReadJson(tmp.Path("again/summary.json"))["ise"].get<double>();
-  EXPECT_NEAR(resimulated, best, 1e-9 * best);
-  EXPECT_NEAR(s["scenarios"]["line"]["ise"].get<double>(), best, 1e-9 * best);
+  const double nominal = ReadJson(tmp.Path("again/summary.json"))["ise"].get<double>();
+  EXPECT_LE(nominal, 0.7 * default_ise) << "best " << nominal << ", default gains " << default_ise;
+  EXPECT_NEAR(s["scenarios"]["line"]["ise"].get<double>(), nominal, 1e-9 * nominal);
   const CommandResult check = Tiltopt("check out/best.yaml", tmp.path());
   EXPECT_EQ(check.exit_code, 0) << Describe(check);
+
+  const Json& v = s["verification"];
+  ASSERT_EQ(v["samples"], 200);
+  const double initial_ok = v["initial"]["ok_fraction"].get<double>();
+  const double best_ok = v["best"]["ok_fraction"].get<double>();
+  EXPECT_GE(best_ok, 0.99);
+  EXPECT_GE(best_ok, initial_ok);
+  EXPECT_TRUE(v["warning"].is_null());
 
   // Existing results are refused without --force.
   const CommandResult refused = Tiltopt("optimize --out out", tmp.path());
   EXPECT_EQ(refused.exit_code, 2) << Describe(refused);
   EXPECT_THAT(refused.err, HasSubstr("--force"));
+}
+
+// Ipopt on the default problem converges (Solve_Succeeded, exit 0) to a feasible point.
+TEST(OptimizeCommand, IpoptConvergesOnTheDefaultProblem) {
+  TempDir tmp;
+  const CommandResult r = Tiltopt(
+      "optimize --set solver.backend=ipopt --set solver.max_evaluations=300 --set "
+      "verify.samples=0 --out out",
+      tmp.path());
+  ASSERT_EQ(r.exit_code, 0) << Describe(r);
+  const Json s = ReadJson(tmp.Path("out/summary.json"));
+  EXPECT_EQ(s["status"], "converged") << s["message"];
+  EXPECT_TRUE(s["feasible"].get<bool>());
+  EXPECT_LT(s["best_objective"].get<double>(), 0.3 * s["initial_objective"].get<double>());
 }
 
 // From the paper's printed attitude gains (which violate (38)), with the Routh constraint
