@@ -32,6 +32,11 @@ add_library(tiltopt_core STATIC ${TILTOPT_CORE_SRC})
 target_include_directories(tiltopt_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(tiltopt_core PUBLIC Eigen3::Eigen PRIVATE tiltopt_warnings)
 
+# ---- the hand-written reference loop behind the speed ratios (bench/), also used by tests/bench
+add_library(tiltopt_reference_loop STATIC bench/reference_loop.cc)
+target_include_directories(tiltopt_reference_loop PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/bench)
+target_link_libraries(tiltopt_reference_loop PUBLIC tiltopt_core PRIVATE tiltopt_warnings)
+
 # ---- io: YAML config, results (yaml-cpp and json kept out of the public headers)
 file(GLOB TILTOPT_IO_SRC CONFIGURE_DEPENDS src/io/*.cc)
 add_library(tiltopt_io STATIC ${TILTOPT_IO_SRC})
@@ -92,11 +97,15 @@ if(TILTOPT_BUILD_TESTS)
       TILTOPT_BINARY="$<TARGET_FILE:tiltopt>")
 
   # One test executable per library layer; one CTest entry per TEST.
-  foreach(layer core io cli opt solvers)
+  foreach(layer core io cli opt solvers bench)
     file(GLOB layer_src CONFIGURE_DEPENDS tests/${layer}/*.cc)
     if(layer_src)
       add_executable(test_${layer} ${layer_src})
-      target_link_libraries(test_${layer} PRIVATE tiltopt_test_support tiltopt_io
+      set(layer_lib tiltopt_io)
+      if(layer STREQUAL "bench")  # the reference loop and core only
+        set(layer_lib tiltopt_reference_loop)
+      endif()
+      target_link_libraries(test_${layer} PRIVATE tiltopt_test_support ${layer_lib}
                             GTest::gtest_main GTest::gmock nlohmann_json::nlohmann_json
                             tiltopt_warnings)
       if(layer STREQUAL "solvers" OR layer STREQUAL "opt")
@@ -121,12 +130,15 @@ endif()
 
 if(TILTOPT_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
-  file(GLOB TILTOPT_BENCH_SRC CONFIGURE_DEPENDS bench/*.cc)
+  file(GLOB TILTOPT_BENCH_SRC CONFIGURE_DEPENDS bench/bench_*.cc)
   foreach(src ${TILTOPT_BENCH_SRC})
     get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
     target_link_libraries(${name} PRIVATE tiltopt_io benchmark::benchmark tiltopt_warnings
-                          tiltopt_nlopt tiltopt_ipopt tiltopt_ceres)
-    target_compile_definitions(${name} PRIVATE TILTOPT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+                          tiltopt_nlopt tiltopt_ipopt tiltopt_ceres tiltopt_reference_loop)
+    target_compile_definitions(${name} PRIVATE TILTOPT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+                               TILTOPT_BINARY="$<TARGET_FILE:tiltopt>")
   endforeach()
+  target_link_libraries(bench_kernel PRIVATE Ceres::ceres)  # Jets for the gradient ratios
+  add_dependencies(bench_kernel tiltopt)  # its memory row runs the command
 endif()
