@@ -111,6 +111,11 @@ struct ClosedLoopWorkspace {
   T max_tilt_rate_value = T(0);
   double max_rotor_acceleration = 0.0;  // rad/s^2, max_i |U_i| applied
   T max_rotor_acceleration_value = T(0);
+
+  // What tilt_scratch was computed for, with an ideal servo on the continuous cat trot (see
+  // ClosedLoop::ContinuousTilt): the model, t and the gait's piece.
+  const void* tilt_owner = nullptr;
+  double tilt_time = 0.0, tilt_piece = 0.0;
 };
 
 template <class T>
@@ -311,6 +316,7 @@ class ClosedLoop {
       const Vec4<T> alpha = x.template segment<4>(StateIndex::kTilt);
       ws->tilt_rate = plant_.ServoRate(ws->alpha_command, alpha);
       ws->tilt_scratch = TiltTerms<T>::Compute(vehicle_, alpha);
+      ws->tilt_owner = nullptr;  // not ContinuousTilt's
       return ws->tilt_scratch;
     }
     ws->tilt_rate.setZero();
@@ -327,11 +333,26 @@ class ClosedLoop {
         tilt = &cached_[gait_.InFirstHalf(t_select) ? 0 : 1];
         break;
       case GaitType::kCatTrotContinuous:
-        ws->tilt_scratch = TiltTerms<T>::Compute(vehicle_, gait_.Tilt(t, t_select));
+        ContinuousTilt(t, t_select, ws);
         break;
     }
     ws->alpha_command = tilt->alpha;
     return *tilt;
+  }
+
+  // The continuous cat trot's tilt terms into ws->tilt_scratch, computed once per (t, piece
+  // of (34)): an RK4 step's two middle stages share t + h/2, and its last stage is the next
+  // step's first. The same t and piece give the same rho bit for bit (Gait::Rho depends on
+  // t, floor(t_select / T) and the half only), so reusing them changes no result.
+  void ContinuousTilt(double t, double t_select, ClosedLoopWorkspace<T>* ws) const {
+    const double period = Value(gait_.period);
+    const double piece =
+        2.0 * std::floor(t_select / period) + (gait_.InFirstHalf(t_select) ? 0 : 1);
+    if (ws->tilt_owner == this && ws->tilt_time == t && ws->tilt_piece == piece) return;
+    ws->tilt_scratch = TiltTerms<T>::CatTrot(vehicle_, gait_.Rho(t, t_select));
+    ws->tilt_owner = this;
+    ws->tilt_time = t;
+    ws->tilt_piece = piece;
   }
 
   // The plant's (1) and (4) at the actual tilt ws->alpha, into the workspace.

@@ -78,23 +78,21 @@ struct TiltTerms {
   Vec2<T> hover_lateral_force;           // (F_X, F_Y) of (11) [N]
 
   static TiltTerms Compute(const Vehicle<T>& v, const Vec4<T>& alpha) {
+    return Compute(v, alpha, TiltTrig<T>::Of(alpha));
+  }
+  // The cat-trot pattern alpha = (-rho, -rho, rho, rho), from one sin/cos pair.
+  static TiltTerms CatTrot(const Vehicle<T>& v, const T& rho) {
+    return Compute(v, Vec4<T>(-rho, -rho, rho, rho), TiltTrig<T>::CatTrot(rho));
+  }
+
+  // `trig` holds the sines and cosines of `alpha`.
+  static TiltTerms Compute(const Vehicle<T>& v, const Vec4<T>& alpha, const TiltTrig<T>& trig) {
     TiltTerms r;
     r.alpha = alpha;
-    const TiltTrig<T> trig = TiltTrig<T>::Of(alpha);
     r.thrust = ThrustMatrix(v, trig);
     const Mat34<T> torque = TorqueMatrix(v, trig);
     for (int i = 0; i < 3; ++i) r.torque_per_inertia.row(i) = torque.row(i) / v.inertia[i];
-    const Mat34<T>& m = r.torque_per_inertia;
-    const Mat3<T> gram = m * m.transpose();
-    r.right_inverse = m.transpose() * gram.inverse();
-    for (int j = 0; j < 4; ++j) {
-      Mat3<T> minor;
-      for (int col = 0, k = 0; col < 4; ++col) {
-        if (col != j) minor.col(k++) = m.col(col);
-      }
-      // Cofactor of entry (4, j + 1): sign (-1)^(4 + j + 1).
-      r.last_row_cofactors[j] = (j % 2 == 0 ? T(-1) : T(1)) * minor.determinant();
-    }
+    r.SetRightInverseAndCofactors();
     // (11) as NOTES reads it: the hover thrust vector w* solves [M; [0 0 1] F / m] w* =
     // (0, 0, 0, g), i.e. w* = c g / (a0 . c) with a0 = [0 0 1] F / m; (F_X, F_Y) are the
     // first two rows of F w*. (11) prints K_f a second time; F already contains it.
@@ -102,6 +100,33 @@ struct TiltTerms {
     const Vec4<T> w_hover = r.last_row_cofactors * (v.gravity / a0.dot(r.last_row_cofactors));
     r.hover_lateral_force = r.thrust.template topRows<2>() * w_hover;
     return r;
+  }
+
+  // M^+ and c in closed form. For every tilt vector M has the zero pattern of (5),
+  //   M = [0 a 0 b; c 0 d 0; e f g h],
+  // so the four 3x3 minors of [M; x^T] expand to c = (-d P, b Q, c P, -a Q) with
+  // P = a h - b f, Q = c g - d e, and the Gram matrix G = M M^T has G01 = 0 (rows 0 and 1
+  // of M have disjoint support), which leaves five entries for its adjugate.
+  void SetRightInverseAndCofactors() {
+    const Mat34<T>& m = torque_per_inertia;
+    const T &a = m(0, 1), &b = m(0, 3), &c = m(1, 0), &d = m(1, 2);
+    const T &e = m(2, 0), &f = m(2, 1), &g = m(2, 2), &h = m(2, 3);
+    const T p = a * h - b * f, q = c * g - d * e;
+    last_row_cofactors << -d * p, b * q, c * p, -a * q;
+    const T g00 = a * a + b * b, g11 = c * c + d * d, g02 = a * f + b * h, g12 = c * e + d * g;
+    const T g22 = e * e + f * f + g * g + h * h;
+    // G^-1 = adj(G) / det G, G symmetric.
+    const T n00 = g11 * g22 - g12 * g12, n01 = g02 * g12, n02 = -g02 * g11;
+    const T n11 = g00 * g22 - g02 * g02, n12 = -g00 * g12, n22 = g00 * g11;
+    const T inverse_det = T(1) / (g00 * n00 + g02 * n02);
+    Mat3<T> gram_inverse;
+    gram_inverse << n00, n01, n02, n01, n11, n12, n02, n12, n22;
+    gram_inverse *= inverse_det;
+    // M^+ = M^T G^-1, row j from the two non-zero entries of M's column j.
+    right_inverse.row(0) = c * gram_inverse.row(1) + e * gram_inverse.row(2);
+    right_inverse.row(1) = a * gram_inverse.row(0) + f * gram_inverse.row(2);
+    right_inverse.row(2) = d * gram_inverse.row(1) + g * gram_inverse.row(2);
+    right_inverse.row(3) = b * gram_inverse.row(0) + h * gram_inverse.row(2);
   }
 
   // det of the near-hover matrix [M; [0 0 1] F / m] behind condition (20).

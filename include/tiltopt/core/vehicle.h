@@ -48,6 +48,17 @@ struct TiltTrig {
     }
     return r;
   }
+  // The cat-trot pattern alpha = (-rho, -rho, rho, rho) of (21)-(24): one sin/cos pair
+  // (sin is odd and cos even, so this equals Of(alpha) bit for bit under IEEE arithmetic).
+  static TiltTrig CatTrot(const T& rho) {
+    using std::cos;
+    using std::sin;
+    const T s = sin(rho), c = cos(rho);
+    TiltTrig r;
+    r.s << -s, -s, s, s;
+    r.c << c, c, c, c;
+    return r;
+  }
 };
 
 // Eq. (3): body-frame force per unit w_i = varpi_i |varpi_i|.
