@@ -34,6 +34,11 @@ target_include_directories(tiltopt_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT
                                               $<INSTALL_INTERFACE:include>)
 target_link_libraries(tiltopt_core PUBLIC Eigen3::Eigen PRIVATE tiltopt_warnings)
 
+# ---- the hand-written reference loop behind the speed ratios (bench/), also used by tests/bench
+add_library(tiltopt_reference_loop STATIC bench/reference_loop.cc)
+target_include_directories(tiltopt_reference_loop PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/bench)
+target_link_libraries(tiltopt_reference_loop PUBLIC tiltopt_core PRIVATE tiltopt_warnings)
+
 find_package(NLopt 2.7 REQUIRED CONFIG HINTS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/nlopt_cxx)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt>=3.11)
@@ -127,7 +132,7 @@ if(TILTOPT_BUILD_TESTS)
       TILTOPT_BINARY="$<TARGET_FILE:tiltopt>")
 
   # One test executable per library layer; one CTest entry per TEST.
-  foreach(layer core opt solvers io study cli)
+  foreach(layer core opt solvers io study cli bench)
     file(GLOB layer_src CONFIGURE_DEPENDS tests/${layer}/*.cc)
     if(layer_src)
       add_executable(test_${layer} ${layer_src})
@@ -136,6 +141,8 @@ if(TILTOPT_BUILD_TESTS)
       # Each test binary links only the layer it tests (and what that layer links).
       if(layer STREQUAL "cli")
         target_link_libraries(test_${layer} PRIVATE tiltopt_io)
+      elseif(layer STREQUAL "bench")  # the reference loop and core only
+        target_link_libraries(test_${layer} PRIVATE tiltopt_reference_loop)
       elseif(NOT layer STREQUAL "solvers")
         target_link_libraries(test_${layer} PRIVATE tiltopt_${layer})
       endif()
@@ -169,14 +176,17 @@ endif()
 
 if(TILTOPT_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
-  file(GLOB TILTOPT_BENCH_SRC CONFIGURE_DEPENDS bench/*.cc)
+  file(GLOB TILTOPT_BENCH_SRC CONFIGURE_DEPENDS bench/bench_*.cc)
   foreach(src ${TILTOPT_BENCH_SRC})
     get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
     target_link_libraries(${name} PRIVATE tiltopt_study benchmark::benchmark tiltopt_warnings
-                          tiltopt_solvers)
-    target_compile_definitions(${name} PRIVATE TILTOPT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+                          tiltopt_solvers tiltopt_reference_loop)
+    target_compile_definitions(${name} PRIVATE TILTOPT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+                               TILTOPT_BINARY="$<TARGET_FILE:tiltopt>")
   endforeach()
+  target_link_libraries(bench_kernel PRIVATE Ceres::ceres)  # Jets for the gradient ratios
+  add_dependencies(bench_kernel tiltopt)  # its memory row runs the command
 endif()
 
 if(TILTOPT_BUILD_FUZZERS)
