@@ -185,8 +185,10 @@ if(TILTOPT_BUILD_BENCHMARKS)
     target_compile_definitions(${name} PRIVATE TILTOPT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
                                TILTOPT_BINARY="$<TARGET_FILE:tiltopt>")
   endforeach()
-  target_link_libraries(bench_kernel PRIVATE Ceres::ceres)  # Jets for the gradient ratios
-  add_dependencies(bench_kernel tiltopt)  # its memory row runs the command
+  if(TARGET bench_kernel)
+    target_link_libraries(bench_kernel PRIVATE Ceres::ceres)  # Jets for the gradient ratios
+    add_dependencies(bench_kernel tiltopt)  # its memory row runs the command
+  endif()
 endif()
 
 if(TILTOPT_BUILD_FUZZERS)
