@@ -55,9 +55,13 @@ sim:
   rtol: 1e-09                   # dopri5 only
   atol: 1e-09                   # dopri5 only
   max_step: 0.05                # dopri5 only [s]
-  max_attitude: 1.2             # |roll| or |pitch| beyond this: diverged [rad]
+  max_attitude: 1.2             # |roll| or |pitch| beyond this: diverged [rad]; < pi/2
   max_position_error: 1000      # beyond this: diverged [m]
   min_decoupling_margin: 0.001  # normalized |det Delta| below this: singular
+  max_steps: 10000000           # most integrator steps (accepted + rejected) of one run;
+                                # settings that need more (sim.step, sim.max_step,
+                                # gait.period, output.interval against sim.duration) are
+                                # rejected, a run that reaches it ends with status step_limit
 output:
   trajectory: true              # write trajectory.csv
   interval: 0.01                # time between rows [s]; 0 = every step

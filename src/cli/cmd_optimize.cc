@@ -18,6 +18,7 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
+#include "signals.h"
 #include "tiltopt/io/optimize_results.h"
 #include "tiltopt/io/problem_io.h"
 #include "tiltopt/io/results.h"
@@ -28,44 +29,12 @@
 namespace tiltopt::cli {
 namespace {
 
-// The exit code of a run stopped by SIGINT (128 + SIGINT, the shell's convention).
-constexpr int kExitInterrupted = 130;
-
 struct OptimizeOptions {
   std::string problem;  // empty: the embedded default problem
   std::vector<std::string> overrides;
   std::string out = "results/optimize";
   bool force = false;
   int jobs = 0;
-};
-
-// Raised by the SIGINT handler, read by the solvers between evaluations (SolverOptions::stop).
-// A lock-free atomic store is async-signal-safe.
-std::atomic<bool> g_stop{false};
-static_assert(std::atomic<bool>::is_always_lock_free);
-
-extern "C" void OnSigint(int /*signal*/) { g_stop.store(true); }
-
-// Installs OnSigint for SIGINT for its lifetime and restores the previous disposition after.
-class SigintGuard {
- public:
-  SigintGuard() {
-    g_stop.store(false);
-    struct sigaction action = {};
-    action.sa_handler = OnSigint;
-    sigemptyset(&action.sa_mask);
-    action.sa_flags = 0;  // no SA_RESTART: nothing here blocks in a restartable call
-    installed_ = ::sigaction(SIGINT, &action, &previous_) == 0;
-  }
-  ~SigintGuard() {
-    if (installed_) ::sigaction(SIGINT, &previous_, nullptr);
-  }
-  SigintGuard(const SigintGuard&) = delete;
-  SigintGuard& operator=(const SigintGuard&) = delete;
-
- private:
-  struct sigaction previous_ = {};
-  bool installed_ = false;
 };
 
 std::unique_ptr<opt::Solver> MakeSolver(const std::string& backend) {
@@ -151,7 +120,14 @@ int RunOptimize(const OptimizeOptions& opts) {
     PrintError(std::cerr, load_error.ToString());
     return kExitBadInput;
   }
-  const std::vector<std::string> files = io::OptimizeResultFiles(loaded.spec);
+  // With the best_SCENARIO.yaml of an earlier problem's scenarios: refused without --force,
+  // removed with it.
+  const std::vector<std::string> files =
+      WithExistingFiles(opts.out, io::OptimizeResultFiles(loaded.spec), "best_", {".yaml"});
+  // From here on SIGINT/SIGTERM stop the solvers at their next evaluation; the best point
+  // so far is written, and further signals wait until it is. (Installed before the output
+  // directory is touched, so that nothing there can be left by a signal.)
+  InterruptGuard interrupt;
   std::string error;
   if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, files, std::cerr);
       code != kExitOk) {
@@ -161,7 +137,7 @@ int RunOptimize(const OptimizeOptions& opts) {
   const opt::TiltrotorProblem problem(loaded.spec);
   const std::unique_ptr<opt::Solver> solver = MakeSolver(loaded.backend);
   opt::SolverOptions options = loaded.solver;
-  options.stop = &g_stop;
+  options.stop = InterruptGuard::flag();
 
   // Progress: every evaluation of every start, whatever the thread (the runner serializes
   // the observer), through one tracker of the best point across starts.
@@ -188,14 +164,11 @@ int RunOptimize(const OptimizeOptions& opts) {
     tracker.Offer(x, e);
     if (status.Due()) status.Update(line(""));
   };
-  opt::MultiStartResult result;
-  {
-    SigintGuard guard;
-    result = opt::RunMultiStart(problem, *solver, options, loaded.multistart, opts.jobs,
-                                status.enabled() ? observer : nullptr);
-  }
-  const bool interrupted =
-      g_stop.load() || result.summary.status == opt::TerminationStatus::kInterrupted;
+  const opt::MultiStartResult result =
+      opt::RunMultiStart(problem, *solver, options, loaded.multistart, opts.jobs,
+                         status.enabled() ? observer : nullptr);
+  const bool interrupted = InterruptGuard::interrupted() ||
+                           result.summary.status == opt::TerminationStatus::kInterrupted;
   if (status.enabled()) status.Finish(line(interrupted ? "interrupted: " : "done: "));
 
   const Eigen::VectorXd x = io::ReportedPoint(result);
@@ -222,9 +195,10 @@ int RunOptimize(const OptimizeOptions& opts) {
   std::cout.flush();
 
   const opt::TerminationStatus st = result.summary.status;
-  if (interrupted) {
+  if (interrupted || InterruptGuard::interrupted()) {
     std::cerr << "tiltopt: interrupted; results hold the best point found so far\n";
-    return io_ok ? kExitInterrupted : kExitIoError;
+    const int code = InterruptGuard::exit_code();
+    return io_ok ? (code != 0 ? code : 128 + SIGINT) : kExitIoError;
   }
   if (!io_ok) return kExitIoError;
   const bool finished = st == opt::TerminationStatus::kConverged ||
@@ -269,8 +243,8 @@ void RegisterOptimize(CLI::App& app, CommandRunner* selected) {
   sub->footer(
       "Exit codes: 0 a feasible best point (converged or at the evaluation/time limit), 1 no "
       "feasible point or the solver failed (results still written), 2 bad problem/usage or "
-      "refused output directory, 3 I/O error writing results, 130 interrupted by SIGINT "
-      "(Ctrl-C; results hold the best point so far).");
+      "refused output directory, 3 I/O error writing results, 130/143 interrupted by "
+      "SIGINT (Ctrl-C)/SIGTERM (results hold the best point so far).");
   sub->callback([opts, selected] { *selected = [opts] { return RunOptimize(*opts); }; });
 }
 

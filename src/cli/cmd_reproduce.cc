@@ -7,6 +7,7 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
+#include "signals.h"
 #include "tiltopt/io/reproduce.h"
 #include "tiltopt/io/results.h"
 
@@ -59,6 +60,8 @@ int RunReproduce(const ReproduceCliOptions& opts) {
       code != kExitOk) {
     return code;
   }
+  // A signal while the report is written waits until it is (see signals.h).
+  InterruptGuard interrupt;
   std::vector<std::string> warnings;
   if (!io::WriteReproduction(r, opts.out, &write_error, &warnings)) {
     PrintError(std::cerr, write_error);
@@ -75,6 +78,7 @@ int RunReproduce(const ReproduceCliOptions& opts) {
   }
   std::cout << holding << " of " << r.claims.size() << " claims hold under these settings\n"
             << "report  " << report.string() << "\n";
+  if (InterruptGuard::interrupted()) return InterruptGuard::exit_code();
   // A claim that does not hold is a finding, not a failure of the command.
   return kExitOk;
 }

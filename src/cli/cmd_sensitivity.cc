@@ -11,6 +11,7 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
+#include "signals.h"
 #include "tiltopt/io/results.h"
 #include "tiltopt/io/sensitivity.h"
 
@@ -30,19 +31,12 @@ struct SensitivityCommandOptions {
   bool force = false, no_local = false, no_sweeps = false, no_mc = false;
 };
 
-// With --force, the per-parameter and per-metric files of an earlier report are removed
-// too: a stale sweep_*.png of a parameter not analysed now would pass for this report's.
-void RemoveStaleFiles(const std::string& dir) {
-  namespace fs = std::filesystem;
+// With --force, the files of an earlier report (`files`, see below) are removed first: a
+// stale sweep_*.png of a parameter not analysed now would pass for this report's.
+void RemoveStaleFiles(const std::string& dir, const std::vector<std::string>& files) {
   std::error_code ec;
-  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
-    const std::string name = e.path().filename().string();
-    const std::string ext = e.path().extension().string();
-    const bool ours = (name.rfind("sweep_", 0) == 0 && (ext == ".csv" || ext == ".png")) ||
-                      (name.rfind("mc_", 0) == 0 && ext == ".png");
-    if (ours) fs::remove(e.path(), ec);
-  }
-  for (const std::string& name : io::SensitivityResultFiles()) fs::remove(fs::path(dir) / name, ec);
+  for (const std::string& name : files)
+    std::filesystem::remove(std::filesystem::path(dir) / name, ec);
 }
 
 int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
@@ -72,12 +66,17 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
     PrintError(std::cerr, error);
     return kExitBadInput;
   }
-  if (const int code =
-          PrepareOutputDirOrReport(opts.out, opts.force, io::SensitivityResultFiles(), std::cerr);
+  // Every file a report writes, fixed or per parameter and metric, and those of an earlier
+  // report for other parameters: none is overwritten, or left to pass for ours, without
+  // --force.
+  std::vector<std::string> files = io::SensitivityResultFiles();
+  files = WithExistingFiles(opts.out, files, "sweep_", {".csv", ".png"});
+  files = WithExistingFiles(opts.out, files, "mc_", {".png"});
+  if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, files, std::cerr);
       code != kExitOk) {
     return code;
   }
-  if (opts.force) RemoveStaleFiles(opts.out);
+  if (opts.force) RemoveStaleFiles(opts.out, files);
 
   const auto start = std::chrono::steady_clock::now();
   const int np = static_cast<int>(o.params.size());
@@ -107,6 +106,8 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
+  // A signal while the report is written waits until it is (see signals.h).
+  InterruptGuard interrupt;
   std::vector<std::string> written, notes;
   if (!io::WriteSensitivityReport(opts.out, config, o, results, &written, &notes, &error)) {
     PrintError(std::cerr, error);
@@ -125,6 +126,7 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
   std::cout << "; wrote " << opts.out << "/" << io::kSensitivityReport << " and "
             << written.size() - 1 << " more files\n";
   for (const std::string& n : notes) std::cout << "plot: " << n << "\n";
+  if (InterruptGuard::interrupted()) return InterruptGuard::exit_code();
   return kExitOk;
 }
 

@@ -8,6 +8,7 @@
 
 #include "commands.h"
 #include "common.h"
+#include "signals.h"
 #include "tiltopt/core/simulate.h"
 #include "tiltopt/io/results.h"
 
@@ -57,6 +58,10 @@ int RunSimulate(const SimulateOptions& opts) {
   Config config;
   if (!LoadConfigOrReport(opts.config, &config, std::cerr)) return kExitBadInput;
 
+  // From here on SIGINT/SIGTERM stop the run (status interrupted); its results are still
+  // written, and further signals wait until they are. (Installed before the output
+  // directory is touched, so that nothing there can be left by a signal.)
+  InterruptGuard interrupt;
   std::string error;
   if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, {}, std::cerr);
       code != kExitOk) {
@@ -75,7 +80,7 @@ int RunSimulate(const SimulateOptions& opts) {
   TrajectorySink sink;
   if (stream) sink = [&trajectory](const TrajectorySample& s) { trajectory.Append(s); };
 
-  const RunSummary summary = Simulate(config, sink);
+  const RunSummary summary = Simulate(config, sink, InterruptGuard::flag());
 
   bool io_ok = true;
   std::set<std::string> written;
@@ -148,6 +153,7 @@ int RunSimulate(const SimulateOptions& opts) {
   }
   // Unwritten results outrank a failed run: the caller cannot inspect what is not there.
   if (!io_ok) return kExitIoError;
+  if (InterruptGuard::interrupted()) return InterruptGuard::exit_code();
   return summary.status == RunStatus::kOk ? kExitOk : kExitFailed;
 }
 
@@ -165,8 +171,10 @@ void RegisterSimulate(CLI::App& app, CommandRunner* selected) {
       ->capture_default_str();
   sub->add_flag("--force,-f", opts->force, "overwrite results already in the output directory");
   sub->footer(
-      "Exit codes: 0 ok, 1 the run diverged or went singular (results still written), 2 bad "
-      "config/usage or refused output directory, 3 I/O error writing results.");
+      "Exit codes: 0 ok, 1 the run diverged, went singular or reached sim.max_steps (results "
+      "still written), 2 bad config/usage or refused output directory, 3 I/O error writing "
+      "results, 130/143 interrupted by SIGINT/SIGTERM (results written up to there, status "
+      "interrupted).");
   sub->callback([opts, selected] { *selected = [opts] { return RunSimulate(*opts); }; });
 }
 

@@ -14,6 +14,7 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
+#include "signals.h"
 #include "tiltopt/core/parallel.h"
 #include "tiltopt/io/results.h"
 #include "tiltopt/io/sweep.h"
@@ -132,6 +133,8 @@ int RunSweepCommand(const SweepOptions& opts) {
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
+  // A signal while the results are written waits until they are (see signals.h).
+  InterruptGuard interrupt;
   bool io_ok = true;
   std::set<std::string> written;
   auto record = [&](bool ok, const std::string& name) {
@@ -182,7 +185,7 @@ int RunSweepCommand(const SweepOptions& opts) {
     }
   }
 
-  int ok = 0, diverged = 0, singular = 0;
+  int ok = 0, diverged = 0, singular = 0, step_limit = 0;
   for (const io::SweepPoint& p : points) {
     switch (p.summary.status) {
       case RunStatus::kOk:
@@ -193,6 +196,10 @@ int RunSweepCommand(const SweepOptions& opts) {
         break;
       case RunStatus::kSingular:
         ++singular;
+        break;
+      case RunStatus::kStepLimit:
+      case RunStatus::kInterrupted:
+        ++step_limit;
         break;
     }
   }
@@ -207,8 +214,11 @@ int RunSweepCommand(const SweepOptions& opts) {
   std::cout << "swept " << total << (total == 1 ? " point" : " points") << " over " << keys
             << " on " << threads << (threads == 1 ? " thread" : " threads") << " in "
             << Fmt(wall, 3) << " s: " << ok << " ok, " << diverged << " diverged, " << singular
-            << " singular; wrote " << opts.out << " (" << files << ")\n";
+            << " singular"
+            << (step_limit > 0 ? ", " + std::to_string(step_limit) + " at sim.max_steps" : "")
+            << "; wrote " << opts.out << " (" << files << ")\n";
   if (!plot_note.empty()) std::cout << "plot: " << plot_note << "\n";
+  if (io_ok && InterruptGuard::interrupted()) return InterruptGuard::exit_code();
   return io_ok ? kExitOk : kExitIoError;
 }
 

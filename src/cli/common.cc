@@ -1,6 +1,8 @@
 #include "common.h"
 
+#include <algorithm>
 #include <cstdio>
+#include <filesystem>
 #include <ostream>
 
 #include "tiltopt/io/config_io.h"
@@ -31,12 +33,13 @@ bool LoadConfigOrReport(const ConfigOptions& options, Config* config, std::ostre
   return true;
 }
 
-int PrepareOutputDirOrReport(const std::string& dir, bool force,
-                             const std::vector<std::string>& result_files, std::ostream& err) {
-  std::string error;
-  const io::OutputDirStatus status = result_files.empty()
-                                         ? io::PrepareOutputDir(dir, force, &error)
-                                         : io::PrepareOutputDir(dir, force, result_files, &error);
+namespace {
+
+// Held from PrepareOutputDirOrReport to the end of the process (one output directory per
+// command); the kernel drops it when the process exits, however it exits.
+io::OutputDirLock g_output_lock;
+
+int Report(io::OutputDirStatus status, const std::string& error, std::ostream& err) {
   switch (status) {
     case io::OutputDirStatus::kReady:
       return kExitOk;
@@ -48,6 +51,46 @@ int PrepareOutputDirOrReport(const std::string& dir, bool force,
       return kExitIoError;
   }
   return kExitIoError;
+}
+
+}  // namespace
+
+int PrepareOutputDirOrReport(const std::string& dir, bool force,
+                             const std::vector<std::string>& result_files, std::ostream& err) {
+  const auto prepare = [&](std::string* error) {
+    return result_files.empty() ? io::PrepareOutputDir(dir, force, error)
+                                : io::PrepareOutputDir(dir, force, result_files, error);
+  };
+  std::string error;
+  // Refused before the lock file is made, so that a refusal writes nothing; checked again
+  // under the lock, since results may have arrived in between.
+  io::OutputDirStatus status = prepare(&error);
+  if (status == io::OutputDirStatus::kReady) status = g_output_lock.Acquire(dir, &error);
+  if (status == io::OutputDirStatus::kReady) status = prepare(&error);
+  if (status != io::OutputDirStatus::kReady) return Report(status, error, err);
+  // Under the lock no other tiltopt writes here: any temporary is a leftover.
+  io::RemoveTempFiles(dir);
+  return kExitOk;
+}
+
+std::vector<std::string> WithExistingFiles(const std::string& dir, std::vector<std::string> files,
+                                           const std::string& prefix,
+                                           const std::vector<std::string>& suffixes) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.compare(0, prefix.size(), prefix) != 0) continue;
+    for (const std::string& suffix : suffixes) {
+      if (name.size() >= prefix.size() + suffix.size() &&
+          name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0 &&
+          std::find(files.begin(), files.end(), name) == files.end()) {
+        files.push_back(name);
+        break;
+      }
+    }
+  }
+  return files;
 }
 
 void PrintError(std::ostream& err, const std::string& message) {

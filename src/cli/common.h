@@ -38,10 +38,19 @@ void AddConfigOptions(CLI::App* app, ConfigOptions* options);
 bool LoadConfigOrReport(const ConfigOptions& options, Config* config, std::ostream& err);
 
 // Makes the output directory ready (io::PrepareOutputDir with `result_files`, or the
-// simulate files when empty). Returns kExitOk, or prints the reason and returns
-// kExitBadInput (results exist, no --force) or kExitIoError (cannot create it).
+// simulate files when empty) and locks it for the rest of the process (io::OutputDirLock),
+// then removes temporaries that interrupted runs left there. Returns kExitOk, or prints the
+// reason and returns kExitBadInput (results exist and no --force, or another tiltopt is
+// writing there) or kExitIoError (cannot create or lock it).
 int PrepareOutputDirOrReport(const std::string& dir, bool force,
                              const std::vector<std::string>& result_files, std::ostream& err);
+
+// `files` plus the names already in `dir` that start with `prefix` and end with one of
+// `suffixes`: per-parameter, per-metric or per-scenario files of an earlier run (e.g.
+// sweep_vehicle.mass.csv), which must not be overwritten without --force either.
+std::vector<std::string> WithExistingFiles(const std::string& dir, std::vector<std::string> files,
+                                           const std::string& prefix,
+                                           const std::vector<std::string>& suffixes);
 
 // "tiltopt: error: MESSAGE" / "tiltopt: warning: MESSAGE" on `err`.
 void PrintError(std::ostream& err, const std::string& message);

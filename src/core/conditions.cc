@@ -74,10 +74,10 @@ AxisStability SecondOrderStability(const std::string& axis, double k1, double k2
   return a;
 }
 
-CheckReport CheckConditions(const Config& config, double invertibility_margin, int samples) {
+CheckReport CheckConditions(const Config& config, int samples) {
   CheckReport report;
   InvertibilityReport& inv = report.invertibility;
-  inv.margin = invertibility_margin;
+  inv.margin = config.sim.min_decoupling_margin;
 
   const Gait<double> gait = Gait<double>::FromConfig(config.gait);
   // The tilt vectors the gait visits. For both cat trots this is the whole interval
@@ -110,7 +110,9 @@ CheckReport CheckConditions(const Config& config, double invertibility_margin, i
       inv.rho_at_min = rho;
     }
   }
-  inv.holds = !inv.sign_change && inv.min_abs_value > invertibility_margin;
+  // InvertibilityValue is 4 at alpha = 0; the run normalizes by the untilted hover (1 there).
+  inv.min_normalized = inv.min_abs_value / 4.0;
+  inv.holds = !inv.sign_change && inv.min_normalized > inv.margin;
 
   const ControllerConfig& k = config.controller;
   const char* names[3] = {"roll", "pitch", "yaw"};

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <sstream>
+#include <string>
 
 namespace tiltopt {
 namespace {
@@ -24,12 +25,6 @@ void RequireNonNegative(const char* key, double v, std::vector<ConfigIssue>* out
   }
 }
 
-template <int N>
-void RequireFinite(const char* key, const Eigen::Matrix<double, N, 1>& v,
-                   std::vector<ConfigIssue>* out) {
-  if (!v.allFinite()) out->push_back({key, "must contain finite numbers only"});
-}
-
 void RequireTilt(const char* key, double v, std::vector<ConfigIssue>* out) {
   // A tilt of pi/2 puts a thrust in the arm plane: the vehicle cannot hover, and the
   // decoupler (9)-(11) is undefined.
@@ -40,10 +35,99 @@ void RequireTilt(const char* key, double v, std::vector<ConfigIssue>* out) {
   }
 }
 
+std::string Number(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+// An archive (protocol in config.h) that records every non-finite number, so that no key,
+// present or future, can carry a NaN or an infinity into a run.
+class FiniteChecker {
+ public:
+  explicit FiniteChecker(std::vector<ConfigIssue>* out) : out_(out) {}
+  void Visit(const char* name, double* v, const char* /*doc*/) {
+    if (!std::isfinite(*v)) Add(name, "must be a finite number, got " + Number(*v));
+  }
+  void Visit(const char* /*name*/, int* /*v*/, const char* /*doc*/) {}
+  void Visit(const char* /*name*/, bool* /*v*/, const char* /*doc*/) {}
+  void Visit(const char* /*name*/, std::string* /*v*/, const char* /*doc*/) {}
+  template <int N>
+  void Visit(const char* name, Eigen::Matrix<double, N, 1>* v, const char* /*doc*/) {
+    for (int i = 0; i < v->size(); ++i) {
+      if (!std::isfinite((*v)[i])) {
+        Add(name,
+            "element [" + std::to_string(i) + "] must be a finite number, got " + Number((*v)[i]));
+        return;
+      }
+    }
+  }
+  template <int N>
+  void Visit(const char* name, std::optional<Eigen::Matrix<double, N, 1>>* v, const char* doc) {
+    if (v->has_value()) Visit(name, &**v, doc);
+  }
+  void VisitChoice(const char* /*name*/, std::string* /*v*/,
+                   const std::vector<std::string>& /*choices*/, const char* /*doc*/) {}
+  template <class S>
+  void VisitStruct(const char* name, S* sub) {
+    const std::string saved = prefix_;
+    prefix_ = prefix_.empty() ? name : prefix_ + "." + name;
+    sub->Serialize(this);
+    prefix_ = saved;
+  }
+
+ private:
+  void Add(const char* name, std::string message) {
+    out_->push_back({prefix_.empty() ? name : prefix_ + "." + name, std::move(message)});
+  }
+  std::vector<ConfigIssue>* out_;
+  std::string prefix_;
+};
+
+// A run must be bounded: every setting that fixes a least number of steps is checked
+// against sim.max_steps before it starts. Each step of rk4 is about sim.step long; dopri5
+// never steps past sim.max_step; every half period of a cat trot is a breakpoint that ends
+// a step; trajectory rows are at most one per step, and one per output.interval.
+void RequireBoundedWork(const Config& c, std::vector<ConfigIssue>* out) {
+  const SimConfig& sim = c.sim;
+  if (sim.max_steps < 1) {
+    out->push_back({"sim.max_steps", "must be at least 1, got " + std::to_string(sim.max_steps)});
+    return;
+  }
+  if (!(sim.duration > 0.0) || !std::isfinite(sim.duration)) return;  // reported already
+  const double limit = static_cast<double>(sim.max_steps);
+  // `count` things of `what` per `length` seconds.
+  const auto check = [&](const char* key, double length, const char* what, double count = 1.0) {
+    if (!(length > 0.0)) return;  // reported by its own check
+    const double needed = count * sim.duration / length;
+    if (needed <= limit) return;
+    out->push_back({key,
+                    std::string(key) + " (" + Number(length) + " s) over sim.duration (" +
+                        Number(sim.duration) + " s) needs " + Number(needed) + " " + what +
+                        ", more than sim.max_steps (" + std::to_string(sim.max_steps) +
+                        "); increase " + key + " or sim.max_steps, or shorten sim.duration",
+                    {"sim.duration", "sim.max_steps"}});
+  };
+  if (sim.integrator == "dopri5") {
+    check("sim.max_step", sim.max_step, "steps at least");
+  } else {
+    check("sim.step", sim.step, "steps");
+  }
+  if (c.gait.type != "fixed") check("gait.period", c.gait.period, "gait half periods", 2.0);
+  if (c.output.trajectory || c.output.plot) {
+    check("output.interval", c.output.interval, "trajectory rows");
+  }
+}
+
 }  // namespace
 
 std::vector<ConfigIssue> Validate(const Config& c) {
   std::vector<ConfigIssue> out;
+  Config copy = c;  // Serialize() is shared with the loaders, hence non-const
+  FiniteChecker finite(&out);
+  copy.Serialize(&finite);
+  if (!out.empty()) return out;
+
   RequirePositive("vehicle.mass", c.vehicle.mass, &out);
   RequirePositive("vehicle.arm_length", c.vehicle.arm_length, &out);
   RequirePositive("vehicle.gravity", c.vehicle.gravity, &out);
@@ -60,15 +144,6 @@ std::vector<ConfigIssue> Validate(const Config& c) {
   RequireTilt("gait.amplitude", c.gait.amplitude, &out);
   RequirePositive("gait.period", c.gait.period, &out);
 
-  RequireFinite("controller.attitude.k1", c.controller.attitude.k1, &out);
-  RequireFinite("controller.attitude.k2", c.controller.attitude.k2, &out);
-  RequireFinite("controller.attitude.k3", c.controller.attitude.k3, &out);
-  RequireFinite("controller.position.k1", c.controller.position.k1, &out);
-  RequireFinite("controller.position.k2", c.controller.position.k2, &out);
-  if (!std::isfinite(c.controller.altitude.k1) || !std::isfinite(c.controller.altitude.k2) ||
-      !std::isfinite(c.controller.altitude.k3)) {
-    out.push_back({"controller.altitude", "gains must be finite"});
-  }
   // Gains that violate Routh-Hurwitz are not rejected here: they are simulable (and the
   // paper prints such gains); `tiltopt check` reports them.
 
@@ -95,10 +170,16 @@ std::vector<ConfigIssue> Validate(const Config& c) {
   RequirePositive("sim.rtol", c.sim.rtol, &out);
   RequirePositive("sim.atol", c.sim.atol, &out);
   RequirePositive("sim.max_step", c.sim.max_step, &out);
-  RequirePositive("sim.max_attitude", c.sim.max_attitude, &out);
+  if (!(c.sim.max_attitude > 0.0 && c.sim.max_attitude < kHalfPi)) {
+    // The run checks |roll| and |pitch| through R's last row, which needs a bound < pi/2
+    // (and no vehicle flies level control beyond it).
+    out.push_back(
+        {"sim.max_attitude", "must satisfy 0 < value < pi/2, got " + Number(c.sim.max_attitude)});
+  }
   RequirePositive("sim.max_position_error", c.sim.max_position_error, &out);
   RequireNonNegative("sim.min_decoupling_margin", c.sim.min_decoupling_margin, &out);
   RequireNonNegative("output.interval", c.output.interval, &out);
+  RequireBoundedWork(c, &out);
   return out;
 }
 

@@ -1,6 +1,7 @@
 #include "tiltopt/core/simulate.h"
 
 #include <chrono>
+#include <cmath>
 #include <stdexcept>
 
 #include "tiltopt/core/simulation.h"
@@ -15,6 +16,10 @@ const char* RunStatusName(RunStatus s) {
       return "diverged";
     case RunStatus::kSingular:
       return "singular";
+    case RunStatus::kStepLimit:
+      return "step_limit";
+    case RunStatus::kInterrupted:
+      return "interrupted";
   }
   return "unknown";
 }
@@ -56,6 +61,7 @@ RunOptions RunOptions::FromConfig(const SimConfig& c) {
   o.max_attitude = c.max_attitude;
   o.max_position_error = c.max_position_error;
   o.min_decoupling_margin = c.min_decoupling_margin;
+  o.max_steps = c.max_steps;
   return o;
 }
 
@@ -82,9 +88,11 @@ TrajectorySample MakeSample(const ClosedLoop<double>& model, double t,
 
 }  // namespace
 
-RunSummary Simulate(const Config& config, const TrajectorySink& sink) {
+RunSummary Simulate(const Config& config, const TrajectorySink& sink,
+                    const std::atomic<bool>* stop) {
   const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(config);
-  const RunOptions options = RunOptions::FromConfig(config.sim);
+  RunOptions options = RunOptions::FromConfig(config.sim);
+  options.stop = stop;
   const ClosedLoopState<double> x0 = model.InitialState(config.initial);
 
   ClosedLoopWorkspace<double> sample_ws;
@@ -100,13 +108,16 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink) {
     sink(sample);
     sink_time += std::chrono::steady_clock::now() - sink_start;
     last_sample = t;
-    // Rows on the multiples of the interval (or at every step when it is 0).
-    while (interval > 0.0 && next_sample <= t + 1e-9 * std::max(1.0, t)) next_sample += interval;
+    // Rows on the multiples of the interval (or at every step when it is 0), the next one
+    // computed rather than counted up to: a step may pass many multiples at once.
+    if (interval > 0.0) {
+      next_sample = (std::floor((t + 1e-9 * std::max(1.0, t)) / interval) + 1.0) * interval;
+    }
   };
 
   const auto start = std::chrono::steady_clock::now();
   const RunResult<double> r = RunClosedLoop(model, x0, options, observer);
-  const auto stop = std::chrono::steady_clock::now();
+  const auto finish = std::chrono::steady_clock::now();
   if (sink && r.t_end != last_sample && r.final_state.allFinite()) {
     sink(MakeSample(model, r.t_end, r.final_state, &sample_ws));
   }
@@ -123,7 +134,7 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink) {
   s.min_decoupling_margin = r.min_decoupling_margin;
   s.max_rotor_speed = r.max_rotor_speed;
   s.max_attitude = r.max_attitude;
-  s.wall_time_s = std::chrono::duration<double>(stop - start - sink_time).count();
+  s.wall_time_s = std::chrono::duration<double>(finish - start - sink_time).count();
   s.rhs_evaluations = r.rhs_evaluations;
   s.steps = r.steps;
   s.rejected_steps = r.rejected_steps;

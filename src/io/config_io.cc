@@ -64,15 +64,18 @@ struct Override {
 };
 
 std::optional<ConfigError> ParseOverride(const std::string& text, Override* out) {
+  if (internal::FindInvalidUtf8(text) != std::string::npos) {
+    return MakeError(kOverrideSource, 0, "", "invalid UTF-8 in an override: it must be UTF-8");
+  }
   const size_t eq = text.find('=');
   if (eq == std::string::npos) {
     return MakeError(kOverrideSource, 0, "",
-                     "malformed override '" + text + "': expected KEY=VALUE");
+                     "malformed override '" + internal::Shorten(text) + "': expected KEY=VALUE");
   }
   out->key = Trim(text.substr(0, eq));
   if (out->key.empty()) {
     return MakeError(kOverrideSource, 0, "",
-                     "malformed override '" + text + "': empty key before '='");
+                     "malformed override '" + internal::Shorten(text) + "': empty key before '='");
   }
   const auto malformed = [&](const std::string& why) {
     return MakeError(kOverrideSource, 0, out->key,
@@ -88,7 +91,7 @@ std::optional<ConfigError> ParseOverride(const std::string& text, Override* out)
     const std::string digits = key.substr(bracket + 1, close - bracket - 1);
     if (digits.empty() || digits.find_first_not_of("0123456789") != std::string::npos ||
         digits.size() > 9) {
-      return malformed("index '" + digits + "' is not a valid index");
+      return malformed("index '" + internal::Shorten(digits) + "' is not a valid index");
     }
     out->index = std::stoul(digits);
     key = key.substr(0, bracket);
@@ -105,8 +108,9 @@ std::optional<ConfigError> ParseOverride(const std::string& text, Override* out)
   try {
     out->value = YAML::Load(text.substr(eq + 1));
   } catch (const YAML::Exception& e) {
-    return MakeError(kOverrideSource, 0, out->key,
-                     "invalid YAML value '" + text.substr(eq + 1) + "': " + e.msg);
+    return MakeError(
+        kOverrideSource, 0, out->key,
+        "invalid YAML value '" + internal::Shorten(text.substr(eq + 1)) + "': " + e.msg);
   }
   return std::nullopt;
 }
@@ -142,28 +146,20 @@ std::optional<ConfigError> ApplyOverride(const Override& o, const YAML::Node& de
     }
   }
 
-  std::string written_root;  // topmost mapping created or replaced, if any
-  std::string prefix;
+  // The value the file has at the key, if any (read only).
+  YAML::Node current(YAML::NodeType::Undefined);
   YAML::Node map;
   map.reset(*root);  // reset() rebinds; operator= would overwrite the node's contents
-  for (size_t i = 0; i + 1 < o.path.size(); ++i) {
-    prefix = JoinPath(prefix, o.path[i]);
-    YAML::Node child = ConstChild(map, o.path[i]);
-    if (!child.IsDefined() || !child.IsMap()) {
-      map[o.path[i]] = YAML::Node(YAML::NodeType::Map);
-      child.reset(ConstChild(map, o.path[i]));
-      if (written_root.empty()) written_root = prefix;
-    }
-    map.reset(child);
+  for (size_t i = 0; i + 1 < o.path.size() && map.IsDefined(); ++i) {
+    const YAML::Node child = ConstChild(map, o.path[i]);
+    map.reset(child.IsMap() ? child : YAML::Node(YAML::NodeType::Undefined));
   }
-  const std::string& last = o.path.back();
+  if (map.IsDefined()) current.reset(ConstChild(map, o.path.back()));
 
   // reset(), not operator=: assigning to a node that shares o.value would rewrite o.value.
   YAML::Node value;
   if (o.index) {
-    const YAML::Node current = ConstChild(map, last);
-    const YAML::Node& base =
-        (written_root.empty() && current.IsDefined()) ? current : default_value;
+    const YAML::Node& base = current.IsDefined() ? current : default_value;
     if (!base.IsSequence()) {
       return MakeError(kOverrideSource, 0, o.key,
                        "cannot set an element: '" + dot_path + "' is " + Describe(base) +
@@ -179,7 +175,8 @@ std::optional<ConfigError> ApplyOverride(const Override& o, const YAML::Node& de
   } else {
     value.reset(o.value);
   }
-  map[last] = value;
+  std::string written_root;  // topmost mapping created or replaced, if any
+  root->reset(internal::WithPath(*root, o.path, 0, value, "", &written_root));
   override_roots->push_back(written_root.empty() ? dot_path : written_root);
   return std::nullopt;
 }
@@ -213,6 +210,12 @@ std::optional<ConfigError> Load(const std::string& yaml, const std::string& sour
                          "), got " + Describe(root));
   }
   if (!root.IsMap()) root.reset(YAML::Node(YAML::NodeType::Map));
+  // Before any --set: a duplicate in the file is the file's error, at its line, even when an
+  // override replaces the key.
+  if (internal::DuplicateKey d; internal::FindDuplicateKey(root, &d)) {
+    return MakeError(source_name, d.line, d.path,
+                     "duplicate key (first set on line " + std::to_string(d.first_line) + ")");
+  }
 
   LoadContext ctx;
   ctx.file = source_name;
@@ -233,8 +236,18 @@ std::optional<ConfigError> Load(const std::string& yaml, const std::string& sour
 
   const std::vector<ConfigIssue> issues = Validate(*config);
   if (!issues.empty()) {
-    const Origin origin = OriginOfIssue(ctx, issues.front().key);
-    return MakeError(origin.file, origin.line, issues.front().key, issues.front().message);
+    // An issue about several keys (a step count over sim.duration) is blamed on the first
+    // of them that was set explicitly: that is the one the user changed.
+    const ConfigIssue& issue = issues.front();
+    std::string key = issue.key;
+    Origin origin = OriginOfIssue(ctx, key);
+    for (const std::string& related : issue.related) {
+      if (origin.file != kDefaultsSource) break;
+      origin = OriginOfIssue(ctx, related);
+      key = related;
+    }
+    if (origin.file == kDefaultsSource) key = issue.key;
+    return MakeError(origin.file, origin.line, key, issue.message);
   }
   return std::nullopt;
 }
@@ -245,7 +258,7 @@ std::string ConfigError::ToString() const {
   std::string out = file;
   if (line > 0) out += ":" + std::to_string(line);
   if (!out.empty()) out += ": ";
-  if (!key.empty()) out += "key '" + key + "': ";
+  if (!key.empty()) out += "key '" + internal::Shorten(key, 100) + "': ";
   return out + message;
 }
 

@@ -216,7 +216,7 @@ std::string OptimizeSummaryJson(const OptimizationProblem& loaded,
   }
   j["per_start"] = starts;
   j["tiltopt_version"] = TiltoptVersion();
-  return j.dump(2) + "\n";
+  return j.dump(2, ' ', false, Json::error_handler_t::replace) + "\n";
 }
 
 bool WriteOptimizeResults(const std::string& dir, const OptimizationProblem& loaded,

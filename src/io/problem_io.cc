@@ -150,7 +150,7 @@ std::optional<std::string> ParseKey(const std::string& key, std::vector<Step>* s
       const std::string digits = part.substr(bracket + 1, close - bracket - 1);
       if (digits.empty() || digits.size() > 9 ||
           digits.find_first_not_of("0123456789") != std::string::npos) {
-        return "index '" + digits + "' is not a valid index";
+        return "index '" + internal::Shorten(digits) + "' is not a valid index";
       }
       step.index = std::stoul(digits);
       part = part.substr(0, bracket);
@@ -164,20 +164,74 @@ std::optional<std::string> ParseKey(const std::string& key, std::vector<Step>* s
   return std::nullopt;
 }
 
+// `node` with steps[i..] set to `value`, every mapping and list on the way rebuilt
+// (internal::WithEntry: YAML aliases share nodes, and --set must change only the key it
+// names). A missing mapping on the way is created and its path stored in *created when that
+// is still empty; a list element must exist. *path gets the full path set.
+YAML::Node WithSteps(const YAML::Node& node, const std::vector<Step>& steps, size_t i,
+                     const YAML::Node& value, const std::string& key, std::string here,
+                     std::string* path, std::string* created) {
+  const Step& s = steps[i];
+  const bool last = i + 1 == steps.size();
+  here = JoinPath(here, s.key);
+  if (last && !s.index) {
+    *path = here;
+    return internal::WithEntry(node, s.key, value);
+  }
+  YAML::Node child = ConstChild(node, s.key);
+  if (s.index) {
+    if (!child.IsSequence()) {
+      throw LoadFailure{
+          MakeError(kOverrideSource, 0, key,
+                    "cannot index '" + here + "': it is " + Describe(child) + ", not a list")};
+    }
+    if (*s.index >= child.size()) {
+      throw LoadFailure{MakeError(kOverrideSource, 0, key,
+                                  "index " + std::to_string(*s.index) + " out of range: '" + here +
+                                      "' has " + std::to_string(child.size()) + " elements")};
+    }
+    here += "[" + std::to_string(*s.index) + "]";
+    if (last) {
+      *path = here;
+      return internal::WithEntry(node, s.key, internal::WithElement(child, *s.index, value));
+    }
+    const YAML::Node& list = child;
+    YAML::Node element = list[*s.index];
+    if (!element.IsMap()) {
+      element.reset(YAML::Node(YAML::NodeType::Map));
+      if (created->empty()) *created = here;
+    }
+    const YAML::Node rebuilt = WithSteps(element, steps, i + 1, value, key, here, path, created);
+    return internal::WithEntry(node, s.key, internal::WithElement(child, *s.index, rebuilt));
+  }
+  if (!child.IsDefined() || !child.IsMap()) {
+    child.reset(YAML::Node(YAML::NodeType::Map));
+    if (created->empty()) *created = here;
+  }
+  return internal::WithEntry(node, s.key,
+                             WithSteps(child, steps, i + 1, value, key, here, path, created));
+}
+
 // Applies one "KEY=VALUE" to the problem tree, creating mappings on the way (the override
 // wins over the file); a list element must exist. Records the written subtree in *roots so
 // that errors below it are reported as "--set".
 void ApplyOverride(const std::string& text, YAML::Node* root, std::vector<std::string>* roots) {
+  if (internal::FindInvalidUtf8(text) != std::string::npos) {
+    throw LoadFailure{
+        MakeError(kOverrideSource, 0, "", "invalid UTF-8 in an override: it must be UTF-8")};
+  }
   const size_t eq = text.find('=');
   if (eq == std::string::npos) {
     throw LoadFailure{
-        MakeError(kOverrideSource, 0, "", "malformed override '" + text + "': expected KEY=VALUE")};
+        MakeError(kOverrideSource, 0, "",
+                  "malformed override '" + internal::Shorten(text) + "': expected KEY=VALUE")};
   }
   const std::string key = Trim(text.substr(0, eq));
   std::vector<Step> steps;
   if (key.empty()) {
-    throw LoadFailure{MakeError(kOverrideSource, 0, "",
-                                "malformed override '" + text + "': empty key before '='")};
+    throw LoadFailure{
+        MakeError(kOverrideSource, 0, "",
+                  "malformed override '" + internal::Shorten(text) + "': empty key before '='")};
   }
   if (std::optional<std::string> why = ParseKey(key, &steps)) {
     throw LoadFailure{MakeError(kOverrideSource, 0, key,
@@ -189,56 +243,13 @@ void ApplyOverride(const std::string& text, YAML::Node* root, std::vector<std::s
   try {
     value.reset(YAML::Load(text.substr(eq + 1)));
   } catch (const YAML::Exception& e) {
-    throw LoadFailure{MakeError(kOverrideSource, 0, key,
-                                "invalid YAML value '" + text.substr(eq + 1) + "': " + e.msg)};
+    throw LoadFailure{
+        MakeError(kOverrideSource, 0, key,
+                  "invalid YAML value '" + internal::Shorten(text.substr(eq + 1)) + "': " + e.msg)};
   }
 
-  std::string written_root;
-  std::string path;
-  YAML::Node node;
-  node.reset(*root);
-  for (size_t i = 0; i < steps.size(); ++i) {
-    const Step& s = steps[i];
-    const bool last = i + 1 == steps.size();
-    path = JoinPath(path, s.key);
-    if (last && !s.index) {
-      node[s.key] = value;
-      break;
-    }
-    YAML::Node child = ConstChild(node, s.key);
-    if (s.index) {
-      if (!child.IsSequence()) {
-        throw LoadFailure{
-            MakeError(kOverrideSource, 0, key,
-                      "cannot index '" + path + "': it is " + Describe(child) + ", not a list")};
-      }
-      if (*s.index >= child.size()) {
-        throw LoadFailure{MakeError(kOverrideSource, 0, key,
-                                    "index " + std::to_string(*s.index) + " out of range: '" +
-                                        path + "' has " + std::to_string(child.size()) +
-                                        " elements")};
-      }
-      path += "[" + std::to_string(*s.index) + "]";
-      if (last) {
-        child[*s.index] = value;
-        break;
-      }
-      YAML::Node element = child[*s.index];
-      if (!element.IsMap()) {
-        child[*s.index] = YAML::Node(YAML::NodeType::Map);
-        element.reset(child[*s.index]);
-        if (written_root.empty()) written_root = path;
-      }
-      node.reset(element);
-      continue;
-    }
-    if (!child.IsDefined() || !child.IsMap()) {
-      node[s.key] = YAML::Node(YAML::NodeType::Map);
-      child.reset(ConstChild(node, s.key));
-      if (written_root.empty()) written_root = path;
-    }
-    node.reset(child);
-  }
+  std::string written_root, path;
+  root->reset(WithSteps(*root, steps, 0, value, key, "", &path, &written_root));
   roots->push_back(written_root.empty() ? path : written_root);
 }
 
@@ -493,8 +504,15 @@ void ProblemLoader::LoadConfigs(const Fields& top, OptimizationProblem* out) {
     if (p.is_relative() && OriginOf("base", 0).file != kOverrideSource) p = fs::path(base_dir_) / p;
     base_path_ = p.lexically_normal().string();
     std::error_code ec;
-    if (!fs::exists(p, ec))
-      Fail("base", LineOf(f->key), "base config '" + base_path_ + "' not found");
+    if (!fs::exists(p, ec)) {
+      Fail("base", LineOf(f->key), "base config '" + internal::Shorten(base_path_) + "' not found");
+    }
+    // A directory, a device or a huge file is this file's error, at its `base:` line.
+    std::string why;
+    if (!internal::CheckInputFile(base_path_, "base config '" + internal::Shorten(base_path_) + "'",
+                                  &why)) {
+      Fail("base", LineOf(f->key), why);
+    }
   }
   out->base = base_path_;
 
@@ -567,6 +585,18 @@ void ProblemLoader::LoadConfigs(const Fields& top, OptimizationProblem* out) {
   }
 }
 
+// Number of entries of the vector at the config dot path `bare`; 0 when it names none.
+size_t VectorSize(const Config& config, const std::string& bare) {
+  YAML::Node node = YAML::Load(ConfigToYaml(config));
+  std::stringstream parts(bare);
+  for (std::string part; std::getline(parts, part, '.');) {
+    const YAML::Node child = ConstChild(node, part);
+    if (!child.IsDefined()) return 0;
+    node.reset(child);
+  }
+  return node.IsSequence() ? node.size() : 0;
+}
+
 // The config keys closest to a mistyped parameter path, for the "did you mean".
 std::string PathSuggestion(const std::string& path) {
   const std::string bare = path.substr(0, path.find('['));
@@ -621,9 +651,17 @@ void ProblemLoader::LoadParameters(const Field& f, OptimizationProblem* out) {
     for (const auto& [config_path, path_line] : paths) {
       Config probe = base_config_;
       if (!opt::SetConfigParameter(&probe, config_path, 1.0)) {
+        const std::string bare = config_path.substr(0, config_path.find('['));
+        if (const size_t n = VectorSize(base_config_, bare);
+            n > 0 && bare.size() < config_path.size()) {
+          Fail(path_key, path_line,
+               "index out of range in '" + internal::Shorten(config_path) + "': '" + bare +
+                   "' has " + std::to_string(n) + " entries (indices 0 to " +
+                   std::to_string(n - 1) + ")");
+        }
         Fail(path_key, path_line,
-             "unknown parameter path '" + config_path + "' (not a numeric config value)" +
-                 PathSuggestion(config_path));
+             "unknown parameter path '" + internal::Shorten(config_path) +
+                 "' (not a numeric config value)" + PathSuggestion(config_path));
       }
       spec.paths.push_back(config_path);
     }
@@ -825,6 +863,11 @@ std::optional<ConfigError> Load(const std::string& yaml, const std::string& sour
                      "expected a mapping (base, config, scenarios, parameters, objective, "
                      "constraints, gradient, solver), got " +
                          Describe(root));
+  }
+  // Before any --set: a duplicate in the file is the file's error, at its line.
+  if (internal::DuplicateKey d; internal::FindDuplicateKey(root, &d)) {
+    return MakeError(source_name, d.line, d.path,
+                     "duplicate key (first set on line " + std::to_string(d.first_line) + ")");
   }
   std::vector<std::string> roots;
   try {

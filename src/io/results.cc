@@ -1,6 +1,7 @@
 #include "tiltopt/io/results.h"
 
 #include <fcntl.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -119,6 +120,69 @@ std::string TempPathFor(const std::string& final_path) {
   return (p.parent_path() / name).string();
 }
 
+bool IsTempFileName(const std::string& name) {
+  // ".NAME.tmp-PID"
+  const size_t tag = name.rfind(".tmp-");
+  if (name.size() < 2 || name[0] != '.' || tag == std::string::npos || tag == 0) return false;
+  const std::string pid = name.substr(tag + 5);
+  return !pid.empty() && pid.find_first_not_of("0123456789") == std::string::npos;
+}
+
+int RemoveTempFiles(const std::string& dir) {
+  int removed = 0;
+  std::error_code ec;
+  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+    std::error_code type_ec;
+    if (!e.is_regular_file(type_ec) || !IsTempFileName(e.path().filename().string())) continue;
+    if (fs::remove(e.path(), type_ec)) ++removed;
+  }
+  return removed;
+}
+
+OutputDirLock::~OutputDirLock() { Release(); }
+
+void OutputDirLock::Release() {
+  if (fd_ >= 0) ::close(fd_);  // closing the descriptor releases the flock
+  fd_ = -1;
+  dir_.clear();
+}
+
+OutputDirStatus OutputDirLock::Acquire(const std::string& dir, std::string* error) {
+  if (fd_ >= 0 && dir_ == dir) return OutputDirStatus::kReady;
+  Release();
+  const std::string path = (fs::path(dir) / kLockFile).string();
+  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) {
+    *error = "cannot create the lock file " + path + ": " + Errno();
+    return OutputDirStatus::kFailed;
+  }
+  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+    const bool busy = errno == EWOULDBLOCK;
+    const std::string why = Errno();
+    char pid[32] = {};
+    const ssize_t n = ::pread(fd, pid, sizeof pid - 1, 0);
+    ::close(fd);
+    if (!busy) {
+      *error = "cannot lock " + path + ": " + why;
+      return OutputDirStatus::kFailed;
+    }
+    std::string holder = n > 0 ? std::string(pid, static_cast<size_t>(n)) : "";
+    holder = holder.substr(0, holder.find_first_not_of("0123456789"));
+    *error = "another tiltopt" + (holder.empty() ? "" : " (pid " + holder + ")") +
+             " is writing results to " + dir +
+             "; wait for it to finish or choose another --out (lock: " + path + ")";
+    return OutputDirStatus::kRefused;
+  }
+  // Who holds it, for the message above; a failure to write it costs only that.
+  const std::string pid = std::to_string(static_cast<long>(::getpid())) + "\n";
+  if (::ftruncate(fd, 0) == 0) {
+    [[maybe_unused]] const ssize_t written = ::pwrite(fd, pid.data(), pid.size(), 0);
+  }
+  fd_ = fd;
+  dir_ = dir;
+  return OutputDirStatus::kReady;
+}
+
 bool WriteFileAtomic(const std::string& path, const std::string& contents, std::string* error) {
   const std::string tmp = TempPathFor(path);
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
@@ -169,7 +233,7 @@ std::string SummaryToJson(const RunSummary& s) {
   }
   j["units"] = units;
   j["tiltopt_version"] = TiltoptVersion();
-  return j.dump(2) + "\n";
+  return j.dump(2, ' ', false, Json::error_handler_t::replace) + "\n";
 }
 
 namespace {
@@ -472,6 +536,7 @@ std::string CheckReportToJson(const CheckReport& report) {
   Json j;
   j["invertibility"] = {
       {"condition", "(20)"},
+      {"min_normalized", Num(inv.min_normalized)},
       {"min_abs_value", Num(inv.min_abs_value)},
       {"value_at_min", Num(inv.value_at_min)},
       {"alpha_at_min", NumArray(inv.alpha_at_min)},
@@ -505,7 +570,7 @@ std::string CheckReportToJson(const CheckReport& report) {
   j["all_hold"] = report.all_hold;
   j["failed"] = FailedConditions(report);
   j["tiltopt_version"] = TiltoptVersion();
-  return j.dump(2) + "\n";
+  return j.dump(2, ' ', false, Json::error_handler_t::replace) + "\n";
 }
 
 }  // namespace tiltopt::io

@@ -1,5 +1,7 @@
 #include "yaml_archive.h"
 
+#include <sys/stat.h>
+
 #include <cerrno>
 #include <charconv>
 #include <cmath>
@@ -9,6 +11,8 @@
 #include <limits>
 #include <sstream>
 #include <system_error>
+#include <unordered_map>
+#include <unordered_set>
 
 namespace tiltopt::io::internal {
 namespace {
@@ -140,6 +144,11 @@ std::string Describe(const YAML::Node& node) {
 
 bool ParseSingleDocument(const std::string& yaml, YAML::Node* root, int* line,
                          std::string* message) {
+  if (const size_t bad = FindInvalidUtf8(yaml); bad != std::string::npos) {
+    *line = 1 + static_cast<int>(std::count(yaml.begin(), yaml.begin() + bad, '\n'));
+    *message = "invalid UTF-8 (byte " + std::to_string(bad) + "): YAML text must be UTF-8";
+    return false;
+  }
   std::vector<YAML::Node> documents;
   try {
     documents = YAML::LoadAll(yaml);
@@ -163,26 +172,175 @@ int LineOf(const YAML::Node& node) {
   return mark.is_null() ? 0 : mark.line + 1;
 }
 
-bool ReadTextFile(const std::string& path, const std::string& what, std::string* text,
-                  std::string* error) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) {
-    *error = "cannot read " + what + ": is a directory";
+bool CheckInputFile(const std::string& path, const std::string& what, std::string* error) {
+  // stat, not the path's name: /dev/zero, a FIFO or a directory would be read forever or not
+  // at all, and a multi-gigabyte file would only exhaust memory before the parser rejects it.
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) {
+    *error = "cannot open " + what + ": " + std::strerror(errno);
     return false;
   }
+  if (!S_ISREG(st.st_mode)) {
+    const char* kind = S_ISDIR(st.st_mode)    ? "a directory"
+                       : S_ISCHR(st.st_mode)  ? "a character device"
+                       : S_ISBLK(st.st_mode)  ? "a block device"
+                       : S_ISFIFO(st.st_mode) ? "a FIFO"
+                       : S_ISSOCK(st.st_mode) ? "a socket"
+                                              : "not a regular file";
+    *error = "cannot read " + what + ": it is " + std::string(kind) + ", not a regular file";
+    return false;
+  }
+  if (static_cast<unsigned long long>(st.st_size) > kMaxInputFileBytes) {
+    *error = "cannot read " + what + ": it is " + std::to_string(st.st_size) +
+             " bytes, more than the limit of " + std::to_string(kMaxInputFileBytes) +
+             " bytes (1 MiB) for a " + what + " file";
+    return false;
+  }
+  return true;
+}
+
+bool ReadTextFile(const std::string& path, const std::string& what, std::string* text,
+                  std::string* error) {
+  if (!CheckInputFile(path, what, error)) return false;
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     *error = "cannot open " + what + ": " + std::strerror(errno);
     return false;
   }
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
+  // Read one byte past the limit: a file that grew since the stat is still refused.
+  std::string buffer(kMaxInputFileBytes + 1, '\0');
+  in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
   if (in.bad()) {
     *error = "cannot read " + what + ": " + std::strerror(errno);
     return false;
   }
-  *text = buffer.str();
+  buffer.resize(static_cast<size_t>(in.gcount()));
+  if (buffer.size() > kMaxInputFileBytes) {
+    *error = "cannot read " + what + ": it grew past the limit of " +
+             std::to_string(kMaxInputFileBytes) + " bytes while being read";
+    return false;
+  }
+  *text = std::move(buffer);
   return true;
+}
+
+size_t FindInvalidUtf8(const std::string& s) {
+  // RFC 3629: no overlong forms, no surrogates, nothing above U+10FFFF.
+  const auto* p = reinterpret_cast<const unsigned char*>(s.data());
+  const size_t n = s.size();
+  for (size_t i = 0; i < n;) {
+    const unsigned char c = p[i];
+    size_t len = 0;
+    unsigned char lo = 0x80, hi = 0xBF;  // range of the second byte
+    if (c < 0x80) {
+      ++i;
+      continue;
+    } else if (c >= 0xC2 && c <= 0xDF) {
+      len = 2;
+    } else if (c >= 0xE0 && c <= 0xEF) {
+      len = 3;
+      if (c == 0xE0) lo = 0xA0;
+      if (c == 0xED) hi = 0x9F;
+    } else if (c >= 0xF0 && c <= 0xF4) {
+      len = 4;
+      if (c == 0xF0) lo = 0x90;
+      if (c == 0xF4) hi = 0x8F;
+    } else {
+      return i;
+    }
+    if (i + len > n || p[i + 1] < lo || p[i + 1] > hi) return i;
+    for (size_t k = 2; k < len; ++k) {
+      if (p[i + k] < 0x80 || p[i + k] > 0xBF) return i;
+    }
+    i += len;
+  }
+  return std::string::npos;
+}
+
+std::string Shorten(const std::string& text, size_t max_chars) {
+  if (text.size() <= max_chars) return text;
+  size_t cut = max_chars;
+  // Do not split a UTF-8 sequence.
+  while (cut > 0 && (static_cast<unsigned char>(text[cut]) & 0xC0) == 0x80) --cut;
+  return text.substr(0, cut) + "... (" + std::to_string(text.size()) + " characters)";
+}
+
+namespace {
+
+// Depth-first over mappings and sequences; an aliased node is visited once (by its position
+// in the text), so that neither a cycle nor an alias bomb makes the walk unbounded.
+bool FindDuplicate(const YAML::Node& node, const std::string& path, int depth,
+                   std::unordered_set<int>* seen, DuplicateKey* found) {
+  if (!node.IsMap() && !node.IsSequence()) return false;
+  const YAML::Mark mark = node.Mark();
+  if (!mark.is_null() && !seen->insert(mark.pos).second) return false;
+  if (depth > 200) return false;  // yaml-cpp's parser limits the nesting before this
+  if (node.IsSequence()) {
+    for (size_t i = 0; i < node.size(); ++i) {
+      if (FindDuplicate(node[i], path + "[" + std::to_string(i) + "]", depth + 1, seen, found)) {
+        return true;
+      }
+    }
+    return false;
+  }
+  std::unordered_map<std::string, int> keys;  // name -> line
+  for (YAML::const_iterator it = node.begin(); it != node.end(); ++it) {
+    const YAML::Node key = it->first;
+    if (!key.IsScalar()) continue;  // the strict loaders reject it with its line
+    const std::string child = JoinPath(path, key.Scalar());
+    const auto [first, inserted] = keys.emplace(key.Scalar(), LineOf(key));
+    if (!inserted) {
+      *found = {child, LineOf(key), first->second};
+      return true;
+    }
+    if (FindDuplicate(it->second, child, depth + 1, seen, found)) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+YAML::Node WithEntry(const YAML::Node& map, const std::string& name, const YAML::Node& value) {
+  YAML::Node out(YAML::NodeType::Map);
+  bool replaced = false;
+  if (map.IsMap()) {
+    for (YAML::const_iterator it = map.begin(); it != map.end(); ++it) {
+      const YAML::Node key = it->first;
+      const bool match = !replaced && key.IsScalar() && key.Scalar() == name;
+      out.force_insert(key, match ? value : YAML::Node(it->second));
+      replaced = replaced || match;
+    }
+  }
+  if (!replaced) out.force_insert(name, value);
+  return out;
+}
+
+YAML::Node WithElement(const YAML::Node& sequence, size_t index, const YAML::Node& value) {
+  YAML::Node out(YAML::NodeType::Sequence);
+  for (size_t i = 0; i < sequence.size(); ++i) out.push_back(i == index ? value : sequence[i]);
+  return out;
+}
+
+YAML::Node WithPath(const YAML::Node& node, const std::vector<std::string>& path, size_t i,
+                    const YAML::Node& value, const std::string& prefix, std::string* created) {
+  if (i + 1 == path.size()) return WithEntry(node, path[i], value);
+  const std::string here = JoinPath(prefix, path[i]);
+  YAML::Node child(YAML::NodeType::Undefined);
+  if (node.IsMap()) {
+    const YAML::Node& const_node = node;
+    const YAML::Node found = const_node[path[i]];  // const operator[]: no insertion
+    if (found.IsDefined()) child.reset(found);
+  }
+  if (!child.IsMap()) {
+    child.reset(YAML::Node(YAML::NodeType::Map));
+    if (created->empty()) *created = here;
+  }
+  return WithEntry(node, path[i], WithPath(child, path, i + 1, value, here, created));
+}
+
+bool FindDuplicateKey(const YAML::Node& root, DuplicateKey* found) {
+  std::unordered_set<int> seen;
+  return FindDuplicate(root, "", 0, &seen, found);
 }
 
 size_t EditDistance(const std::string& a, const std::string& b) {

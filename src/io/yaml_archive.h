@@ -47,10 +47,48 @@ int LineOf(const YAML::Node& node);
 bool ParseSingleDocument(const std::string& yaml, YAML::Node* root, int* line,
                          std::string* message);
 
-// Reads the whole file at `path`. On failure returns false with *error = "cannot open WHAT:
-// reason" / "cannot read WHAT: ..." (WHAT e.g. "config", "problem").
+// Input files (configs, problems, a problem's base) are read only when regular files of at
+// most this size: /dev/zero or a FIFO would never end, a huge file would exhaust memory.
+inline constexpr size_t kMaxInputFileBytes = 1 << 20;
+
+// True when `path` is a regular file of at most kMaxInputFileBytes; otherwise false with
+// *error = "cannot open WHAT: reason" / "cannot read WHAT: it is a directory, ..." (WHAT
+// e.g. "config", "problem").
+bool CheckInputFile(const std::string& path, const std::string& what, std::string* error);
+
+// Reads the whole file at `path` after CheckInputFile. On failure returns false with *error.
 bool ReadTextFile(const std::string& path, const std::string& what, std::string* text,
                   std::string* error);
+
+// Offset of the first byte of `s` that is not valid UTF-8, or std::string::npos.
+size_t FindInvalidUtf8(const std::string& s);
+
+// `text` itself when short, else its first `max_chars` bytes, "..." and its length: user
+// values echoed in messages (a 100 kB string gives a line, not 100 kB).
+inline constexpr size_t kMaxEchoedChars = 60;
+std::string Shorten(const std::string& text, size_t max_chars = kMaxEchoedChars);
+
+// A new mapping with the entries of `map` (the same key and value nodes, in order), but
+// `name` bound to `value` (appended when absent). Writing through operator[] instead would
+// assign into the value node itself, which YAML aliases share with every other place that
+// names it (`initial: *s` would change with `reference.setpoint`); the key nodes kept keep
+// their lines for messages.
+YAML::Node WithEntry(const YAML::Node& map, const std::string& name, const YAML::Node& value);
+// The same for element `index` of a sequence (which must have it).
+YAML::Node WithElement(const YAML::Node& sequence, size_t index, const YAML::Node& value);
+// `node` with the mapping path path[i..] set to `value`, every mapping on the way rebuilt
+// by WithEntry; a missing or non-mapping node on the way becomes a new mapping, and the dot
+// path of the topmost one (below `prefix`) is stored in *created if it is still empty.
+YAML::Node WithPath(const YAML::Node& node, const std::vector<std::string>& path, size_t i,
+                    const YAML::Node& value, const std::string& prefix, std::string* created);
+
+// The first key that appears twice in one mapping of a parsed tree, with both lines.
+struct DuplicateKey {
+  std::string path;    // dot path of the key, e.g. "vehicle.mass" or "parameters[0].name"
+  int line = 0;        // of the second occurrence
+  int first_line = 0;  // of the first
+};
+bool FindDuplicateKey(const YAML::Node& root, DuplicateKey* found);
 
 // Levenshtein distance.
 size_t EditDistance(const std::string& a, const std::string& b);
@@ -240,7 +278,7 @@ class YamlLoader {
       std::string word;
       if (!ParseString(n, &word, why)) return false;
       if (std::find(choices.begin(), choices.end(), word) == choices.end()) {
-        *why = "expected one of " + JoinWords(choices) + ", got '" + word + "'";
+        *why = "expected one of " + JoinWords(choices) + ", got '" + Shorten(word) + "'";
         if (const std::string* close = ClosestMatch(word, choices)) {
           *why += "; did you mean '" + *close + "'?";
         }

@@ -27,7 +27,10 @@ bool ParsePath(const std::string& path, ParsedPath* out) {
   if (bracket == std::string::npos) return true;
   if (path.back() != ']' || path.size() < bracket + 3) return false;
   const std::string digits = path.substr(bracket + 1, path.size() - bracket - 2);
-  if (digits.find_first_not_of("0123456789") != std::string::npos) return false;
+  // No vector has more than 9 entries; longer digit strings would overflow std::stoi.
+  if (digits.size() > 9 || digits.find_first_not_of("0123456789") != std::string::npos) {
+    return false;
+  }
   out->index = std::stoi(digits);
   return true;
 }
@@ -403,13 +406,13 @@ std::vector<double> CheapValues(const ProblemSpec& spec, const std::vector<Confi
       g.push_back(std::isfinite(rate) ? *c.max_tilt_rate - rate : -1e3);
     }
     if (c.invertibility) {
-      const InvertibilityReport inv = CheckConditions(config, 0.0, 201).invertibility;
+      const InvertibilityReport inv = CheckConditions(config, 201).invertibility;
       g.push_back((inv.sign_change ? -inv.min_abs_value : inv.min_abs_value) -
                   c.invertibility_margin);
     }
   }
   if (c.routh) {
-    for (const AxisStability& a : CheckConditions(configs[0], 0.0, 2).axes) {
+    for (const AxisStability& a : CheckConditions(configs[0], 2).axes) {
       for (const RouthInequality& i : a.inequalities) g.push_back(i.value - c.routh_margin);
     }
   }

@@ -131,15 +131,21 @@ TEST(Condition20Check, RangeOfTheCatTrotGaitAndFixedGait) {
   Config c;
   c.gait.type = "cat_trot_continuous";
   c.gait.amplitude = 0.65;
-  const CheckReport r = CheckConditions(c, 0.0, 101);
+  const CheckReport r = CheckConditions(c, 101);
   // 4 cos^2 is smallest at the ends of the range, |rho| = 0.65.
   EXPECT_NEAR(r.invertibility.min_abs_value, 4.0 * std::pow(std::cos(0.65), 2), 1e-12);
   EXPECT_NEAR(std::abs(r.invertibility.rho_at_min), 0.65, 1e-12);
   EXPECT_FALSE(r.invertibility.sign_change);
   EXPECT_TRUE(r.invertibility.holds);
   EXPECT_TRUE(r.all_hold);  // default gains are stable
-  // A margin above the minimum makes it fail.
-  EXPECT_FALSE(CheckConditions(c, 2.6, 101).invertibility.holds);
+  // The margin is the run's normalized one, min |value| / 4 = cos^2(0.65) = 0.633: a
+  // sim.min_decoupling_margin above it makes (20) fail, one below lets it hold.
+  EXPECT_NEAR(r.invertibility.min_normalized, std::pow(std::cos(0.65), 2), 1e-12);
+  c.sim.min_decoupling_margin = 0.64;
+  EXPECT_FALSE(CheckConditions(c, 101).invertibility.holds);
+  c.sim.min_decoupling_margin = 0.63;
+  EXPECT_TRUE(CheckConditions(c, 101).invertibility.holds);
+  c.sim.min_decoupling_margin = 1e-3;
   // A fixed gait visits one tilt vector: one sample, the value there.
   c.gait.type = "fixed";
   c.gait.angles = Eigen::Vector4d(1.2, -1.2, 1.2, -1.2);

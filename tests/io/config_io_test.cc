@@ -332,7 +332,7 @@ TEST(ConfigIo, NonFiniteParsesButValidateRejects) {
   EXPECT_EQ(e.file, kFile);
   EXPECT_EQ(e.line, 2);
   EXPECT_EQ(e.key, "vehicle.arm_length");
-  EXPECT_THAT(e.message, HasSubstr("positive finite"));
+  EXPECT_THAT(e.message, HasSubstr("finite"));
 
   e = Reject("controller:\n  attitude:\n    k3: [1, .nan, 1]\n");
   EXPECT_EQ(e.line, 3);
@@ -536,12 +536,12 @@ TEST(ConfigIo, ValidateErrorOnDefaultValueNamesDefaults) {
   EXPECT_EQ(e.key, "sim.settle_time");
 }
 
-TEST(ConfigIo, ValidateIssueOnSectionNamesAKeyInIt) {
-  // Validate() reports the altitude gains as one issue on "controller.altitude".
+TEST(ConfigIo, NonFiniteGainNamesItsOwnKeyAndLine) {
+  // Validate() checks every number for finiteness by its own key (not per section).
   const ConfigError e = Reject("controller:\n  altitude:\n    k1: 1\n    k2: .inf\n");
-  EXPECT_EQ(e.key, "controller.altitude");
+  EXPECT_EQ(e.key, "controller.altitude.k2");
   EXPECT_EQ(e.file, kFile);
-  EXPECT_EQ(e.line, 3);
+  EXPECT_EQ(e.line, 4);
 }
 
 TEST(ConfigIo, ConfigUnchangedOnError) {
@@ -640,8 +640,8 @@ TEST(ConfigIo, ConfigKeysListsLeavesOnly) {
   std::sort(sorted.begin(), sorted.end());
   EXPECT_EQ(std::adjacent_find(sorted.begin(), sorted.end()), sorted.end()) << "duplicate key";
   // 6 vehicle + 5 gait + 2 + 3 + 3 + 2 controller + 2 + 1 + 2 + 3 reference + 5 initial +
-  // 10 sim + 3 output, counted from config.h.
-  EXPECT_EQ(keys.size(), 47u);
+  // 11 sim + 3 output, counted from config.h.
+  EXPECT_EQ(keys.size(), 48u);
 }
 
 TEST(ConfigIo, EveryKeyIsSettableBySet) {

@@ -19,10 +19,14 @@ struct InvertibilityReport {
   double min_abs_value = 0.0;    // smallest |value| over the visited range
   double value_at_min = 0.0;     // signed value there
   Eigen::Vector4d alpha_at_min;  // tilt angles where it occurs [rad]
-  double rho_at_min = 0.0;       // rho there (for the rho-parameterized gaits)
+  double rho_at_min = 0.0;       // rho there (cat trots; NaN for explicit fixed angles)
   bool sign_change = false;      // the value changed sign over the range (crosses zero)
   int samples = 0;
-  double margin = 0.0;  // required: |value| > margin
+  // min_abs_value / 4 = |det D(alpha)| / |det D(0)|: the run's normalized decoupling margin
+  // (sim.min_decoupling_margin) of a level vehicle with equal rotor speeds, where a run
+  // starts and hovers, so that `check` and `simulate` judge (20) by the same number.
+  double min_normalized = 0.0;
+  double margin = 0.0;  // required: min_normalized > margin (sim.min_decoupling_margin)
   bool holds = false;
 };
 
@@ -56,8 +60,8 @@ AxisStability ThirdOrderStability(const std::string& axis, double k1, double k2,
 // Routh-Hurwitz for s^2 + k1 s + k2 (conditions (39)-(40) per axis).
 AxisStability SecondOrderStability(const std::string& axis, double k1, double k2);
 
-// Everything `tiltopt check` reports. `samples` tilt values are taken over the gait's range.
-CheckReport CheckConditions(const Config& config, double invertibility_margin = 0.0,
-                            int samples = 2001);
+// Everything `tiltopt check` reports. `samples` tilt values are taken over the gait's range;
+// (20) holds when the value keeps its sign and min_normalized > sim.min_decoupling_margin.
+CheckReport CheckConditions(const Config& config, int samples = 2001);
 
 }  // namespace tiltopt

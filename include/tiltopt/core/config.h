@@ -205,6 +205,12 @@ struct SimConfig {
   double max_attitude = 1.2;            // rad, bound on |roll| and |pitch|
   double max_position_error = 1000.0;   // m
   double min_decoupling_margin = 1e-3;  // normalized |det| of the decoupling matrix
+  // Bound on the work of one run: accepted plus rejected integrator steps. Validate() rejects
+  // settings that need more steps up front (rk4 step, dopri5 max_step, gait period, output
+  // interval against the duration); a run that still reaches it (dopri5 on tight tolerances)
+  // stops with status `step_limit`. 1e7 is over 300x the longest shipped run (150 s at
+  // 5 ms, 3e4 steps) and a few seconds of work.
+  int max_steps = 10000000;
 
   template <class Archive>
   void Serialize(Archive* a) {
@@ -221,6 +227,8 @@ struct SimConfig {
     a->Visit("max_position_error", &max_position_error, "position error beyond this: diverged [m]");
     a->Visit("min_decoupling_margin", &min_decoupling_margin,
              "normalized |det| of the decoupling matrix below this: singular");
+    a->Visit("max_steps", &max_steps,
+             "most integrator steps (accepted + rejected) of one run; beyond: step_limit");
   }
 };
 
@@ -263,10 +271,16 @@ struct Config {
 struct ConfigIssue {
   std::string key;
   std::string message;
+  // Other keys the issue is about (e.g. sim.duration for a step count): a loader blames the
+  // first of key, related... that was set explicitly.
+  std::vector<std::string> related = {};
 };
 
-// Checks impossible values (non-positive mass, inertia, period, duration, step; |amplitude|
-// >= pi/2; ...). Returns every issue found, in key order; empty when the config is valid.
+// Checks impossible values: any non-finite number (first, alone: the other checks would only
+// echo it), non-positive mass, inertia, period, duration, step; |amplitude| >= pi/2;
+// sim.max_attitude >= pi/2; and runs that would need more than sim.max_steps steps (rk4
+// step, dopri5 max_step, gait period, output interval against sim.duration). Returns every
+// issue found, in key order; empty when the config is valid.
 std::vector<ConfigIssue> Validate(const Config& config);
 
 // Convenience: true when Validate() finds nothing; otherwise *why (if given) lists the issues.

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <atomic>
 #include <functional>
 #include <string>
 
@@ -11,11 +12,14 @@ namespace tiltopt {
 
 // How a run ended. A fault is a result, never an exception: optimizers meet thousands.
 enum class RunStatus {
-  kOk,        // reached sim.duration
-  kDiverged,  // non-finite state, rotor speed through zero, attitude or position bound
-  kSingular,  // normalized |det| of the decoupling matrix fell below sim.min_decoupling_margin
+  kOk,           // reached sim.duration
+  kDiverged,     // non-finite state, rotor speed through zero, attitude or position bound
+  kSingular,     // normalized |det| of the decoupling matrix fell below sim.min_decoupling_margin
+  kStepLimit,    // sim.max_steps integrator steps were taken before sim.duration
+  kInterrupted,  // stopped on request (SIGINT/SIGTERM) before sim.duration
 };
-const char* RunStatusName(RunStatus s);  // "ok", "diverged", "singular"
+// "ok", "diverged", "singular", "step_limit", "interrupted"
+const char* RunStatusName(RunStatus s);
 
 // What summary.json holds. Errors are reference minus actual (e_X = X_r - X).
 struct RunSummary {
@@ -56,7 +60,9 @@ struct TrajectorySample {
 using TrajectorySink = std::function<void(const TrajectorySample&)>;
 
 // Runs the flight described by `config` (which must be valid, see Validate()). `sink`, when
-// set, receives a sample at t = 0, every output.interval, and at t_end.
-RunSummary Simulate(const Config& config, const TrajectorySink& sink = nullptr);
+// set, receives a sample at t = 0, every output.interval, and at t_end. Raising *stop ends
+// the run early with status kInterrupted.
+RunSummary Simulate(const Config& config, const TrajectorySink& sink = nullptr,
+                    const std::atomic<bool>* stop = nullptr);
 
 }  // namespace tiltopt

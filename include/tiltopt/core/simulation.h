@@ -7,6 +7,7 @@
 #pragma once
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -30,6 +31,8 @@ struct RunOptions {
   double max_attitude = 1.2;
   double max_position_error = 1000.0;
   double min_decoupling_margin = 1e-3;
+  long max_steps = 10000000;                // accepted + rejected steps, see SimConfig
+  const std::atomic<bool>* stop = nullptr;  // raised: stop with status kInterrupted
   // Test hook: when false, steps ignore the breakpoints (only to show what aligning them buys).
   bool align_breakpoints = true;
 
@@ -75,21 +78,25 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
   auto after_step = [&](double t_new, const State& x_new) -> bool {
     const bool finite = Values(x_new).allFinite();
     r.min_decoupling_margin = std::min(r.min_decoupling_margin, ws.min_margin);
-    const ReferencePoint<T> ref = model.reference().At(t_new);
-    const State& x_kept = finite ? x_new : x;
-    const Vec3<T> e = ref.position - x_kept.template segment<3>(StateIndex::kPosition);
-    r.t_end = t_new;
+    // A step that went through a singular decoupling matrix (or produced a non-finite state)
+    // is not a state of the vehicle: the run reports the last accepted one (t, x).
+    const bool failed = !finite || ws.min_margin < opt.min_decoupling_margin;
+    const double t_kept = failed ? t : t_new;
+    const State& x_kept = failed ? x : x_new;
+    r.t_end = t_kept;
     r.final_state = x_kept;
-    r.final_error = e;
+    r.final_error =
+        model.reference().At(t_kept).position - x_kept.template segment<3>(StateIndex::kPosition);
+    const Vec3<T>& e = r.final_error;
     if (!finite) {
       r.status = RunStatus::kDiverged;
-      r.cause = "non-finite state";
+      r.cause = "non-finite state in the step after t = " + std::to_string(t);
       return false;
     }
     if (ws.min_margin < opt.min_decoupling_margin) {
       r.status = RunStatus::kSingular;
       r.cause = "decoupling matrix near singular (normalized |det| " +
-                std::to_string(ws.min_margin) + ")";
+                std::to_string(ws.min_margin) + ") in the step after t = " + std::to_string(t);
       return false;
     }
     const Vec4<T> speed = x_new.template segment<4>(StateIndex::kRotorSpeed);
@@ -140,6 +147,24 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
     return true;
   };
 
+  // Every run is bounded: at most opt.max_steps steps (accepted and rejected), and it stops
+  // when *opt.stop is raised (a signal handler); both end the run with a status.
+  auto may_continue = [&]() -> bool {
+    if (opt.stop != nullptr && opt.stop->load(std::memory_order_relaxed)) {
+      r.status = RunStatus::kInterrupted;
+      r.cause = "interrupted at t = " + std::to_string(t);
+      return false;
+    }
+    if (r.steps + r.rejected_steps >= opt.max_steps) {
+      r.status = RunStatus::kStepLimit;
+      r.cause = "reached sim.max_steps (" + std::to_string(opt.max_steps) +
+                " steps) at t = " + std::to_string(t) +
+                "; increase sim.max_steps, or loosen sim.rtol/sim.atol";
+      return false;
+    }
+    return true;
+  };
+
   observer(t, x);
   bool running = after_step(0.0, x);
   double h_adaptive = opt.step;
@@ -155,9 +180,12 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
       // perturbation of 1e-6 s and turn finite-difference derivatives into noise.
       const double t0 = t;
       const double span = t_break - t0;
-      const long n = std::max(1L, std::lround(span / opt.step));
+      // (Clamped before the conversion to long; the step cap ends such a run long before.)
+      const double wanted = std::min(std::round(span / opt.step), 1e18);
+      const long n = std::max(1L, static_cast<long>(wanted));
       const double h = span / static_cast<double>(n);
       for (long i = 1; i <= n && running; ++i) {
+        if (!(running = may_continue())) break;
         const double t_next = (i == n) ? t_break : t0 + static_cast<double>(i) * h;
         Rk4Step(model, t, t_next - t, x, &x_new, &ws);
         ClosedLoop<T>::Normalize(&x_new);
@@ -171,9 +199,16 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
       }
     } else {
       while (running && t < t_break) {
+        if (!(running = may_continue())) break;
         double h = std::min({h_adaptive, opt.max_step, t_break - t});
         // Do not leave a sliver before the breakpoint.
         if (t_break - (t + h) < 1e-3 * h) h = t_break - t;
+        if (!(t + h > t)) {  // a step below the resolution of t would never end the run
+          r.status = RunStatus::kDiverged;
+          r.cause = "step size underflow at t = " + std::to_string(t);
+          running = false;
+          break;
+        }
         const double err = Dopri5Step(model, t, h, x, &x_new, &ws, opt.rtol, opt.atol);
         if (err <= 1.0) {
           ClosedLoop<T>::Normalize(&x_new);
@@ -191,7 +226,7 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
           h_adaptive = NextDopri5Step(h, err, false);
           if (h_adaptive < 1e-12 * std::max(1.0, t)) {
             r.status = RunStatus::kDiverged;
-            r.cause = "step size underflow";
+            r.cause = "step size underflow at t = " + std::to_string(t);
             r.t_end = t;
             running = false;
           }

@@ -48,6 +48,36 @@ OutputDirStatus PrepareOutputDir(const std::string& dir, bool force,
 // DIR/.NAME.tmp-PID.
 std::string TempPathFor(const std::string& final_path);
 
+// Whether `name` (a file name, no directory) is one of TempPathFor's temporaries.
+bool IsTempFileName(const std::string& name);
+
+// Removes every TempPathFor temporary in `dir` (left by an interrupted or killed run; call
+// only while holding the OutputDirLock). Returns how many were removed.
+int RemoveTempFiles(const std::string& dir);
+
+// File name of the lock every writing command holds in its output directory.
+inline constexpr char kLockFile[] = ".tiltopt.lock";
+
+// An exclusive advisory lock (flock) on DIR/.tiltopt.lock, so that two commands never write
+// into one directory at once: their results would mix. The kernel releases it when the
+// process ends, however it ends; the (empty but for a pid) file stays.
+class OutputDirLock {
+ public:
+  OutputDirLock() = default;
+  ~OutputDirLock();
+  OutputDirLock(const OutputDirLock&) = delete;
+  OutputDirLock& operator=(const OutputDirLock&) = delete;
+
+  // kReady when locked (or already locked by this object for `dir`); kRefused when another
+  // process holds it; kFailed when the lock file cannot be created. Fills *error unless kReady.
+  OutputDirStatus Acquire(const std::string& dir, std::string* error);
+  void Release();
+
+ private:
+  int fd_ = -1;
+  std::string dir_;
+};
+
 // Writes `contents` to a temporary file next to `path`, flushes it to disk and renames it
 // to `path`. On failure removes the temporary, leaves `path` as it was and fills *error.
 bool WriteFileAtomic(const std::string& path, const std::string& contents, std::string* error);

@@ -1,0 +1,239 @@
+// The commands against hostile use: signals, concurrent writers, stale temporaries,
+// results that must not be overwritten, unreadable inputs, and the (20) verdict of `check`.
+//
+// The signal tests wait for an event, never for a time: the command creates its output
+// directory's lock file only after it has installed its signal handlers, so the shell waits
+// for that file and then signals.
+#include <fcntl.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "support/test_util.h"
+
+namespace tiltopt {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+using ::testing::Not;
+using tiltopt::testing::CommandResult;
+using tiltopt::testing::Describe;
+using tiltopt::testing::ReadFile;
+using tiltopt::testing::RunCommand;
+using tiltopt::testing::ShellQuote;
+using tiltopt::testing::TempDir;
+using tiltopt::testing::Tiltopt;
+using tiltopt::testing::WriteFile;
+using Json = nlohmann::json;
+
+std::vector<std::string> TempFiles(const std::string& dir) {
+  std::vector<std::string> out;
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.find(".tmp-") != std::string::npos) out.push_back(name);
+  }
+  return out;
+}
+
+Json ReadJson(const std::string& path) {
+  const std::string text = ReadFile(path);
+  return text.empty() ? Json() : Json::parse(text, nullptr, false);
+}
+
+// Starts `args` in the background in `cwd`, waits until DIR/.tiltopt.lock exists (the
+// command's handlers are installed by then), sends `signals` (e.g. "TERM" or "INT INT") and
+// prints the exit code.
+CommandResult RunAndSignal(const std::string& args, const std::string& out_dir,
+                           const std::string& signals, const std::string& cwd) {
+  std::string kills;
+  for (size_t begin = 0; begin < signals.size();) {
+    const size_t end = std::min(signals.find(' ', begin), signals.size());
+    kills += "kill -" + signals.substr(begin, end - begin) + " $pid; ";
+    begin = end + 1;
+  }
+  const std::string command = ShellQuote(TILTOPT_BINARY) + " " + args +
+                              " >log.out 2>log.err & pid=$!; "
+                              "while [ ! -e " +
+                              ShellQuote(out_dir + "/.tiltopt.lock") +
+                              " ] && kill -0 $pid 2>/dev/null; do sleep 0.01; done; " + kills +
+                              "wait $pid; echo $?";
+  return RunCommand(command, cwd);
+}
+
+// A long flight: 40000 s at the default 5 ms step is 8e6 steps (below sim.max_steps),
+// minutes of work; the signal comes long before its end. One trajectory row per second.
+constexpr char kLongFlight[] =
+    "--set sim.duration=40000 --set sim.settle_time=0 --set output.interval=1 "
+    "--set output.plot=false";
+
+TEST(Signals, SimulateStopsOnSigtermWritesTheRunAndLeavesNoTemporary) {
+  TempDir tmp;
+  const CommandResult r = RunAndSignal(std::string("simulate ") + kLongFlight + " --out out", "out",
+                                       "TERM", tmp.path());
+  EXPECT_EQ(r.out, "143\n") << Describe(r) << ReadFile(tmp.Path("log.err"));
+  EXPECT_EQ(TempFiles(tmp.Path("out")), std::vector<std::string>{});
+  const Json s = ReadJson(tmp.Path("out/summary.json"));
+  ASSERT_TRUE(s.is_object()) << ReadFile(tmp.Path("log.err"));
+  EXPECT_EQ(s["status"], "interrupted");
+  EXPECT_LT(s["t_end"].get<double>(), 40000.0);
+  EXPECT_TRUE(fs::exists(tmp.Path("out/trajectory.csv")));
+  EXPECT_TRUE(fs::exists(tmp.Path("out/config.yaml")));
+}
+
+TEST(Signals, SimulateSurvivesASecondCtrlCAndFinishesWriting) {
+  TempDir tmp;
+  const CommandResult r = RunAndSignal(std::string("simulate ") + kLongFlight + " --out out", "out",
+                                       "INT INT INT", tmp.path());
+  EXPECT_EQ(r.out, "130\n") << Describe(r) << ReadFile(tmp.Path("log.err"));
+  EXPECT_EQ(TempFiles(tmp.Path("out")), std::vector<std::string>{});
+  EXPECT_EQ(ReadJson(tmp.Path("out/summary.json"))["status"], "interrupted");
+  EXPECT_TRUE(fs::exists(tmp.Path("out/config.yaml")));
+}
+
+TEST(Signals, OptimizeTreatsSigtermLikeSigint) {
+  TempDir tmp;
+  const CommandResult r = RunAndSignal(
+      "optimize --set solver.algorithm=isres --set solver.max_evaluations=1000000 --out out", "out",
+      "TERM", tmp.path());
+  EXPECT_EQ(r.out, "143\n") << Describe(r) << ReadFile(tmp.Path("log.err"));
+  EXPECT_TRUE(fs::exists(tmp.Path("out/best.yaml")));
+  EXPECT_EQ(ReadJson(tmp.Path("out/summary.json"))["status"], "interrupted");
+  EXPECT_EQ(TempFiles(tmp.Path("out")), std::vector<std::string>{});
+}
+
+TEST(OutputLock, SecondWriterIsRefused) {
+  TempDir tmp;
+  // This test holds the lock as a running tiltopt would.
+  fs::create_directories(tmp.Path("out"));
+  const int fd = ::open(tmp.Path("out/.tiltopt.lock").c_str(), O_RDWR | O_CREAT, 0644);
+  ASSERT_GE(fd, 0);
+  ASSERT_EQ(::flock(fd, LOCK_EX | LOCK_NB), 0);
+  const std::string args = "--set sim.duration=1 --set sim.settle_time=0 --out out --force";
+  const CommandResult refused = Tiltopt("simulate " + args, tmp.path());
+  EXPECT_EQ(refused.exit_code, 2) << Describe(refused);
+  EXPECT_THAT(refused.err, HasSubstr("another tiltopt"));
+  EXPECT_FALSE(fs::exists(tmp.Path("out/summary.json")));
+  for (const std::string& command :
+       {std::string("sweep --param gait.rho=0.1,0.2 --set sim.duration=1 --set sim.settle_time=0 "
+                    "--out out --force"),
+        std::string("optimize --set solver.max_evaluations=1 --out out --force"),
+        std::string("sensitivity --params vehicle.mass --no-local --no-mc --points 3 "
+                    "--set sim.duration=1 --set sim.settle_time=0 --out out --force")}) {
+    const CommandResult r = Tiltopt(command, tmp.path());
+    EXPECT_EQ(r.exit_code, 2) << command << "\n" << Describe(r);
+    EXPECT_THAT(r.err, HasSubstr("another tiltopt")) << command;
+  }
+  ::close(fd);  // released: the same run now goes through
+  const CommandResult ok = Tiltopt("simulate " + args, tmp.path());
+  EXPECT_EQ(ok.exit_code, 0) << Describe(ok);
+}
+
+TEST(OutputLock, ForceRemovesStaleTemporaries) {
+  TempDir tmp;
+  // What a killed run leaves: a temporary trajectory of some other (dead) pid.
+  ASSERT_TRUE(WriteFile(tmp.Path("out/.trajectory.csv.tmp-999999"), "t[s]\n0\n"));
+  ASSERT_TRUE(WriteFile(tmp.Path("out/.summary.json.tmp-12"), "{"));
+  ASSERT_TRUE(WriteFile(tmp.Path("out/notes.txt"), "mine"));  // not ours: kept
+  const CommandResult r = Tiltopt(
+      "simulate --set sim.duration=1 --set sim.settle_time=0 --out out --force", tmp.path());
+  EXPECT_EQ(r.exit_code, 0) << Describe(r);
+  EXPECT_EQ(TempFiles(tmp.Path("out")), std::vector<std::string>{});
+  EXPECT_EQ(ReadFile(tmp.Path("out/notes.txt")), "mine");
+}
+
+TEST(Overwrite, SensitivityRefusesPerParameterAndPerMetricFiles) {
+  const std::string args =
+      "sensitivity --params vehicle.mass --no-local --no-mc --points 3 --set sim.duration=1 "
+      "--set sim.settle_time=0 --out out";
+  for (const std::string name : {"sweep_vehicle.mass.csv", "mc_ise.png", "sweep_gait.rho.png"}) {
+    SCOPED_TRACE(name);
+    TempDir tmp;
+    ASSERT_TRUE(WriteFile(tmp.Path("out/" + name), "earlier"));
+    const CommandResult r = Tiltopt(args, tmp.path());
+    EXPECT_EQ(r.exit_code, 2) << Describe(r);
+    EXPECT_THAT(r.err, HasSubstr(name));
+    EXPECT_EQ(ReadFile(tmp.Path("out/" + name)), "earlier");
+    EXPECT_FALSE(fs::exists(tmp.Path("out/REPORT.md")));
+    // With --force the report is written and the earlier file does not survive as ours.
+    const CommandResult forced = Tiltopt(args + " --force", tmp.path());
+    EXPECT_EQ(forced.exit_code, 0) << Describe(forced);
+    EXPECT_NE(ReadFile(tmp.Path("out/" + name)), "earlier");
+  }
+}
+
+TEST(Overwrite, OptimizeRefusesAStaleScenarioFile) {
+  TempDir tmp;
+  ASSERT_TRUE(WriteFile(tmp.Path("out/best_circle.yaml"), "earlier"));
+  const CommandResult r = Tiltopt("optimize --set solver.max_evaluations=2 --out out", tmp.path());
+  EXPECT_EQ(r.exit_code, 2) << Describe(r);
+  EXPECT_THAT(r.err, HasSubstr("best_circle.yaml"));
+  EXPECT_FALSE(fs::exists(tmp.Path("out/best.yaml")));
+}
+
+TEST(BadInput, InvalidUtf8InAParameterNameWritesNothing) {
+  TempDir tmp;
+  ASSERT_TRUE(WriteFile(tmp.Path("p.yaml"),
+                        "parameters:\n  - path: gait.period\n    name: \"T\xe9\"\n    lower: 1\n"
+                        "    upper: 3\nobjective:\n  - {metric: ise}\n"));
+  const CommandResult r = Tiltopt("optimize p.yaml --out out", tmp.path());
+  EXPECT_EQ(r.exit_code, 2) << Describe(r);
+  EXPECT_THAT(r.err, HasSubstr("p.yaml:3"));
+  EXPECT_THAT(r.err, HasSubstr("UTF-8"));
+  EXPECT_FALSE(fs::exists(tmp.Path("out")));
+}
+
+TEST(BadInput, DevicesAndDirectoriesAreNotConfigs) {
+  TempDir tmp;
+  for (const std::string& command :
+       {std::string("check /dev/zero"), std::string("simulate /dev/zero --out out"),
+        std::string("check ."), std::string("optimize /dev/zero --out out")}) {
+    const CommandResult r = Tiltopt(command, tmp.path());
+    EXPECT_EQ(r.exit_code, 2) << command << "\n" << Describe(r);
+    EXPECT_THAT(r.err, HasSubstr("not a regular file")) << command;
+  }
+  EXPECT_FALSE(fs::exists(tmp.Path("out")));
+}
+
+TEST(BadInput, HugeIndexInAProblemPath) {
+  TempDir tmp;
+  const CommandResult r = Tiltopt(
+      "gradient-check --set 'parameters[0].paths=[\"controller.attitude.k1[99999999999]\"]'",
+      tmp.path());
+  EXPECT_EQ(r.exit_code, 2) << Describe(r);
+  EXPECT_THAT(r.err, Not(HasSubstr("stoi")));
+  EXPECT_THAT(r.err, HasSubstr("index out of range"));
+}
+
+TEST(CheckCommand, InvertibilityJudgedByTheRunsMargin) {
+  // The fixed angles of issue 8: normalized |det| ~3e-7 < sim.min_decoupling_margin 1e-3,
+  // so (20) fails (exit 1) just as `simulate` goes singular; explicit angles have no rho.
+  TempDir tmp;
+  const std::string angles = "--set 'gait.angles=[1.205548,0.3,-0.4,0.5]'";
+  const CommandResult r = Tiltopt("check " + angles, tmp.path());
+  EXPECT_EQ(r.exit_code, 1) << Describe(r);
+  EXPECT_THAT(r.out, HasSubstr("FAILED: (20) invertibility"));
+  EXPECT_THAT(r.out, Not(HasSubstr("nan")));
+  EXPECT_THAT(r.out, HasSubstr("normalized"));
+  const CommandResult json = Tiltopt("check --json " + angles, tmp.path());
+  const Json j = Json::parse(json.out, nullptr, false);
+  ASSERT_TRUE(j.is_object()) << Describe(json);
+  EXPECT_LT(j["invertibility"]["min_normalized"].get<double>(), 1e-5);
+  EXPECT_EQ(j["invertibility"]["margin"].get<double>(), 1e-3);
+  const CommandResult sim = Tiltopt("simulate " + angles + " --out out", tmp.path());
+  EXPECT_EQ(sim.exit_code, 1) << Describe(sim);
+  const Json s = ReadJson(tmp.Path("out/summary.json"));
+  EXPECT_EQ(s["status"], "singular");
+  // The last accepted state is the start, on the setpoint: zero error, not ~1e27 m.
+  EXPECT_EQ(s["final_error"], Json::array({0.0, 0.0, 0.0}));
+}
+
+}  // namespace
+}  // namespace tiltopt
