@@ -264,7 +264,7 @@ std::string OptimizeSummaryJson(const OptimizationProblem& loaded,
   j["uncertainty"] = UncertaintyJson(problem.spec().uncertainty, true);
   if (verification != nullptr) j["verification"] = VerificationJson(*verification);
   j["tiltopt_version"] = TiltoptVersion();
-  return j.dump(2) + "\n";
+  return j.dump(2, ' ', false, Json::error_handler_t::replace) + "\n";
 }
 
 bool WriteOptimizeResults(const std::string& dir, const OptimizationProblem& loaded,
