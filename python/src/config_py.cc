@@ -97,6 +97,10 @@ py::object LeafToPython(double* v, const py::handle&) { return py::float_(*v); }
 [[maybe_unused]] py::object LeafToPython(int* v, const py::handle&) { return py::int_(*v); }
 py::object LeafToPython(bool* v, const py::handle&) { return py::bool_(*v); }
 py::object LeafToPython(std::string* v, const py::handle&) { return py::str(*v); }
+// An optional number (a plant key that follows the vehicle while unset): None when unset.
+py::object LeafToPython(std::optional<double>* v, const py::handle&) {
+  return v->has_value() ? py::object(py::float_(**v)) : py::object(py::none());
+}
 template <int N, int O, int R, int C>
 py::object LeafToPython(Eigen::Matrix<double, N, 1, O, R, C>* v, const py::handle& owner) {
   if (!owner) {
