@@ -676,7 +676,7 @@ void Assemble(const ProblemSpec& spec, const std::vector<std::vector<ScenarioOut
 // Per axis: the largest real part of the closed-loop poles and the smallest damping ratio
 // -Re p / |p| (1 for a negative real pole).
 void PoleValues(const ConstraintSpec& c, const Config& config, std::vector<double>* g) {
-  const std::vector<AxisStability> axes = CheckConditions(config, 0.0, 2).axes;
+  const std::vector<AxisStability> axes = CheckConditions(config, 2).axes;
   for (const AxisStability& a : axes) {
     double max_real = -kInfinity, min_damping = kInfinity;
     for (const std::complex<double>& p : a.poles) {
