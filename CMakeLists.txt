@@ -142,6 +142,22 @@ if(TILTOPT_BUILD_TESTS)
                            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
     endif()
   endforeach()
+
+  # The same commands on 2 MPI ranks, compared byte for byte with 1 process; bad input,
+  # a dying rank and SIGINT to mpirun. Skipped (with the reason) without MPI.
+  set(TILTOPT_TEST_HAVE_MPI 0)
+  if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
+    set(TILTOPT_TEST_HAVE_MPI 1)
+  endif()
+  foreach(case sweep_same sensitivity_same optimize_same reproduce_same bad_input rank_dies
+          interrupted)
+    add_test(NAME mpi.${case}
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tests/mpi/mpi_test.sh ${case}
+                     $<TARGET_FILE:tiltopt> ${TILTOPT_TEST_HAVE_MPI} "${MPIEXEC_EXECUTABLE}"
+                     ${CMAKE_CURRENT_BINARY_DIR}/mpi_tests)
+    set_tests_properties(mpi.${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300
+                         RESOURCE_LOCK mpi)
+  endforeach()
 endif()
 
 if(TILTOPT_BUILD_BENCHMARKS)

@@ -1,0 +1,114 @@
+#!/bin/bash
+# CTest cases for tiltopt under MPI (registered in CMakeLists.txt as mpi.*):
+#   mpi_test.sh CASE TILTOPT HAVE_MPI MPIEXEC WORKDIR
+# Each *_same case runs one command alone (1 process, --jobs 1) and under
+# `mpirun -np 2` (--jobs 1 and --jobs 2 per rank) and compares every result file byte for
+# byte; the reference is the 1-process run, which the other suites check against the paper
+# and closed forms. Exit 77 (CTest SKIP_RETURN_CODE) when tiltopt was built without MPI.
+set -u
+case_name=$1 tiltopt=$2 have_mpi=$3 mpiexec=$4 work=$5
+if [ "$have_mpi" != 1 ] || [ ! -x "$mpiexec" ]; then
+  echo "SKIPPED: tiltopt was built without MPI (install libopenmpi-dev openmpi-bin, reconfigure)"
+  exit 77
+fi
+mpirun=("$mpiexec" --allow-run-as-root --oversubscribe)
+dir="$work/mpi_$case_name"
+rm -rf "$dir" && mkdir -p "$dir" || exit 1
+fail() { echo "FAIL: $*"; exit 1; }
+
+# same_files A B [IGNORED]: every file of A exists in B with the same bytes (lines of *.json
+# and *.md holding IGNORED, e.g. wall_time_s, which differs between any two runs, dropped).
+same_files() {
+  local a=$1 b=$2 ignore=${3:-} f
+  [ -n "$(ls "$a")" ] || fail "$a is empty"
+  for f in "$a"/*; do
+    local g="$b/$(basename "$f")"
+    [ -f "$g" ] || fail "$g missing"
+    if [ -n "$ignore" ] && [[ $f == *.json || $f == *.md ]]; then
+      cmp <(grep -v "$ignore" "$f") <(grep -v "$ignore" "$g") || fail "$f vs $g differ"
+    else
+      cmp "$f" "$g" || fail "$f vs $g differ"
+    fi
+  done
+  [ "$(ls "$a" | wc -l)" = "$(ls "$b" | wc -l)" ] || fail "$a and $b hold different files"
+}
+
+# compare IGNORED_KEY ARGS...: tiltopt ARGS --out DIR, alone and on 2 ranks.
+compare() {
+  local ignore=$1
+  shift
+  "$tiltopt" "$@" --jobs 1 --out "$dir/one" >"$dir/one.log" 2>&1 || fail "1 process: $(cat "$dir/one.log")"
+  for jobs in 1 2; do
+    "${mpirun[@]}" -np 2 "$tiltopt" "$@" --jobs $jobs --out "$dir/two_j$jobs" \
+      >"$dir/two_j$jobs.log" 2>&1 || fail "2 ranks: $(cat "$dir/two_j$jobs.log")"
+    same_files "$dir/one" "$dir/two_j$jobs" "$ignore"
+  done
+  # Rank 0 alone reports: as many lines as the 1-process run.
+  [ "$(wc -l <"$dir/one.log")" = "$(wc -l <"$dir/two_j1.log")" ] ||
+    fail "expected one report, got: $(cat "$dir/two_j1.log")"
+}
+
+# no_results DIR: nothing but possibly the empty directory itself.
+no_results() {
+  [ ! -d "$1" ] || [ -z "$(ls -A "$1")" ] || fail "left behind in $1: $(ls -A "$1")"
+}
+
+# rank_pid N: the pid of MPI rank N of the running job (from its environment).
+rank_pid() {
+  local p
+  for p in $(pgrep -x tiltopt); do
+    if tr '\0' '\n' <"/proc/$p/environ" 2>/dev/null | grep -qx "OMPI_COMM_WORLD_RANK=$1" &&
+       tr '\0' '\n' <"/proc/$p/environ" 2>/dev/null | grep -qx "TILTOPT_MPI_TEST=$dir"; then
+      echo "$p"
+      return
+    fi
+  done
+}
+
+# A long sweep (8000 points, about a minute on 2 cores) that is stopped long before it ends.
+long_sweep() {
+  TILTOPT_MPI_TEST=$dir "${mpirun[@]}" -x TILTOPT_MPI_TEST -np 2 "$tiltopt" sweep \
+    --param gait.period=0.5:0.001:4.499 --param controller.decoupler=conventional,modified \
+    --set output.plot=false --jobs 1 --out "$dir/out" >"$dir/log" 2>&1 &
+  job=$!
+  for _ in $(seq 300); do  # until both ranks run (at most 30 s)
+    [ -n "$(rank_pid 0)" ] && [ -n "$(rank_pid 1)" ] && [ -d "$dir/out" ] && return
+    sleep 0.1
+  done
+  fail "the ranks did not start: $(cat "$dir/log")"
+}
+
+case $case_name in
+  sweep_same)
+    compare "" sweep --param gait.period=0.5:0.25:3 --param controller.decoupler=conventional,modified \
+      --set output.plot=false ;;
+  sensitivity_same)
+    compare "" sensitivity --points 5 --samples 31 --seed 7 ;;
+  optimize_same)
+    compare wall_time_s optimize --set solver.multistart=3 --set solver.max_evaluations=20 ;;
+  reproduce_same)
+    compare "simulations in" reproduce --periods 1,2 --reference line --configs "$(dirname "$0")/../../configs/paper" ;;
+  bad_input)
+    "${mpirun[@]}" -np 2 "$tiltopt" sweep --param gait.perod=1 --out "$dir/out" >"$dir/log" 2>&1
+    code=$?
+    [ $code = 2 ] || fail "exit $code, expected 2: $(cat "$dir/log")"
+    [ "$(grep -c "unknown key 'gait.perod'" "$dir/log")" = 1 ] || fail "message not once: $(cat "$dir/log")"
+    no_results "$dir/out" ;;
+  rank_dies)
+    long_sweep
+    kill -KILL "$(rank_pid 1)"
+    wait $job
+    code=$?
+    [ $code != 0 ] || fail "mpirun exited 0 after a rank died"
+    no_results "$dir/out" ;;
+  interrupted)
+    long_sweep
+    kill -INT $job
+    wait $job
+    code=$?
+    [ $code != 0 ] || fail "mpirun exited 0 after SIGINT"
+    no_results "$dir/out"
+    ls "$dir"/out/.* 2>/dev/null | grep -q tmp && fail "temporary files left" ;;
+  *) fail "unknown case $case_name" ;;
+esac
+echo "PASS: $case_name"
