@@ -11,6 +11,7 @@ PACKAGES=(
   libnlopt-cxx-dev coinor-libipopt-dev libceres-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox
+  libopenmpi-dev openmpi-bin
 )
 
 missing=()
