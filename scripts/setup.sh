@@ -13,6 +13,7 @@ PACKAGES=(
   gnuplot-nox
   python3-dev python3-pybind11 python3-numpy python3-pytest python3-matplotlib
   clang libclang-rt-14-dev
+  libopenmpi-dev openmpi-bin
 )
 
 missing=()
