@@ -8,7 +8,10 @@ import pytest
 import tiltopt
 from conftest import SOURCE_DIR, cli_error, read_json, run_cli
 
-SHORT = ["solver.max_evaluations=12", "config.sim.duration=10", "config.sim.settle_time=5"]
+# The nominal plant alone (uncertainty.samples=0), so that the objective is best.yaml's ise,
+# and a small held-out verification.
+SHORT = ["solver.max_evaluations=12", "config.sim.duration=10", "config.sim.settle_time=5",
+         "uncertainty.samples=0", "verify.samples=4"]
 
 # problems/default.yaml as a dict (cut to 10 s).
 PROBLEM = {
