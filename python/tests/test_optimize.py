@@ -31,7 +31,10 @@ def test_equals_the_clis_summary_json(tmp_path):
     run_cli("optimize", *sum((["--set", s] for s in SHORT), []), "--out", tmp_path / "cli")
     expected = read_json(tmp_path / "cli" / "summary.json")
     summary, best = tiltopt.optimize(set=SHORT, jobs=2, out=tmp_path / "py")
-    assert sorted(os.listdir(tmp_path / "py")) == sorted(os.listdir(tmp_path / "cli"))
+    # The same result files; the CLI's lock file (.tiltopt.lock) is no result.
+    def results(d):
+        return sorted(n for n in os.listdir(d) if not n.startswith("."))
+    assert results(tmp_path / "py") == results(tmp_path / "cli")
     # Results do not depend on the thread count (multistart.h): equal but the timings.
     for key in ("best_objective", "initial_objective", "status", "evaluations", "parameters"):
         assert summary[key] == expected[key], key

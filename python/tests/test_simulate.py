@@ -63,4 +63,5 @@ def test_config_object_and_set():
 
 def test_trajectory_memory_is_bounded():
     with pytest.raises(ValueError, match="output.interval"):
-        tiltopt.simulate(set=["sim.duration=1e6", "output.interval=0"])
+        # 2e7 steps (within sim.max_steps = 1e8), a row each: past the module's 1e7 rows.
+        tiltopt.simulate(set=["sim.duration=1e5", "sim.max_steps=100000000", "output.interval=0"])

@@ -164,7 +164,8 @@ template class ClosedLoop<double>;
 
 void Transfer(Wire& w, RunSummary& s) {
   w(s.status)(s.cause)(s.t_end)(s.final_error)(s.sup_error)(s.ise)(s.iae)(s.effort);
-  w(s.min_decoupling_margin)(s.max_rotor_speed)(s.max_attitude)(s.wall_time_s);
+  w(s.min_decoupling_margin)(s.max_rotor_speed)(s.max_attitude)(s.max_tilt_rate);
+  w(s.rotor_saturation_time)(s.max_rotor_acceleration)(s.wall_time_s);
   w(s.rhs_evaluations)(s.steps)(s.rejected_steps);
 }
 

@@ -27,7 +27,7 @@ void Transfer(Wire& w, SweepSample& s) {
   w(s.value)(s.status)(s.cause)(s.invertibility)(s.routh)(s.metrics);
 }
 void Transfer(Wire& w, Boundary& b) { w(b.found)(b.value)(b.margin)(b.cause); }
-void Transfer(Wire& w, MonteCarloSample& s) { w(s.values)(s.status)(s.metrics); }
+void Transfer(Wire& w, MonteCarloSample& s) { w(s.values)(s.status)(s.cause)(s.metrics); }
 
 namespace {
 

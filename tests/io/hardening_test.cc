@@ -4,6 +4,8 @@
 // rejection names the file, the line and the key.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <cmath>
 #include <yaml-cpp/yaml.h>
 
 #include <string>
@@ -71,7 +73,11 @@ TEST(Hardening, NonFiniteRejectedOnEveryNumericKey) {
     if (!list && !scalar) continue;
     ++numeric;
     const size_t n = key == "gait.angles" ? 4 : node.size();
+    // A limit whose default is +infinity ("no limit", e.g. plant.rotor.max_speed) takes
+    // .inf by design; NaN and -infinity stay rejected there too.
+    const bool unlimited_by_default = scalar && std::isinf(unused) && unused > 0;
     for (const char* bad : {".nan", ".inf", "-.inf"}) {
+      if (unlimited_by_default && std::string(bad) == ".inf") continue;
       std::string value = bad;
       if (list) {
         value = "[";
