@@ -188,7 +188,8 @@ TEST(TiltrotorProblem, PlantKeyGradientsMatchCentralDifferences) {
   Config& c = spec.scenarios[0].config;
   c.plant.inertia = Eigen::Vector3d(2.4e-3, 2.9e-3, 5.0e-3);
   c.plant.servo.time_constant = 0.05;
-  spec.parameters = {{"plant_mass", {"plant.mass"}, 0.3, 0.6, 0.45, false},
+  // plant.mass stays unset (the parameters write their paths into the configs).
+  spec.parameters = {{"plant_arm", {"plant.arm_length"}, 0.15, 0.2, 0.18, false},
                      {"vehicle_mass", {"vehicle.mass"}, 0.3, 0.6, 0.429, false},
                      {"servo", {"plant.servo.time_constant"}, 0.02, 0.1, 0.05, false},
                      {"com_x", {"plant.center_of_mass[0]"}, -0.02, 0.02, 0.002, false}};
