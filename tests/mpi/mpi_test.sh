@@ -48,9 +48,12 @@ compare() {
     fail "expected one report, got: $(cat "$dir/two_j1.log")"
 }
 
-# no_results DIR: nothing but possibly the empty directory itself.
+# no_results DIR: nothing but possibly the empty directory itself (and the output lock
+# file, .tiltopt.lock, which holds no result: its lock dies with the process).
 no_results() {
-  [ ! -d "$1" ] || [ -z "$(ls -A "$1")" ] || fail "left behind in $1: $(ls -A "$1")"
+  local left
+  [ ! -d "$1" ] || left=$(ls -A "$1" | grep -vx '.tiltopt.lock')
+  [ -z "$left" ] || fail "left behind in $1: $left"
 }
 
 # rank_pid N: the pid of MPI rank N of the running job (from its environment).
