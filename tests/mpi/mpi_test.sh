@@ -51,7 +51,7 @@ compare() {
 # no_results DIR: nothing but possibly the empty directory itself (and the output lock
 # file, .tiltopt.lock, which holds no result: its lock dies with the process).
 no_results() {
-  local left
+  local left=""
   [ ! -d "$1" ] || left=$(ls -A "$1" | grep -vx '.tiltopt.lock')
   [ -z "$left" ] || fail "left behind in $1: $left"
 }
