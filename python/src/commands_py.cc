@@ -9,17 +9,17 @@
 #include <sstream>
 
 #include "bindings.h"
-#include "tiltopt/core/conditions.h"
 #include "tiltopt/core/batch.h"
+#include "tiltopt/core/conditions.h"
 #include "tiltopt/core/simulate.h"
 #include "tiltopt/io/optimize_results.h"
 #include "tiltopt/io/problem_io.h"
 #include "tiltopt/io/results.h"
-#include "tiltopt/study/sensitivity.h"
-#include "tiltopt/study/sweep.h"
 #include "tiltopt/opt/multistart.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
 #include "tiltopt/solvers/solvers.h"
+#include "tiltopt/study/sensitivity.h"
+#include "tiltopt/study/sweep.h"
 
 namespace tiltopt::python {
 namespace {
@@ -198,7 +198,8 @@ void BindSweep(py::module_& m) {
         });
         if (run.interrupted()) run.Reraise();
 
-        const std::vector<std::string> columns = study::SweepMetricColumns(study::DefaultSweepMetrics());
+        const std::vector<std::string> columns =
+            study::SweepMetricColumns(study::DefaultSweepMetrics());
         py::list rows;
         for (const study::SweepPoint& p : points) {
           py::dict row;
@@ -394,8 +395,8 @@ py::list SweepsList(const std::vector<study::ParameterSweep>& sweeps,
     d["metrics"] = metric_values;
     for (const char* kind : {"any", "run", "conditions"}) {
       const study::Boundary* b = std::string(kind) == "any"   ? s.any
-                              : std::string(kind) == "run" ? s.run
-                                                           : s.conditions;
+                                 : std::string(kind) == "run" ? s.run
+                                                              : s.conditions;
       d[kind] = py::make_tuple(BoundaryDict(b[0]), BoundaryDict(b[1]));
     }
     out.append(d);

@@ -11,8 +11,8 @@
 #include <sstream>
 #include <type_traits>
 
-#include "tiltopt/core/conditions.h"
 #include "tiltopt/core/batch.h"
+#include "tiltopt/core/conditions.h"
 #include "tiltopt/core/simulation.h"
 
 namespace tiltopt::opt {
@@ -465,7 +465,6 @@ namespace {
 
 const char* const kRouthAxes[] = {"roll", "pitch", "yaw", "altitude", "x", "y"};
 
-
 double TiltRate(const Config& c) {
   if (c.gait.type == "fixed") return 0.0;
   if (c.gait.type == "cat_trot_continuous") return 4.0 * std::abs(c.gait.amplitude) / c.gait.period;
@@ -794,9 +793,11 @@ HealthSettings HealthOf(const ProblemSpec& spec, int scenario, const Config& c) 
 
 // Runs every scenario on the nominal and the sampled plants, in parallel: [scenario][sample].
 template <class T>
-std::vector<std::vector<ScenarioOutcome<T>>> RunAllSamples(
-    const TiltrotorProblem& problem, const Eigen::VectorXd& x, const std::vector<Config>& configs,
-    const std::vector<std::string>& metrics, JetBlock block = {}) {
+std::vector<std::vector<ScenarioOutcome<T>>> RunAllSamples(const TiltrotorProblem& problem,
+                                                           const Eigen::VectorXd& x,
+                                                           const std::vector<Config>& configs,
+                                                           const std::vector<std::string>& metrics,
+                                                           JetBlock block = {}) {
   const ProblemSpec& spec = problem.spec();
   const Eigen::VectorXd values = problem.ParameterValues(x);
   const int per_scenario = spec.uncertainty.samples + 1;
@@ -806,8 +807,7 @@ std::vector<std::vector<ScenarioOutcome<T>>> RunAllSamples(
   ForEachRun(scenarios * per_scenario, problem.jobs(), [&](int k) {
     const int s = k / per_scenario, i = k % per_scenario;
     const Config c = SampleConfig(spec, configs[s], problem.sample_values()[s], i);
-    out[s][i] =
-        RunScenario(ModelOf<T>(spec, values, c, block), c, metrics, HealthOf(spec, s, c));
+    out[s][i] = RunScenario(ModelOf<T>(spec, values, c, block), c, metrics, HealthOf(spec, s, c));
   });
   return out;
 }

@@ -313,6 +313,5 @@ TEST(TiltrotorProblem, PlantKeyGradientsMatchCentralDifferences) {
   }
 }
 
-
 }  // namespace
 }  // namespace tiltopt::opt
