@@ -174,5 +174,44 @@ TEST(AutoDiff, GaitAmplitudeDerivative) {
                                  "gait amplitude");
 }
 
+// The workspace cache of the continuous cat trot's tilt terms (one per t and gait piece)
+// changes no result, value or derivative, also across the kinks of (34) where the two pieces
+// give the same rho but different derivatives with respect to the period: RK4 steps over
+// [0.9, 2.1] s with one shared workspace against a fresh workspace for every evaluation.
+TEST(AutoDiff, TiltCacheChangesNeitherValuesNorDerivatives) {
+  Config c = LineRun("cat_trot_continuous");
+  Gait<Dual> gait = Gait<Dual>::FromConfig(c.gait);
+  gait.period.v = 1.0;
+  const ClosedLoop<Dual> model(Vehicle<Dual>::FromConfig(c.vehicle), gait,
+                               ControllerParams<Dual>::FromConfig(c.controller, c.reference),
+                               Reference<Dual>::FromConfig(c.reference), c.sim.settle_time);
+  // Evaluates every stage in a fresh workspace.
+  struct Uncached {
+    const ClosedLoop<Dual>* m;
+    void Derivative(double t, double ts, const ClosedLoopState<Dual>& x, ClosedLoopState<Dual>* dx,
+                    ClosedLoopWorkspace<Dual>*) const {
+      ClosedLoopWorkspace<Dual> fresh;
+      m->Derivative(t, ts, x, dx, &fresh);
+    }
+  } uncached{&model};
+  ClosedLoopState<Dual> x = model.InitialState(c.initial), y = x, x_next, y_next;
+  ClosedLoopWorkspace<Dual> shared, unused;
+  // Steps end at the kinks t = 1 s and 2 s (multiples of T/2); h is exact in binary, so a
+  // step's last stage and the next step's first share t bit for bit, as in RunClosedLoop.
+  const double h = 1.0 / 32.0;
+  for (int i = 29; i < 68; ++i) {
+    Rk4Step(model, i * h, h, x, &x_next, &shared);
+    Rk4Step(uncached, i * h, h, y, &y_next, &unused);
+    x = x_next;
+    y = y_next;
+    for (int k = 0; k < StateIndex::kSize; ++k) {
+      ASSERT_EQ(x[k].a, y[k].a) << "state " << k << " after t = " << (i + 1) * h;
+      ASSERT_EQ(x[k].v, y[k].v) << "state " << k << " after t = " << (i + 1) * h;
+    }
+  }
+  ASSERT_TRUE(std::isfinite(x[StateIndex::kPosition].a));
+  EXPECT_NE(x[StateIndex::kPosition].v, 0.0);  // the period's derivative did flow
+}
+
 }  // namespace
 }  // namespace tiltopt
