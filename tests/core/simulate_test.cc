@@ -112,5 +112,27 @@ TEST(Simulate, AdaptiveAndFixedStepIntegratorsAgree) {
   EXPECT_LT((rk4.final_error - dopri.final_error).norm(), 1e-6);
 }
 
+// A rejected dopri5 trial step (here the first one after a switch of the instant cat trot,
+// at t = 2 s) evaluates the model at states the solution never visits; its decoupling
+// margin must not end the run. The same flight with RK4 stays above a margin of 0.1.
+TEST(Simulate, RejectedDopri5TrialsDoNotCountTowardTheMargin) {
+  Config c;
+  c.gait.type = "cat_trot_instant";
+  c.reference.type = "circle";
+  c.initial.position << 5, 0, 0;
+  c.sim.duration = 10.0;
+  c.output.trajectory = false;
+  const RunSummary rk4 = Simulate(c);
+  ASSERT_EQ(rk4.status, RunStatus::kOk) << rk4.cause;
+  EXPECT_GT(rk4.min_decoupling_margin, 0.1);
+  c.sim.integrator = "dopri5";
+  c.sim.rtol = c.sim.atol = 1e-7;
+  const RunSummary s = Simulate(c);
+  EXPECT_EQ(s.status, RunStatus::kOk) << s.cause << " at t = " << s.t_end;
+  EXPECT_GT(s.rejected_steps, 0);
+  // Accepted steps see the same flight: the margins agree to the integration accuracy.
+  EXPECT_NEAR(s.min_decoupling_margin, rk4.min_decoupling_margin, 1e-3);
+}
+
 }  // namespace
 }  // namespace tiltopt

@@ -182,7 +182,15 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
         double h = std::min({h_adaptive, opt.max_step, t_break - t});
         // Do not leave a sliver before the breakpoint.
         if (t_break - (t + h) < 1e-3 * h) h = t_break - t;
+        // A rejected trial's stages may visit states far from the solution: they must not
+        // count toward the smallest decoupling margin (which would stop the run singular).
+        const double margin_before = ws.min_margin;
+        const T margin_value_before = ws.min_margin_value;
         const double err = Dopri5Step(model, t, h, x, &x_new, &ws, opt.rtol, opt.atol);
+        if (err > 1.0) {
+          ws.min_margin = margin_before;
+          ws.min_margin_value = margin_value_before;
+        }
         if (err <= 1.0) {
           model.Project(&x_new);
           ++r.steps;
