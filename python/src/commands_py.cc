@@ -50,7 +50,8 @@ struct SimulationResult {
 
 void BindSimulate(py::module_& m) {
   py::class_<SimulationResult>(m, "SimulationResult", "What tiltopt.simulate returns.")
-      .def_readonly("status", &SimulationResult::status, "'ok', 'diverged' or 'singular'.")
+      .def_readonly("status", &SimulationResult::status,
+                    "'ok', 'diverged', 'singular' or 'interrupted'.")
       .def_readonly("cause", &SimulationResult::cause, "Why the run stopped early ('' when ok).")
       .def_readonly("summary", &SimulationResult::summary,
                     "The summary.json of the run as a dict (status, t_end, sup_error, ise, ...).")
@@ -91,8 +92,7 @@ void BindSimulate(py::module_& m) {
           sink = [&rows](const TrajectorySample& s) { rows.push_back(io::TrajectoryRow(s)); };
         RunSummary summary;
         Interruptible run;
-        run.Run([&] { summary = Simulate(c, sink); });
-        if (run.interrupted()) run.Reraise();
+        run.Run([&] { summary = Simulate(c, sink, &run.stop()); });
 
         SimulationResult result{RunStatusName(summary.status), summary.cause,
                                 Json(io::SummaryToJson(summary)), py::none(), NewConfig(c)};
@@ -108,6 +108,9 @@ void BindSimulate(py::module_& m) {
           }
           result.trajectory = columns;
         }
+        // Ctrl-C stops the run at its next step: KeyboardInterrupt, with the run so far
+        // (status 'interrupted') as its `result`.
+        if (run.interrupted()) run.Reraise("result", py::cast(result));
         return result;
       },
       py::arg("config") = py::none(), py::kw_only(), py::arg("set") = py::none(),
@@ -117,7 +120,8 @@ void BindSimulate(py::module_& m) {
       "set: overrides, a list of 'KEY=VALUE' or a dict, applied in order as --set.\n"
       "trajectory: keep the trajectory (numpy arrays) in the result.\n\n"
       "A diverged or singular run is a result with that status, not an exception; bad input "
-      "raises ValueError with the command's message. The GIL is released while it runs.");
+      "raises ValueError with the command's message. The GIL is released while it runs; "
+      "Ctrl-C stops it with KeyboardInterrupt, whose `result` is the run so far.");
 }
 
 void BindCheck(py::module_& m) {

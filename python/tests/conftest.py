@@ -6,7 +6,10 @@ python/CMakeLists.txt); the module under test is the one just built.
 import json
 import os
 import pathlib
+import signal
 import subprocess
+import threading
+import time
 
 import pytest
 
@@ -41,3 +44,32 @@ def read_json(path):
 @pytest.fixture
 def paper():
     return PAPER
+
+
+def interrupt_from_a_python_thread(call, iterations=200):
+    """Runs call() on this (the main) thread while a second Python thread, once the call has
+    been entered, runs `iterations` loop turns (each gives the GIL up for 1 ms) and then sends
+    SIGINT to this process. Returns the KeyboardInterrupt the call raised.
+
+    No clock is read: the call is made long (tens of seconds uninterrupted) and the second
+    thread's turns need the GIL. With the GIL released during the call, the thread finishes
+    its turns and the signal stops the call; with the GIL held, the thread is stuck until
+    the call has ended by itself, and no KeyboardInterrupt comes out of it (test fails).
+    """
+    entered = threading.Event()
+
+    def interrupter():
+        entered.wait()
+        for _ in range(iterations):
+            time.sleep(0.001)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    thread = threading.Thread(target=interrupter)
+    thread.start()
+    try:
+        with pytest.raises(KeyboardInterrupt) as caught:
+            entered.set()
+            call()
+    finally:
+        thread.join()
+    return caught.value

@@ -1,34 +1,28 @@
-"""Ctrl-C (SIGINT) stops long calls with KeyboardInterrupt, promptly and cleanly."""
-import os
-import signal
-import threading
-import time
+"""Ctrl-C (SIGINT) stops long calls with KeyboardInterrupt, and the module stays usable.
 
-import pytest
-
+The signal comes from a second Python thread during the call (conftest), so nothing here
+depends on how fast the machine is: each call would run for seconds uninterrupted.
+"""
 import tiltopt
+from conftest import interrupt_from_a_python_thread
+
+DURATION = 40000.0  # s of flight: 8e6 RK4 steps of 5 ms
 
 
-def interrupted_after(seconds, call):
-    timer = threading.Timer(seconds, os.kill, (os.getpid(), signal.SIGINT))
-    start = time.perf_counter()
-    timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        call()
-    timer.join()
-    return time.perf_counter() - start
-
-
-def test_sweep_stops_within_a_batch():
-    # 400 points of ~0.1 s each: ~20 s on two threads, stopped after 0.5 s.
-    elapsed = interrupted_after(0.5, lambda: tiltopt.sweep(
-        set=["sim.duration=150"], params={"gait.rho": "0:0.0015:0.6"}, jobs=2))
-    assert elapsed < 5.0, elapsed
-
-
-def test_simulate_raises_after_the_run():
-    elapsed = interrupted_after(0.2, lambda: tiltopt.simulate(set=["sim.duration=1000"],
-                                                              trajectory=False))
-    assert elapsed < 30.0
+def test_simulate_stops_at_its_next_step_and_keeps_the_run_so_far():
+    caught = interrupt_from_a_python_thread(lambda: tiltopt.simulate(
+        set=[f"sim.duration={DURATION}", "sim.settle_time=0"], trajectory=False))
+    result = caught.result
+    assert result.status == "interrupted", result.status
+    # Stopped part-way: the run ended before its duration (it would reach it exactly).
+    assert 0.0 <= result.summary["t_end"] < DURATION, result.summary["t_end"]
     # The module is still usable afterwards.
     assert tiltopt.simulate(set=["sim.duration=1", "sim.settle_time=0"]).status == "ok"
+
+
+def test_sweep_raises_and_the_next_sweep_runs():
+    interrupt_from_a_python_thread(lambda: tiltopt.sweep(
+        set=["sim.duration=150"], params={"gait.rho": "0:0.0015:0.6"}, jobs=2))
+    points = tiltopt.sweep(set=["sim.duration=1", "sim.settle_time=0"],
+                           params={"gait.rho": [0.0, 0.3]}, jobs=2)
+    assert len(points) == 2
