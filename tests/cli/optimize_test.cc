@@ -250,11 +250,14 @@ TEST(OptimizeCommand, JobsDoNotChangeTheResult) {
 // the exit code is 130.
 TEST(OptimizeCommand, SigintStopsCleanlyAndWritesTheBestPoint) {
   TempDir tmp;
-  // ISRES runs to its evaluation limit: far more than 2 s here.
+  // ISRES runs to its evaluation limit: hours here. The signal is sent once out/.tiltopt.lock
+  // exists (the command's handlers are installed by then), so no clock is involved.
   const std::string command =
       ShellQuote(TILTOPT_BINARY) +
       " optimize --set solver.algorithm=isres --set solver.max_evaluations=1000000 --out out "
-      ">log.out 2>log.err & pid=$!; sleep 2; kill -INT $pid; wait $pid; echo $?";
+      ">log.out 2>log.err & pid=$!; "
+      "while [ ! -e out/.tiltopt.lock ] && kill -0 $pid 2>/dev/null; do sleep 0.01; done; "
+      "kill -INT $pid; wait $pid; echo $?";
   const CommandResult r = RunCommand(command, tmp.path());
   EXPECT_EQ(r.out, "130\n") << Describe(r) << ReadFile(tmp.Path("log.err"));
   EXPECT_TRUE(fs::exists(tmp.Path("out/best.yaml")));
