@@ -2,13 +2,16 @@
 // ratios measured in one run (runs interleaved, so that load from other processes hits both
 // sides alike), printed as one table:
 //
-//   build/bench_kernel [--reps N] [--quick]
+//   build/bench_kernel [--reps N] [--quick] [--defaults-only] [--only TEXT] [--set KEY=VALUE]...
 //
 //  1. per gait (line reference, 100 s, RK4 at h = 5 ms): tiltopt and the hand-written loop,
 //     wall time and ns per right-hand side, and their ratio (goal <= 1);
 //  2. per paper config (configs/paper/), the default integrator settings: wall time against
 //     the hand-written loop at h = 5 ms (goal <= 0.5), and the final and sup error against a
-//     converged reference, RK4 at h = 0.2 ms (goal <= 1e-6 m); --quick skips this part;
+//     converged reference, RK4 at h = 0.2 ms (goal <= 1e-6 m), with RHS evaluations and
+//     rejected steps; --quick skips this part, --defaults-only runs only it, --only TEXT on
+//     the configs whose name contains TEXT, --set KEY=VALUE (config keys, as `tiltopt
+//     simulate --set`) with other settings than the defaults;
 //  3. gradients: one run with ceres::Jet<double, k> (k directions) against one plain run
 //     (goal <= 1 + k/2);
 //  4. memory: peak RSS of `tiltopt sensitivity --no-local --no-sweeps --samples 1000`
@@ -104,23 +107,29 @@ void SameStepTable(int reps) {
   }
 }
 
-void DefaultsTable(int reps) {
+void DefaultsTable(int reps, const std::vector<std::string>& overrides, const std::string& only) {
   std::printf(
       "\n2. Default integrator settings on every paper config (goal: time ratio <= 0.5 "
       "against the hand-written loop at h = 5 ms; |difference| to RK4 h = 0.2 ms "
       "<= 1e-6 m)\n");
-  const tiltopt::Config defaults;
+  tiltopt::Config defaults;
+  tiltopt::io::ConfigError defaults_error;
+  if (!tiltopt::io::LoadConfig("", overrides, &defaults, &defaults_error)) {
+    std::printf("bad --set: %s\n", defaults_error.ToString().c_str());
+    return;
+  }
   std::printf("defaults: sim.integrator = %s, rtol = %g, atol = %g, step = %g s, max_step = %g s\n",
               defaults.sim.integrator.c_str(), defaults.sim.rtol, defaults.sim.atol,
               defaults.sim.step, defaults.sim.max_step);
   std::printf(
-      "| config | default [ms] | hand h = 5 ms [ms] | ratio | RHS evals | final error "
-      "diff [m] | sup error diff [m] |\n");
-  std::printf("|---|---|---|---|---|---|---|\n");
+      "| config | default [ms] | hand h = 5 ms [ms] | ratio | RHS evals | rejected | final "
+      "error diff [m] | sup error diff [m] |\n");
+  std::printf("|---|---|---|---|---|---|---|---|\n");
   std::vector<std::string> files;  // every paper config but the diverging printed gains
   for (const auto& e :
        std::filesystem::directory_iterator(std::string(TILTOPT_SOURCE_DIR) + "/configs/paper")) {
-    if (e.path().extension() == ".yaml" && e.path().stem() != "printed_gains") {
+    if (e.path().extension() == ".yaml" && e.path().stem() != "printed_gains" &&
+        e.path().stem().string().find(only) != std::string::npos) {
       files.push_back(e.path().string());
     }
   }
@@ -129,7 +138,7 @@ void DefaultsTable(int reps) {
   for (const std::string& file : files) {
     tiltopt::io::ConfigError error;
     tiltopt::Config c;
-    if (!tiltopt::io::LoadConfig(file, {}, &c, &error)) {
+    if (!tiltopt::io::LoadConfig(file, overrides, &c, &error)) {
       std::printf("cannot load %s: %s\n", file.c_str(), error.ToString().c_str());
       continue;
     }
@@ -149,9 +158,9 @@ void DefaultsTable(int reps) {
     const double sup_diff = std::abs(s.sup_error - ref.sup_error);
     worst_ratio = std::max(worst_ratio, p.ratio);
     worst_error = std::max({worst_error, final_diff, sup_diff});
-    std::printf("| %s | %.2f | %.2f | %.2f | %ld | %.1e | %.1e |\n",
+    std::printf("| %s | %.2f | %.2f | %.2f | %ld | %ld | %.1e | %.1e |\n",
                 std::filesystem::path(file).stem().string().c_str(), 1e3 * p.a, 1e3 * p.b, p.ratio,
-                s.rhs_evaluations, final_diff, sup_diff);
+                s.rhs_evaluations, s.rejected_steps, final_diff, sup_diff);
   }
   std::printf("worst: time ratio %.2f, difference %.1e m\n", worst_ratio, worst_error);
 }
@@ -236,21 +245,35 @@ void MemoryRow() {
 
 int main(int argc, char** argv) {
   int reps = 7;
-  bool quick = false;
+  bool quick = false, defaults_only = false;
+  std::string only;                    // --only TEXT: part 2 on the configs whose name has it
+  std::vector<std::string> overrides;  // --set KEY=VALUE: part 2 with other settings
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--reps" && i + 1 < argc) {
       reps = std::max(1, std::atoi(argv[++i]));
     } else if (a == "--quick") {
       quick = true;
+    } else if (a == "--defaults-only") {
+      defaults_only = true;
+    } else if (a == "--only" && i + 1 < argc) {
+      only = argv[++i];
+    } else if (a == "--set" && i + 1 < argc) {
+      overrides.push_back(argv[++i]);
     } else {
-      std::fprintf(stderr, "usage: bench_kernel [--reps N] [--quick]\n");
+      std::fprintf(
+          stderr,
+          "usage: bench_kernel [--reps N] [--quick] [--defaults-only] [--set KEY=VALUE]...\n");
       return 2;
     }
   }
   std::printf("bench_kernel: thread CPU time, medians of %d interleaved repetitions\n", reps);
+  if (defaults_only) {
+    DefaultsTable(reps, overrides, only);
+    return 0;
+  }
   SameStepTable(reps);
-  if (!quick) DefaultsTable(std::max(1, reps / 2));
+  if (!quick) DefaultsTable(std::max(1, reps / 2), overrides, only);
   GradientTable(std::max(1, reps / 2));
   MemoryRow();
   return 0;

@@ -6,7 +6,7 @@
 config:
   gait: {type: cat_trot_continuous, amplitude: 0.65, period: 2}
   controller: {decoupler: modified}
-  sim: {duration: 60, settle_time: 20}
+  sim: {duration: 60, settle_time: 20, integrator: rk4, step: 0.005}
 scenarios:
   - name: setpoint
     set: {reference.type: setpoint}

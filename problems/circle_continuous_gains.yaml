@@ -3,6 +3,8 @@
 # 150 s with the error window t >= 50 s. Free: the attitude gains of (26) (roll and pitch
 # tied, yaw fixed) and the position gains of (28) (x and y tied), from the default gains.
 base: ../configs/paper/circle_continuous_T2_modified.yaml
+config:
+  sim: {integrator: rk4, step: 0.005}  # fixed steps: see problems/README.md
 scenarios:
   - name: circle
 parameters:

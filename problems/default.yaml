@@ -10,7 +10,7 @@ config:
   gait: {type: cat_trot_continuous, amplitude: 0.65, period: 2}
   controller: {decoupler: modified}
   reference: {type: line}
-  sim: {duration: 30, settle_time: 10}
+  sim: {duration: 30, settle_time: 10, integrator: rk4, step: 0.005}
 scenarios:
   - name: line
 parameters:

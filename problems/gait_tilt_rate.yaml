@@ -5,7 +5,7 @@
 # gait, not a better one.
 base: ../configs/paper/line_continuous_T2_modified.yaml
 config:
-  sim: {duration: 60, settle_time: 20}
+  sim: {duration: 60, settle_time: 20, integrator: rk4, step: 0.005}
 scenarios:
   - name: line
 parameters:

@@ -108,6 +108,8 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink,
   const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(config);
   RunOptions options = RunOptions::FromConfig(config.sim);
   options.stop = stop;
+  // Trajectory rows on the multiples of output.interval, from dopri5's dense output.
+  if (sink) options.sample_interval = config.output.interval;
   const ClosedLoopState<double> x0 = model.InitialState(config.initial);
 
   ClosedLoopWorkspace<double> sample_ws;

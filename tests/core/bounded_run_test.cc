@@ -113,8 +113,10 @@ TEST(Validate, SettingsThatNeedMoreThanMaxStepsAreRejected) {
       },
       "gait.period");
   rejected([](Config* c) { c->output.interval = 1e-10; }, "output.interval");
-  // The bound is the configured cap: 2e4 steps pass a cap of 2e4 and fail one of 1e4.
+  // The bound is the configured cap: 2e4 steps (rk4 at 5 ms) pass a cap of 2e4 and fail one
+  // of 1e4.
   Config c;
+  c.sim.integrator = "rk4";
   c.sim.max_steps = 20000;
   EXPECT_TRUE(Validate(c).empty());
   c.sim.max_steps = 10000;
@@ -127,6 +129,7 @@ TEST(RunClosedLoop, StepCapEndsTheRunWithAStatus) {
   // rk4 takes exactly one step per 5 ms here (no breakpoint in a fixed gait before
   // settle_time = 50 s), so a cap of 100 steps stops it at t = 0.5 s.
   Config c;
+  c.sim.integrator = "rk4";
   c.sim.max_steps = 100;
   const RunSummary s = Simulate(c);
   EXPECT_EQ(s.status, RunStatus::kStepLimit);

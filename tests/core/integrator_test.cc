@@ -39,6 +39,7 @@ Config ShortRun(const char* gait, const char* reference) {
   c.reference.type = reference;
   c.sim.duration = 2.0;
   c.sim.settle_time = 0.0;
+  c.sim.integrator = "rk4";  // the order tests below are about RK4
   return c;
 }
 
@@ -85,30 +86,120 @@ TEST(Integrator, Dopri5ErrorFollowsItsTolerance) {
   }
 }
 
-// The README's figures for the default settings (RK4, h = 5 ms) on the default run: the
-// final position error after 100 s is accurate to 1e-6 m, and during the start-up transient
-// (at 0.5 s and 2 s), where the integrator's own error is largest, to 2e-5 m (measured
-// 5.3e-6 and 9.2e-6 m; at 100 s the flight sits at its steady state, which any consistent
-// integrator reaches, so only the transient tells a fourth-order RK4 from a worse one). The
-// reference is independent of the RK4 code: Dormand-Prince 5(4) with rtol = atol = 1e-12
-// (its own error is ~1e-11 m here, see Dopri5ErrorFollowsItsTolerance). An RK4 with wrong
-// stages (the midpoint rule, second order) is off by 1e-3 m in the transient and fails.
-TEST(Integrator, DefaultSettingsAreAccurateToOneMicrometreAtTheEnd) {
+// The default settings (dopri5, rtol = atol = 3e-7) on the default run: accurate to 1e-6 m
+// (the README's promise) at the end and during the start-up transient (0.5 s, 2 s), where the
+// integration error is largest (RK4 at 5 ms, the old default, is off by 5.3e-6 and 9.2e-6 m
+// there and fails). The reference is Dormand-Prince with rtol = atol = 1e-12 (its own error
+// is ~1e-11 m here, see Dopri5ErrorFollowsItsTolerance).
+TEST(Integrator, DefaultSettingsAreAccurateToOneMicrometre) {
   for (double duration : {0.5, 2.0, 100.0}) {
     Config c;
     c.sim.duration = duration;
     if (duration < c.sim.settle_time) c.sim.settle_time = 0.0;
     const RunSummary coarse = Simulate(c);
     Config fine = c;
-    fine.sim.integrator = "dopri5";
     fine.sim.rtol = fine.sim.atol = 1e-12;
     const RunSummary reference = Simulate(fine);
     ASSERT_EQ(coarse.status, RunStatus::kOk) << duration;
     ASSERT_EQ(reference.status, RunStatus::kOk) << duration;
-    EXPECT_LT((coarse.final_error - reference.final_error).norm(), duration < 50 ? 2e-5 : 1e-6)
-        << duration;
+    EXPECT_LT((coarse.final_error - reference.final_error).norm(), 1e-6) << duration;
     EXPECT_GT(reference.final_error.norm(), 0.05) << duration;  // an error worth resolving
   }
+}
+
+// Issue 11's accuracy goal on the hardest paper flights (the instant switch, where RK4 at
+// 5 ms is off by 1.3e-5 m at the end and its 5 ms samples of sup_error by 5.8e-6 m, and the
+// continuous one), line reference, both decouplers: the defaults' final error and sup_error
+// within 1e-6 m of RK4 at h = 0.2 ms computed here (its own error: (0.2 / 5)^4 x 1.3e-5 m =
+// 3e-11 m; its sup_error samples every 0.2 ms, off by |e''| h^2 / 8 < 1e-8 m). Measured:
+// at most 4.4e-7 m final, 2.6e-8 m sup. sup_error with dopri5 is taken on the dense output:
+// with step-end samples only (up to 50 ms apart) it misses the peaks after each switch.
+TEST(Integrator, DefaultsMatchAConvergedReferenceOnThePaperCatTrots) {
+  for (const char* gait : {"cat_trot_instant", "cat_trot_continuous"}) {
+    for (const char* decoupler : {"conventional", "modified"}) {
+      Config c;
+      c.gait.type = gait;
+      c.controller.decoupler = decoupler;
+      c.reference.type = "line";
+      c.output.trajectory = false;
+      const RunSummary s = Simulate(c);
+      Config fine = c;
+      fine.sim.integrator = "rk4";
+      fine.sim.step = 2e-4;
+      const RunSummary reference = Simulate(fine);
+      SCOPED_TRACE(std::string(gait) + " " + decoupler);
+      ASSERT_EQ(s.status, RunStatus::kOk) << s.cause;
+      ASSERT_EQ(reference.status, RunStatus::kOk) << reference.cause;
+      EXPECT_LT((s.final_error - reference.final_error).norm(), 1e-6);
+      EXPECT_NEAR(s.sup_error, reference.sup_error, 1e-6);
+      EXPECT_GT(reference.sup_error, 1e-3);  // a peak worth resolving
+    }
+  }
+}
+
+// A scalar ODE with a closed-form solution for the Dormand-Prince pieces: y' = y cos t,
+// y = y0 exp(sin t - sin t0).
+struct ScalarOde {
+  using State = Eigen::Matrix<double, 1, 1>;
+  void Derivative(double t, double, const State& y, State* ydot, int* evaluations) const {
+    (*ydot)[0] = y[0] * std::cos(t);
+    ++*evaluations;
+  }
+  int ErrorNormSize() const { return 1; }
+};
+
+// The dense output is the order-4 continuous extension: it meets both ends exactly, and its
+// error inside a step is O(h^5), so halving h divides it by 32 (log2 within 0.5 of 5; a
+// wrong coefficient d_i leaves an O(h^2) or O(h^3) error and fails).
+TEST(Integrator, Dopri5DenseOutputIsFourthOrderInsideTheStep) {
+  const ScalarOde ode;
+  const double t0 = 0.3;
+  const auto exact = [t0](double t) { return std::exp(std::sin(t) - std::sin(t0)); };
+  const auto dense_error = [&](double h, double theta, double* at_end) {
+    ScalarOde::State y(1.0), y_next;
+    Dopri5Stages<ScalarOde::State> k;
+    int evaluations = 0;
+    ode.Derivative(t0, t0, y, &k.k1, &evaluations);
+    Dopri5Step(ode, t0, h, y, &k, &y_next, &evaluations, 1e-6, 1e-6);
+    EXPECT_EQ(evaluations, 7);  // k1 and six more: k7 is f at the end (first same as last)
+    ScalarOde::State f_end;
+    ode.Derivative(t0 + h, t0, y_next, &f_end, &evaluations);
+    EXPECT_DOUBLE_EQ(k.k7[0], f_end[0]);
+    EXPECT_EQ(Dopri5DenseOutput<1>(y, y_next, k, h, 0.0)[0], y[0]);
+    *at_end = Dopri5DenseOutput<1>(y, y_next, k, h, 1.0)[0] - y_next[0];
+    return Dopri5DenseOutput<1>(y, y_next, k, h, theta)[0] - exact(t0 + theta * h);
+  };
+  for (double theta : {0.3, 0.5, 0.8}) {
+    double end1 = 0.0, end2 = 0.0;
+    const double e1 = dense_error(0.2, theta, &end1), e2 = dense_error(0.1, theta, &end2);
+    EXPECT_NEAR(end1, 0.0, 1e-15);  // x_next exactly (up to rounding of the polynomial)
+    EXPECT_NEAR(std::log2(std::abs(e1 / e2)), 5.0, 0.5) << theta << ": " << e1 << " " << e2;
+  }
+}
+
+// First same as last: an accepted step's k7 is the next step's k1, so a dopri5 run costs six
+// evaluations per trial step, plus one k1 at the start of each smooth piece (the fixed gait
+// has two: before and after settle_time). Recomputing k1 would cost seven per trial.
+TEST(Integrator, Dopri5ReusesTheLastStageAsTheNextFirst) {
+  Config c;
+  c.reference.type = "line";
+  const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
+  const RunResult<double> r =
+      RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim),
+                    [](double, const auto&) {});
+  ASSERT_EQ(r.status, RunStatus::kOk) << r.cause;
+  EXPECT_EQ(r.rhs_evaluations, 6 * (r.steps + r.rejected_steps) + 2);
+}
+
+// A step cut short by a breakpoint says nothing against the step size it was meant to have:
+// the next one starts from that size (the step control would shrink it to about 0.7 h).
+TEST(Integrator, AStepCutByABreakpointDoesNotShrinkTheNext) {
+  Dopri5StepControl control;
+  EXPECT_EQ(NextAdaptiveStep(0.01, 0.04, 0.05, 0.5, &control), 0.04);
+  Dopri5StepControl uncut;
+  const double next = NextAdaptiveStep(0.04, 0.04, 0.05, 0.5, &uncut);
+  EXPECT_LT(next, 0.04);  // an error norm of 0.5 with no history asks for a smaller step
+  EXPECT_GT(next, 0.2 * 0.04);
 }
 
 }  // namespace

@@ -63,6 +63,7 @@ TEST(Simulate, MetricsAgreeWithTheTrajectory) {
   c.gait.type = "cat_trot_continuous";
   c.sim.duration = 20.0;
   c.sim.settle_time = 10.0;
+  c.sim.integrator = "rk4";  // dopri5 takes sup_error between its rows, on the dense output
   c.output.interval = 0.0;
   std::vector<TrajectorySample> rows;
   const RunSummary s = Simulate(c, [&](const TrajectorySample& r) { rows.push_back(r); });
@@ -87,6 +88,8 @@ TEST(Simulate, MetricsAgreeWithTheTrajectory) {
   EXPECT_EQ(s.final_error, rows.back().error);
 }
 
+// With dopri5 (the default) the rows come from the dense output, on the grid although the
+// steps are up to 50 ms long and end off it.
 TEST(Simulate, TrajectoryRowsFollowTheOutputInterval) {
   Config c;
   c.sim.duration = 1.0;
@@ -102,7 +105,8 @@ TEST(Simulate, AdaptiveAndFixedStepIntegratorsAgree) {
   c.reference.type = "line";
   c.gait.type = "cat_trot_instant";
   c.sim.duration = 10.0;
-  c.sim.step = 0.00125;  // RK4 error ~5e-8 m here (1.3e-5 m at the default 5 ms, h^4)
+  c.sim.integrator = "rk4";
+  c.sim.step = 0.00125;  // RK4 error ~5e-8 m here (1.3e-5 m at 5 ms, h^4)
   const RunSummary rk4 = Simulate(c);
   c.sim.integrator = "dopri5";
   c.sim.rtol = c.sim.atol = 1e-10;
@@ -122,6 +126,7 @@ TEST(Simulate, RejectedDopri5TrialsDoNotCountTowardTheMargin) {
   c.initial.position << 5, 0, 0;
   c.sim.duration = 10.0;
   c.output.trajectory = false;
+  c.sim.integrator = "rk4";
   const RunSummary rk4 = Simulate(c);
   ASSERT_EQ(rk4.status, RunStatus::kOk) << rk4.cause;
   EXPECT_GT(rk4.min_decoupling_margin, 0.1);

@@ -725,7 +725,7 @@ TEST(ConfigIo, PlantValuesAreValidatedStrictly) {
   // A rate limit without a lag would chatter; a lag RK4 cannot resolve is unstable.
   e = Reject("", {"plant.servo.rate_limit=3"});
   EXPECT_EQ(e.key, "plant.servo.rate_limit");
-  e = Reject("", {"plant.servo.time_constant=0.001"});
+  e = Reject("", {"sim.integrator=rk4", "plant.servo.time_constant=0.001"});
   EXPECT_EQ(e.key, "plant.servo.time_constant");
   EXPECT_THAT(e.message, HasSubstr("dopri5"));
   // The rotors must start inside their limits.

@@ -113,7 +113,7 @@ TEST(Hardening, StepCountIssueBlamesTheKeyThatWasSet) {
   EXPECT_EQ(e.line, 2);
   EXPECT_EQ(e.key, "sim.duration");
   EXPECT_THAT(e.message, HasSubstr("sim.max_steps"));
-  e = ConfigReject("", {"sim.step=1e-19"});
+  e = ConfigReject("", {"sim.integrator=rk4", "sim.step=1e-19"});
   EXPECT_EQ(e.file, "--set");
   EXPECT_EQ(e.key, "sim.step");
 }

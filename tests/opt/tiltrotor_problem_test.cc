@@ -37,6 +37,7 @@ ProblemSpec LineSpec() {
   s.config.gait.type = "cat_trot_continuous";
   s.config.sim.duration = 8.0;
   s.config.sim.settle_time = 2.0;
+  s.config.sim.integrator = "rk4";  // fixed steps for AD against differences (problems/README.md)
   spec.scenarios.push_back(s);
   spec.parameters.push_back({"position_k2",
                              {"controller.position.k2[0]", "controller.position.k2[1]"},

@@ -88,6 +88,7 @@ ProblemSpec RobustSpec(int samples) {
   s.config.gait.type = "cat_trot_continuous";
   s.config.sim.duration = 4.0;
   s.config.sim.settle_time = 1.0;
+  s.config.sim.integrator = "rk4";  // fixed steps for AD against differences (problems/README.md)
   spec.scenarios.push_back(s);
   spec.parameters.push_back({"k2",
                              {"controller.attitude.k2[0]", "controller.attitude.k2[1]"},

@@ -252,6 +252,9 @@ TEST(Sensitivity, SweepMarginOfK3MatchesRouthBoundary) {
 
   // Tilted, the nominal flight itself diverges: both margins are 0, the cause named.
   c.gait.rho = 0.65;
+  // RK4 at 5 ms sees it diverge; dopri5 (the default) resolves the first milliseconds and
+  // stops it singular, with the decoupling margin below 1e-3 at t = 4 ms.
+  c.sim.integrator = "rk4";
   o.params = {"controller.attitude.k3[0]"};
   const std::vector<ParameterSweep> tilted = ComputeSweeps(c, o);
   ASSERT_TRUE(tilted[0].any[1].found);

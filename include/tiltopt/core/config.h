@@ -279,13 +279,15 @@ struct InitialConfig {
 };
 
 struct SimConfig {
-  double duration = 100.0;         // s
-  double settle_time = 50.0;       // s; sup_error, ise, iae and effort are taken over t >= this
-  std::string integrator = "rk4";  // rk4 (fixed step) | dopri5 (adaptive, error control)
-  double step = 0.005;             // s; rk4 step, or the first trial step of dopri5
-  double rtol = 1e-9;              // dopri5 relative tolerance
-  double atol = 1e-9;              // dopri5 absolute tolerance
-  double max_step = 0.05;          // s; dopri5 largest step
+  double duration = 100.0;    // s
+  double settle_time = 50.0;  // s; sup_error, ise, iae and effort are taken over t >= this
+  // dopri5 (adaptive, error control) | rk4 (fixed step). The default tolerances put every
+  // paper config within 5e-7 m of a converged reference (README, "Integration and accuracy").
+  std::string integrator = "dopri5";
+  double step = 0.005;     // s; rk4 step, or the first trial step of dopri5
+  double rtol = 3e-7;      // dopri5 relative tolerance
+  double atol = 3e-7;      // dopri5 absolute tolerance
+  double max_step = 0.05;  // s; dopri5 largest step
   // Fault detection: a run stops with status `diverged` beyond these, `singular` below the
   // decoupling margin.
   double max_attitude = 1.2;            // rad, bound on |roll| and |pitch|
@@ -304,7 +306,7 @@ struct SimConfig {
     a->Visit("settle_time", &settle_time,
              "start of the window for sup_error, ise, iae, effort [s]");
     a->VisitChoice("integrator", &integrator, {"rk4", "dopri5"},
-                   "rk4 (fixed step) or dopri5 (adaptive Dormand-Prince 5(4))");
+                   "dopri5 (adaptive Dormand-Prince 5(4)) or rk4 (fixed step)");
     a->Visit("step", &step, "rk4 step, dopri5 initial step [s]");
     a->Visit("rtol", &rtol, "dopri5 relative tolerance");
     a->Visit("atol", &atol, "dopri5 absolute tolerance");

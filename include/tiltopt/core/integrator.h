@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "tiltopt/core/types.h"
 
@@ -28,12 +29,22 @@ void Rk4Step(const System& sys, double t, double h, const State& x, State* x_nex
   *x_next = x + sixth_h * (k1 + Scalar(2) * (k2 + k3) + k4);
 }
 
-// Dormand-Prince 5(4): one trial step of size h from (t, x). Writes the fifth-order
-// solution to *x_next and returns the scaled RMS norm of the embedded error estimate
-// (accept when <= 1), computed on the double values of the state.
+// The seven stages of one Dormand-Prince step. k1 = f(t, x) is an input (first same as
+// last: the previous accepted step's k7 when it ends on the same smooth piece), k7 =
+// f(t + h, x_next) an output; all seven give the step's dense output.
+template <class State>
+struct Dopri5Stages {
+  State k1, k2, k3, k4, k5, k6, k7;
+};
+
+// Dormand-Prince 5(4): one trial step of size h from (t, x), with stages->k1 = f(t, x) given
+// (evaluated with this step's t_select). Writes the fifth-order solution to *x_next, fills
+// stages k2..k7, and returns the scaled RMS norm of the embedded error estimate (accept when
+// <= 1), computed on the double values of the state. Six evaluations per step.
 template <class System, class State, class Workspace>
-double Dopri5Step(const System& sys, double t, double h, const State& x, State* x_next,
-                  Workspace* ws, double rtol, double atol) {
+double Dopri5Step(const System& sys, double t, double h, const State& x,
+                  Dopri5Stages<State>* stages, State* x_next, Workspace* ws, double rtol,
+                  double atol) {
   using S = typename State::Scalar;
   const double ts = t + 0.5 * h;
   // Butcher tableau of Dormand & Prince (1980).
@@ -49,9 +60,10 @@ double Dopri5Step(const System& sys, double t, double h, const State& x, State* 
   // b - b*, the difference of the fifth- and fourth-order weights.
   constexpr double e1 = 71.0 / 57600.0, e3 = -71.0 / 16695.0, e4 = 71.0 / 1920.0,
                    e5 = -17253.0 / 339200.0, e6 = 22.0 / 525.0, e7 = -1.0 / 40.0;
-  State k1, k2, k3, k4, k5, k6, k7;
+  const State& k1 = stages->k1;
+  State &k2 = stages->k2, &k3 = stages->k3, &k4 = stages->k4, &k5 = stages->k5, &k6 = stages->k6,
+        &k7 = stages->k7;
   const S hh(h);
-  sys.Derivative(t, ts, x, &k1, ws);
   sys.Derivative(t + h / 5.0, ts, x + hh * (S(a21) * k1), &k2, ws);
   sys.Derivative(t + 0.3 * h, ts, x + hh * (S(a31) * k1 + S(a32) * k2), &k3, ws);
   sys.Derivative(t + 0.8 * h, ts, x + hh * (S(a41) * k1 + S(a42) * k2 + S(a43) * k3), &k4, ws);
@@ -76,10 +88,59 @@ double Dopri5Step(const System& sys, double t, double h, const State& x, State* 
   return std::isfinite(norm) ? norm : std::numeric_limits<double>::infinity();
 }
 
-// Step-size update of an order-5 embedded pair (standard I controller with safety factor).
-inline double NextDopri5Step(double h, double error_norm, bool accepted) {
-  const double fac = error_norm > 0.0 ? 0.9 * std::pow(error_norm, -0.2) : 5.0;
-  return h * std::clamp(fac, 0.2, accepted ? 5.0 : 1.0);
+// Dense output of an accepted Dormand-Prince step from (t, x) to (t + h, x_next): the
+// continuous extension of order 4 of Hairer, Norsett & Wanner, Solving Ordinary Differential
+// Equations I, sec. II.6 (as in their DOPRI5 code), at t + theta h, theta in [0, 1], for the
+// N components starting at `first` (N = 3 at kPosition: the position only). It matches x and
+// x_next, and f at both ends.
+template <int N, class State>
+Eigen::Matrix<typename State::Scalar, N, 1> Dopri5DenseOutput(const State& x, const State& x_next,
+                                                              const Dopri5Stages<State>& k,
+                                                              double h, double theta,
+                                                              int first = 0) {
+  using S = typename State::Scalar;
+  constexpr double d1 = -12715105075.0 / 11282082432.0, d3 = 87487479700.0 / 32700410799.0,
+                   d4 = -10690763975.0 / 1880347072.0, d5 = 701980252875.0 / 199316789632.0,
+                   d6 = -1453857185.0 / 822651844.0, d7 = 69997945.0 / 29380423.0;
+  const auto seg = [first](const State& v) { return v.template segment<N>(first); };
+  const S hh(h), th(theta), th1(1.0 - theta);
+  const Eigen::Matrix<S, N, 1> diff = seg(x_next) - seg(x);
+  const Eigen::Matrix<S, N, 1> bspl = hh * seg(k.k1) - diff;
+  const Eigen::Matrix<S, N, 1> r4 = diff - hh * seg(k.k7) - bspl;
+  const Eigen::Matrix<S, N, 1> r5 =
+      hh * (S(d1) * seg(k.k1) + S(d3) * seg(k.k3) + S(d4) * seg(k.k4) + S(d5) * seg(k.k5) +
+            S(d6) * seg(k.k6) + S(d7) * seg(k.k7));
+  return seg(x) + th * (diff + th1 * (bspl + th * (r4 + th1 * r5)));
 }
+
+// Step-size control of an order-5 embedded pair: the PI controller of Hairer & Wanner's
+// DOPRI5 (Solving ODEs I, sec. II.4, and IV.2 for the stabilization), h_new = h * 0.9 *
+// err^-(0.2 - 0.75 beta) * err_previous^beta with beta = 0.04, clamped to [0.2, 10] x h, and
+// no growth right after a rejection. The I controller (beta = 0) rejects every other step
+// where stability rather than accuracy limits the step (a stiff closed-loop pole); the
+// proportional part damps that oscillation.
+class Dopri5StepControl {
+ public:
+  explicit Dopri5StepControl(double beta = 0.04) : beta_(beta) {}
+
+  // The next step after a trial of size h with error norm err (accepted when err <= 1).
+  double Next(double h, double err, bool accepted) {
+    const double fac = std::pow(std::max(err, 1e-10), -(0.2 - 0.75 * beta_));
+    if (!accepted) {
+      last_rejected_ = true;
+      return h * std::max(0.2, 0.9 * fac);
+    }
+    double grow = std::clamp(0.9 * fac * std::pow(err_previous_, beta_), 0.2, 10.0);
+    if (last_rejected_) grow = std::min(grow, 1.0);
+    err_previous_ = std::max(err, 1e-4);
+    last_rejected_ = false;
+    return h * grow;
+  }
+
+ private:
+  double beta_;
+  double err_previous_ = 1e-4;
+  bool last_rejected_ = false;
+};
 
 }  // namespace tiltopt

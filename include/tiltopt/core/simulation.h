@@ -35,6 +35,11 @@ struct RunOptions {
   const std::atomic<bool>* stop = nullptr;  // raised: stop with status kInterrupted
   // Test hook: when false, steps ignore the breakpoints (only to show what aligning them buys).
   bool align_breakpoints = true;
+  // dopri5: largest spacing of the dense-output samples that find sup_error inside a step.
+  double sup_spacing = 0.002;
+  // dopri5: when > 0, the observer also sees the dense output at the multiples of this
+  // interval inside each step (trajectory rows on a grid despite long steps).
+  double sample_interval = 0.0;
 
   static RunOptions FromConfig(const SimConfig& c);
 };
@@ -46,7 +51,8 @@ struct RunResult {
   double t_end = 0.0;
   ClosedLoopState<T> final_state;
   Vec3<T> final_error;
-  T sup_error = T(0);  // planar, over t >= settle_time, at step ends
+  // Planar, over t >= settle_time: at step ends (rk4), on the dense output (dopri5).
+  T sup_error = T(0);
   T ise = T(0), iae = T(0), effort = T(0);
   double min_decoupling_margin = std::numeric_limits<double>::infinity();
   double max_rotor_speed = 0.0;
@@ -63,7 +69,95 @@ struct RunResult {
   long rejected_steps = 0;
 };
 
-// Calls `observer(t, x)` at t = 0 and after every accepted step (with the normalized state);
+// The reference's double values (for sampling the tracking error without derivatives).
+template <class T>
+Reference<double> ReferenceValues(const Reference<T>& r) {
+  Reference<double> d;
+  d.type = r.type;
+  d.point = Values(r.point);
+  d.velocity = Values(r.velocity);
+  d.radius = Value(r.radius);
+  d.angular_rate = Value(r.angular_rate);
+  return d;
+}
+
+// Step-size update after an accepted dopri5 step of size h. A step cut short by a breakpoint
+// (h below the step it was meant to be, `h_wanted`, capped at max_step) says nothing against
+// that size: the next one starts from the larger of the two rather than shrinking.
+inline double NextAdaptiveStep(double h, double h_wanted, double max_step, double err,
+                               Dopri5StepControl* control) {
+  const double next = control->Next(h, err, true);
+  return h < std::min(h_wanted, max_step) ? std::max(next, h_wanted) : next;
+}
+
+// Raises *sup to the largest planar tracking error |e_xy| inside the accepted dopri5 step
+// from (t, x) to (t + h, x_next), found on the dense output: samples at most `spacing` apart,
+// the largest refined to the vertex of the parabola through it and its neighbours (the error
+// is smooth inside a step, which ends at the gait's breakpoints). The sampling and the
+// choice of the instant use double values; the error at that instant is evaluated in T (by
+// the envelope theorem, the derivative of a maximum is the partial one at its argmax).
+template <class T, class State>
+void DenseSupError(const ClosedLoop<T>& model, const Reference<double>& reference, double t,
+                   double h, const State& x, const State& x_next, const Dopri5Stages<State>& k,
+                   double spacing, T* sup) {
+  const int p = StateIndex::kPosition;
+  const auto xy = [p](const State& v) { return Values(Vec2<T>(v.template segment<2>(p))); };
+  Dopri5Stages<Vec2<double>> k2;
+  k2.k1 = xy(k.k1), k2.k3 = xy(k.k3), k2.k4 = xy(k.k4), k2.k5 = xy(k.k5);
+  k2.k6 = xy(k.k6), k2.k7 = xy(k.k7);
+  const Vec2<double> x2 = xy(x), x_next2 = xy(x_next);
+  const auto planar_squared = [&](double theta) {
+    const Vec2<double> e = reference.At(t + theta * h).position.template head<2>() -
+                           Dopri5DenseOutput<2>(x2, x_next2, k2, h, theta);
+    return e.squaredNorm();
+  };
+  const int n = std::max(2, static_cast<int>(std::ceil(h / spacing)));
+  const double d = 1.0 / n;
+  double best = planar_squared(0.0);
+  int best_i = 0;
+  for (int i = 1; i <= n; ++i) {
+    const double f = planar_squared(i * d);
+    if (f > best) best = f, best_i = i;
+  }
+  // The parabola through the largest sample and its neighbours (the two nearest inside the
+  // step when it is an end: the peak may lie just inside the step), fitted to |e_xy|.
+  const int c = std::clamp(best_i, 1, n - 1);
+  const double f_left = std::sqrt(planar_squared((c - 1) * d)),
+               f_mid = std::sqrt(planar_squared(c * d)),
+               f_right = std::sqrt(planar_squared((c + 1) * d));
+  const double curvature = f_left - 2.0 * f_mid + f_right;
+  if (!(curvature < 0.0)) return;  // no interior maximum near the best sample
+  const double theta =
+      std::clamp(c * d + 0.5 * d * (f_left - f_right) / curvature, (c - 1) * d, (c + 1) * d);
+  const double sup_value = Value(*sup);
+  if (!(planar_squared(theta) > sup_value * sup_value)) return;
+  using std::sqrt;
+  const Vec3<T> e = model.reference().At(t + theta * h).position -
+                    Dopri5DenseOutput<3>(x, x_next, k, h, theta, p);
+  const T value = sqrt(e[0] * e[0] + e[1] * e[1]);
+  if (Value(value) > Value(*sup)) *sup = value;
+}
+
+// With interval > 0, calls observer(tau, x(tau)) on the dense output of the accepted dopri5
+// step from (t, x) to (t + h, x_next) at each multiple tau of the interval in (t, t + h)
+// (the step's end is the caller's call).
+template <class T, class State, class Observer>
+void DenseObserve(const ClosedLoop<T>& model, double t, double h, const State& x,
+                  const State& x_next, const Dopri5Stages<State>& k, double interval,
+                  Observer&& observer) {
+  if (!(interval > 0.0)) return;
+  constexpr int kN = State::RowsAtCompileTime;
+  const double t_end = t + h, eps = 1e-9 * std::max(1.0, t_end);
+  for (double i = std::floor((t + eps) / interval) + 1.0; i * interval < t_end - eps; ++i) {
+    const double tau = i * interval;
+    State xi = Dopri5DenseOutput<kN>(x, x_next, k, h, (tau - t) / h);
+    model.Project(&xi);
+    observer(tau, xi);
+  }
+}
+
+// Calls `observer(t, x)` at t = 0 and after every accepted step (with the normalized state),
+// and with dopri5 and opt.sample_interval > 0 also at the interval's multiples in between;
 // the observer may evaluate the model itself if it needs controller diagnostics.
 template <class T, class Observer>
 RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>& x0,
@@ -177,6 +271,10 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
   bool running = after_step(0.0, x);
   double h_adaptive = opt.step;
   State x_new;
+  Dopri5Stages<State> stages;
+  Dopri5StepControl step_control;
+  bool have_k1 = false;  // stages.k1 = f(t, x) on the coming step's piece (first same as last)
+  const Reference<double> reference_values = ReferenceValues(model.reference());
   while (running && t < opt.duration) {
     double t_break = opt.duration;
     if (opt.align_breakpoints) t_break = std::min(t_break, model.NextBreakpoint(t));
@@ -219,9 +317,11 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
         }
         // A rejected trial's stages may visit states far from the solution: they must not
         // count toward the smallest decoupling margin (which would stop the run singular).
+        if (!have_k1) model.Derivative(t, t + 0.5 * h, x, &stages.k1, &ws);
+        have_k1 = true;
         const double margin_before = ws.min_margin;
         const T margin_value_before = ws.min_margin_value;
-        const double err = Dopri5Step(model, t, h, x, &x_new, &ws, opt.rtol, opt.atol);
+        const double err = Dopri5Step(model, t, h, x, &stages, &x_new, &ws, opt.rtol, opt.atol);
         if (err > 1.0) {
           ws.min_margin = margin_before;
           ws.min_margin_value = margin_value_before;
@@ -232,14 +332,23 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
           const double t_next = (h == t_break - t) ? t_break : t + h;
           running = after_step(t_next, x_new);
           if (running) {
+            if (t_next > settle) {
+              DenseSupError(model, reference_values, t, h, x, x_new, stages, opt.sup_spacing,
+                            &r.sup_error);
+            }
+            DenseObserve(model, t, h, x, x_new, stages, opt.sample_interval, observer);
             x = x_new;
             t = t_next;
             observer(t, x);
           }
-          h_adaptive = NextDopri5Step(h, err, true);
+          // The next step starts from f(t, x) = k7 unless the piece changes at a breakpoint
+          // (or the projection may have clamped a rotor speed).
+          have_k1 = t_next != t_break && !model.plant().rotor_limits;
+          if (have_k1) stages.k1 = stages.k7;
+          h_adaptive = NextAdaptiveStep(h, h_adaptive, opt.max_step, err, &step_control);
         } else {
           ++r.rejected_steps;
-          h_adaptive = NextDopri5Step(h, err, false);
+          h_adaptive = step_control.Next(h, err, false);
           if (h_adaptive < 1e-12 * std::max(1.0, t)) {
             r.status = RunStatus::kDiverged;
             r.cause = "step size underflow at t = " + std::to_string(t);
