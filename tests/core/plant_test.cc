@@ -68,6 +68,23 @@ TEST(Plant, ExplicitPlantEqualToTheVehicleGivesTheSameNumbersExactly) {
   }
 }
 
+// A plant key left unset takes the controller's vehicle value, not the built-in default:
+// with a vehicle that differs from the defaults in every key and a plant that sets one key
+// to the vehicle's own value, the numbers are the ideal model's exactly.
+TEST(Plant, UnsetPlantKeysTakeTheVehiclesValues) {
+  Config ideal = LineConfig("cat_trot_continuous", 10.0);
+  VehicleConfig& v = ideal.vehicle;
+  v.mass *= 1.1;
+  v.arm_length *= 0.95;
+  v.thrust_coefficient *= 1.05;
+  v.drag_coefficient *= 0.9;
+  v.inertia *= 1.2;
+  Config one_key = ideal;
+  one_key.plant.gravity = v.gravity;
+  ASSERT_TRUE(one_key.plant.OverridesVehicle());
+  ExpectSameSummary(Simulate(ideal), Simulate(one_key));
+}
+
 // Mass mismatch at a setpoint. At rest (U = 0, so v = 0 in (18)) the altitude row of (27)
 // reads 0 = k1 (0 - Z''_model) + k3 (Z_r - Z), where the controller's model computes
 // Z''_model = [0 0 1] R F w / m_c - g from the measured rotor speeds. The plant at rest has
