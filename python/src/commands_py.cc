@@ -245,8 +245,45 @@ std::string Fspath(const py::object& path) { return PathArgument(path); }
 struct OptimizeResult {
   std::string status;
   bool feasible = false;
-  py::object summary, best_config;
+  py::object summary, best_config, history;
 };
+
+// history.csv as columns: numpy arrays named as its header (parameters in their own units,
+// as ParameterValues gives them), `ok` as bools and `status` as a list of strings.
+py::dict HistoryColumns(const opt::TiltrotorProblem& problem, const opt::MultiStartResult& result) {
+  const std::vector<std::string> names = problem.variable_names();
+  const std::vector<std::string> constraints = problem.constraint_names();
+  const auto n = static_cast<py::ssize_t>(result.history.size());
+  py::array_t<long> evaluation(n), start(n);
+  py::array_t<bool> ok(n);
+  py::array_t<double> objective(n);
+  std::vector<py::array_t<double>> values, g;  // one buffer per column
+  for (size_t j = 0; j < names.size(); ++j) values.emplace_back(n);
+  for (size_t j = 0; j < constraints.size(); ++j) g.emplace_back(n);
+  py::list status;
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const opt::EvaluationRecord& r = result.history[static_cast<size_t>(i)];
+    evaluation.mutable_at(i) = i + 1;
+    start.mutable_at(i) = r.start;
+    ok.mutable_at(i) = r.ok;
+    objective.mutable_at(i) = r.objective;
+    const Eigen::VectorXd p = problem.ParameterValues(r.x);
+    for (size_t j = 0; j < values.size(); ++j)
+      values[j].mutable_at(i) = p[static_cast<Eigen::Index>(j)];
+    for (size_t j = 0; j < g.size(); ++j)
+      g[j].mutable_at(i) = r.constraints[static_cast<Eigen::Index>(j)];
+    status.append(r.status);
+  }
+  py::dict columns;
+  columns["evaluation"] = evaluation;
+  columns["start"] = start;
+  for (size_t j = 0; j < names.size(); ++j) columns[py::str(names[j])] = values[j];
+  columns["objective"] = objective;
+  for (size_t j = 0; j < constraints.size(); ++j) columns[py::str(constraints[j])] = g[j];
+  columns["ok"] = ok;
+  columns["status"] = status;
+  return columns;
+}
 
 void BindOptimize(py::module_& m) {
   py::class_<OptimizeResult>(m, "OptimizeResult",
@@ -257,6 +294,9 @@ void BindOptimize(py::module_& m) {
       .def_readonly("summary", &OptimizeResult::summary, "The optimize summary.json as a dict.")
       .def_readonly("best_config", &OptimizeResult::best_config,
                     "The first scenario's config at the best point (best.yaml).")
+      .def_readonly("history", &OptimizeResult::history,
+                    "history.csv as a dict of columns (numpy arrays; 'status' a list): "
+                    "evaluation, start, the parameters, objective, the constraints, ok, status.")
       .def("__iter__",
            [](const OptimizeResult& r) {
              return py::iter(py::make_tuple(r.summary, r.best_config));
@@ -323,6 +363,7 @@ void BindOptimize(py::module_& m) {
         r.feasible = result.summary.feasible;
         r.summary = Json(io::OptimizeSummaryJson(loaded, tiltrotor, result, at_best));
         r.best_config = x.size() > 0 ? NewConfig(tiltrotor.ConfigsAt(x)[0]) : py::none();
+        r.history = HistoryColumns(tiltrotor, result);
         if (run.interrupted()) run.Reraise("result", py::cast(r));
         if (!written_ok) {
           PyErr_SetString(PyExc_OSError, why.c_str());
@@ -340,7 +381,8 @@ void BindOptimize(py::module_& m) {
       "jobs: threads for the multi-start runs (0: one per core); results do not depend on it.\n"
       "out: a directory for best.yaml, history.csv, summary.json, convergence.png (refused if "
       "it holds results, unless force=True).\n"
-      "Returns an OptimizeResult, which unpacks as (summary, best_config). Ctrl-C stops at the "
+      "Returns an OptimizeResult, which unpacks as (summary, best_config); its .history holds "
+      "every evaluation (history.csv's columns). Ctrl-C stops at the "
       "next evaluation: out is written with the best point so far and KeyboardInterrupt is "
       "raised with that OptimizeResult as its .result.");
 }

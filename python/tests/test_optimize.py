@@ -1,4 +1,5 @@
 """tiltopt.optimize: the run of `tiltopt optimize`, from a path or a dict."""
+import csv
 import os
 import signal
 import threading
@@ -44,6 +45,24 @@ def test_equals_the_clis_summary_json(tmp_path):
     assert best == cli_best
     assert tiltopt.simulate(best, trajectory=False).summary["ise"] == pytest.approx(
         summary["best_objective"], rel=1e-12)
+
+
+def test_history_is_the_clis_history_csv(tmp_path):
+    run_cli("optimize", *sum((["--set", s] for s in SHORT), []), "--out", tmp_path / "cli")
+    with open(tmp_path / "cli" / "history.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    history = tiltopt.optimize(set=SHORT, jobs=1).history
+    assert list(history) == list(rows[0]), "the columns, in history.csv's order"
+    assert len(history["evaluation"]) == len(rows) > 0
+    for name, column in history.items():
+        expected = [row[name] for row in rows]
+        if name == "status":
+            assert column == expected
+        elif name == "ok":
+            assert [str(v).lower() for v in column] == expected
+        else:
+            # history.csv prints 17 significant digits (round trip): equal as doubles.
+            assert [float(v) for v in column] == [float(v) for v in expected], name
 
 
 def test_problem_as_a_dict_and_refused_out(tmp_path):
