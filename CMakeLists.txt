@@ -180,7 +180,7 @@ if(TILTOPT_BUILD_TESTS)
     set(TILTOPT_TEST_HAVE_MPI 1)
   endif()
   foreach(case sweep_same sensitivity_same optimize_same reproduce_same bad_input rank_dies
-          interrupted)
+          interrupted optimize_interrupted)
     add_test(NAME mpi.${case}
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tests/mpi/mpi_test.sh ${case}
                      $<TARGET_FILE:tiltopt> ${TILTOPT_TEST_HAVE_MPI} "${MPIEXEC_EXECUTABLE}"

@@ -81,6 +81,14 @@ long_sweep() {
   fail "the ranks did not start: $(cat "$dir/log")"
 }
 
+# catches_sigterm PID: the process has its SIGTERM handler installed (SigCgt bit 15 of
+# /proc/PID/status), so a signal sent now is the command's to handle, with no sleep.
+catches_sigterm() {
+  local mask
+  mask=$(awk '/^SigCgt:/ {print $2}' "/proc/$1/status" 2>/dev/null) || return 1
+  [ -n "$mask" ] && (( (16#$mask >> 14) & 1 ))
+}
+
 case $case_name in
   sweep_same)
     compare "" sweep --param gait.period=0.5:0.25:3 --param controller.decoupler=conventional,modified \
@@ -112,6 +120,26 @@ case $case_name in
     [ $code != 0 ] || fail "mpirun exited 0 after SIGINT"
     no_results "$dir/out"
     ls "$dir"/out/.* 2>/dev/null | grep -q tmp && fail "temporary files left" ;;
+  optimize_interrupted)
+    # mpirun turns Ctrl-C into SIGTERM to every rank: optimize stops its starts at their next
+    # evaluation, and rank 0 writes the best point so far (status interrupted).
+    TILTOPT_MPI_TEST=$dir "${mpirun[@]}" -x TILTOPT_MPI_TEST -np 2 "$tiltopt" optimize \
+      --set solver.algorithm=isres --set solver.max_evaluations=1000000 \
+      --set solver.multistart=2 --jobs 1 --out "$dir/out" >"$dir/log" 2>&1 &
+    job=$!
+    for _ in $(seq 300); do  # until both ranks handle SIGTERM (at most 30 s)
+      r0=$(rank_pid 0) r1=$(rank_pid 1)
+      [ -n "$r0" ] && [ -n "$r1" ] && catches_sigterm "$r0" && catches_sigterm "$r1" && break
+      sleep 0.1
+    done
+    catches_sigterm "$r0" && catches_sigterm "$r1" || fail "the ranks did not start: $(cat "$dir/log")"
+    kill -INT $job
+    wait $job
+    [ -f "$dir/out/best.yaml" ] || fail "no best.yaml: $(cat "$dir/log")"
+    grep -q '"status": "interrupted"' "$dir/out/summary.json" || fail "status: $(cat "$dir/out/summary.json")"
+    ls -A "$dir/out" | grep -q tmp && fail "temporary files left"
+    "$tiltopt" simulate "$dir/out/best.yaml" --out "$dir/again" >"$dir/again.log" 2>&1 ||
+      fail "best.yaml does not fly: $(cat "$dir/again.log")" ;;
   *) fail "unknown case $case_name" ;;
 esac
 echo "PASS: $case_name"
