@@ -28,7 +28,7 @@ Config LineFlight(const std::string& gait, const std::string& decoupler) {
   c.controller.decoupler = decoupler;
   c.reference.type = "line";
   c.sim.duration = 10.0;
-  c.sim.settle_time = 5.0;  // a multiple of T/2, so the metrics' window starts on both grids
+  c.sim.settle_time = 5.0;   // a multiple of T/2, so the metrics' window starts on both grids
   c.sim.integrator = "rk4";  // the hand-written loop's integrator
   return c;
 }

@@ -105,6 +105,7 @@ Config LineRun(const char* gait) {
   c.reference.type = "line";
   c.sim.duration = 10.0;
   c.sim.settle_time = 2.0;
+  c.sim.integrator = "rk4";  // a fixed step grid, the same for both perturbations (below)
   return c;
 }
 

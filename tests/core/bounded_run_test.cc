@@ -88,6 +88,7 @@ TEST(Validate, SettingsThatNeedMoreThanMaxStepsAreRejected) {
   EXPECT_TRUE(Validate(Config{}).empty());
   const auto rejected = [](void (*set)(Config*), const std::string& key) {
     Config c;
+    c.sim.integrator = "rk4";  // sim.step counts steps for rk4 only
     set(&c);
     const std::vector<ConfigIssue> issues = Validate(c);
     ASSERT_FALSE(issues.empty()) << key;
@@ -168,6 +169,9 @@ TEST(RunClosedLoop, SingularStepReportsTheLastAcceptedState) {
   // last accepted, the initial one: at rest at the origin on the setpoint at the origin, so
   // the error is exactly zero, and so are the integrals.
   Config c;
+  // rk4: dopri5 rejects the garbage step and shrinks until underflow (status diverged, see
+  // README "Integration and accuracy"), never accepting a step to judge singular.
+  c.sim.integrator = "rk4";
   c.gait.angles = kNearSingularAngles;
   ASSERT_TRUE(Validate(c).empty());
   const RunSummary s = Simulate(c);
@@ -200,6 +204,7 @@ TEST(Condition20Check, JudgedByTheRunsNormalizedMargin) {
   // The angles of issue 8: normalized ~3e-7, below the run's 1e-3, so (20) fails in `check`
   // just as the run goes singular; a margin of 0 would let it pass.
   c.gait.angles = kNearSingularAngles;
+  c.sim.integrator = "rk4";  // see SingularStepReportsTheLastAcceptedState
   const CheckReport singular = CheckConditions(c);
   EXPECT_LT(singular.invertibility.min_normalized, 1e-5);
   EXPECT_EQ(singular.invertibility.margin, c.sim.min_decoupling_margin);

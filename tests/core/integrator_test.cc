@@ -171,7 +171,7 @@ TEST(Integrator, Dopri5DenseOutputIsFourthOrderInsideTheStep) {
   };
   for (double theta : {0.3, 0.5, 0.8}) {
     double end1 = 0.0, end2 = 0.0;
-    const double e1 = dense_error(0.2, theta, &end1), e2 = dense_error(0.1, theta, &end2);
+    const double e1 = dense_error(0.05, theta, &end1), e2 = dense_error(0.025, theta, &end2);
     EXPECT_NEAR(end1, 0.0, 1e-15);  // x_next exactly (up to rounding of the polynomial)
     EXPECT_NEAR(std::log2(std::abs(e1 / e2)), 5.0, 0.5) << theta << ": " << e1 << " " << e2;
   }
