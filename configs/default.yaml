@@ -27,14 +27,22 @@ plant:                          # the simulated vehicle, where it is not the con
     min_speed: 0                # |varpi_i| at or below this: diverged [rad/s]
     max_speed: .inf             # |varpi_i| clipped here [rad/s]
     max_acceleration: .inf      # |d varpi_i / dt| clipped here [rad/s^2]
-gait:                           # section 4; alpha = (-rho, -rho, rho, rho)
-  type: fixed                   # fixed | cat_trot_instant (33) | cat_trot_continuous (34)
+gait:                           # section 4 and docs/gaits.md; cat trots: (-rho, -rho, rho, rho)
+  type: fixed                   # fixed | cat_trot_instant (33) | cat_trot_continuous (34) | periodic
   rho: 0.65                     # fixed gait tilt [rad]
   angles: null                  # fixed gait: four explicit angles [rad], overrides rho
-  amplitude: 0.65               # cat-trot amplitude [rad]
-  period: 2                     # cat-trot period T [s]
+  # periodic: alpha_i(t) = bias_i + amplitude * amplitudes_i * w(t / period + phases_i)
+  waveform: square              # periodic: square | triangle | sine | smooth_square | fourier
+  pattern: cat_trot             # periodic: cat_trot | pair_14_23 | pair_13_24 | in_phase | wave
+  amplitude: 0.65               # A, cat trots and periodic [rad]
+  period: 2                     # T, cat trots and periodic [s]
+  switch_fraction: 0.5          # smooth_square: share s in (0, 1] of each half period ramping
+  harmonics: [1, 0, 0, 0, 0, 0, 0, 0]  # fourier: (a1, b1, ..., a4, b4) of cos/sin(2 pi k x)
+  bias: [0, 0, 0, 0]            # periodic: bias_i [rad]
+  amplitudes: null              # periodic: amplitude_i / A; null = the pattern's signs
+  phases: null                  # periodic: phase_i [periods]; null = the pattern's
 controller:
-  decoupler: modified           # conventional (7)-(8) | modified (9)-(11)
+  decoupler: modified           # conventional (7)-(8) | modified (9)-(11) | exact (docs/exact_decoupler.md)
   yaw_reference: 0              # psi_r [rad]
   attitude:                     # (26): diagonals of K_P1, K_P2, K_P3 (roll, pitch, yaw)
     k1: [60, 60, 60]            # on the second-derivative error; (s + 20)^3 per axis

@@ -1,5 +1,6 @@
 // `tiltopt check [CONFIG] [--set KEY=VALUE]... [--json]`: the paper's invertibility
 // condition (20) over the gait's tilt range and Routh-Hurwitz (35)-(40) per axis.
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -23,8 +24,9 @@ const char* Verdict(bool holds) { return holds ? "PASS" : "FAIL"; }
 void PrintTable(const CheckReport& r) {
   const InvertibilityReport& inv = r.invertibility;
   const Eigen::Vector4d& a = inv.alpha_at_min;
-  const std::string where = "rho " + Fmt(inv.rho_at_min, 4) + ", alpha (" + Fmt(a[0], 4) + ", " +
-                            Fmt(a[1], 4) + ", " + Fmt(a[2], 4) + ", " + Fmt(a[3], 4) + ")";
+  const std::string rho = std::isnan(inv.rho_at_min) ? "" : "rho " + Fmt(inv.rho_at_min, 4) + ", ";
+  const std::string where = rho + "alpha (" + Fmt(a[0], 4) + ", " + Fmt(a[1], 4) + ", " +
+                            Fmt(a[2], 4) + ", " + Fmt(a[3], 4) + ")";
   std::printf("condition (20): invertibility of the decoupling matrix over the gait\n");
   std::printf("  %-12s %-44s %-10s %s\n", "min |value|", "where", "margin", "holds");
   std::printf("  %-12s %-44s %-10s %s\n", Fmt(inv.min_abs_value, 6).c_str(), where.c_str(),
@@ -32,8 +34,10 @@ void PrintTable(const CheckReport& r) {
   if (inv.sign_change) {
     std::printf("  the value changes sign over the gait: it passes through zero\n");
   }
-  std::printf("  signed value there %s; %d tilt sample%s over the gait\n\n",
+  std::printf("  signed value there %s; %d tilt sample%s over the gait\n",
               Fmt(inv.value_at_min, 6).c_str(), inv.samples, inv.samples == 1 ? "" : "s");
+  std::printf("  gait tilt rate: sup |alpha_i'| = %s rad/s%s\n\n", Fmt(r.max_tilt_rate, 6).c_str(),
+              std::isfinite(r.max_tilt_rate) ? "" : " (the schedule jumps)");
 
   std::printf("Routh-Hurwitz, closed-loop characteristic polynomial per axis\n");
   for (const AxisStability& axis : r.axes) {

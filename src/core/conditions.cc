@@ -44,7 +44,30 @@ RouthInequality Inequality(const std::string& name, double value) {
   return RouthInequality{name, value, value > 0.0};
 }
 
+// The tilt vectors a periodic gait visits: its schedule at `samples` instants over one
+// period and at every breakpoint, and at each jump the straight segment between its two sides
+// (a real servo sweeps it, as it sweeps rho in [-A, A] in the cat trot's "instant" switch).
+std::vector<Eigen::Vector4d> PeriodicVisitedTilts(const Gait<double>& g, int samples) {
+  const double p = g.period;
+  const int n = std::max(2, samples);
+  std::vector<Eigen::Vector4d> out;
+  for (int i = 0; i < n; ++i) out.push_back(g.Tilt(p * i / (n - 1)));
+  const double side = 1e-9 * p;
+  for (double t = g.NextBreakpoint(-side); t < p - side; t = g.NextBreakpoint(t)) {
+    const Eigen::Vector4d left = g.Tilt(t, t - side), right = g.Tilt(t, t + side);
+    out.push_back(g.Tilt(t));
+    if (left == right) continue;
+    const int m = std::max(2, n / 8);
+    for (int k = 0; k <= m; ++k) out.push_back(left + (right - left) * (double(k) / m));
+  }
+  return out;
+}
+
 }  // namespace
+
+double GaitMaxTiltRate(const GaitConfig& gait) {
+  return Gait<double>::FromConfig(gait).MaxTiltRate();
+}
 
 double InvertibilityValue(const VehicleConfig& vehicle, const Eigen::Vector4d& alpha) {
   const Vehicle<double> v = Vehicle<double>::FromConfig(vehicle);
@@ -82,12 +105,16 @@ CheckReport CheckConditions(const Config& config, double invertibility_margin, i
   const Gait<double> gait = Gait<double>::FromConfig(config.gait);
   // The tilt vectors the gait visits. For both cat trots this is the whole interval
   // rho in [-A, A]: the continuous gait sweeps it, and a real servo sweeps it during an
-  // "instant" switch too.
+  // "instant" switch too; likewise for the periodic gait (PeriodicVisitedTilts).
   std::vector<std::pair<double, Eigen::Vector4d>> visited;
   if (gait.type == GaitType::kFixed) {
     visited.emplace_back(
         config.gait.angles ? std::numeric_limits<double>::quiet_NaN() : config.gait.rho,
         gait.fixed_angles);
+  } else if (gait.type == GaitType::kPeriodic) {
+    for (const Eigen::Vector4d& alpha : PeriodicVisitedTilts(gait, samples)) {
+      visited.emplace_back(std::numeric_limits<double>::quiet_NaN(), alpha);
+    }
   } else {
     const int n = std::max(2, samples);
     const double a = config.gait.amplitude;
@@ -111,6 +138,7 @@ CheckReport CheckConditions(const Config& config, double invertibility_margin, i
     }
   }
   inv.holds = !inv.sign_change && inv.min_abs_value > invertibility_margin;
+  report.max_tilt_rate = gait.MaxTiltRate();
 
   const ControllerConfig& k = config.controller;
   const char* names[3] = {"roll", "pitch", "yaw"};

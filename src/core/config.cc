@@ -3,7 +3,10 @@
 #include <cmath>
 #include <cstring>
 #include <sstream>
+#include <stdexcept>
 #include <type_traits>
+
+#include "tiltopt/core/waveform.h"
 
 namespace tiltopt {
 namespace {
@@ -120,7 +123,96 @@ void ForEachPlantVehiclePair(PlantConfig* p, VehicleConfig* v, const std::string
   });
 }
 
+// The periodic gait: shape keys in range, and |alpha_i| < pi/2 over the whole waveform.
+void ValidatePeriodicGait(const GaitConfig& g, std::vector<ConfigIssue>* out) {
+  if (!(g.switch_fraction > 0.0 && g.switch_fraction <= 1.0)) {
+    std::ostringstream s;
+    s << "must be in (0, 1], got " << g.switch_fraction;
+    out->push_back({"gait.switch_fraction", s.str()});
+  }
+  RequireFinite("gait.harmonics", g.harmonics, out);
+  RequireFinite("gait.bias", g.bias, out);
+  if (g.amplitudes) RequireFinite("gait.amplitudes", *g.amplitudes, out);
+  if (g.phases) RequireFinite("gait.phases", *g.phases, out);
+  WaveformType waveform;
+  try {
+    waveform = ParseWaveformType(g.waveform);
+  } catch (const std::invalid_argument& e) {
+    out->push_back({"gait.waveform", e.what()});
+    return;
+  }
+  Eigen::Vector4d signs, pattern_phases;
+  if (!GaitConfig::Pattern(g.pattern, &signs, &pattern_phases) && !(g.amplitudes && g.phases)) {
+    out->push_back({"gait.pattern", "unknown pattern '" + g.pattern + "'"});
+    return;
+  }
+  const Eigen::Vector4d amplitudes = g.ResolvedAmplitudes();
+  if (!g.harmonics.allFinite() || !g.bias.allFinite() || !amplitudes.allFinite() ||
+      !std::isfinite(g.amplitude)) {
+    return;
+  }
+  const double w_max = WaveformMaxAbs(waveform, g.harmonics);
+  for (int i = 0; i < 4; ++i) {
+    const double reach = std::abs(g.bias[i]) + std::abs(g.amplitude * amplitudes[i]) * w_max;
+    if (reach >= kHalfPi) {
+      std::ostringstream s;
+      s << "rotor " << i + 1 << " reaches |alpha| = |bias| + |amplitude * amplitudes[" << i
+        << "]| * max|w| = " << reach << " >= pi/2 over the waveform";
+      out->push_back({std::abs(g.bias[i]) >= kHalfPi ? "gait.bias" : "gait.amplitude", s.str()});
+    }
+  }
+}
+
+struct GaitPattern {
+  const char* name;
+  double signs[4];
+  double phases[4];
+};
+
+// Presets of gait.pattern (docs/gaits.md): signs of amplitudes_i and phases_i [periods].
+// Arms 1 and 3 lie on the body x axis, 2 and 4 on the y axis ((3), (5)).
+constexpr GaitPattern kGaitPatterns[] = {
+    {"cat_trot", {-1, -1, 1, 1}, {0, 0, 0, 0}},    // the paper's (21)-(24): 1,2 vs 3,4
+    {"pair_14_23", {-1, 1, 1, -1}, {0, 0, 0, 0}},  // adjacent arms 1,4 vs 2,3
+    {"pair_13_24", {-1, 1, -1, 1}, {0, 0, 0, 0}},  // opposite arms 1,3 vs 2,4
+    {"in_phase", {1, 1, 1, 1}, {0, 0, 0, 0}},      // all four together
+    {"wave", {1, 1, 1, 1}, {0, 0.25, 0.5, 0.75}},  // a quarter period from arm to arm
+};
+
 }  // namespace
+
+std::vector<std::string> GaitConfig::PatternNames() {
+  std::vector<std::string> names;
+  for (const GaitPattern& p : kGaitPatterns) names.emplace_back(p.name);
+  return names;
+}
+
+bool GaitConfig::Pattern(const std::string& name, Eigen::Vector4d* signs, Eigen::Vector4d* phases) {
+  for (const GaitPattern& p : kGaitPatterns) {
+    if (name != p.name) continue;
+    *signs = Eigen::Vector4d(p.signs[0], p.signs[1], p.signs[2], p.signs[3]);
+    *phases = Eigen::Vector4d(p.phases[0], p.phases[1], p.phases[2], p.phases[3]);
+    return true;
+  }
+  return false;
+}
+
+Eigen::Vector4d GaitConfig::ResolvedAmplitudes() const {
+  Eigen::Vector4d signs, pattern_phases;
+  if (!Pattern(pattern, &signs, &pattern_phases)) signs.setConstant(NAN);
+  return amplitudes ? *amplitudes : signs;
+}
+
+Eigen::Vector4d GaitConfig::ResolvedPhases() const {
+  Eigen::Vector4d signs, pattern_phases;
+  if (!Pattern(pattern, &signs, &pattern_phases)) pattern_phases.setConstant(NAN);
+  return phases ? *phases : pattern_phases;
+}
+
+void GaitConfig::FillUnset(const std::string& name) {
+  if (!amplitudes && (name.empty() || name == "amplitudes")) amplitudes = ResolvedAmplitudes();
+  if (!phases && (name.empty() || name == "phases")) phases = ResolvedPhases();
+}
 
 bool PlantConfig::OverridesVehicle() const {
   bool any = !center_of_mass.isZero(0.0);
@@ -160,6 +252,7 @@ std::vector<ConfigIssue> Validate(const Config& c) {
   }
   RequireTilt("gait.amplitude", c.gait.amplitude, &out);
   RequirePositive("gait.period", c.gait.period, &out);
+  if (c.gait.type == "periodic") ValidatePeriodicGait(c.gait, &out);
 
   RequireFinite("controller.attitude.k1", c.controller.attitude.k1, &out);
   RequireFinite("controller.attitude.k2", c.controller.attitude.k2, &out);

@@ -23,7 +23,17 @@ GaitType ParseGaitType(const std::string& name) {
   if (name == "fixed") return GaitType::kFixed;
   if (name == "cat_trot_instant") return GaitType::kCatTrotInstant;
   if (name == "cat_trot_continuous") return GaitType::kCatTrotContinuous;
+  if (name == "periodic") return GaitType::kPeriodic;
   throw std::invalid_argument("unknown gait type '" + name + "'");
+}
+
+WaveformType ParseWaveformType(const std::string& name) {
+  if (name == "square") return WaveformType::kSquare;
+  if (name == "triangle") return WaveformType::kTriangle;
+  if (name == "sine") return WaveformType::kSine;
+  if (name == "smooth_square") return WaveformType::kSmoothSquare;
+  if (name == "fourier") return WaveformType::kFourier;
+  throw std::invalid_argument("unknown gait waveform '" + name + "'");
 }
 
 ReferenceType ParseReferenceType(const std::string& name) {
@@ -36,6 +46,7 @@ ReferenceType ParseReferenceType(const std::string& name) {
 DecouplerType ParseDecouplerType(const std::string& name) {
   if (name == "conventional") return DecouplerType::kConventional;
   if (name == "modified") return DecouplerType::kModified;
+  if (name == "exact") return DecouplerType::kExact;
   throw std::invalid_argument("unknown decoupler '" + name + "'");
 }
 

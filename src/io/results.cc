@@ -506,6 +506,7 @@ std::string CheckReportToJson(const CheckReport& report) {
     });
   }
   j["axes"] = axes;
+  j["max_tilt_rate"] = Num(report.max_tilt_rate);  // the gait's, rad/s (null: a jump)
   j["all_hold"] = report.all_hold;
   j["failed"] = FailedConditions(report);
   j["tiltopt_version"] = TiltoptVersion();

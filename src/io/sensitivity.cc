@@ -71,6 +71,7 @@ std::map<std::string, double> ConfigNumbers(const Config& config) {
   }
   // An unset plant key is the vehicle's value (and SetConfigParameter starts from it).
   copy.plant.FillUnset(copy.vehicle);
+  copy.gait.FillUnset();  // likewise the pattern's gait.amplitudes and gait.phases
   std::map<std::string, double> out;
   NumberCollector c(&out, "");
   copy.Serialize(&c);

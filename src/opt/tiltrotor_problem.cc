@@ -33,6 +33,11 @@ bool ParsePath(const std::string& path, ParsedPath* out) {
   return true;
 }
 
+template <class V>
+struct IsOptional : std::false_type {};
+template <class V>
+struct IsOptional<std::optional<V>> : std::true_type {};
+
 // The double fields of a Config a parameter path names: pointers to each entry it sets.
 // "gait.rho" sets the rho of the fixed gait; "gait.angles" needs explicit angles.
 std::vector<double*> ConfigFields(Config* c, const ParsedPath& p) {
@@ -73,6 +78,18 @@ std::vector<double*> ConfigFields(Config* c, const ParsedPath& p) {
       out = field(&**f);
     });
   }
+  if (b.rfind("gait.", 0) == 0) {
+    // An unset gait.amplitudes or gait.phases starts from the pattern's.
+    c->gait.FillUnset(b.substr(5));
+    WithGaitField(&c->gait, b.substr(5), [&](auto* f) {
+      found = true;
+      if constexpr (IsOptional<std::decay_t<decltype(*f)>>::value) {
+        out = field(&**f);
+      } else {
+        out = field(f);
+      }
+    });
+  }
   if (found) return out;
   PlantConfig& plant = c->plant;
   if (b == "plant.center_of_mass") return vec(plant.center_of_mass);
@@ -82,8 +99,6 @@ std::vector<double*> ConfigFields(Config* c, const ParsedPath& p) {
   if (b == "plant.rotor.max_speed") return scalar(&plant.rotor.max_speed);
   if (b == "plant.rotor.max_acceleration") return scalar(&plant.rotor.max_acceleration);
   if (b == "gait.rho") return scalar(&c->gait.rho);
-  if (b == "gait.amplitude") return scalar(&c->gait.amplitude);
-  if (b == "gait.period") return scalar(&c->gait.period);
   if (b == "gait.angles") {
     if (!c->gait.angles) {
       const double r = c->gait.rho;
@@ -148,6 +163,10 @@ std::vector<std::pair<T*, double>> ModelFields(Vehicle<T>* v, Plant<T>* plant, G
     WithVehicleField(&plant->body, b.substr(6), [&](auto* f) { out = field(f); });
     if (!out.empty()) return out;
   }
+  if (b.rfind("gait.", 0) == 0) {
+    WithGaitField(g, b.substr(5), [&](auto* f) { out = field(f); });
+    if (!out.empty()) return out;
+  }
   if (b == "plant.center_of_mass") return vec(plant->center_of_mass);
   if (b == "plant.servo.time_constant") return scalar(&plant->servo_time_constant);
   if (b == "plant.servo.rate_limit") return scalar(&plant->servo_rate_limit);
@@ -161,8 +180,6 @@ std::vector<std::pair<T*, double>> ModelFields(Vehicle<T>* v, Plant<T>* plant, G
             {&g->fixed_angles[2], 1.0},
             {&g->fixed_angles[3], 1.0}};
   }
-  if (b == "gait.amplitude") return scalar(&g->amplitude);
-  if (b == "gait.period") return scalar(&g->period);
   if (b == "gait.angles") return vec(g->fixed_angles);
   if (b == "controller.yaw_reference") return {};  // enters through sin/cos: by differences
   if (b == "controller.attitude.k1") return vec(k->attitude_k1);
@@ -312,12 +329,6 @@ struct CheapConstraints {
   std::vector<double> values;
 };
 
-double TiltRate(const Config& c) {
-  if (c.gait.type == "fixed") return 0.0;
-  if (c.gait.type == "cat_trot_continuous") return 4.0 * std::abs(c.gait.amplitude) / c.gait.period;
-  return kInfinity;  // an instant switch
-}
-
 }  // namespace
 
 TiltrotorProblem::TiltrotorProblem(ProblemSpec spec) : spec_(std::move(spec)) {
@@ -465,7 +476,7 @@ std::vector<double> CheapValues(const ProblemSpec& spec, const std::vector<Confi
   const ConstraintSpec& c = spec.constraints;
   for (const Config& config : configs) {
     if (c.max_tilt_rate) {
-      const double rate = TiltRate(config);
+      const double rate = GaitMaxTiltRate(config.gait);
       // An instant switch has an unbounded tilt rate: a finite, clearly violated value.
       g.push_back(std::isfinite(rate) ? *c.max_tilt_rate - rate : -1e3);
     }
@@ -620,13 +631,17 @@ Evaluation TiltrotorProblem::Evaluate(const Eigen::VectorXd& x, bool gradients) 
       e.constraint_jacobian(static_cast<Eigen::Index>(g_sim.size() + i), j) =
           (gp[i] - gm[i]) / (2 * h);
     }
-    // The period of an instant-switch gait moves its switch instants, which the fixed
-    // integration grid of one AD run does not see: that column comes from differences of
-    // the simulations.
+    // The period (and a periodic square wave's phases) move the switch instants, which the
+    // fixed integration grid of one AD run does not see: that column comes from differences
+    // of the simulations.
     bool period_of_instant = false;
     for (const std::string& path : spec_.parameters[j].paths) {
       for (const Config& c : configs) {
-        if (path == "gait.period" && c.gait.type == "cat_trot_instant") period_of_instant = true;
+        const bool jumps = c.gait.type == "cat_trot_instant" ||
+                           (c.gait.type == "periodic" && c.gait.waveform == "square");
+        if (jumps && (path == "gait.period" || path.rfind("gait.phases", 0) == 0)) {
+          period_of_instant = true;
+        }
       }
       if (path == "controller.yaw_reference") period_of_instant = true;  // not seeded either
     }

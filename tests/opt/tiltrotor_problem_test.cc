@@ -164,5 +164,65 @@ TEST(TiltrotorProblem, ResidualsApproximateHalfThePlanarIseAndHaveExactJacobians
   }
 }
 
+// Every numeric key of the periodic gait is a parameter path; an unset gait.amplitudes or
+// gait.phases entry starts from the pattern's, the others keep it.
+TEST(SetConfigParameter, PeriodicGaitKeys) {
+  Config c;
+  c.gait.type = "periodic";
+  EXPECT_TRUE(SetConfigParameter(&c, "gait.switch_fraction", 0.3));
+  EXPECT_EQ(c.gait.switch_fraction, 0.3);
+  EXPECT_TRUE(SetConfigParameter(&c, "gait.phases[2]", 0.25));
+  EXPECT_EQ(*c.gait.phases, Eigen::Vector4d(0, 0, 0.25, 0));
+  EXPECT_TRUE(SetConfigParameter(&c, "gait.amplitudes[0]", 0.5));
+  EXPECT_EQ(*c.gait.amplitudes, Eigen::Vector4d(0.5, -1, 1, 1));  // cat_trot's signs
+  EXPECT_TRUE(SetConfigParameter(&c, "gait.bias[3]", -0.1));
+  EXPECT_EQ(c.gait.bias[3], -0.1);
+  EXPECT_TRUE(SetConfigParameter(&c, "gait.harmonics[7]", 0.2));
+  EXPECT_EQ(c.gait.harmonics[7], 0.2);
+  EXPECT_FALSE(SetConfigParameter(&c, "gait.harmonics[8]", 0.2));
+  EXPECT_FALSE(SetConfigParameter(&c, "gait.switch_fraction[0]", 0.2));
+}
+
+// AD through the smooth waveforms and the exact decoupler: switch fraction, a phase, the
+// period, a harmonic and a bias of a smooth_square (then fourier) gait, against central
+// differences (tolerances as in AutomaticGradientsMatchCentralDifferences).
+TEST(TiltrotorProblem, GradientsThroughSmoothWaveformsAndTheExactDecoupler) {
+  for (const char* waveform : {"smooth_square", "fourier"}) {
+    ProblemSpec spec = LineSpec();
+    Config& c = spec.scenarios[0].config;
+    c.gait.type = "periodic";
+    c.gait.waveform = waveform;
+    c.gait.harmonics << 1.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0;
+    c.controller.decoupler = "exact";
+    spec.parameters = {{"switch_fraction", {"gait.switch_fraction"}, 0.1, 1.0, 0.6, false},
+                       {"phase_2", {"gait.phases[1]"}, -0.5, 0.5, 0.1, false},
+                       {"period", {"gait.period"}, 0.5, 4.0, 2.0, false},
+                       {"a3", {"gait.harmonics[4]"}, -0.3, 0.3, 0.1, false},
+                       {"bias_1", {"gait.bias[0]"}, -0.2, 0.2, 0.05, false}};
+    spec.constraints.max_tilt_rate = 10.0;
+    const TiltrotorProblem p(spec);
+    const Eigen::VectorXd x = p.initial_point();
+    const Evaluation ad = p.Evaluate(x, true);
+    const Evaluation fd = p.EvaluateFiniteDifference(x);
+    ASSERT_TRUE(ad.ok) << waveform << ": " << ad.status;
+    EXPECT_NEAR(ad.objective, fd.objective, 1e-12 * std::abs(fd.objective));
+    for (int j = 0; j < p.num_variables(); ++j) {
+      const double scale =
+          std::max(std::abs(fd.objective_gradient[j]), 1e-3 * std::abs(fd.objective));
+      EXPECT_NEAR(ad.objective_gradient[j], fd.objective_gradient[j], 1e-5 * scale)
+          << waveform << " " << p.variable_names()[j];
+    }
+    const std::vector<std::string> names = p.constraint_names();
+    for (int i = 0; i < p.num_constraints(); ++i) {
+      for (int j = 0; j < p.num_variables(); ++j) {
+        const double d = fd.constraint_jacobian(i, j);
+        const double scale = std::max({std::abs(d), 1e-3 * std::abs(fd.constraints[i]), 1e-9});
+        EXPECT_NEAR(ad.constraint_jacobian(i, j), d, 1e-4 * scale)
+            << waveform << " " << names[i] << " / " << p.variable_names()[j];
+      }
+    }
+  }
+}
+
 }  // namespace
 }  // namespace tiltopt::opt

@@ -111,6 +111,7 @@ struct ClosedLoopWorkspace {
   T max_tilt_rate_value = T(0);
   double max_rotor_acceleration = 0.0;  // rad/s^2, max_i |U_i| applied
   T max_rotor_acceleration_value = T(0);
+  double min_decoupler_slack = std::numeric_limits<double>::infinity();  // exact decoupler
 };
 
 template <class T>
@@ -141,12 +142,7 @@ class ClosedLoop {
       CacheTilt(0, gait_.Tilt(0.0, 0.0));
       CacheTilt(1, -gait_.Tilt(0.0, 0.0));
     }
-    using std::abs;
-    if (gait_.type == GaitType::kCatTrotContinuous) {
-      ideal_tilt_rate_ = T(4) * abs(gait_.amplitude) / gait_.period;  // |rho'| of (34)
-    } else if (gait_.type == GaitType::kCatTrotInstant) {
-      ideal_tilt_rate_ = T(std::numeric_limits<double>::infinity());
-    }
+    ideal_tilt_rate_ = gait_.MaxTiltRate();
     // Normalization of the decoupling margin: |det Delta| of an untilted, level vehicle at
     // its hover rotor speed, so the margin reads 1 there.
     const TiltTerms<T> untilted = TiltTerms<T>::Compute(vehicle_, Vec4<T>::Zero());
@@ -161,6 +157,7 @@ class ClosedLoop {
     hover.omega_B_dot.setZero();
     hover.acceleration.setZero();
     hover.thrust_B.setZero();
+    hover.tilt_rate.setZero();
     ReferencePoint<T> rest{Vec3<T>::Zero(), Vec3<T>::Zero(), Vec3<T>::Zero()};
     using std::abs;
     nominal_determinant_ =
@@ -202,6 +199,10 @@ class ClosedLoop {
 
     const TiltTerms<T>& tilt = TiltAt(t, t_select, x, ws);
     ws->alpha = tilt.alpha;
+    if (control_.decoupler == DecouplerType::kExact) {  // the only reader of alpha'
+      p.tilt_moves = gait_.TimeVarying() || !plant_.ideal_servo;
+      p.tilt_rate = plant_.ideal_servo ? gait_.TiltRate(t, t_select) : ws->tilt_rate;
+    }
 
     // w_i = varpi_i |varpi_i|, eq. (1). The controller's model of (1) and (4):
     Vec4<T> w;
@@ -214,6 +215,7 @@ class ClosedLoop {
     ws->reference = reference_.At(t);
     ws->control = ComputeControl(vehicle_, control_, tilt, p, ws->reference);
     ws->decoupling_margin = abs(ws->control.determinant) / nominal_determinant_;
+    ws->min_decoupler_slack = std::min(ws->min_decoupler_slack, Value(ws->control.decoupler_slack));
     ++ws->evaluations;
     if (Value(ws->decoupling_margin) < ws->min_margin) {
       // Selecting the smallest evaluation keeps its derivative (the min of smooth values).
@@ -327,6 +329,7 @@ class ClosedLoop {
         tilt = &cached_[gait_.InFirstHalf(t_select) ? 0 : 1];
         break;
       case GaitType::kCatTrotContinuous:
+      case GaitType::kPeriodic:
         ws->tilt_scratch = TiltTerms<T>::Compute(vehicle_, gait_.Tilt(t, t_select));
         break;
     }

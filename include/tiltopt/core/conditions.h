@@ -19,7 +19,7 @@ struct InvertibilityReport {
   double min_abs_value = 0.0;    // smallest |value| over the visited range
   double value_at_min = 0.0;     // signed value there
   Eigen::Vector4d alpha_at_min;  // tilt angles where it occurs [rad]
-  double rho_at_min = 0.0;       // rho there (for the rho-parameterized gaits)
+  double rho_at_min = 0.0;       // rho there (NaN for explicit angles and the periodic gait)
   bool sign_change = false;      // the value changed sign over the range (crosses zero)
   int samples = 0;
   double margin = 0.0;  // required: |value| > margin
@@ -44,9 +44,14 @@ struct AxisStability {
 
 struct CheckReport {
   InvertibilityReport invertibility;
+  double max_tilt_rate = 0.0;       // rad/s, sup |alpha_i'| of the gait (infinite: a jump)
   std::vector<AxisStability> axes;  // roll, pitch, yaw, altitude (35)-(38); x, y (39)-(40)
   bool all_hold = false;
 };
+
+// sup_t max_i |alpha_i'(t)| of the gait's own schedule [rad/s]: 0 for a fixed gait, 4 A / T
+// for (34), infinite where it jumps, any waveform of the periodic gait (Gait::MaxTiltRate).
+double GaitMaxTiltRate(const GaitConfig& gait);
 
 // Normalized determinant behind (20) for four tilt angles (see InvertibilityReport).
 double InvertibilityValue(const VehicleConfig& vehicle, const Eigen::Vector4d& alpha);

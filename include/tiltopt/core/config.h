@@ -124,24 +124,77 @@ struct PlantConfig {
   void FillUnset(const VehicleConfig& nominal, const std::string& name = "");
 };
 
-// Tilt gait, section 4. alpha = (-rho, -rho, rho, rho) (eqs. (21)-(24), NOTES erratum of
-// (31)-(32)).
+// The numeric keys of the general periodic gait (gait.type: periodic, docs/gaits.md),
+// listed once for GaitConfig (amplitudes and phases std::optional: unset = the pattern's)
+// and Gait<T> (the templated schedule): `f(name, &field, doc)` per field. The problem's
+// parameter setter walks the same list.
+template <class G, class F>
+void VisitGaitFields(G* g, F&& f) {
+  f("amplitude", &g->amplitude, "amplitude A of the cat trots and of periodic [rad]");
+  f("period", &g->period, "period T of the cat trots and of periodic [s]");
+  f("switch_fraction", &g->switch_fraction,
+    "periodic smooth_square: fraction s in (0, 1] of each half period spent switching");
+  f("harmonics", &g->harmonics,
+    "periodic fourier: (a1, b1, ..., a4, b4), w(x) = sum a_k cos(2 pi k x) + b_k sin(2 pi k x)");
+  f("bias", &g->bias, "periodic: bias_i of each rotor [rad]");
+  f("amplitudes", &g->amplitudes,
+    "periodic: amplitude_i / A of each rotor (signs and scales); null = gait.pattern's");
+  f("phases", &g->phases, "periodic: phase_i of each rotor [periods]; null = gait.pattern's");
+}
+
+// Calls g(&field) on the gait field called `name` (nothing for an unknown name).
+template <class G, class H>
+void WithGaitField(G* gait, const std::string& name, H&& h) {
+  VisitGaitFields(gait, [&](const char* n, auto* field, const char*) {
+    if (name == n) h(field);
+  });
+}
+
+// Tilt gait, section 4. The cat trots are alpha = (-rho, -rho, rho, rho) (eqs. (21)-(24),
+// NOTES erratum of (31)-(32)); `periodic` is alpha_i(t) = bias_i + A amplitudes_i
+// w(t / T + phases_i) with one of five waveforms w (include/tiltopt/core/waveform.h).
 struct GaitConfig {
-  std::string type = "fixed";             // fixed | cat_trot_instant | cat_trot_continuous
+  static constexpr int kHarmonics = 4;  // harmonics of the fourier waveform
+  // fixed | cat_trot_instant | cat_trot_continuous | periodic
+  std::string type = "fixed";
   double rho = 0.65;                      // rad, fixed gait (section 4.1)
   std::optional<Eigen::Vector4d> angles;  // rad, fixed gait with four explicit angles
   double amplitude = 0.65;                // rad, cat-trot amplitude (0.65 in (33)-(34))
   double period = 2.0;                    // s, cat-trot period T
+  std::string waveform = "square";        // periodic: square | triangle | sine | ...
+  std::string pattern = "cat_trot";       // periodic: preset of amplitudes and phases
+  double switch_fraction = 0.5;           // periodic smooth_square: s in (0, 1]
+  Eigen::Matrix<double, 2 * kHarmonics, 1> harmonics =
+      Eigen::Matrix<double, 2 * kHarmonics, 1>::Unit(0);  // periodic fourier: cos(2 pi x)
+  Eigen::Vector4d bias{0.0, 0.0, 0.0, 0.0};               // rad
+  std::optional<Eigen::Vector4d> amplitudes, phases;      // unset: the pattern's
 
   template <class Archive>
   void Serialize(Archive* a) {
-    a->VisitChoice("type", &type, {"fixed", "cat_trot_instant", "cat_trot_continuous"},
-                   "gait: fixed (4.1), cat_trot_instant (33), cat_trot_continuous (34)");
+    a->VisitChoice("type", &type, {"fixed", "cat_trot_instant", "cat_trot_continuous", "periodic"},
+                   "gait: fixed (4.1), cat_trot_instant (33), cat_trot_continuous (34), "
+                   "periodic (any waveform, pattern, phases; docs/gaits.md)");
     a->Visit("rho", &rho, "fixed gait tilt rho [rad]");
     a->Visit("angles", &angles, "fixed gait: four explicit tilt angles [rad], overrides rho");
-    a->Visit("amplitude", &amplitude, "cat-trot amplitude [rad]");
-    a->Visit("period", &period, "cat-trot period T [s]");
+    a->VisitChoice("waveform", &waveform,
+                   {"square", "triangle", "sine", "smooth_square", "fourier"},
+                   "periodic: square (33), triangle (34), sine, smooth_square, fourier");
+    a->VisitChoice("pattern", &pattern, PatternNames(),
+                   "periodic: preset of amplitudes and phases (docs/gaits.md); cat_trot is the "
+                   "paper's (-, -, +, +)");
+    VisitGaitFields(
+        this, [a](const char* name, auto* field, const char* doc) { a->Visit(name, field, doc); });
   }
+
+  // The names gait.pattern accepts, and a pattern's amplitudes_i (signs) and phases_i.
+  static std::vector<std::string> PatternNames();
+  static bool Pattern(const std::string& name, Eigen::Vector4d* signs, Eigen::Vector4d* phases);
+  // gait.amplitudes / gait.phases where set, else the pattern's.
+  Eigen::Vector4d ResolvedAmplitudes() const;
+  Eigen::Vector4d ResolvedPhases() const;
+  // Sets unset amplitudes and phases (only the one called `name` unless empty) to the
+  // pattern's, so that a parameter path can set one entry.
+  void FillUnset(const std::string& name = "");
 };
 
 // Third-order PD on (phi, theta, psi), eq. (26): k1, k2, k3 are the diagonals of
@@ -189,7 +242,7 @@ struct PositionGains {
 };
 
 struct ControllerConfig {
-  std::string decoupler = "modified";  // conventional (7)-(8) | modified (9)-(11)
+  std::string decoupler = "modified";  // conventional (7)-(8) | modified (9)-(11) | exact
   double yaw_reference = 0.0;          // psi_r [rad]; the paper keeps it at zero
   AttitudeGains attitude;
   AltitudeGains altitude;
@@ -197,8 +250,9 @@ struct ControllerConfig {
 
   template <class Archive>
   void Serialize(Archive* a) {
-    a->VisitChoice("decoupler", &decoupler, {"conventional", "modified"},
-                   "attitude-position decoupler: conventional (7)-(8), modified (9)-(11)");
+    a->VisitChoice("decoupler", &decoupler, {"conventional", "modified", "exact"},
+                   "attitude-position decoupler: conventional (7)-(8), modified (9)-(11), exact "
+                   "(the nonlinear trim (9)-(11) linearize; docs/exact_decoupler.md)");
     a->Visit("yaw_reference", &yaw_reference, "yaw reference psi_r [rad]");
     a->VisitStruct("attitude", &attitude);
     a->VisitStruct("altitude", &altitude);

@@ -1,5 +1,6 @@
 // The paper's controller (section 3): position PD (28), attitude-position decoupler
-// (conventional (7)-(8) or modified (9)-(11), (29)-(30)), third-order PD (26)-(27) and
+// (conventional (7)-(8), modified (9)-(11), (29)-(30), or the exact trim that (9)-(11)
+// linearize, ExactAttitudeReference below), third-order PD (26)-(27) and
 // feedback linearization (18)-(19), with the conventions of NOTES.md:
 //  - attitude rows use body rates: y'(1..3) := omega_B, y''(1..3) := omega_B' =
 //    I_B^-1 tau(alpha) w, so the attitude rows of the decoupling matrix are
@@ -19,7 +20,7 @@
 
 namespace tiltopt {
 
-enum class DecouplerType { kConventional, kModified };
+enum class DecouplerType { kConventional, kModified, kExact };
 
 DecouplerType ParseDecouplerType(const std::string& name);  // throws std::invalid_argument
 
@@ -121,13 +122,97 @@ struct PlantView {
   Vec3<T> acceleration;        // P'' of eq. (1)
   Vec3<T> thrust_B;            // F(alpha) w, body-frame force
   Vec4<T> rotor_speed;         // signed varpi
+  Vec4<T> tilt_rate;           // alpha' (the servos', or the gait's for ideal servos)
+  bool tilt_moves = false;     // alpha can change during the flight (not a fixed ideal gait)
 };
+
+// The exact decoupler (controller.decoupler: exact; derivation in docs/exact_decoupler.md).
+//
+// While the attitude is held (omega_B' = 0 in (4)), tau(alpha) w = 0, so w is parallel to
+// the hover thrust vector w* of (11) and the body-frame force F(alpha) w is parallel to
+// f = F(alpha) w* = (F_X, F_Y, m g) (NOTES reading of (11)). Eq. (1) then produces the
+// horizontal acceleration (X'', Y'') exactly when R(phi, theta, psi_r) f is parallel to
+// d = (X''_d, Y''_d, g) (the altitude row of (18) sets the magnitude). With u = f / |f| and
+// n = Rz(psi_r)^T d / |d| this is Ry(theta) Rx(phi) u = n (Z-Y-X angles, (2)):
+//   - Rx keeps u_x, so the first row of Ry(-theta) n = Rx(phi) u reads
+//     n_x cos(theta) - n_z sin(theta) = u_x, i.e. theta = atan2(n_x, n_z) - asin(u_x / r),
+//     r = sqrt(n_x^2 + n_z^2) (the branch through theta = 0 at hover);
+//   - phi is then the angle that turns (u_y, u_z) into (v_y, v_z) = (n_y, n_x sin(theta) +
+//     n_z cos(theta)) (equal lengths, since Ry and Rx keep norms).
+// A closed form, no iteration. Linearized in the small angles and in f_x, f_y << m g it is
+// (29)-(30) with (9)-(10): phi = -Y''_d/g + F_Y/(m g), theta = X''_d/g - F_X/(m g) at psi_r = 0.
+// A solution exists iff u_x^2 <= r^2 = 1 - n_y^2; `slack` = 1 - n_y^2 - u_x^2 says how far
+// from that edge the command is. asin(s) is written atan2(s, sqrt(|1 - s^2|)) so that an
+// infeasible command stays finite (the run stops on slack <= 0, simulation.h): no branch.
+template <class T>
+struct ExactAttitude {
+  T roll, pitch;
+  T slack;  // 1 - n_y^2 - u_x^2: a solution exists iff > 0
+};
+
+template <class T>
+ExactAttitude<T> ExactAttitudeReference(const Vehicle<T>& v, const TiltTerms<T>& tilt,
+                                        const Vec2<T>& accel_d, const T& s_psi, const T& c_psi) {
+  using std::abs;
+  using std::cos;
+  using std::sin;
+  using std::sqrt;
+  const T& fx = tilt.hover_lateral_force[0];
+  const T& fy = tilt.hover_lateral_force[1];
+  const T fz = v.mass * v.gravity;
+  const T u_x = fx / sqrt(fx * fx + fy * fy + fz * fz);
+  // d in the yaw frame, unnormalized (only its direction matters): Rz(psi_r)^T d.
+  const T dx = c_psi * accel_d[0] + s_psi * accel_d[1];
+  const T dy = -s_psi * accel_d[0] + c_psi * accel_d[1];
+  const T& dz = v.gravity;
+  const T d_norm2 = dx * dx + dy * dy + dz * dz;
+  ExactAttitude<T> out;
+  // r^2 - u_x^2 = (dx^2 + dz^2 - u_x^2 |d|^2) / |d|^2; asin(u_x / r) as an atan2.
+  const T slack_scaled = dx * dx + dz * dz - u_x * u_x * d_norm2;
+  out.slack = slack_scaled / d_norm2;
+  out.pitch = Atan2(dx, dz) - Atan2(T(u_x * sqrt(d_norm2)), T(sqrt(abs(slack_scaled))));
+  const T vy = dy, vz = sin(out.pitch) * dx + cos(out.pitch) * dz;
+  out.roll = Atan2(T(fy * vz - fz * vy), T(fy * vy + fz * vz));
+  return out;
+}
+
+// d/dt of the exact decoupler's (phi_r, theta_r) along the flight, fed forward into (26) (the
+// paper takes the reference derivatives as zero): a central difference over +-kStep in time
+// of ExactAttitudeReference at alpha +- kStep alpha' and accel_d +- kStep accel_d', with
+// accel_d' = K_1 (P_r'' - P'') + K_2 (P_r' - P') from (28) (the reference's jerk is zero or
+// not fed forward). Truncation O(kStep^2) and roundoff 1e-16 / kStep, both below 1e-9 of the
+// rate. The tilt terms are recomputed only when the tilt moves.
+template <class T>
+Vec2<T> ExactAttitudeReferenceRate(const Vehicle<T>& v, const TiltTerms<T>& tilt,
+                                   const PlantView<T>& x, const ReferencePoint<T>& ref,
+                                   const ControllerParams<T>& k, const Vec2<T>& accel_d,
+                                   const T& s_psi, const T& c_psi) {
+  constexpr double kStep = 1e-4;  // s
+  const Vec2<T> accel_rate =
+      k.position_k1.cwiseProduct(ref.acceleration.template head<2>() -
+                                 x.acceleration.template head<2>()) +
+      k.position_k2.cwiseProduct(ref.velocity.template head<2>() - x.velocity.template head<2>());
+  const Vec2<T> step_accel = accel_rate * T(kStep);
+  ExactAttitude<T> ahead, behind;
+  if (x.tilt_moves) {
+    const Vec4<T> step_alpha = x.tilt_rate * T(kStep);
+    ahead = ExactAttitudeReference(v, TiltTerms<T>::Compute(v, tilt.alpha + step_alpha),
+                                   Vec2<T>(accel_d + step_accel), s_psi, c_psi);
+    behind = ExactAttitudeReference(v, TiltTerms<T>::Compute(v, tilt.alpha - step_alpha),
+                                    Vec2<T>(accel_d - step_accel), s_psi, c_psi);
+  } else {
+    ahead = ExactAttitudeReference(v, tilt, Vec2<T>(accel_d + step_accel), s_psi, c_psi);
+    behind = ExactAttitudeReference(v, tilt, Vec2<T>(accel_d - step_accel), s_psi, c_psi);
+  }
+  return Vec2<T>(ahead.roll - behind.roll, ahead.pitch - behind.pitch) * T(0.5 / kStep);
+}
 
 template <class T>
 struct ControlOutput {
   Vec4<T> rotor_acceleration;  // U = varpi', eq. (19)
   Vec2<T> attitude_reference;  // (phi_r, theta_r), eqs. (29)-(30)
   T determinant;               // det of the decoupling matrix Delta of (18)
+  T decoupler_slack = T(1);    // exact decoupler: ExactAttitude::slack (1 for the others)
 };
 
 // One evaluation of the control law. The decoupling matrix is inverted by partial-pivot LU,
@@ -162,6 +247,15 @@ ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& 
     phi_r += tilt.hover_lateral_force[1] * inverse_mg;
     theta_r -= tilt.hover_lateral_force[0] * inverse_mg;
   }
+  Vec3<T> attitude_reference_rate = Vec3<T>::Zero();  // zero for (7)-(11), as the paper
+  if (k.decoupler == DecouplerType::kExact) {
+    const ExactAttitude<T> exact = ExactAttitudeReference(v, tilt, accel_d, s_psi, c_psi);
+    phi_r = exact.roll;
+    theta_r = exact.pitch;
+    out.decoupler_slack = exact.slack;
+    attitude_reference_rate.template head<2>() =
+        ExactAttitudeReferenceRate(v, tilt, x, ref, k, accel_d, s_psi, c_psi);
+  }
   out.attitude_reference << phi_r, theta_r;
 
   // Third-order PD (26) on (phi, theta, psi); reference derivatives are zero. The yaw error
@@ -171,8 +265,8 @@ ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& 
   const Vec3<T> angle_error(phi_r - x.roll_pitch[0], theta_r - x.roll_pitch[1],
                             Atan2(T(s_psi * r00 - c_psi * r10), T(c_psi * r00 + s_psi * r10)));
   Vec4<T> v_desired;
-  v_desired.template head<3>() = -k.attitude_k1.cwiseProduct(x.omega_B_dot) -
-                                 k.attitude_k2.cwiseProduct(x.omega_B) +
+  v_desired.template head<3>() = -k.attitude_k1.cwiseProduct(x.omega_B_dot) +
+                                 k.attitude_k2.cwiseProduct(attitude_reference_rate - x.omega_B) +
                                  k.attitude_k3.cwiseProduct(angle_error);
   // (27) on Z, with Z_r''' = 0 for the references of section 6.
   v_desired[3] = k.altitude_k1 * (ref.acceleration[2] - x.acceleration[2]) +

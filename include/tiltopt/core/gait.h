@@ -1,17 +1,21 @@
 // Tilt gaits of section 4: fixed angles (4.1), cat trot with instant switch (33), and with
-// continuous switch (34). alpha = (-rho, -rho, rho, rho), eqs. (21)-(24).
+// continuous switch (34), alpha = (-rho, -rho, rho, rho), eqs. (21)-(24); and the general
+// periodic gait alpha_i(t) = bias_i + A amplitudes_i w(t / T + phases_i) with a waveform w of
+// waveform.h (docs/gaits.md), of which the two cat trots are special cases.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
 
 #include "tiltopt/core/config.h"
 #include "tiltopt/core/types.h"
+#include "tiltopt/core/waveform.h"
 
 namespace tiltopt {
 
-enum class GaitType { kFixed, kCatTrotInstant, kCatTrotContinuous };
+enum class GaitType { kFixed, kCatTrotInstant, kCatTrotContinuous, kPeriodic };
 
 GaitType ParseGaitType(const std::string& name);  // throws std::invalid_argument
 
@@ -21,6 +25,13 @@ struct Gait {
   Vec4<T> fixed_angles = Vec4<T>::Zero();  // fixed gait: alpha [rad]
   T amplitude = T(0.65);                   // cat trot: rho's amplitude [rad]
   T period = T(2);                         // cat trot: T [s]
+  // The periodic gait (GaitConfig documents each):
+  WaveformType waveform = WaveformType::kSquare;
+  T switch_fraction = T(0.5);
+  Harmonics<T> harmonics = Harmonics<T>::Unit(0);
+  Vec4<T> bias = Vec4<T>::Zero();
+  Vec4<T> amplitudes = Vec4<T>(T(-1), T(-1), T(1), T(1));
+  Vec4<T> phases = Vec4<T>::Zero();
 
   static Gait FromConfig(const GaitConfig& c) {
     Gait g;
@@ -32,6 +43,12 @@ struct Gait {
     }
     g.amplitude = T(c.amplitude);
     g.period = T(c.period);
+    g.waveform = ParseWaveformType(c.waveform);
+    g.switch_fraction = T(c.switch_fraction);
+    g.harmonics = c.harmonics.cast<T>();
+    g.bias = c.bias.cast<T>();
+    g.amplitudes = c.ResolvedAmplitudes().cast<T>();
+    g.phases = c.ResolvedPhases().cast<T>();
     return g;
   }
 
@@ -43,6 +60,7 @@ struct Gait {
   // the left piece). Callers that just sample pass t_select = t.
   Vec4<T> Tilt(double t, double t_select) const {
     if (type == GaitType::kFixed) return fixed_angles;
+    if (type == GaitType::kPeriodic) return PeriodicTilt(t, t_select);
     const T rho = Rho(t, t_select);
     Vec4<T> alpha;
     alpha << -rho, -rho, rho, rho;
@@ -70,15 +88,99 @@ struct Gait {
     return -amplitude + T(4) * amplitude * (phase - T(0.5) * period) / period;
   }
 
+  // alpha_i = bias_i + A amplitudes_i w(t / T + phases_i), each rotor on its own piece.
+  Vec4<T> PeriodicTilt(double t, double t_select) const {
+    const double period_value = Value(period);
+    Vec4<T> alpha;
+    for (int i = 0; i < 4; ++i) {
+      const T x = T(t) / period + phases[i];
+      const double x_select = t_select / period_value + Value(phases[i]);
+      alpha[i] = bias[i] + amplitude * amplitudes[i] *
+                               WaveformValue(waveform, switch_fraction, harmonics, x, x_select);
+    }
+    return alpha;
+  }
+
+  // alpha'(t) of the periodic gait on the pieces of t_select (zero on a square wave's
+  // plateaus).
+  Vec4<T> PeriodicTiltRate(double t, double t_select) const {
+    const double period_value = Value(period);
+    Vec4<T> rate;
+    for (int i = 0; i < 4; ++i) {
+      const T x = T(t) / period + phases[i];
+      const double x_select = t_select / period_value + Value(phases[i]);
+      rate[i] = amplitude * amplitudes[i] / period *
+                WaveformSlope(waveform, switch_fraction, harmonics, x, x_select);
+    }
+    return rate;
+  }
+
+  // alpha'(t) of the schedule on the pieces of t_select: zero where it is piecewise constant
+  // (fixed, instant switch, square wave), (-rho', -rho', rho', rho') with rho' = -/+ 4 A / T
+  // for (34).
+  Vec4<T> TiltRate(double t, double t_select) const {
+    if (type == GaitType::kPeriodic) return PeriodicTiltRate(t, t_select);
+    if (type != GaitType::kCatTrotContinuous) return Vec4<T>::Zero();
+    const T rho_rate = (InFirstHalf(t_select) ? T(-4) : T(4)) * amplitude / period;
+    return Vec4<T>(-rho_rate, -rho_rate, rho_rate, rho_rate);
+  }
+
+  // sup_t max_i |alpha_i'(t)| of the schedule: 0 (fixed), infinite (an instant switch),
+  // 4 A / T of (34), and max_i |A amplitudes_i| sup|w'| / T for the periodic gait.
+  T MaxTiltRate() const {
+    using std::abs;
+    constexpr double kInf = std::numeric_limits<double>::infinity();
+    switch (type) {
+      case GaitType::kFixed:
+        return T(0);
+      case GaitType::kCatTrotInstant:
+        return T(kInf);
+      case GaitType::kCatTrotContinuous:
+        return T(4) * abs(amplitude) / period;
+      case GaitType::kPeriodic:
+        break;
+    }
+    T largest = T(0);
+    for (int i = 0; i < 4; ++i) {
+      const T a = abs(amplitude * amplitudes[i]);
+      if (Value(a) > Value(largest)) largest = a;  // the max keeps its derivative
+    }
+    if (Value(largest) == 0.0) return T(0);  // a constant schedule, whatever the waveform
+    return largest * WaveformMaxAbsSlope(waveform, switch_fraction, harmonics) / period;
+  }
+
   // The first instant strictly after t where the tilt schedule is not smooth (a switch of
-  // (33) or a kink of (34)): the multiples of T/2. +infinity for the fixed gait.
+  // (33) or a kink of (34): the multiples of T/2; for the periodic gait every rotor's
+  // WaveformBreakpoints). +infinity for the fixed gait and the smooth periodic waveforms.
   double NextBreakpoint(double t) const {
     if (type == GaitType::kFixed) return std::numeric_limits<double>::infinity();
+    if (type == GaitType::kPeriodic) return NextPeriodicBreakpoint(t);
     const double half = 0.5 * Value(period);
     double k = std::floor(t / half) + 1.0;
     // Guard against t sitting a rounding error below a multiple of T/2.
     if (k * half - t <= 1e-12 * std::max(1.0, std::abs(t))) k += 1.0;
     return k * half;
+  }
+
+ private:
+  // Rotor i's breakpoints sit at t = (k + b - phases_i) T for each waveform breakpoint b;
+  // a rotor that does not move has none.
+  double NextPeriodicBreakpoint(double t) const {
+    double b[4];
+    const int nb = WaveformBreakpoints(waveform, Value(switch_fraction), b);
+    const double p = Value(period);
+    const double guard = 1e-12 * std::max(1.0, std::abs(t));
+    double next = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < 4; ++i) {
+      if (Value(amplitude * amplitudes[i]) == 0.0) continue;
+      const double phase = Value(phases[i]);
+      for (int j = 0; j < nb; ++j) {
+        double k = std::floor(t / p + phase - b[j]) + 1.0;
+        if ((k + b[j] - phase) * p - t <= guard) k += 1.0;
+        next = std::min(next, (k + b[j] - phase) * p);
+      }
+    }
+    return next;
   }
 };
 

@@ -13,7 +13,8 @@ namespace tiltopt {
 enum class RunStatus {
   kOk,        // reached sim.duration
   kDiverged,  // non-finite state, rotor speed through zero, attitude or position bound
-  kSingular,  // normalized |det| of the decoupling matrix fell below sim.min_decoupling_margin
+  kSingular,  // the control law has no inverse: normalized |det| of the decoupling matrix fell
+              // below sim.min_decoupling_margin, or the exact decoupler's trim has no solution
 };
 const char* RunStatusName(RunStatus s);  // "ok", "diverged", "singular"
 

@@ -78,13 +78,22 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
   // Per-step bookkeeping on double values; returns false when the run must stop.
   auto after_step = [&](double t_new, const State& x_new) -> bool {
     const bool finite = Values(x_new).allFinite();
+    const bool trim_exists = ws.min_decoupler_slack > 0.0;  // the exact decoupler's
     r.min_decoupling_margin = std::min(r.min_decoupling_margin, ws.min_margin);
     const ReferencePoint<T> ref = model.reference().At(t_new);
-    const State& x_kept = finite ? x_new : x;
+    const State& x_kept = finite && trim_exists ? x_new : x;
     const Vec3<T> e = ref.position - x_kept.template segment<3>(StateIndex::kPosition);
     r.t_end = t_new;
     r.final_state = x_kept;
     r.final_error = e;
+    if (!trim_exists) {
+      r.status = RunStatus::kSingular;
+      r.cause =
+          "controller.decoupler exact: no roll and pitch produce the commanded horizontal "
+          "acceleration at this tilt (u_x^2 + n_y^2 > 1, docs/exact_decoupler.md); a smaller "
+          "position error or tilt, or another decoupler";
+      return false;
+    }
     if (!finite) {
       r.status = RunStatus::kDiverged;
       r.cause = "non-finite state";
