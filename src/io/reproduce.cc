@@ -41,6 +41,12 @@ constexpr Fig4Spec kFig4[] = {
     {"B3", 1, "0", 0.0, 0.0, 0.0},
     {"B4", 1, "-0.325", -0.325, 0.04, -0.02},
     {"B5", 1, "-0.65", -0.65, 0.38, -0.17},
+    // Not in the paper (printed values NaN): the exact decoupler on the same setpoints.
+    {"C1", 2, "0.65", 0.65, NAN, NAN},
+    {"C2", 2, "0.325", 0.325, NAN, NAN},
+    {"C3", 2, "0", 0.0, NAN, NAN},
+    {"C4", 2, "-0.325", -0.325, NAN, NAN},
+    {"C5", 2, "-0.65", -0.65, NAN, NAN},
 };
 
 struct GaitSpec {
@@ -71,11 +77,21 @@ struct Job {
   std::vector<Eigen::Vector2d>* error = nullptr;
 };
 
-bool LoadExperiment(const ReproduceOptions& o, const std::string& file,
+// The config file of decoupler d for an experiment: the exact decoupler has none of its own
+// and flies the modified decoupler's (LoadExperiment switches the decoupler).
+std::string ConfigFile(const std::string& stem, int d) {
+  return stem + "_" + kDecouplers[d == 2 ? 1 : d] + ".yaml";
+}
+
+bool LoadExperiment(const ReproduceOptions& o, const std::string& file, int decoupler,
                     const std::vector<std::string>& extra, Config* config, ConfigError* error) {
   std::vector<std::string> overrides = o.overrides;
   overrides.insert(overrides.end(), extra.begin(), extra.end());
-  return LoadConfig((fs::path(o.configs_dir) / file).string(), overrides, config, error);
+  if (!LoadConfig((fs::path(o.configs_dir) / file).string(), overrides, config, error)) {
+    return false;
+  }
+  config->controller.decoupler = kDecouplers[decoupler];
+  return true;
 }
 
 double Planar(const Eigen::Vector3d& e) { return e.head<2>().norm(); }
@@ -87,6 +103,68 @@ bool AllOk(const std::vector<RunSummary>& runs) {
 
 std::string StatusOr(const RunSummary& s, double value) {
   return s.status == RunStatus::kOk ? Num(value) : std::string(RunStatusName(s.status));
+}
+
+// 7 (not the paper's): what the exact decoupler changes against the modified one.
+Claim ExactDecouplerClaim(const Reproduction& r) {
+  Claim c;
+  c.number = 7;
+  c.text =
+      "Not in the paper: the exact decoupler (docs/exact_decoupler.md) removes the setpoint "
+      "steady-state error for every rho and lowers the sup error of every flight over time "
+      "below the modified decoupler's (Figs. 4-7, 10-12).";
+  c.criterion = "planar error at t_end below " + Num(kZeroError) +
+                " m at every rho of Fig. 4; sup error after settling, exact < modified, for each "
+                "gait and reference at T = 2 s";
+  c.holds = !r.fig4.empty();
+  std::ostringstream ev;
+  ev << "| experiment | modified [m] | exact [m] | exact / modified | verdict |\n"
+        "|---|---|---|---|---|\n";
+  for (const Fig4Point& p : r.fig4) {
+    if (p.decoupler != 2) continue;
+    double modified = NAN;
+    for (const Fig4Point& b : r.fig4) {
+      if (b.decoupler == 1 && b.rho == p.rho) modified = Planar(b.run.final_error);
+    }
+    const double exact = Planar(p.run.final_error);
+    const bool ok = p.run.status == RunStatus::kOk && exact < kZeroError;
+    c.holds = c.holds && ok;
+    ev << "| setpoint, rho = " << Num(p.rho) << " (" << p.label << ") | " << Num(modified) << " | "
+       << StatusOr(p.run, exact) << " | " << (modified > 0 ? Num(exact / modified, 2) : "-")
+       << " | " << (ok ? "holds" : "does not hold") << " |\n";
+  }
+  for (const ErrorSeries& s : r.series) {
+    const RunSummary &m = s.run[1], &e = s.run[2];
+    const bool ok =
+        m.status == RunStatus::kOk && e.status == RunStatus::kOk && e.sup_error < m.sup_error;
+    c.holds = c.holds && ok;
+    ev << "| " << s.reference << ", " << s.gait << " | " << StatusOr(m, m.sup_error) << " | "
+       << StatusOr(e, e.sup_error) << " | "
+       << (m.sup_error > 0 ? Num(e.sup_error / m.sup_error, 2) : "-") << " | "
+       << (ok ? "holds" : "does not hold") << " |\n";
+  }
+  // Not part of the verdict: how the exact decoupler fares over the swept periods.
+  int runs = 0, ok_runs = 0;
+  std::string failed;
+  for (const PeriodSweep& w : r.sweeps) {
+    for (size_t k = 0; k < w.periods.size(); ++k) {
+      const RunSummary& e = w.run[2][k];
+      ++runs;
+      if (e.status == RunStatus::kOk) {
+        ++ok_runs;
+      } else {
+        failed += (failed.empty() ? "" : "; ") + w.reference + ", " + w.gait +
+                  ", T = " + Num(w.periods[k]) + " s: " + RunStatusName(e.status) + " (" + e.cause +
+                  ")";
+      }
+    }
+  }
+  if (runs > 0) {
+    ev << "\nOver the swept periods (Figs. 8-9, 13-14), " << ok_runs << " of " << runs
+       << " exact-decoupler runs end ok" << (failed.empty() ? "" : ": " + failed) << ".\n";
+  }
+  c.evidence = ev.str();
+  return c;
 }
 
 }  // namespace
@@ -108,9 +186,8 @@ bool Reproduce(const ReproduceOptions& o, Reproduction* out, ConfigError* error,
     p.rho = f.rho;
     p.paper = Eigen::Vector2d(f.e_x, f.e_y);
     Job job;
-    const std::string file =
-        std::string("setpoint_rho") + f.rho_text + "_" + kDecouplers[f.decoupler] + ".yaml";
-    if (!LoadExperiment(o, file, {}, &job.config, error)) return false;
+    const std::string file = ConfigFile(std::string("setpoint_rho") + f.rho_text, f.decoupler);
+    if (!LoadExperiment(o, file, f.decoupler, {}, &job.config, error)) return false;
     if (i == 0) r.setpoint_config = job.config;
     jobs.push_back(std::move(job));
   }
@@ -128,9 +205,7 @@ bool Reproduce(const ReproduceOptions& o, Reproduction* out, ConfigError* error,
       s.figure = "fig" + std::to_string(figure++);
       s.reference = ref;
       s.gait = g.gait;
-      for (int d = 0; d < 2; ++d) {
-        s.config[d] = ref + "_" + g.file_part + "_" + kDecouplers[d] + ".yaml";
-      }
+      for (int d = 0; d < kNumDecouplers; ++d) s.config[d] = ConfigFile(ref + "_" + g.file_part, d);
       r.series.push_back(s);
     }
     for (const GaitSpec& g : kGaits) {
@@ -140,8 +215,8 @@ bool Reproduce(const ReproduceOptions& o, Reproduction* out, ConfigError* error,
       w.reference = ref;
       w.gait = g.gait;
       w.periods = o.periods;
-      for (int d = 0; d < 2; ++d) {
-        w.config[d] = ref + "_" + g.file_part + "_" + kDecouplers[d] + ".yaml";
+      for (int d = 0; d < kNumDecouplers; ++d) {
+        w.config[d] = ConfigFile(ref + "_" + g.file_part, d);
         w.run[d].resize(o.periods.size());
       }
       r.sweeps.push_back(w);
@@ -150,9 +225,9 @@ bool Reproduce(const ReproduceOptions& o, Reproduction* out, ConfigError* error,
   // Jobs point into r's vectors: create them only now that the vectors are final.
   for (size_t i = 0; i < r.fig4.size(); ++i) jobs[i].summary = &r.fig4[i].run;
   for (ErrorSeries& s : r.series) {
-    for (int d = 0; d < 2; ++d) {
+    for (int d = 0; d < kNumDecouplers; ++d) {
       Job job;
-      if (!LoadExperiment(o, s.config[d], {series_interval}, &job.config, error)) return false;
+      if (!LoadExperiment(o, s.config[d], d, {series_interval}, &job.config, error)) return false;
       if (s.reference == "line" && s.gait == "fixed" && d == 1) r.line_config = job.config;
       if (s.reference == "circle" && s.gait == "fixed" && d == 1) r.circle_config = job.config;
       job.summary = &s.run[d];
@@ -162,10 +237,10 @@ bool Reproduce(const ReproduceOptions& o, Reproduction* out, ConfigError* error,
     }
   }
   for (PeriodSweep& w : r.sweeps) {
-    for (int d = 0; d < 2; ++d) {
+    for (int d = 0; d < kNumDecouplers; ++d) {
       for (size_t k = 0; k < w.periods.size(); ++k) {
         Job job;
-        if (!LoadExperiment(o, w.config[d], {"gait.period=" + Full(w.periods[k])}, &job.config,
+        if (!LoadExperiment(o, w.config[d], d, {"gait.period=" + Full(w.periods[k])}, &job.config,
                             error)) {
           return false;
         }
@@ -265,7 +340,7 @@ std::vector<Claim> EvaluateClaims(const Reproduction& r) {
     ev << "| reference | gait | decoupler | increasing steps | sup error at shortest / longest "
           "period [m] | decreases at |\n|---|---|---|---|---|---|\n";
     for (const PeriodSweep& w : r.sweeps) {
-      for (int d = 0; d < 2; ++d) {
+      for (int d = 0; d < kPaperDecouplers; ++d) {
         const std::vector<RunSummary>& runs = w.run[d];
         int increasing = 0;
         std::string decreases;
@@ -316,7 +391,7 @@ std::vector<Claim> EvaluateClaims(const Reproduction& r) {
       // On the scale of the figure (its largest sup error) a difference can be invisible
       // while large in relative terms; both are reported, the verdict uses the relative one.
       double largest = 0.0;
-      for (int d = 0; d < 2; ++d) {
+      for (int d = 0; d < kPaperDecouplers; ++d) {
         for (const RunSummary& s : w.run[d]) largest = std::max(largest, s.sup_error);
       }
       ev << "| " << w.reference << " | " << w.gait << " | " << Num(d0) << " (" << Num(100 * rel0, 3)
@@ -346,7 +421,7 @@ std::vector<Claim> EvaluateClaims(const Reproduction& r) {
       if (inst.gait != "cat_trot_instant") continue;
       for (const PeriodSweep& cont : r.sweeps) {
         if (cont.gait != "cat_trot_continuous" || cont.reference != inst.reference) continue;
-        for (int d = 0; d < 2; ++d) {
+        for (int d = 0; d < kPaperDecouplers; ++d) {
           int better = 0;
           std::string exceptions;
           for (size_t k = 0; k < inst.periods.size(); ++k) {
@@ -376,7 +451,7 @@ std::vector<Claim> EvaluateClaims(const Reproduction& r) {
     Claim c;
     c.number = 6;
     c.text = "All references are tracked: no run diverges (section 8).";
-    c.criterion = "every run of this reproduction ends with status ok";
+    c.criterion = "every run of the paper's two decouplers ends with status ok";
     std::vector<std::string> failed;
     int runs = 0;
     auto note = [&](const std::string& what, const RunSummary& s) {
@@ -386,12 +461,14 @@ std::vector<Claim> EvaluateClaims(const Reproduction& r) {
                          " s (" + s.cause + ")");
       }
     };
-    for (const Fig4Point& p : r.fig4) note("Fig. 4 " + p.label, p.run);
+    for (const Fig4Point& p : r.fig4) {
+      if (p.decoupler < kPaperDecouplers) note("Fig. 4 " + p.label, p.run);
+    }
     for (const ErrorSeries& s : r.series) {
-      for (int d = 0; d < 2; ++d) note(s.config[d], s.run[d]);
+      for (int d = 0; d < kPaperDecouplers; ++d) note(s.config[d], s.run[d]);
     }
     for (const PeriodSweep& w : r.sweeps) {
-      for (int d = 0; d < 2; ++d) {
+      for (int d = 0; d < kPaperDecouplers; ++d) {
         for (size_t k = 0; k < w.periods.size(); ++k) {
           note(w.config[d] + " with T = " + Num(w.periods[k]) + " s", w.run[d][k]);
         }
@@ -405,6 +482,7 @@ std::vector<Claim> EvaluateClaims(const Reproduction& r) {
     c.evidence = ev.str();
     claims.push_back(c);
   }
+  claims.push_back(ExactDecouplerClaim(r));
   return claims;
 }
 
@@ -458,9 +536,11 @@ std::string Fig4Csv(const Reproduction& r) {
        "status\n";
   for (const Fig4Point& p : r.fig4) {
     const Eigen::Vector3d& e = p.run.final_error;
-    s << p.label << "," << kDecouplers[p.decoupler] << "," << Full(p.rho) << "," << Full(p.paper[0])
-      << "," << Full(p.paper[1]) << "," << Full(e[0]) << "," << Full(e[1]) << ","
-      << Full(e[0] - p.paper[0]) << "," << Full(e[1] - p.paper[1]) << ","
+    // The exact decoupler's points have no printed value: empty fields.
+    const auto cell = [](double v) { return std::isnan(v) ? std::string() : Full(v); };
+    s << p.label << "," << kDecouplers[p.decoupler] << "," << Full(p.rho) << "," << cell(p.paper[0])
+      << "," << cell(p.paper[1]) << "," << Full(e[0]) << "," << Full(e[1]) << ","
+      << cell(e[0] - p.paper[0]) << "," << cell(e[1] - p.paper[1]) << ","
       << RunStatusName(p.run.status) << "\n";
   }
   return s.str();
@@ -468,12 +548,16 @@ std::string Fig4Csv(const Reproduction& r) {
 
 std::string SeriesCsv(const ErrorSeries& s) {
   std::ostringstream out;
-  out << "t[s],e_X_conventional[m],e_Y_conventional[m],e_X_modified[m],e_Y_modified[m]\n";
-  const size_t n = std::max(s.t[0].size(), s.t[1].size());
+  out << "t[s]";
+  for (const char* d : kDecouplers) out << ",e_X_" << d << "[m],e_Y_" << d << "[m]";
+  out << "\n";
+  size_t n = 0;
+  for (int d = 0; d < kNumDecouplers; ++d) n = std::max(n, s.t[d].size());
   for (size_t i = 0; i < n; ++i) {
-    const std::vector<double>& t = s.t[0].size() > i ? s.t[0] : s.t[1];
-    out << Full(t[i]);
-    for (int d = 0; d < 2; ++d) {
+    int longest = 0;  // a run that reached this row
+    while (s.t[longest].size() <= i) ++longest;
+    out << Full(s.t[longest][i]);
+    for (int d = 0; d < kNumDecouplers; ++d) {
       if (i < s.error[d].size()) {
         out << "," << Full(s.error[d][i][0]) << "," << Full(s.error[d][i][1]);
       } else {
@@ -487,11 +571,12 @@ std::string SeriesCsv(const ErrorSeries& s) {
 
 std::string SweepCsvText(const PeriodSweep& w) {
   std::ostringstream out;
-  out << "period[s],sup_error_conventional[m],status_conventional,sup_error_modified[m],"
-         "status_modified\n";
+  out << "period[s]";
+  for (const char* d : kDecouplers) out << ",sup_error_" << d << "[m],status_" << d;
+  out << "\n";
   for (size_t k = 0; k < w.periods.size(); ++k) {
     out << Full(w.periods[k]);
-    for (int d = 0; d < 2; ++d) {
+    for (int d = 0; d < kNumDecouplers; ++d) {
       out << "," << Full(w.run[d][k].sup_error) << "," << RunStatusName(w.run[d][k].status);
     }
     out << "\n";
@@ -509,7 +594,8 @@ std::string GaitTitle(const std::string& gait) {
 std::string Fig4Plot(const std::string& csv) {
   const std::string d = GnuplotQuote(csv);
   return "set datafile separator ','\nset grid\nset key outside right\n"
-         "set title 'Fig. 4: steady-state errors at the setpoint (A conventional, B modified)'\n"
+         "set title 'Fig. 4: steady-state errors at the setpoint (A conventional, B modified, C "
+         "exact)'\n"
          "set xlabel 'e_X [m]'\nset ylabel 'e_Y [m]'\n"
          "plot " +
          d +
@@ -527,6 +613,10 @@ std::string Fig4Plot(const std::string& csv) {
          d +
          " skip 1 using (strcol(2) eq 'modified' ? $6 : 1/0):7 with points pt 7 lc 2 "
          "title 'tiltopt, modified', \\\n"
+         "     " +
+         d +
+         " skip 1 using (strcol(2) eq 'exact' ? $6 : 1/0):7 with points pt 5 lc 3 "
+         "title 'tiltopt, exact (C)', \\\n"
          "     " +
          d + " skip 1 using 6:7:1 with labels offset 1.5,0.8 notitle\n";
 }
@@ -550,7 +640,13 @@ std::string SeriesPlot(const ErrorSeries& s, const std::string& csv) {
          d +
          " skip 1 using 1:4 with lines lc rgb '#1f5fbf' title 'e_X modified', \\\n"
          "     " +
-         d + " skip 1 using 1:5 with lines lc rgb '#c0392b' title 'e_Y modified'\n";
+         d +
+         " skip 1 using 1:5 with lines lc rgb '#c0392b' title 'e_Y modified', \\\n"
+         "     " +
+         d +
+         " skip 1 using 1:6 with lines lc rgb '#2e8b57' title 'e_X exact', \\\n"
+         "     " +
+         d + " skip 1 using 1:7 with lines lc rgb '#ff8c00' title 'e_Y exact'\n";
 }
 
 std::string SweepPlot(const PeriodSweep& w, const std::string& csv) {
@@ -569,7 +665,11 @@ std::string SweepPlot(const PeriodSweep& w, const std::string& csv) {
          "     " +
          d +
          " skip 1 using 1:(strcol(5) eq 'ok' ? $4 : 1/0) with linespoints lc rgb "
-         "'#1f5fbf' pt 7 title 'modified'\n";
+         "'#1f5fbf' pt 7 title 'modified', \\\n"
+         "     " +
+         d +
+         " skip 1 using 1:(strcol(7) eq 'ok' ? $6 : 1/0) with linespoints lc rgb "
+         "'#2e8b57' pt 5 title 'exact'\n";
 }
 
 std::string Report(const Reproduction& r, const std::vector<std::string>& pngs) {
@@ -603,26 +703,29 @@ std::string Report(const Reproduction& r, const std::vector<std::string>& pngs) 
   s << "## Fig. 4: setpoint steady-state errors\n\n"
     << "Final (e_X, e_Y) after " << Num(r.setpoint_config.sim.duration)
     << " s against the printed pairs (A = conventional, B = modified; the paper's text swaps "
-       "the labels, its numbers settle them).\n\n"
+       "the labels, its numbers settle them; C = the exact decoupler, not in the paper).\n\n"
     << "| point | decoupler | rho | paper [m] | tiltopt [m] | difference [m] |\n"
        "|---|---|---|---|---|---|\n";
   for (const Fig4Point& p : r.fig4) {
     const Eigen::Vector3d& e = p.run.final_error;
-    s << "| " << p.label << " | " << kDecouplers[p.decoupler] << " | " << Num(p.rho) << " | ("
-      << Num(p.paper[0], 3) << ", " << Num(p.paper[1], 3) << ") | (" << Num(e[0]) << ", "
-      << Num(e[1]) << ") | (" << Num(e[0] - p.paper[0], 2) << ", " << Num(e[1] - p.paper[1], 2)
-      << ") |\n";
+    const bool printed = !std::isnan(p.paper[0]);
+    s << "| " << p.label << " | " << kDecouplers[p.decoupler] << " | " << Num(p.rho) << " | "
+      << (printed ? "(" + Num(p.paper[0], 3) + ", " + Num(p.paper[1], 3) + ")" : "-") << " | ("
+      << Num(e[0]) << ", " << Num(e[1]) << ") | "
+      << (printed ? "(" + Num(e[0] - p.paper[0], 2) + ", " + Num(e[1] - p.paper[1], 2) + ")" : "-")
+      << " |\n";
   }
   if (has_png("fig4.png")) s << "\n![Fig. 4](fig4.png)\n";
   s << "\nData: `fig4.csv`.\n\n";
 
   s << "## Errors over time (Figs. 5-7, 10-12)\n\n"
-    << "| figure | reference | gait | sup error conventional [m] | sup error modified [m] |\n"
-       "|---|---|---|---|---|\n";
+    << "| figure | reference | gait | sup error conventional [m] | sup error modified [m] | "
+       "sup error exact [m] |\n"
+       "|---|---|---|---|---|---|\n";
   for (const ErrorSeries& e : r.series) {
-    s << "| " << e.figure.substr(3) << " | " << e.reference << " | " << GaitTitle(e.gait) << " | "
-      << StatusOr(e.run[0], e.run[0].sup_error) << " | " << StatusOr(e.run[1], e.run[1].sup_error)
-      << " |\n";
+    s << "| " << e.figure.substr(3) << " | " << e.reference << " | " << GaitTitle(e.gait);
+    for (int d = 0; d < kNumDecouplers; ++d) s << " | " << StatusOr(e.run[d], e.run[d].sup_error);
+    s << " |\n";
   }
   s << "\n";
   for (const ErrorSeries& e : r.series) {
@@ -630,16 +733,19 @@ std::string Report(const Reproduction& r, const std::vector<std::string>& pngs) 
       s << "![Fig. " << e.figure.substr(3) << "](" << e.figure << ".png)\n";
     }
   }
-  s << "\nData: `fig5.csv` ... `fig12.csv` (e_X, e_Y of both decouplers every "
+  s << "\nData: `fig5.csv` ... `fig12.csv` (e_X, e_Y of the three decouplers every "
     << Num(r.options.series_interval) << " s).\n\n";
 
   s << "## Sup error against the gait period (Figs. 8-9, 13-14)\n\n";
   for (const PeriodSweep& w : r.sweeps) {
     s << "### Fig. " << w.figure.substr(3) << ": " << w.reference << ", " << GaitTitle(w.gait)
-      << "\n\n| T [s] | conventional [m] | modified [m] |\n|---|---|---|\n";
+      << "\n\n| T [s] | conventional [m] | modified [m] | exact [m] |\n|---|---|---|---|\n";
     for (size_t k = 0; k < w.periods.size(); ++k) {
-      s << "| " << Num(w.periods[k]) << " | " << StatusOr(w.run[0][k], w.run[0][k].sup_error)
-        << " | " << StatusOr(w.run[1][k], w.run[1][k].sup_error) << " |\n";
+      s << "| " << Num(w.periods[k]);
+      for (int d = 0; d < kNumDecouplers; ++d) {
+        s << " | " << StatusOr(w.run[d][k], w.run[d][k].sup_error);
+      }
+      s << " |\n";
     }
     if (has_png(w.figure + ".png")) {
       s << "\n![Fig. " << w.figure.substr(3) << "](" << w.figure << ".png)\n";

@@ -5,7 +5,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <string>
+#include <vector>
 
 namespace tiltopt {
 namespace {
@@ -36,8 +40,9 @@ const io::Claim& ClaimNumber(const io::Reproduction& r, int n) {
 
 TEST(Reproduce, RunsEveryLineExperiment) {
   const io::Reproduction& r = Line();
-  // 10 setpoint runs, 3 gaits x 2 decouplers over time, 2 gaits x 2 decouplers x 12 periods.
-  EXPECT_EQ(r.runs, 10 + 6 + 48);
+  // 15 setpoint runs (5 rho x 3 decouplers), 3 gaits x 3 decouplers over time, 2 gaits x 3
+  // decouplers x 12 periods.
+  EXPECT_EQ(r.runs, 15 + 9 + 72);
   ASSERT_EQ(r.sweeps.size(), 2u);
   EXPECT_EQ(r.sweeps[0].figure, "fig8");
   EXPECT_EQ(r.sweeps[1].figure, "fig9");
@@ -49,8 +54,9 @@ TEST(Reproduce, RunsEveryLineExperiment) {
 // Fig. 4 to the printed two decimals (half a unit of the last digit), as tests/core.
 TEST(Reproduce, Fig4MatchesThePrintedValues) {
   const io::Reproduction& r = Line();
-  ASSERT_EQ(r.fig4.size(), 10u);
+  ASSERT_EQ(r.fig4.size(), 15u);
   for (const io::Fig4Point& p : r.fig4) {
+    if (p.decoupler == 2) continue;  // the exact decoupler: not in the paper
     EXPECT_NEAR(p.run.final_error[0], p.paper[0], 0.005) << p.label;
     EXPECT_NEAR(p.run.final_error[1], p.paper[1], 0.005) << p.label;
   }
@@ -109,6 +115,53 @@ TEST(Reproduce, Claim3LongerPeriodLargerErrorUpToTheSaturationOfOneCurve) {
     }
   }
   EXPECT_FALSE(ClaimNumber(r, 3).holds);
+}
+
+// Claim 7 (not the paper's): the exact decoupler's setpoint errors vanish (checked here from
+// the runs, below 1e-6 m) and its sup error over time is below the modified decoupler's on
+// every line flight; its runs fly the modified decoupler's configs with the decoupler
+// switched.
+TEST(Reproduce, Claim7ExactDecouplerColumn) {
+  const io::Reproduction& r = Line();
+  const io::Claim& c = ClaimNumber(r, 7);
+  EXPECT_TRUE(c.holds) << c.evidence;
+  int exact_points = 0;
+  for (const io::Fig4Point& p : r.fig4) {
+    if (p.decoupler != 2) continue;
+    ++exact_points;
+    EXPECT_EQ(p.label[0], 'C');
+    EXPECT_LT(p.run.final_error.head<2>().norm(), 1e-6) << p.label;
+  }
+  EXPECT_EQ(exact_points, 5);
+  for (const io::ErrorSeries& s : r.series) {
+    EXPECT_EQ(s.config[2], s.config[1]);
+    EXPECT_LT(s.run[2].sup_error, s.run[1].sup_error) << s.gait;
+    EXPECT_FALSE(s.t[2].empty());
+  }
+  for (const io::PeriodSweep& w : r.sweeps) EXPECT_EQ(w.run[2].size(), w.periods.size());
+}
+
+// The third column reaches every CSV: headers name the exact decoupler.
+TEST(Reproduce, EveryCsvHasTheExactColumn) {
+  const io::Reproduction& r = Line();
+  const std::string dir = ::testing::TempDir() + "/reproduce_exact_columns";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  std::string error;
+  std::vector<std::string> warnings;
+  ASSERT_TRUE(io::WriteReproduction(r, dir, &error, &warnings)) << error;
+  auto first_line = [&](const std::string& name) {
+    std::ifstream in(dir + "/" + name);
+    std::string line;
+    std::getline(in, line);
+    return line;
+  };
+  EXPECT_NE(first_line("fig5.csv").find("e_X_exact[m],e_Y_exact[m]"), std::string::npos);
+  EXPECT_NE(first_line("fig8.csv").find("sup_error_exact[m],status_exact"), std::string::npos);
+  std::ifstream fig4(dir + "/fig4.csv");
+  std::string text((std::istreambuf_iterator<char>(fig4)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("\nC1,exact,0.65,,,"), std::string::npos) << text;
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

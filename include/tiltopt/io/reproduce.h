@@ -23,10 +23,15 @@ struct ReproduceOptions {
   int jobs = 0;                        // <= 0: all cores
 };
 
-// The decouplers, in the order every two-element array below uses.
-inline constexpr const char* kDecouplers[2] = {"conventional", "modified"};
+// The decouplers, in the order every per-decoupler array below uses: the paper's two
+// (whose claims 1-6 are checked) and the exact decoupler (not in the paper: the modified
+// decoupler's configs with controller.decoupler=exact; claim 7, docs/exact_decoupler.md).
+inline constexpr int kNumDecouplers = 3;
+inline constexpr int kPaperDecouplers = 2;
+inline constexpr const char* kDecouplers[kNumDecouplers] = {"conventional", "modified", "exact"};
 
-// One point of Fig. 4: A = conventional, B = modified (NOTES: the text swaps the labels).
+// One point of Fig. 4: A = conventional, B = modified (NOTES: the text swaps the labels),
+// C = exact (paper values NaN: not in the paper).
 struct Fig4Point {
   std::string label;  // A1..A5, B1..B5
   int decoupler = 0;  // index into kDecouplers
@@ -35,15 +40,15 @@ struct Fig4Point {
   RunSummary run;
 };
 
-// Errors over time of one gait on one reference, both decouplers (Figs. 5-7, 10-12).
+// Errors over time of one gait on one reference, every decoupler (Figs. 5-7, 10-12).
 struct ErrorSeries {
-  std::string figure;     // "fig5"
-  std::string reference;  // line | circle
-  std::string gait;       // fixed | cat_trot_instant | cat_trot_continuous
-  std::string config[2];  // config file per decoupler
-  std::vector<double> t[2];
-  std::vector<Eigen::Vector2d> error[2];  // (e_X, e_Y) [m]
-  RunSummary run[2];
+  std::string figure;                  // "fig5"
+  std::string reference;               // line | circle
+  std::string gait;                    // fixed | cat_trot_instant | cat_trot_continuous
+  std::string config[kNumDecouplers];  // config file per decoupler
+  std::vector<double> t[kNumDecouplers];
+  std::vector<Eigen::Vector2d> error[kNumDecouplers];  // (e_X, e_Y) [m]
+  RunSummary run[kNumDecouplers];
 };
 
 // Sup error after settling against the gait period (Figs. 8-9, 13-14).
@@ -51,9 +56,9 @@ struct PeriodSweep {
   std::string figure;  // "fig8"
   std::string reference;
   std::string gait;
-  std::string config[2];
+  std::string config[kNumDecouplers];
   std::vector<double> periods;
-  std::vector<RunSummary> run[2];  // [decoupler][period]
+  std::vector<RunSummary> run[kNumDecouplers];  // [decoupler][period]
 };
 
 // One claim of the paper, checked.
@@ -81,7 +86,8 @@ struct Reproduction {
 bool Reproduce(const ReproduceOptions& options, Reproduction* out, ConfigError* error,
                const std::function<void(int done, int total)>& on_done = nullptr);
 
-// The claims of section 7 (1-6, see README), from the runs in `r`; claims whose experiments
+// The claims of section 7 (1-6, see README) on the paper's two decouplers, and claim 7 on
+// what the exact decoupler changes, from the runs in `r`; claims whose experiments
 // were not run (e.g. no circle) use what is there.
 std::vector<Claim> EvaluateClaims(const Reproduction& r);
 
