@@ -38,9 +38,9 @@ TEST(ReproduceCommand, WritesReportCsvsAndPlots) {
   EXPECT_THAT(report, HasSubstr("| 1 | The modified decoupler reduces the setpoint"));
   EXPECT_THAT(report, HasSubstr("## Settings"));
   EXPECT_THAT(r.out, HasSubstr("claims hold under these settings"));
-  // Fig. 4: ten rows after the header.
+  // Fig. 4: fifteen rows after the header (A1-A5, B1-B5, and C1-C5 of the exact decoupler).
   const std::string fig4 = ReadFile(tmp.Path("out/fig4.csv"));
-  EXPECT_EQ(std::count(fig4.begin(), fig4.end(), '\n'), 11);
+  EXPECT_EQ(std::count(fig4.begin(), fig4.end(), '\n'), 16);
 }
 
 TEST(ReproduceCommand, RefusesAnEarlierReportWithoutForce) {

@@ -639,9 +639,11 @@ TEST(ConfigIo, ConfigKeysListsLeavesOnly) {
   std::vector<std::string> sorted = keys;
   std::sort(sorted.begin(), sorted.end());
   EXPECT_EQ(std::adjacent_find(sorted.begin(), sorted.end()), sorted.end()) << "duplicate key";
-  // 6 vehicle + 5 gait + 2 + 3 + 3 + 2 controller + 2 + 1 + 2 + 3 reference + 5 initial +
+  // 6 vehicle + 12 plant (6 vehicle keys, center_of_mass, 2 servo, 3 rotor) + 12 gait (type,
+  // rho, angles, waveform, pattern, amplitude, period, switch_fraction, harmonics, bias,
+  // amplitudes, phases) + 2 + 3 + 3 + 2 controller + 2 + 1 + 2 + 3 reference + 5 initial +
   // 10 sim + 3 output, counted from config.h.
-  EXPECT_EQ(keys.size(), 47u);
+  EXPECT_EQ(keys.size(), 66u);
 }
 
 TEST(ConfigIo, EveryKeyIsSettableBySet) {
