@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.22)
-project(tiltopt VERSION 0.1.0 LANGUAGES CXX)
+project(tiltopt VERSION 0.2.0 LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -11,6 +11,7 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 option(TILTOPT_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(TILTOPT_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
+include(cmake/Sanitizers.cmake)  # TILTOPT_SANITIZE, TILTOPT_BUILD_FUZZERS
 
 # Warnings for our own targets only (never for third-party headers, included as SYSTEM).
 add_library(tiltopt_warnings INTERFACE)
@@ -29,15 +30,14 @@ endif()
 # ---- core: Eigen only (model, gaits, controller, references, integrator, metrics, conditions)
 file(GLOB TILTOPT_CORE_SRC CONFIGURE_DEPENDS src/core/*.cc)
 add_library(tiltopt_core STATIC ${TILTOPT_CORE_SRC})
-target_include_directories(tiltopt_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(tiltopt_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                              $<INSTALL_INTERFACE:include>)
 target_link_libraries(tiltopt_core PUBLIC Eigen3::Eigen PRIVATE tiltopt_warnings)
 
-# ---- io: YAML config, results (yaml-cpp and json kept out of the public headers)
-file(GLOB TILTOPT_IO_SRC CONFIGURE_DEPENDS src/io/*.cc)
-add_library(tiltopt_io STATIC ${TILTOPT_IO_SRC})
-target_link_libraries(tiltopt_io PUBLIC tiltopt_core tiltopt_opt
-                      PRIVATE ${TILTOPT_YAML} nlohmann_json::nlohmann_json tiltopt_warnings)
-target_compile_definitions(tiltopt_io PRIVATE TILTOPT_VERSION="${PROJECT_VERSION}")
+# ---- the hand-written reference loop behind the speed ratios (bench/), also used by tests/bench
+add_library(tiltopt_reference_loop STATIC bench/reference_loop.cc)
+target_include_directories(tiltopt_reference_loop PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/bench)
+target_link_libraries(tiltopt_reference_loop PUBLIC tiltopt_core PRIVATE tiltopt_warnings)
 
 find_package(NLopt 2.7 REQUIRED CONFIG HINTS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/nlopt_cxx)
 find_package(PkgConfig REQUIRED)
@@ -49,6 +49,33 @@ find_package(Ceres 2.1 REQUIRED)
 file(GLOB TILTOPT_OPT_SRC CONFIGURE_DEPENDS src/opt/*.cc)
 add_library(tiltopt_opt STATIC ${TILTOPT_OPT_SRC})
 target_link_libraries(tiltopt_opt PUBLIC tiltopt_core PRIVATE Ceres::ceres tiltopt_warnings)
+
+# ---- io: formats only (YAML config and problem files, result files, CSV, plots); yaml-cpp
+# and json kept out of the public headers. Above opt: it reads and writes opt's problems.
+file(GLOB TILTOPT_IO_SRC CONFIGURE_DEPENDS src/io/*.cc)
+add_library(tiltopt_io STATIC ${TILTOPT_IO_SRC})
+target_link_libraries(tiltopt_io PUBLIC tiltopt_core tiltopt_opt
+                      PRIVATE ${TILTOPT_YAML} nlohmann_json::nlohmann_json tiltopt_warnings)
+target_compile_definitions(tiltopt_io PRIVATE TILTOPT_VERSION="${PROJECT_VERSION}")
+
+# ---- study: the analyses (sweep, reproduce, sensitivity), batches of independent runs
+file(GLOB TILTOPT_STUDY_SRC CONFIGURE_DEPENDS src/study/*.cc)
+add_library(tiltopt_study STATIC ${TILTOPT_STUDY_SRC})
+target_link_libraries(tiltopt_study PUBLIC tiltopt_io tiltopt_opt tiltopt_core
+                      PRIVATE tiltopt_warnings)
+# MPI (optional): the batch engine's Distributor across processes (src/study/mpi_session.cc).
+option(TILTOPT_WITH_MPI "Share batches across MPI ranks when MPI is found" ON)
+if(TILTOPT_WITH_MPI)
+  find_package(MPI COMPONENTS CXX)
+endif()
+if(MPI_CXX_FOUND)
+  target_link_libraries(tiltopt_study PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(tiltopt_study PRIVATE TILTOPT_HAVE_MPI=1)
+  message(STATUS "tiltopt: MPI found (${MPI_CXX_LIBRARY_VERSION_STRING}): sweep, reproduce, "
+                 "sensitivity and optimize run under mpirun")
+else()
+  message(STATUS "tiltopt: MPI not found: one process per run (threads only)")
+endif()
 
 # ---- solver back-ends, each its own target, the solver library linked PRIVATE
 foreach(backend nlopt ipopt ceres)
@@ -68,12 +95,25 @@ endif()
 if(TARGET tiltopt_ceres)
   target_link_libraries(tiltopt_ceres PRIVATE Ceres::ceres)
 endif()
+# Every back-end by name (solvers::MakeSolver, SolverCatalog), for the command and Python.
+add_library(tiltopt_solvers STATIC src/solvers/registry.cc)
+target_link_libraries(tiltopt_solvers PUBLIC tiltopt_nlopt tiltopt_ipopt tiltopt_ceres
+                      PRIVATE tiltopt_warnings)
 
 # ---- the command
 file(GLOB TILTOPT_CLI_SRC CONFIGURE_DEPENDS src/cli/*.cc)
 add_executable(tiltopt ${TILTOPT_CLI_SRC})
-target_link_libraries(tiltopt PRIVATE tiltopt_io CLI11::CLI11 tiltopt_warnings)
-target_link_libraries(tiltopt PRIVATE tiltopt_nlopt tiltopt_ipopt tiltopt_ceres)
+target_link_libraries(tiltopt PRIVATE tiltopt_study tiltopt_io CLI11::CLI11 tiltopt_warnings)
+target_link_libraries(tiltopt PRIVATE tiltopt_solvers)
+
+# ---- the Python module `tiltopt` (pybind11, against Debian's /usr/bin/python3)
+option(TILTOPT_BUILD_PYTHON "Build the Python module tiltopt" ON)
+if(TILTOPT_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
+
+# ---- cmake --install: headers, libraries, the program, the tiltopt CMake package
+include(cmake/Install.cmake)
 
 if(TILTOPT_BUILD_TESTS)
   enable_testing()
@@ -92,13 +132,20 @@ if(TILTOPT_BUILD_TESTS)
       TILTOPT_BINARY="$<TARGET_FILE:tiltopt>")
 
   # One test executable per library layer; one CTest entry per TEST.
-  foreach(layer core io cli opt solvers)
+  foreach(layer core opt solvers io study cli bench)
     file(GLOB layer_src CONFIGURE_DEPENDS tests/${layer}/*.cc)
     if(layer_src)
       add_executable(test_${layer} ${layer_src})
-      target_link_libraries(test_${layer} PRIVATE tiltopt_test_support tiltopt_io
-                            GTest::gtest_main GTest::gmock nlohmann_json::nlohmann_json
-                            tiltopt_warnings)
+      target_link_libraries(test_${layer} PRIVATE tiltopt_test_support GTest::gtest_main
+                            GTest::gmock nlohmann_json::nlohmann_json tiltopt_warnings)
+      # Each test binary links only the layer it tests (and what that layer links).
+      if(layer STREQUAL "cli")
+        target_link_libraries(test_${layer} PRIVATE tiltopt_io)
+      elseif(layer STREQUAL "bench")  # the reference loop and core only
+        target_link_libraries(test_${layer} PRIVATE tiltopt_reference_loop)
+      elseif(NOT layer STREQUAL "solvers")
+        target_link_libraries(test_${layer} PRIVATE tiltopt_${layer})
+      endif()
       if(layer STREQUAL "solvers" OR layer STREQUAL "opt")
         foreach(backend nlopt ipopt ceres)
           if(TARGET tiltopt_${backend})
@@ -111,22 +158,55 @@ if(TILTOPT_BUILD_TESTS)
       endif()
       if(layer STREQUAL "cli")
         add_dependencies(test_${layer} tiltopt)
-        target_link_libraries(test_${layer} PRIVATE tiltopt_nlopt tiltopt_ipopt tiltopt_ceres)
+        target_link_libraries(test_${layer} PRIVATE tiltopt_solvers)
       endif()
+      # Tests whose subject is a clock (a solver's time limit, a signal sent after a delay)
+      # carry the label `timing` (`ctest -LE timing` leaves them out); no other test may
+      # depend on timing.
+      set(timing_tests "*TimeLimit*:*Sigint*:*Sigterm*:*Timing*")
       gtest_discover_tests(test_${layer} TEST_PREFIX "${layer}." DISCOVERY_TIMEOUT 60
+                           TEST_FILTER "-${timing_tests}"
+                           WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+      gtest_discover_tests(test_${layer} TEST_PREFIX "${layer}." DISCOVERY_TIMEOUT 60
+                           TEST_FILTER "${timing_tests}" PROPERTIES LABELS timing
                            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
     endif()
+  endforeach()
+
+  # The same commands on 2 MPI ranks, compared byte for byte with 1 process; bad input,
+  # a dying rank and SIGINT to mpirun. Skipped (with the reason) without MPI.
+  set(TILTOPT_TEST_HAVE_MPI 0)
+  if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
+    set(TILTOPT_TEST_HAVE_MPI 1)
+  endif()
+  foreach(case sweep_same sensitivity_same optimize_same reproduce_same bad_input rank_dies
+          interrupted)
+    add_test(NAME mpi.${case}
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tests/mpi/mpi_test.sh ${case}
+                     $<TARGET_FILE:tiltopt> ${TILTOPT_TEST_HAVE_MPI} "${MPIEXEC_EXECUTABLE}"
+                     ${CMAKE_CURRENT_BINARY_DIR}/mpi_tests)
+    set_tests_properties(mpi.${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300
+                         RESOURCE_LOCK mpi)
   endforeach()
 endif()
 
 if(TILTOPT_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
-  file(GLOB TILTOPT_BENCH_SRC CONFIGURE_DEPENDS bench/*.cc)
+  file(GLOB TILTOPT_BENCH_SRC CONFIGURE_DEPENDS bench/bench_*.cc)
   foreach(src ${TILTOPT_BENCH_SRC})
     get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
-    target_link_libraries(${name} PRIVATE tiltopt_io benchmark::benchmark tiltopt_warnings
-                          tiltopt_nlopt tiltopt_ipopt tiltopt_ceres)
-    target_compile_definitions(${name} PRIVATE TILTOPT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+    target_link_libraries(${name} PRIVATE tiltopt_study benchmark::benchmark tiltopt_warnings
+                          tiltopt_solvers tiltopt_reference_loop)
+    target_compile_definitions(${name} PRIVATE TILTOPT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+                               TILTOPT_BINARY="$<TARGET_FILE:tiltopt>")
   endforeach()
+  if(TARGET bench_kernel)
+    target_link_libraries(bench_kernel PRIVATE Ceres::ceres)  # Jets for the gradient ratios
+    add_dependencies(bench_kernel tiltopt)  # its memory row runs the command
+  endif()
+endif()
+
+if(TILTOPT_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()

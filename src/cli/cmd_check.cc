@@ -21,21 +21,29 @@ struct CheckOptions {
 
 const char* Verdict(bool holds) { return holds ? "PASS" : "FAIL"; }
 
-void PrintTable(const CheckReport& r) {
+void PrintTable(const CheckReport& r, bool plant_differs) {
   const InvertibilityReport& inv = r.invertibility;
+  std::printf("judged on the controller's model (vehicle.*)%s\n\n",
+              plant_differs ? "; the plant: block (the simulated vehicle, servos, rotor limits) "
+                              "differs from it and is not judged here"
+                            : "");
   const Eigen::Vector4d& a = inv.alpha_at_min;
+  // Explicit fixed angles and the periodic gait have no rho.
   const std::string rho = std::isnan(inv.rho_at_min) ? "" : "rho " + Fmt(inv.rho_at_min, 4) + ", ";
   const std::string where = rho + "alpha (" + Fmt(a[0], 4) + ", " + Fmt(a[1], 4) + ", " +
                             Fmt(a[2], 4) + ", " + Fmt(a[3], 4) + ")";
   std::printf("condition (20): invertibility of the decoupling matrix over the gait\n");
-  std::printf("  %-12s %-44s %-10s %s\n", "min |value|", "where", "margin", "holds");
-  std::printf("  %-12s %-44s %-10s %s\n", Fmt(inv.min_abs_value, 6).c_str(), where.c_str(),
+  std::printf("  %-12s %-44s %-10s %s\n", "normalized", "where", "margin", "holds");
+  std::printf("  %-12s %-44s %-10s %s\n", Fmt(inv.min_normalized, 6).c_str(), where.c_str(),
               Fmt(inv.margin, 4).c_str(), Verdict(inv.holds));
   if (inv.sign_change) {
     std::printf("  the value changes sign over the gait: it passes through zero\n");
   }
-  std::printf("  signed value there %s; %d tilt sample%s over the gait\n",
-              Fmt(inv.value_at_min, 6).c_str(), inv.samples, inv.samples == 1 ? "" : "s");
+  std::printf(
+      "  normalized: |det| of the decoupling matrix over its untilted value (the run's\n"
+      "  decoupling margin at hover), against sim.min_decoupling_margin; the paper's (20)\n"
+      "  value there %s (4 untilted); %d tilt sample%s over the gait\n",
+      Fmt(inv.value_at_min, 6).c_str(), inv.samples, inv.samples == 1 ? "" : "s");
   std::printf("  gait tilt rate: sup |alpha_i'| = %s rad/s%s\n\n", Fmt(r.max_tilt_rate, 6).c_str(),
               std::isfinite(r.max_tilt_rate) ? "" : " (the schedule jumps)");
 
@@ -65,9 +73,9 @@ int RunCheck(const CheckOptions& opts) {
   if (!LoadConfigOrReport(opts.config, &config, std::cerr)) return kExitBadInput;
   const CheckReport report = CheckConditions(config);
   if (opts.json) {
-    std::cout << io::CheckReportToJson(report);
+    std::cout << io::CheckReportToJson(report, !config.plant.IsIdeal());
   } else {
-    PrintTable(report);
+    PrintTable(report, !config.plant.IsIdeal());
   }
   std::cout.flush();
   return report.all_hold ? kExitOk : kExitFailed;

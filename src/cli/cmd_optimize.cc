@@ -18,18 +18,18 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
+#include "signals.h"
+#include "tiltopt/core/batch.h"
 #include "tiltopt/io/optimize_results.h"
 #include "tiltopt/io/problem_io.h"
 #include "tiltopt/io/results.h"
 #include "tiltopt/opt/multistart.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
+#include "tiltopt/opt/verification.h"
 #include "tiltopt/solvers/solvers.h"
 
 namespace tiltopt::cli {
 namespace {
-
-// The exit code of a run stopped by SIGINT (128 + SIGINT, the shell's convention).
-constexpr int kExitInterrupted = 130;
 
 struct OptimizeOptions {
   std::string problem;  // empty: the embedded default problem
@@ -38,50 +38,6 @@ struct OptimizeOptions {
   bool force = false;
   int jobs = 0;
 };
-
-// Raised by the SIGINT handler, read by the solvers between evaluations (SolverOptions::stop).
-// A lock-free atomic store is async-signal-safe.
-std::atomic<bool> g_stop{false};
-static_assert(std::atomic<bool>::is_always_lock_free);
-
-extern "C" void OnSigint(int /*signal*/) { g_stop.store(true); }
-
-// Installs OnSigint for SIGINT for its lifetime and restores the previous disposition after.
-class SigintGuard {
- public:
-  SigintGuard() {
-    g_stop.store(false);
-    struct sigaction action = {};
-    action.sa_handler = OnSigint;
-    sigemptyset(&action.sa_mask);
-    action.sa_flags = 0;  // no SA_RESTART: nothing here blocks in a restartable call
-    installed_ = ::sigaction(SIGINT, &action, &previous_) == 0;
-  }
-  ~SigintGuard() {
-    if (installed_) ::sigaction(SIGINT, &previous_, nullptr);
-  }
-  SigintGuard(const SigintGuard&) = delete;
-  SigintGuard& operator=(const SigintGuard&) = delete;
-
- private:
-  struct sigaction previous_ = {};
-  bool installed_ = false;
-};
-
-std::unique_ptr<opt::Solver> MakeSolver(const std::string& backend) {
-  if (backend == "nlopt") return solvers::MakeNloptSolver();
-  if (backend == "ipopt") return solvers::MakeIpoptSolver();
-  if (backend == "ceres") return solvers::MakeCeresSolver();
-  return nullptr;
-}
-
-io::SolverCatalog Catalog() {
-  io::SolverCatalog catalog;
-  for (const char* backend : {"nlopt", "ipopt", "ceres"}) {
-    catalog.emplace_back(backend, MakeSolver(backend)->algorithms());
-  }
-  return catalog;
-}
 
 std::string Percent(double before, double after) {
   if (!(before != 0.0) || !std::isfinite(before) || !std::isfinite(after)) return "";
@@ -143,25 +99,66 @@ void PrintSummary(const io::OptimizationProblem& loaded, const opt::TiltrotorPro
   if (!plot_note.empty()) std::cout << "plot         " << plot_note << "\n";
 }
 
+std::string HeldOutLine(const opt::HeldOutPoint& p, int samples) {
+  std::string text = std::to_string(p.ok) + "/" + std::to_string(samples) + " ok (" +
+                     Fmt(100.0 * p.ok_fraction, 4) + " %)";
+  for (const opt::HeldOutMetric& m : p.metrics) {
+    text += ", " + m.metric + " mean " + Fmt(m.mean, 4) + " p95 " + Fmt(m.p95, 4) + " max " +
+            Fmt(m.max, 4);
+  }
+  return text;
+}
+
+void PrintVerification(const opt::Verification& v, bool interrupted) {
+  if (v.samples <= 0) {
+    std::cout << "held-out     "
+              << (interrupted ? "skipped (interrupted)" : "off (verify.samples: 0)") << "\n";
+    return;
+  }
+  std::cout << "held-out     " << v.samples << " plants (seed " << v.seed << ")\n"
+            << "  initial    " << HeldOutLine(v.initial, v.samples) << "\n"
+            << "  best       " << HeldOutLine(v.best, v.samples) << "\n";
+  if (!v.warning.empty()) std::cout << "WARNING      " << v.warning << "\n";
+}
+
 int RunOptimize(const OptimizeOptions& opts) {
   // Nothing touches the disk until the problem and every scenario config are known good.
   io::OptimizationProblem loaded;
   io::ConfigError load_error;
-  if (!io::LoadProblem(opts.problem, opts.overrides, Catalog(), &loaded, &load_error)) {
+  if (!io::LoadProblem(opts.problem, opts.overrides, solvers::SolverCatalog(), &loaded,
+                       &load_error)) {
     PrintError(std::cerr, load_error.ToString());
     return kExitBadInput;
   }
-  const std::vector<std::string> files = io::OptimizeResultFiles(loaded.spec);
+  // The loader checks the back-end against Catalog(); a name it let through that no back-end
+  // answers to is still refused before anything is written.
+  const std::unique_ptr<opt::Solver> solver = solvers::MakeSolver(loaded.backend);
+  if (!solver) {
+    PrintError(std::cerr, loaded.source + ": solver back-end '" + loaded.backend +
+                              "' is not built into this tiltopt");
+    return kExitBadInput;
+  }
+  // With the best_SCENARIO.yaml of an earlier problem's scenarios: refused without --force,
+  // removed with it.
+  const std::vector<std::string> files =
+      WithExistingFiles(opts.out, io::OptimizeResultFiles(loaded.spec), "best_", {".yaml"});
+  // From here on SIGINT/SIGTERM stop the solvers at their next evaluation; the best point
+  // so far is written, and further signals wait until it is. (Installed before the output
+  // directory is touched, so that nothing there can be left by a signal.)
+  InterruptGuard interrupt;
   std::string error;
   if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, files, std::cerr);
       code != kExitOk) {
     return code;
   }
 
-  const opt::TiltrotorProblem problem(loaded.spec);
-  const std::unique_ptr<opt::Solver> solver = MakeSolver(loaded.backend);
+  opt::TiltrotorProblem problem(loaded.spec);
+  // Threads: the starts run in parallel, and each evaluation runs its scenarios x sampled
+  // plants in parallel on what the starts leave over.
+  const int threads = EffectiveJobs(opts.jobs, 1 << 20);
+  problem.set_jobs(std::max(1, threads / std::min(loaded.multistart, threads)));
   opt::SolverOptions options = loaded.solver;
-  options.stop = &g_stop;
+  options.stop = InterruptGuard::flag();
 
   // Progress: every evaluation of every start, whatever the thread (the runner serializes
   // the observer), through one tracker of the best point across starts.
@@ -188,43 +185,48 @@ int RunOptimize(const OptimizeOptions& opts) {
     tracker.Offer(x, e);
     if (status.Due()) status.Update(line(""));
   };
-  opt::MultiStartResult result;
-  {
-    SigintGuard guard;
-    result = opt::RunMultiStart(problem, *solver, options, loaded.multistart, opts.jobs,
-                                status.enabled() ? observer : nullptr);
-  }
-  const bool interrupted =
-      g_stop.load() || result.summary.status == opt::TerminationStatus::kInterrupted;
+  const opt::MultiStartResult result =
+      opt::RunMultiStart(problem, *solver, options, loaded.multistart, opts.jobs,
+                         status.enabled() ? observer : nullptr);
+  const bool interrupted = InterruptGuard::interrupted() ||
+                           result.summary.status == opt::TerminationStatus::kInterrupted;
   if (status.enabled()) status.Finish(line(interrupted ? "interrupted: " : "done: "));
+  if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
   const Eigen::VectorXd x = io::ReportedPoint(result);
   const std::vector<RunSummary> at_best =
       x.size() > 0 ? problem.SimulateAt(x) : std::vector<RunSummary>();
+  opt::Verification verification;
+  verification.samples = 0;
+  if (!interrupted && x.size() > 0 && loaded.verify.samples > 0) {
+    if (status.enabled()) {
+      status.Update("[optimize] verifying on " + std::to_string(loaded.verify.samples) +
+                    " held-out plants");
+    }
+    verification =
+        opt::VerifyOnHeldOutPlants(problem, loaded.verify, problem.initial_point(), x, opts.jobs);
+    if (status.enabled()) status.Finish("[optimize] verified");
+  }
   std::vector<std::string> written;
   std::string plot_note;
-  const bool io_ok = io::WriteOptimizeResults(opts.out, loaded, problem, result, at_best, &written,
-                                              &plot_note, &error);
+  const bool io_ok =
+      io::WriteOptimizeResults(opts.out, loaded, problem, result, at_best, &written, &plot_note,
+                               &error, verification.samples > 0 ? &verification : nullptr);
   if (!io_ok) PrintError(std::cerr, error);
   // With --force, files of an earlier run this one did not rewrite (say, its plot) would
   // pass for ours.
-  if (io_ok) {
-    for (const std::string& name : files) {
-      if (std::find(written.begin(), written.end(), name) == written.end()) {
-        std::error_code ec;
-        std::filesystem::remove(std::filesystem::path(opts.out) / name, ec);
-      }
-    }
-  }
+  if (io_ok) io::RemoveStaleResults(opts.out, files, written);
   std::string file_list;
   for (const std::string& name : written) file_list += (file_list.empty() ? "" : ", ") + name;
   PrintSummary(loaded, problem, result, opts.out, file_list, plot_note);
+  PrintVerification(verification, interrupted);
   std::cout.flush();
 
   const opt::TerminationStatus st = result.summary.status;
-  if (interrupted) {
+  if (interrupted || InterruptGuard::interrupted()) {
     std::cerr << "tiltopt: interrupted; results hold the best point found so far\n";
-    return io_ok ? kExitInterrupted : kExitIoError;
+    const int code = InterruptGuard::exit_code();
+    return io_ok ? (code != 0 ? code : 128 + SIGINT) : kExitIoError;
   }
   if (!io_ok) return kExitIoError;
   const bool finished = st == opt::TerminationStatus::kConverged ||
@@ -269,8 +271,8 @@ void RegisterOptimize(CLI::App& app, CommandRunner* selected) {
   sub->footer(
       "Exit codes: 0 a feasible best point (converged or at the evaluation/time limit), 1 no "
       "feasible point or the solver failed (results still written), 2 bad problem/usage or "
-      "refused output directory, 3 I/O error writing results, 130 interrupted by SIGINT "
-      "(Ctrl-C; results hold the best point so far).");
+      "refused output directory, 3 I/O error writing results, 130/143 interrupted by "
+      "SIGINT (Ctrl-C)/SIGTERM (results hold the best point so far).");
   sub->callback([opts, selected] { *selected = [opts] { return RunOptimize(*opts); }; });
 }
 

@@ -7,14 +7,16 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
-#include "tiltopt/io/reproduce.h"
+#include "signals.h"
+#include "tiltopt/core/batch.h"
 #include "tiltopt/io/results.h"
+#include "tiltopt/study/reproduce.h"
 
 namespace tiltopt::cli {
 namespace {
 
 struct ReproduceCliOptions {
-  io::ReproduceOptions run;
+  study::ReproduceOptions run;
   std::string out = "results/paper";
   bool force = false;
 };
@@ -29,17 +31,17 @@ int RunReproduce(const ReproduceCliOptions& opts) {
   // Refuse before running anything when an earlier report would be overwritten; the
   // folder itself is made only once every config has loaded and every run is done.
   const std::filesystem::path report = std::filesystem::path(opts.out) / "REPORT.md";
-  if (!opts.force && std::filesystem::exists(report)) {
+  if (FromRoot(!opts.force && std::filesystem::exists(report)) != 0) {
     PrintError(std::cerr, "results exist in " + opts.out + "; pass --force to overwrite");
     return kExitBadInput;
   }
 
-  io::Reproduction r;
+  study::Reproduction r;
   io::ConfigError error;
   int failed = 0;
   // The total is known once the configs are loaded; the first callback sizes the line.
   std::unique_ptr<ProgressLine> progress;
-  const bool ok = io::Reproduce(opts.run, &r, &error, [&](int done, int total) {
+  const bool ok = study::Reproduce(opts.run, &r, &error, [&](int done, int total) {
     if (!progress) progress = std::make_unique<ProgressLine>("reproduce", "runs", total);
     progress->Update(done, failed);
   });
@@ -48,6 +50,7 @@ int RunReproduce(const ReproduceCliOptions& opts) {
     PrintError(std::cerr, error.ToString());
     return kExitBadInput;
   }
+  if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
   std::vector<std::string> names = {"REPORT.md"};
   for (int f = 4; f <= 14; ++f) {
@@ -59,22 +62,25 @@ int RunReproduce(const ReproduceCliOptions& opts) {
       code != kExitOk) {
     return code;
   }
+  // A signal while the report is written waits until it is (see signals.h).
+  InterruptGuard interrupt;
   std::vector<std::string> warnings;
-  if (!io::WriteReproduction(r, opts.out, &write_error, &warnings)) {
+  if (!study::WriteReproduction(r, opts.out, &write_error, &warnings)) {
     PrintError(std::cerr, write_error);
     return kExitIoError;
   }
   for (const std::string& w : warnings) PrintWarning(std::cerr, w);
 
   int holding = 0;
-  for (const io::Claim& c : r.claims) holding += c.holds ? 1 : 0;
+  for (const study::Claim& c : r.claims) holding += c.holds ? 1 : 0;
   std::cout << "reproduced " << r.runs << " runs in " << Fmt(r.wall_time_s, 3) << " s\n";
-  for (const io::Claim& c : r.claims) {
+  for (const study::Claim& c : r.claims) {
     std::cout << "claim " << c.number << ": " << (c.holds ? "holds        " : "does not hold")
               << "  " << c.text << "\n";
   }
   std::cout << holding << " of " << r.claims.size() << " claims hold under these settings\n"
             << "report  " << report.string() << "\n";
+  if (InterruptGuard::interrupted()) return InterruptGuard::exit_code();
   // A claim that does not hold is a finding, not a failure of the command.
   return kExitOk;
 }

@@ -1,6 +1,6 @@
 // `tiltopt sensitivity [CONFIG] [--set K=V]... [--params K,...] [--metrics M,...] [--span F]
 // [--points N] [--samples N] [--seed S] [--dist KEY=SPEC]... [--jobs N] [--out DIR] [--force]
-// [--no-local] [--no-sweeps] [--no-mc]`: how fragile a design is (see io/sensitivity.h).
+// [--no-local] [--no-sweeps] [--no-mc]`: how fragile a design is (see study/sensitivity.h).
 #include <chrono>
 #include <filesystem>
 #include <iostream>
@@ -11,8 +11,10 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
+#include "signals.h"
+#include "tiltopt/core/batch.h"
 #include "tiltopt/io/results.h"
-#include "tiltopt/io/sensitivity.h"
+#include "tiltopt/study/sensitivity.h"
 
 namespace tiltopt::cli {
 namespace {
@@ -30,26 +32,19 @@ struct SensitivityCommandOptions {
   bool force = false, no_local = false, no_sweeps = false, no_mc = false;
 };
 
-// With --force, the per-parameter and per-metric files of an earlier report are removed
-// too: a stale sweep_*.png of a parameter not analysed now would pass for this report's.
-void RemoveStaleFiles(const std::string& dir) {
-  namespace fs = std::filesystem;
+// With --force, the files of an earlier report (`files`, see below) are removed first: a
+// stale sweep_*.png of a parameter not analysed now would pass for this report's.
+void RemoveStaleFiles(const std::string& dir, const std::vector<std::string>& files) {
   std::error_code ec;
-  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
-    const std::string name = e.path().filename().string();
-    const std::string ext = e.path().extension().string();
-    const bool ours = (name.rfind("sweep_", 0) == 0 && (ext == ".csv" || ext == ".png")) ||
-                      (name.rfind("mc_", 0) == 0 && ext == ".png");
-    if (ours) fs::remove(e.path(), ec);
-  }
-  for (const std::string& name : io::SensitivityResultFiles()) fs::remove(fs::path(dir) / name, ec);
+  for (const std::string& name : files)
+    std::filesystem::remove(std::filesystem::path(dir) / name, ec);
 }
 
 int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
   // Everything is validated before the output directory is touched.
   Config config;
   if (!LoadConfigOrReport(opts.config, &config, std::cerr)) return kExitBadInput;
-  io::SensitivityOptions o;
+  study::SensitivityOptions o;
   o.params = opts.params;
   o.metrics = opts.metrics;
   o.objective = opts.objective;
@@ -59,56 +54,64 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
   o.seed = opts.seed;
   o.jobs = opts.jobs;
   for (const std::string& text : opts.dists) {
-    io::Distribution d;
+    study::Distribution d;
     std::string error;
-    if (!io::ParseDistribution(text, &d, &error)) {
+    if (!study::ParseDistribution(text, &d, &error)) {
       PrintError(std::cerr, "--dist: " + error);
       return kExitBadInput;
     }
     o.distributions.push_back(d);
   }
   std::string error;
-  if (!io::ResolveSensitivityOptions(config, &o, &error)) {
+  if (!study::ResolveSensitivityOptions(config, &o, &error)) {
     PrintError(std::cerr, error);
     return kExitBadInput;
   }
-  if (const int code =
-          PrepareOutputDirOrReport(opts.out, opts.force, io::SensitivityResultFiles(), std::cerr);
+  // Every file a report writes, fixed or per parameter and metric, and those of an earlier
+  // report for other parameters: none is overwritten, or left to pass for ours, without
+  // --force.
+  std::vector<std::string> files = study::SensitivityResultFiles();
+  files = WithExistingFiles(opts.out, files, "sweep_", {".csv", ".png"});
+  files = WithExistingFiles(opts.out, files, "mc_", {".png"});
+  if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, files, std::cerr);
       code != kExitOk) {
     return code;
   }
-  if (opts.force) RemoveStaleFiles(opts.out);
+  if (opts.force && IsRootProcess()) RemoveStaleFiles(opts.out, files);
 
   const auto start = std::chrono::steady_clock::now();
   const int np = static_cast<int>(o.params.size());
-  io::LocalSensitivity local;
-  std::vector<io::ParameterSweep> sweeps;
-  io::MonteCarloResult mc;
-  io::SensitivityResults results;
+  study::LocalSensitivity local;
+  std::vector<study::ParameterSweep> sweeps;
+  study::MonteCarloResult mc;
+  study::SensitivityResults results;
   if (!opts.no_local) {
     ProgressLine progress("local", "runs", 1 + 4 * np);
-    local = io::ComputeLocal(config, o, [&](int d, int f) { progress.Update(d, f); });
+    local = study::ComputeLocal(config, o, [&](int d, int f) { progress.Update(d, f); });
     progress.Finish();
     results.local = &local;
   }
   if (!opts.no_sweeps) {
     // Points dropped for positive-only keys make the total an upper bound.
     ProgressLine progress("sweeps", "points", np * o.sweep_points + 2 * np);
-    sweeps = io::ComputeSweeps(config, o, [&](int d, int f) { progress.Update(d, f); });
+    sweeps = study::ComputeSweeps(config, o, [&](int d, int f) { progress.Update(d, f); });
     progress.Finish();
     results.sweeps = &sweeps;
   }
   if (!opts.no_mc) {
     ProgressLine progress("monte carlo", "samples", o.mc_samples);
-    mc = io::ComputeMonteCarlo(config, o, [&](int d, int f) { progress.Update(d, f); });
+    mc = study::ComputeMonteCarlo(config, o, [&](int d, int f) { progress.Update(d, f); });
     progress.Finish();
     results.monte_carlo = &mc;
   }
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
+  // A signal while the report is written waits until it is (see signals.h).
+  InterruptGuard interrupt;
   std::vector<std::string> written, notes;
-  if (!io::WriteSensitivityReport(opts.out, config, o, results, &written, &notes, &error)) {
+  if (!study::WriteSensitivityReport(opts.out, config, o, results, &written, &notes, &error)) {
     PrintError(std::cerr, error);
     return kExitIoError;
   }
@@ -122,9 +125,10 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
     std::cout << "; monte carlo: " << mc.ok << " ok, " << mc.diverged << " diverged, "
               << mc.singular << " singular of " << mc.samples.size();
   }
-  std::cout << "; wrote " << opts.out << "/" << io::kSensitivityReport << " and "
+  std::cout << "; wrote " << opts.out << "/" << study::kSensitivityReport << " and "
             << written.size() - 1 << " more files\n";
   for (const std::string& n : notes) std::cout << "plot: " << n << "\n";
+  if (InterruptGuard::interrupted()) return InterruptGuard::exit_code();
   return kExitOk;
 }
 

@@ -14,9 +14,10 @@
 #include "commands.h"
 #include "common.h"
 #include "progress.h"
-#include "tiltopt/core/parallel.h"
+#include "signals.h"
+#include "tiltopt/core/batch.h"
 #include "tiltopt/io/results.h"
-#include "tiltopt/io/sweep.h"
+#include "tiltopt/study/sweep.h"
 
 namespace tiltopt::cli {
 namespace {
@@ -38,28 +39,10 @@ struct SweepOptions {
 // would pass for this sweep's).
 std::vector<std::string> SweepResultFiles() {
   std::vector<std::string> files = {kSweepCsv, io::kConfigFile};
-  for (const std::string& c : io::SweepMetricColumns(io::SweepMetricNames())) {
-    files.push_back(io::SweepPlotFile(c));
+  for (const std::string& c : study::SweepMetricColumns(study::SweepMetricNames())) {
+    files.push_back(study::SweepPlotFile(c));
   }
   return files;
-}
-
-// A swept value the loader rejected is reported as the --param it came from, with the
-// point, since the same key and value may be fine in other points of the grid.
-std::string DescribeExpandError(const io::ConfigError& error,
-                                const std::vector<io::SweepParameter>& params) {
-  io::ConfigError e = error;
-  if (e.file == "--set") {
-    for (const io::SweepParameter& p : params) {
-      const std::string& k = e.key;
-      if (k == p.key || k.rfind(p.key + ".", 0) == 0 || k.rfind(p.key + "[", 0) == 0 ||
-          p.key.rfind(k + "[", 0) == 0) {
-        e.file = "--param";
-        break;
-      }
-    }
-  }
-  return e.ToString();
 }
 
 int RunSweepCommand(const SweepOptions& opts) {
@@ -68,11 +51,11 @@ int RunSweepCommand(const SweepOptions& opts) {
   Config base;
   if (!LoadConfigOrReport(opts.config, &base, std::cerr)) return kExitBadInput;
 
-  std::vector<io::SweepParameter> params;
+  std::vector<study::SweepParameter> params;
   for (const std::string& text : opts.params) {
-    io::SweepParameter p;
+    study::SweepParameter p;
     std::string error;
-    if (!io::ParseSweepParameter(text, &p, &error)) {
+    if (!study::ParseSweepParameter(text, &p, &error)) {
       PrintError(std::cerr, "--param: " + error);
       return kExitBadInput;
     }
@@ -81,9 +64,10 @@ int RunSweepCommand(const SweepOptions& opts) {
 
   std::vector<std::string> plot_metrics;
   for (const std::string& m : opts.metrics) {
-    if (!io::IsSweepMetric(m)) {
+    if (!study::IsSweepMetric(m)) {
       std::string names;
-      for (const std::string& n : io::SweepMetricNames()) names += (names.empty() ? "" : ", ") + n;
+      for (const std::string& n : study::SweepMetricNames())
+        names += (names.empty() ? "" : ", ") + n;
       PrintError(std::cerr, "--metric: unknown metric '" + m + "'; expected one of " + names +
                                 " (or final_error_x, final_error_y, final_error_z)");
       return kExitBadInput;
@@ -96,10 +80,10 @@ int RunSweepCommand(const SweepOptions& opts) {
 
   // sweep.csv holds every deterministic metric, plus any other one asked for (wall_time_s,
   // which then makes the file differ from run to run).
-  std::vector<std::string> csv_metrics = io::DefaultSweepMetrics();
+  std::vector<std::string> csv_metrics = study::DefaultSweepMetrics();
   for (const std::string& m : plot_metrics) {
-    const std::vector<std::string> have = io::SweepMetricColumns(csv_metrics);
-    for (const std::string& column : io::SweepMetricColumns({m})) {
+    const std::vector<std::string> have = study::SweepMetricColumns(csv_metrics);
+    for (const std::string& column : study::SweepMetricColumns({m})) {
       if (std::find(have.begin(), have.end(), column) == have.end()) {
         csv_metrics.push_back(m);
         break;
@@ -107,10 +91,11 @@ int RunSweepCommand(const SweepOptions& opts) {
     }
   }
 
-  std::vector<io::SweepPoint> points;
+  std::vector<study::SweepPoint> points;
   io::ConfigError config_error;
-  if (!io::ExpandSweep(opts.config.path, opts.config.overrides, params, &points, &config_error)) {
-    PrintError(std::cerr, DescribeExpandError(config_error, params));
+  if (!study::ExpandSweep(opts.config.path, opts.config.overrides, params, &points,
+                          &config_error)) {
+    PrintError(std::cerr, study::DescribeSweepError(config_error, params));
     return kExitBadInput;
   }
 
@@ -125,13 +110,16 @@ int RunSweepCommand(const SweepOptions& opts) {
   const auto start = std::chrono::steady_clock::now();
   {
     ProgressLine progress("sweep", "points", total);
-    io::RunSweep(&points, opts.jobs,
-                 [&progress](int done, int failed) { progress.Update(done, failed); });
+    study::RunSweep(&points, opts.jobs,
+                    [&progress](int done, int failed) { progress.Update(done, failed); });
     progress.Finish();
   }
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
+  // A signal while the results are written waits until they are (see signals.h).
+  InterruptGuard interrupt;
   bool io_ok = true;
   std::set<std::string> written;
   auto record = [&](bool ok, const std::string& name) {
@@ -144,7 +132,7 @@ int RunSweepCommand(const SweepOptions& opts) {
   };
   namespace fs = std::filesystem;
   record(io::WriteFileAtomic((fs::path(opts.out) / kSweepCsv).string(),
-                             io::SweepCsv(params, points, csv_metrics), &error),
+                             study::SweepCsv(params, points, csv_metrics), &error),
          kSweepCsv);
   std::string header = std::string("written by tiltopt ") + io::TiltoptVersion() +
                        " sweep: the base config, before the swept parameters\n";
@@ -156,12 +144,12 @@ int RunSweepCommand(const SweepOptions& opts) {
 
   std::string plot_note;
   if (base.output.plot) {
-    for (const std::string& column : io::SweepMetricColumns(plot_metrics)) {
+    for (const std::string& column : study::SweepMetricColumns(plot_metrics)) {
       std::string note;
       // A plot is a convenience: failing to draw it never fails the sweep.
-      switch (io::WriteSweepPlot(opts.out, params, points, column, &note)) {
+      switch (study::WriteSweepPlot(opts.out, params, points, column, &note)) {
         case io::PlotStatus::kWritten:
-          written.insert(io::SweepPlotFile(column));
+          written.insert(study::SweepPlotFile(column));
           break;
         case io::PlotStatus::kSkipped:
           plot_note = note;  // no gnuplot is a normal set-up, not worth a warning
@@ -182,8 +170,8 @@ int RunSweepCommand(const SweepOptions& opts) {
     }
   }
 
-  int ok = 0, diverged = 0, singular = 0;
-  for (const io::SweepPoint& p : points) {
+  int ok = 0, diverged = 0, singular = 0, step_limit = 0;
+  for (const study::SweepPoint& p : points) {
     switch (p.summary.status) {
       case RunStatus::kOk:
         ++ok;
@@ -194,10 +182,14 @@ int RunSweepCommand(const SweepOptions& opts) {
       case RunStatus::kSingular:
         ++singular;
         break;
+      case RunStatus::kStepLimit:
+      case RunStatus::kInterrupted:
+        ++step_limit;
+        break;
     }
   }
   std::string keys, files;
-  for (const io::SweepParameter& p : params) {
+  for (const study::SweepParameter& p : params) {
     keys += (keys.empty() ? "" : " x ") + p.key + " (" + std::to_string(p.values.size()) + ")";
   }
   for (const std::string& name : result_files) {
@@ -207,8 +199,11 @@ int RunSweepCommand(const SweepOptions& opts) {
   std::cout << "swept " << total << (total == 1 ? " point" : " points") << " over " << keys
             << " on " << threads << (threads == 1 ? " thread" : " threads") << " in "
             << Fmt(wall, 3) << " s: " << ok << " ok, " << diverged << " diverged, " << singular
-            << " singular; wrote " << opts.out << " (" << files << ")\n";
+            << " singular"
+            << (step_limit > 0 ? ", " + std::to_string(step_limit) + " at sim.max_steps" : "")
+            << "; wrote " << opts.out << " (" << files << ")\n";
   if (!plot_note.empty()) std::cout << "plot: " << plot_note << "\n";
+  if (io_ok && InterruptGuard::interrupted()) return InterruptGuard::exit_code();
   return io_ok ? kExitOk : kExitIoError;
 }
 

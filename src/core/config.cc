@@ -2,8 +2,10 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
+#include <string>
 #include <type_traits>
 
 #include "tiltopt/core/waveform.h"
@@ -12,6 +14,7 @@ namespace tiltopt {
 namespace {
 
 constexpr double kHalfPi = 1.5707963267948966;
+constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
 void RequirePositive(const std::string& key, double v, std::vector<ConfigIssue>* out) {
   if (!(v > 0.0) || !std::isfinite(v)) {
@@ -29,12 +32,6 @@ void RequireNonNegative(const std::string& key, double v, std::vector<ConfigIssu
   }
 }
 
-template <int N>
-void RequireFinite(const std::string& key, const Eigen::Matrix<double, N, 1>& v,
-                   std::vector<ConfigIssue>* out) {
-  if (!v.allFinite()) out->push_back({key, "must contain finite numbers only"});
-}
-
 void RequireTilt(const char* key, double v, std::vector<ConfigIssue>* out) {
   // A tilt of pi/2 puts a thrust in the arm plane: the vehicle cannot hover, and the
   // decoupler (9)-(11) is undefined.
@@ -42,6 +39,117 @@ void RequireTilt(const char* key, double v, std::vector<ConfigIssue>* out) {
     std::ostringstream s;
     s << "must satisfy |value| < pi/2, got " << v;
     out->push_back({key, s.str()});
+  }
+}
+
+std::string Number(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+// An archive (protocol in config.h) that records every non-finite number, so that no key,
+// present or future, can carry a NaN or an infinity into a run.
+class FiniteChecker {
+ public:
+  explicit FiniteChecker(std::vector<ConfigIssue>* out) : out_(out) {}
+  void Visit(const char* name, double* v, const char* /*doc*/) {
+    if (std::isfinite(*v) || (*v == kInfinity && MayBeUnlimited(name))) return;
+    Add(name, "must be a finite number, got " + Number(*v));
+  }
+  void Visit(const char* name, std::optional<double>* v, const char* doc) {
+    if (v->has_value()) Visit(name, &**v, doc);
+  }
+  void Visit(const char* /*name*/, int* /*v*/, const char* /*doc*/) {}
+  void Visit(const char* /*name*/, bool* /*v*/, const char* /*doc*/) {}
+  void Visit(const char* /*name*/, std::string* /*v*/, const char* /*doc*/) {}
+  template <int N>
+  void Visit(const char* name, Eigen::Matrix<double, N, 1>* v, const char* /*doc*/) {
+    for (int i = 0; i < v->size(); ++i) {
+      if (!std::isfinite((*v)[i])) {
+        Add(name,
+            "element [" + std::to_string(i) + "] must be a finite number, got " + Number((*v)[i]));
+        return;
+      }
+    }
+  }
+  template <int N>
+  void Visit(const char* name, std::optional<Eigen::Matrix<double, N, 1>>* v, const char* doc) {
+    if (v->has_value()) Visit(name, &**v, doc);
+  }
+  void VisitChoice(const char* /*name*/, std::string* /*v*/,
+                   const std::vector<std::string>& /*choices*/, const char* /*doc*/) {}
+  template <class S>
+  void VisitStruct(const char* name, S* sub) {
+    const std::string saved = prefix_;
+    prefix_ = prefix_.empty() ? name : prefix_ + "." + name;
+    sub->Serialize(this);
+    prefix_ = saved;
+  }
+
+ private:
+  // The plant's limits whose default, +infinity, means "no limit" (.inf in YAML).
+  bool MayBeUnlimited(const char* name) const {
+    const std::string key = prefix_ + "." + name;
+    return key == "plant.servo.rate_limit" || key == "plant.rotor.max_speed" ||
+           key == "plant.rotor.max_acceleration";
+  }
+  void Add(const char* name, std::string message) {
+    out_->push_back({prefix_.empty() ? name : prefix_ + "." + name, std::move(message)});
+  }
+  std::vector<ConfigIssue>* out_;
+  std::string prefix_;
+};
+
+// At most how many breakpoints (Gait::NextBreakpoint) a periodic gait has per period: each
+// of the four rotors' waveform breakpoints; 0 for a smooth waveform or an unknown name.
+int PeriodicBreakpointsPerPeriod(const GaitConfig& g) {
+  double breakpoints[4];
+  try {
+    return 4 * WaveformBreakpoints(ParseWaveformType(g.waveform), g.switch_fraction, breakpoints);
+  } catch (const std::invalid_argument&) {
+    return 0;  // ValidatePeriodicGait reports the name
+  }
+}
+
+// A run must be bounded: every setting that fixes a least number of steps is checked
+// against sim.max_steps before it starts. Each step of rk4 is about sim.step long; dopri5
+// never steps past sim.max_step; every half period of a cat trot is a breakpoint that ends
+// a step; trajectory rows are at most one per step, and one per output.interval.
+void RequireBoundedWork(const Config& c, std::vector<ConfigIssue>* out) {
+  const SimConfig& sim = c.sim;
+  if (sim.max_steps < 1) {
+    out->push_back({"sim.max_steps", "must be at least 1, got " + std::to_string(sim.max_steps)});
+    return;
+  }
+  if (!(sim.duration > 0.0) || !std::isfinite(sim.duration)) return;  // reported already
+  const double limit = static_cast<double>(sim.max_steps);
+  // `count` things of `what` per `length` seconds.
+  const auto check = [&](const char* key, double length, const char* what, double count = 1.0) {
+    if (!(length > 0.0)) return;  // reported by its own check
+    const double needed = count * sim.duration / length;
+    if (needed <= limit) return;
+    out->push_back({key,
+                    std::string(key) + " (" + Number(length) + " s) over sim.duration (" +
+                        Number(sim.duration) + " s) needs " + Number(needed) + " " + what +
+                        ", more than sim.max_steps (" + std::to_string(sim.max_steps) +
+                        "); increase " + key + " or sim.max_steps, or shorten sim.duration",
+                    {"sim.duration", "sim.max_steps"}});
+  };
+  if (sim.integrator == "dopri5") {
+    check("sim.max_step", sim.max_step, "steps at least");
+  } else {
+    check("sim.step", sim.step, "steps");
+  }
+  if (c.gait.type == "periodic") {
+    // Every rotor's waveform breakpoints end a step.
+    const int per_period = PeriodicBreakpointsPerPeriod(c.gait);
+    if (per_period > 0) check("gait.period", c.gait.period, "gait breakpoints", per_period);
+  } else if (c.gait.type != "fixed") {
+    check("gait.period", c.gait.period, "gait half periods", 2.0);
+  }
+  if (c.output.trajectory || c.output.plot) {
+    check("output.interval", c.output.interval, "trajectory rows");
   }
 }
 
@@ -68,7 +176,6 @@ void ValidatePlant(const Config& c, std::vector<ConfigIssue>* out) {
   VisitVehicleFields(&plant, [&](const char* name, auto* field, const char*) {
     if (field->has_value()) RequireVehicleValue("plant.", name, **field, out);
   });
-  RequireFinite("plant.center_of_mass", c.plant.center_of_mass, out);
   const ServoConfig& servo = c.plant.servo;
   RequireNonNegative("plant.servo.time_constant", servo.time_constant, out);
   if (!(servo.rate_limit > 0.0)) {
@@ -130,10 +237,6 @@ void ValidatePeriodicGait(const GaitConfig& g, std::vector<ConfigIssue>* out) {
     s << "must be in (0, 1], got " << g.switch_fraction;
     out->push_back({"gait.switch_fraction", s.str()});
   }
-  RequireFinite("gait.harmonics", g.harmonics, out);
-  RequireFinite("gait.bias", g.bias, out);
-  if (g.amplitudes) RequireFinite("gait.amplitudes", *g.amplitudes, out);
-  if (g.phases) RequireFinite("gait.phases", *g.phases, out);
   WaveformType waveform;
   try {
     waveform = ParseWaveformType(g.waveform);
@@ -222,6 +325,14 @@ bool PlantConfig::OverridesVehicle() const {
   return any;
 }
 
+bool PlantConfig::IsIdeal() const {
+  const PlantConfig ideal;
+  return !OverridesVehicle() && servo.time_constant == ideal.servo.time_constant &&
+         servo.rate_limit == ideal.servo.rate_limit && rotor.min_speed == ideal.rotor.min_speed &&
+         rotor.max_speed == ideal.rotor.max_speed &&
+         rotor.max_acceleration == ideal.rotor.max_acceleration;
+}
+
 VehicleConfig PlantConfig::Resolve(const VehicleConfig& nominal) const {
   VehicleConfig out = nominal;
   PlantConfig copy = *this;
@@ -240,6 +351,11 @@ void PlantConfig::FillUnset(const VehicleConfig& nominal, const std::string& nam
 
 std::vector<ConfigIssue> Validate(const Config& c) {
   std::vector<ConfigIssue> out;
+  Config copy = c;  // Serialize() is shared with the loaders, hence non-const
+  FiniteChecker finite(&out);
+  copy.Serialize(&finite);
+  if (!out.empty()) return out;
+
   VehicleConfig vehicle = c.vehicle;
   VisitVehicleFields(&vehicle, [&](const char* name, auto* field, const char*) {
     RequireVehicleValue("vehicle.", name, *field, &out);
@@ -254,15 +370,6 @@ std::vector<ConfigIssue> Validate(const Config& c) {
   RequirePositive("gait.period", c.gait.period, &out);
   if (c.gait.type == "periodic") ValidatePeriodicGait(c.gait, &out);
 
-  RequireFinite("controller.attitude.k1", c.controller.attitude.k1, &out);
-  RequireFinite("controller.attitude.k2", c.controller.attitude.k2, &out);
-  RequireFinite("controller.attitude.k3", c.controller.attitude.k3, &out);
-  RequireFinite("controller.position.k1", c.controller.position.k1, &out);
-  RequireFinite("controller.position.k2", c.controller.position.k2, &out);
-  if (!std::isfinite(c.controller.altitude.k1) || !std::isfinite(c.controller.altitude.k2) ||
-      !std::isfinite(c.controller.altitude.k3)) {
-    out.push_back({"controller.altitude", "gains must be finite"});
-  }
   // Gains that violate Routh-Hurwitz are not rejected here: they are simulable (and the
   // paper prints such gains); `tiltopt check` reports them.
 
@@ -289,10 +396,16 @@ std::vector<ConfigIssue> Validate(const Config& c) {
   RequirePositive("sim.rtol", c.sim.rtol, &out);
   RequirePositive("sim.atol", c.sim.atol, &out);
   RequirePositive("sim.max_step", c.sim.max_step, &out);
-  RequirePositive("sim.max_attitude", c.sim.max_attitude, &out);
+  if (!(c.sim.max_attitude > 0.0 && c.sim.max_attitude < kHalfPi)) {
+    // The run checks |roll| and |pitch| through R's last row, which needs a bound < pi/2
+    // (and no vehicle flies level control beyond it).
+    out.push_back(
+        {"sim.max_attitude", "must satisfy 0 < value < pi/2, got " + Number(c.sim.max_attitude)});
+  }
   RequirePositive("sim.max_position_error", c.sim.max_position_error, &out);
   RequireNonNegative("sim.min_decoupling_margin", c.sim.min_decoupling_margin, &out);
   RequireNonNegative("output.interval", c.output.interval, &out);
+  RequireBoundedWork(c, &out);
   return out;
 }
 

@@ -10,6 +10,7 @@
 #include <sstream>
 #include <utility>
 
+#include "tiltopt/core/batch.h"
 #include "yaml_archive.h"
 
 namespace tiltopt::io {
@@ -23,6 +24,7 @@ using internal::Origin;
 
 constexpr char kOverrideSource[] = "--set";
 constexpr char kDefaultsSource[] = "<defaults>";
+constexpr char kConfigObjectSource[] = "<config>";
 
 ConfigError MakeError(std::string file, int line, std::string key, std::string message) {
   return ConfigError{std::move(file), line, std::move(key), std::move(message)};
@@ -64,15 +66,18 @@ struct Override {
 };
 
 std::optional<ConfigError> ParseOverride(const std::string& text, Override* out) {
+  if (internal::FindInvalidUtf8(text) != std::string::npos) {
+    return MakeError(kOverrideSource, 0, "", "invalid UTF-8 in an override: it must be UTF-8");
+  }
   const size_t eq = text.find('=');
   if (eq == std::string::npos) {
     return MakeError(kOverrideSource, 0, "",
-                     "malformed override '" + text + "': expected KEY=VALUE");
+                     "malformed override '" + internal::Shorten(text) + "': expected KEY=VALUE");
   }
   out->key = Trim(text.substr(0, eq));
   if (out->key.empty()) {
     return MakeError(kOverrideSource, 0, "",
-                     "malformed override '" + text + "': empty key before '='");
+                     "malformed override '" + internal::Shorten(text) + "': empty key before '='");
   }
   const auto malformed = [&](const std::string& why) {
     return MakeError(kOverrideSource, 0, out->key,
@@ -88,7 +93,7 @@ std::optional<ConfigError> ParseOverride(const std::string& text, Override* out)
     const std::string digits = key.substr(bracket + 1, close - bracket - 1);
     if (digits.empty() || digits.find_first_not_of("0123456789") != std::string::npos ||
         digits.size() > 9) {
-      return malformed("index '" + digits + "' is not a valid index");
+      return malformed("index '" + internal::Shorten(digits) + "' is not a valid index");
     }
     out->index = std::stoul(digits);
     key = key.substr(0, bracket);
@@ -105,8 +110,9 @@ std::optional<ConfigError> ParseOverride(const std::string& text, Override* out)
   try {
     out->value = YAML::Load(text.substr(eq + 1));
   } catch (const YAML::Exception& e) {
-    return MakeError(kOverrideSource, 0, out->key,
-                     "invalid YAML value '" + text.substr(eq + 1) + "': " + e.msg);
+    return MakeError(
+        kOverrideSource, 0, out->key,
+        "invalid YAML value '" + internal::Shorten(text.substr(eq + 1)) + "': " + e.msg);
   }
   return std::nullopt;
 }
@@ -142,31 +148,25 @@ std::optional<ConfigError> ApplyOverride(const Override& o, const YAML::Node& de
     }
   }
 
-  std::string written_root;  // topmost mapping created or replaced, if any
-  std::string prefix;
+  // The value the file has at the key, if any (read only).
+  YAML::Node current(YAML::NodeType::Undefined);
   YAML::Node map;
   map.reset(*root);  // reset() rebinds; operator= would overwrite the node's contents
-  for (size_t i = 0; i + 1 < o.path.size(); ++i) {
-    prefix = JoinPath(prefix, o.path[i]);
-    YAML::Node child = ConstChild(map, o.path[i]);
-    if (!child.IsDefined() || !child.IsMap()) {
-      map[o.path[i]] = YAML::Node(YAML::NodeType::Map);
-      child.reset(ConstChild(map, o.path[i]));
-      if (written_root.empty()) written_root = prefix;
-    }
-    map.reset(child);
+  for (size_t i = 0; i + 1 < o.path.size() && map.IsDefined(); ++i) {
+    const YAML::Node child = ConstChild(map, o.path[i]);
+    map.reset(child.IsMap() ? child : YAML::Node(YAML::NodeType::Undefined));
   }
-  const std::string& last = o.path.back();
+  if (map.IsDefined()) current.reset(ConstChild(map, o.path.back()));
 
   // reset(), not operator=: assigning to a node that shares o.value would rewrite o.value.
   YAML::Node value;
   if (o.index) {
-    const YAML::Node current = ConstChild(map, last);
-    YAML::Node base = (written_root.empty() && current.IsDefined()) ? current : default_value;
+    YAML::Node base;
+    base.reset(current.IsDefined() ? current : default_value);
     if (base.IsNull() && o.path.size() == 2 && o.path[0] == "plant") {
       // An unset plant vector is the vehicle's: an element set on it starts from that.
-      base.reset(ConstChild(ConstChild(*root, "vehicle"), last));
-      if (!base.IsDefined()) base.reset(ConstChild(ConstChild(defaults, "vehicle"), last));
+      base.reset(ConstChild(ConstChild(*root, "vehicle"), o.path.back()));
+      if (!base.IsDefined()) base.reset(ConstChild(ConstChild(defaults, "vehicle"), o.path.back()));
     }
     if (!base.IsSequence()) {
       return MakeError(kOverrideSource, 0, o.key,
@@ -183,7 +183,8 @@ std::optional<ConfigError> ApplyOverride(const Override& o, const YAML::Node& de
   } else {
     value.reset(o.value);
   }
-  map[last] = value;
+  std::string written_root;  // topmost mapping created or replaced, if any
+  root->reset(internal::WithPath(*root, o.path, 0, value, "", &written_root));
   override_roots->push_back(written_root.empty() ? dot_path : written_root);
   return std::nullopt;
 }
@@ -201,8 +202,10 @@ Origin OriginOfIssue(const LoadContext& ctx, const std::string& key) {
 }
 
 // The loader proper; may throw YAML::Exception, which the caller turns into an error.
+// `validate`: also reject impossible values (Validate()).
 std::optional<ConfigError> Load(const std::string& yaml, const std::string& source_name,
-                                const std::vector<std::string>& overrides, Config* config) {
+                                const std::vector<std::string>& overrides, Config* config,
+                                bool validate) {
   YAML::Node root;
   int parse_line = 0;
   std::string parse_message;
@@ -217,6 +220,12 @@ std::optional<ConfigError> Load(const std::string& yaml, const std::string& sour
                          "), got " + Describe(root));
   }
   if (!root.IsMap()) root.reset(YAML::Node(YAML::NodeType::Map));
+  // Before any --set: a duplicate in the file is the file's error, at its line, even when an
+  // override replaces the key.
+  if (internal::DuplicateKey d; internal::FindDuplicateKey(root, &d)) {
+    return MakeError(source_name, d.line, d.path,
+                     "duplicate key (first set on line " + std::to_string(d.first_line) + ")");
+  }
 
   LoadContext ctx;
   ctx.file = source_name;
@@ -234,11 +243,22 @@ std::optional<ConfigError> Load(const std::string& yaml, const std::string& sour
 
   internal::YamlLoader::LoadStruct(root, "", LineOf(root), config, &ctx);
   if (ctx.error) return ctx.error;
+  if (!validate) return std::nullopt;
 
   const std::vector<ConfigIssue> issues = Validate(*config);
   if (!issues.empty()) {
-    const Origin origin = OriginOfIssue(ctx, issues.front().key);
-    return MakeError(origin.file, origin.line, issues.front().key, issues.front().message);
+    // An issue about several keys (a step count over sim.duration) is blamed on the first
+    // of them that was set explicitly: that is the one the user changed.
+    const ConfigIssue& issue = issues.front();
+    std::string key = issue.key;
+    Origin origin = OriginOfIssue(ctx, key);
+    for (const std::string& related : issue.related) {
+      if (origin.file != kDefaultsSource) break;
+      origin = OriginOfIssue(ctx, related);
+      key = related;
+    }
+    if (origin.file == kDefaultsSource) key = issue.key;
+    return MakeError(origin.file, origin.line, key, issue.message);
   }
   return std::nullopt;
 }
@@ -249,7 +269,7 @@ std::string ConfigError::ToString() const {
   std::string out = file;
   if (line > 0) out += ":" + std::to_string(line);
   if (!out.empty()) out += ": ";
-  if (!key.empty()) out += "key '" + key + "': ";
+  if (!key.empty()) out += "key '" + internal::Shorten(key, 100) + "': ";
   return out + message;
 }
 
@@ -257,22 +277,25 @@ bool LoadConfig(const std::string& path, const std::vector<std::string>& overrid
                 ConfigError* error) {
   if (path.empty()) return LoadConfigFromString("", kDefaultsSource, overrides, config, error);
   std::string text, message;
-  if (!internal::ReadTextFile(path, "config", &text, &message)) {
+  if (!ReadInputFile(path, "config", &text, &message)) {
     *error = MakeError(path, 0, "", message);
     return false;
   }
   return LoadConfigFromString(text, path, overrides, config, error);
 }
 
-bool LoadConfigFromString(const std::string& yaml, const std::string& source_name,
-                          const std::vector<std::string>& overrides, Config* config,
-                          ConfigError* error) {
+namespace {
+
+// LoadConfigFromString, optionally without Validate().
+bool LoadChecked(const std::string& yaml, const std::string& source_name,
+                 const std::vector<std::string>& overrides, bool validate, Config* config,
+                 ConfigError* error) {
   // Missing keys take the defaults, not *config's values, and *config is only written once
   // everything passed.
   Config loaded;
   std::optional<ConfigError> failure;
   try {
-    failure = Load(yaml, source_name, overrides, &loaded);
+    failure = Load(yaml, source_name, overrides, &loaded, validate);
   } catch (const YAML::Exception& e) {
     // Not expected (the loader checks node types before using them); kept so that a
     // yaml-cpp surprise is a config error, not a crash.
@@ -285,6 +308,29 @@ bool LoadConfigFromString(const std::string& yaml, const std::string& source_nam
   }
   *config = loaded;
   return true;
+}
+
+}  // namespace
+
+bool LoadConfigFromString(const std::string& yaml, const std::string& source_name,
+                          const std::vector<std::string>& overrides, Config* config,
+                          ConfigError* error) {
+  return LoadChecked(yaml, source_name, overrides, /*validate=*/true, config, error);
+}
+
+bool SetConfigValues(const std::vector<std::string>& overrides, Config* config,
+                     ConfigError* error) {
+  // The config's own values are written out exactly (FormatDouble) and loaded back under
+  // the overrides, so every key is checked as by --set and nothing else changes.
+  return LoadChecked(ConfigToYaml(*config), kConfigObjectSource, overrides, /*validate=*/false,
+                     config, error);
+}
+
+bool ValidateConfig(const Config& config, ConfigError* error) {
+  const std::vector<ConfigIssue> issues = Validate(config);
+  if (issues.empty()) return true;
+  *error = MakeError("", 0, issues.front().key, issues.front().message);
+  return false;
 }
 
 std::string ConfigToYaml(const Config& config) {
@@ -304,6 +350,25 @@ std::vector<std::string> ConfigKeys() {
   internal::KeyLister lister(true);
   config.Serialize(&lister);
   return lister.keys();
+}
+
+bool ReadInputFile(const std::string& path, const std::string& what, std::string* text,
+                   std::string* error) {
+  const Distributor* d = ActiveDistributor();
+  if (d == nullptr) return internal::ReadTextFile(path, what, text, error);
+  std::string packet;
+  if (d->rank() == 0) {
+    char ok = internal::ReadTextFile(path, what, text, error) ? 1 : 0;
+    Wire::Writer (&packet)(ok) (*text)(*error);
+  }
+  d->Broadcast(&packet);
+  char ok = 0;
+  Wire::Reader(packet)(ok) (*text)(*error);
+  return ok != 0;
+}
+
+size_t EditDistance(const std::string& a, const std::string& b) {
+  return internal::EditDistance(a, b);
 }
 
 }  // namespace tiltopt::io

@@ -31,9 +31,12 @@ constexpr char kOverrideSource[] = "--set";
 constexpr char kDefaultProblem[] =
     R"yaml(# The default problem of `tiltopt optimize` (run without PROBLEM): the attitude gains of the
 # third-order PD (26), roll and pitch tied (yaw keeps its default), for the line reference
-# with the continuous cat trot (T = 2 s) and the modified decoupler, minimizing the
-# integrated squared position error over t in [10, 30] s. It starts from the default gains
-# (a triple attitude pole at -20). Runs in about a second. See problems/README.md.
+# with the continuous cat trot (T = 2 s) and the modified decoupler, minimizing the mean
+# integrated squared position error over t in [10, 30] s on the nominal plant and 8 plants
+# with 5 % normal uncertainty on mass, inertia, thrust and drag coefficients and arm length,
+# each of which must keep every rotor 150 rad/s clear of zero. It starts from the default
+# gains (a triple attitude pole at -20); SLSQP with AD gradients. After the solve, both
+# points fly 200 held-out plants. See problems/README.md.
 config:
   gait: {type: cat_trot_continuous, amplitude: 0.65, period: 2}
   controller: {decoupler: modified}
@@ -63,14 +66,27 @@ objective:
 constraints:
   invertibility: {enabled: true, margin: 0.1}
   routh: {enabled: true, margin: 0.001}
-  run_ok: {enabled: true, min_decoupling_margin: 0.05}
+  run_ok: {enabled: true, min_decoupling_margin: 0.05, rotor_speed_margin: 150}
+uncertainty:
+  samples: 8
+  seed: 1
+  aggregate: mean
+  distributions:
+    vehicle.mass: normal_rel:0.05
+    vehicle.inertia[0]: normal_rel:0.05
+    vehicle.inertia[1]: normal_rel:0.05
+    vehicle.inertia[2]: normal_rel:0.05
+    vehicle.thrust_coefficient: normal_rel:0.05
+    vehicle.drag_coefficient: normal_rel:0.05
+    vehicle.arm_length: normal_rel:0.05
+verify: {samples: 200, seed: 2}
 gradient: ad
 solver:
   backend: nlopt
-  algorithm: cobyla
+  algorithm: slsqp
   ftol_rel: 1e-6
   xtol_rel: 1e-6
-  max_evaluations: 80
+  max_evaluations: 100
   seed: 1
   multistart: 1
 )yaml";
@@ -150,7 +166,7 @@ std::optional<std::string> ParseKey(const std::string& key, std::vector<Step>* s
       const std::string digits = part.substr(bracket + 1, close - bracket - 1);
       if (digits.empty() || digits.size() > 9 ||
           digits.find_first_not_of("0123456789") != std::string::npos) {
-        return "index '" + digits + "' is not a valid index";
+        return "index '" + internal::Shorten(digits) + "' is not a valid index";
       }
       step.index = std::stoul(digits);
       part = part.substr(0, bracket);
@@ -164,20 +180,74 @@ std::optional<std::string> ParseKey(const std::string& key, std::vector<Step>* s
   return std::nullopt;
 }
 
+// `node` with steps[i..] set to `value`, every mapping and list on the way rebuilt
+// (internal::WithEntry: YAML aliases share nodes, and --set must change only the key it
+// names). A missing mapping on the way is created and its path stored in *created when that
+// is still empty; a list element must exist. *path gets the full path set.
+YAML::Node WithSteps(const YAML::Node& node, const std::vector<Step>& steps, size_t i,
+                     const YAML::Node& value, const std::string& key, std::string here,
+                     std::string* path, std::string* created) {
+  const Step& s = steps[i];
+  const bool last = i + 1 == steps.size();
+  here = JoinPath(here, s.key);
+  if (last && !s.index) {
+    *path = here;
+    return internal::WithEntry(node, s.key, value);
+  }
+  YAML::Node child = ConstChild(node, s.key);
+  if (s.index) {
+    if (!child.IsSequence()) {
+      throw LoadFailure{
+          MakeError(kOverrideSource, 0, key,
+                    "cannot index '" + here + "': it is " + Describe(child) + ", not a list")};
+    }
+    if (*s.index >= child.size()) {
+      throw LoadFailure{MakeError(kOverrideSource, 0, key,
+                                  "index " + std::to_string(*s.index) + " out of range: '" + here +
+                                      "' has " + std::to_string(child.size()) + " elements")};
+    }
+    here += "[" + std::to_string(*s.index) + "]";
+    if (last) {
+      *path = here;
+      return internal::WithEntry(node, s.key, internal::WithElement(child, *s.index, value));
+    }
+    const YAML::Node& list = child;
+    YAML::Node element = list[*s.index];
+    if (!element.IsMap()) {
+      element.reset(YAML::Node(YAML::NodeType::Map));
+      if (created->empty()) *created = here;
+    }
+    const YAML::Node rebuilt = WithSteps(element, steps, i + 1, value, key, here, path, created);
+    return internal::WithEntry(node, s.key, internal::WithElement(child, *s.index, rebuilt));
+  }
+  if (!child.IsDefined() || !child.IsMap()) {
+    child.reset(YAML::Node(YAML::NodeType::Map));
+    if (created->empty()) *created = here;
+  }
+  return internal::WithEntry(node, s.key,
+                             WithSteps(child, steps, i + 1, value, key, here, path, created));
+}
+
 // Applies one "KEY=VALUE" to the problem tree, creating mappings on the way (the override
 // wins over the file); a list element must exist. Records the written subtree in *roots so
 // that errors below it are reported as "--set".
 void ApplyOverride(const std::string& text, YAML::Node* root, std::vector<std::string>* roots) {
+  if (internal::FindInvalidUtf8(text) != std::string::npos) {
+    throw LoadFailure{
+        MakeError(kOverrideSource, 0, "", "invalid UTF-8 in an override: it must be UTF-8")};
+  }
   const size_t eq = text.find('=');
   if (eq == std::string::npos) {
     throw LoadFailure{
-        MakeError(kOverrideSource, 0, "", "malformed override '" + text + "': expected KEY=VALUE")};
+        MakeError(kOverrideSource, 0, "",
+                  "malformed override '" + internal::Shorten(text) + "': expected KEY=VALUE")};
   }
   const std::string key = Trim(text.substr(0, eq));
   std::vector<Step> steps;
   if (key.empty()) {
-    throw LoadFailure{MakeError(kOverrideSource, 0, "",
-                                "malformed override '" + text + "': empty key before '='")};
+    throw LoadFailure{
+        MakeError(kOverrideSource, 0, "",
+                  "malformed override '" + internal::Shorten(text) + "': empty key before '='")};
   }
   if (std::optional<std::string> why = ParseKey(key, &steps)) {
     throw LoadFailure{MakeError(kOverrideSource, 0, key,
@@ -189,56 +259,13 @@ void ApplyOverride(const std::string& text, YAML::Node* root, std::vector<std::s
   try {
     value.reset(YAML::Load(text.substr(eq + 1)));
   } catch (const YAML::Exception& e) {
-    throw LoadFailure{MakeError(kOverrideSource, 0, key,
-                                "invalid YAML value '" + text.substr(eq + 1) + "': " + e.msg)};
+    throw LoadFailure{
+        MakeError(kOverrideSource, 0, key,
+                  "invalid YAML value '" + internal::Shorten(text.substr(eq + 1)) + "': " + e.msg)};
   }
 
-  std::string written_root;
-  std::string path;
-  YAML::Node node;
-  node.reset(*root);
-  for (size_t i = 0; i < steps.size(); ++i) {
-    const Step& s = steps[i];
-    const bool last = i + 1 == steps.size();
-    path = JoinPath(path, s.key);
-    if (last && !s.index) {
-      node[s.key] = value;
-      break;
-    }
-    YAML::Node child = ConstChild(node, s.key);
-    if (s.index) {
-      if (!child.IsSequence()) {
-        throw LoadFailure{
-            MakeError(kOverrideSource, 0, key,
-                      "cannot index '" + path + "': it is " + Describe(child) + ", not a list")};
-      }
-      if (*s.index >= child.size()) {
-        throw LoadFailure{MakeError(kOverrideSource, 0, key,
-                                    "index " + std::to_string(*s.index) + " out of range: '" +
-                                        path + "' has " + std::to_string(child.size()) +
-                                        " elements")};
-      }
-      path += "[" + std::to_string(*s.index) + "]";
-      if (last) {
-        child[*s.index] = value;
-        break;
-      }
-      YAML::Node element = child[*s.index];
-      if (!element.IsMap()) {
-        child[*s.index] = YAML::Node(YAML::NodeType::Map);
-        element.reset(child[*s.index]);
-        if (written_root.empty()) written_root = path;
-      }
-      node.reset(element);
-      continue;
-    }
-    if (!child.IsDefined() || !child.IsMap()) {
-      node[s.key] = YAML::Node(YAML::NodeType::Map);
-      child.reset(ConstChild(node, s.key));
-      if (written_root.empty()) written_root = path;
-    }
-    node.reset(child);
-  }
+  std::string written_root, path;
+  root->reset(WithSteps(*root, steps, 0, value, key, "", &path, &written_root));
   roots->push_back(written_root.empty() ? path : written_root);
 }
 
@@ -316,6 +343,10 @@ class ProblemLoader {
   void LoadObjective(const Field& f, OptimizationProblem* out);
   void LoadConstraints(const Field& f, OptimizationProblem* out);
   void LoadSolver(const Field* f, OptimizationProblem* out);
+  void LoadRunHealth(const Field* f, opt::ConstraintSpec* c) const;
+  void RefuseConstraintsForCeres(const Fields& top, const OptimizationProblem& out) const;
+  void LoadPoles(const Field* f, opt::ConstraintSpec* c) const;
+  void LoadUncertainty(const Field* f, const std::string& name, opt::UncertaintySpec* u) const;
   Config ResolveConfig(const std::vector<ConfigOverride>& overrides) const;
 
   std::string file_, base_dir_;
@@ -452,7 +483,7 @@ void FlattenConfig(const YAML::Node& node, const std::string& prefix,
 void ProblemLoader::Load(const YAML::Node& root, OptimizationProblem* out) {
   const Fields top = Map(root, "", LineOf(root),
                          {"base", "config", "scenarios", "parameters", "objective", "constraints",
-                          "gradient", "solver"});
+                          "uncertainty", "verify", "gradient", "solver"});
   LoadConfigs(top, out);
   const Field* parameters = top.Find("parameters");
   if (parameters == nullptr)
@@ -463,6 +494,17 @@ void ProblemLoader::Load(const YAML::Node& root, OptimizationProblem* out) {
     Fail("objective", 0, "missing key 'objective' (a list of {metric, weight})");
   LoadObjective(*objective, out);
   if (const Field* f = top.Find("constraints")) LoadConstraints(*f, out);
+  LoadUncertainty(top.Find("uncertainty"), "uncertainty", &out->spec.uncertainty);
+  // Held-out plants: by default the optimization's distributions (or the plant defaults)
+  // with another seed, so the verification never sees the plants the solver saw.
+  out->verify.samples = 200;
+  out->verify.seed = out->spec.uncertainty.seed + 1000003;
+  LoadUncertainty(top.Find("verify"), "verify", &out->verify);
+  if (out->verify.distributions.empty()) {
+    out->verify.distributions = out->spec.uncertainty.distributions.empty()
+                                    ? opt::DefaultPlantDistributions()
+                                    : out->spec.uncertainty.distributions;
+  }
   if (const Field* f = top.Find("gradient")) {
     out->spec.gradient = Choice(*f, "gradient", {"ad", "finite_difference"}, "gradient method");
   }
@@ -471,6 +513,25 @@ void ProblemLoader::Load(const YAML::Node& root, OptimizationProblem* out) {
   // The problem layer's own checks (paths differentiable, metrics, ...): anything the
   // checks above let through is still reported against the problem file.
   const std::vector<std::string> issues = opt::ValidateProblemSpec(out->spec);
+  for (const char* block : {"uncertainty", "constraints"}) {
+    const Field* f = top.Find(block);
+    if (!issues.empty() && StartsWith(issues.front(), block)) {
+      Fail(block, f != nullptr ? LineOf(f->key) : 0, issues.front());
+    }
+  }
+  if (issues.empty()) {
+    // The held-out plants obey the same rules (keys known, not a free parameter, drawable).
+    opt::ProblemSpec held_out = out->spec;
+    held_out.uncertainty = out->verify;
+    const std::vector<std::string> v = opt::ValidateProblemSpec(held_out);
+    if (!v.empty()) {
+      const Field* f = top.Find("verify");
+      const std::string& why = v.front();
+      Fail("verify", f != nullptr ? LineOf(f->key) : 0,
+           StartsWith(why, "uncertainty") ? "verify" + why.substr(11) : why);
+    }
+  }
+  if (issues.empty() && out->backend == "ceres") RefuseConstraintsForCeres(top, *out);
   if (!issues.empty()) {
     std::string key = "parameters";
     int line = parameters != nullptr ? LineOf(parameters->key) : 0;
@@ -493,8 +554,15 @@ void ProblemLoader::LoadConfigs(const Fields& top, OptimizationProblem* out) {
     if (p.is_relative() && OriginOf("base", 0).file != kOverrideSource) p = fs::path(base_dir_) / p;
     base_path_ = p.lexically_normal().string();
     std::error_code ec;
-    if (!fs::exists(p, ec))
-      Fail("base", LineOf(f->key), "base config '" + base_path_ + "' not found");
+    if (!fs::exists(p, ec)) {
+      Fail("base", LineOf(f->key), "base config '" + internal::Shorten(base_path_) + "' not found");
+    }
+    // A directory, a device or a huge file is this file's error, at its `base:` line.
+    std::string why;
+    if (!internal::CheckInputFile(base_path_, "base config '" + internal::Shorten(base_path_) + "'",
+                                  &why)) {
+      Fail("base", LineOf(f->key), why);
+    }
   }
   out->base = base_path_;
 
@@ -567,6 +635,18 @@ void ProblemLoader::LoadConfigs(const Fields& top, OptimizationProblem* out) {
   }
 }
 
+// Number of entries of the vector at the config dot path `bare`; 0 when it names none.
+size_t VectorSize(const Config& config, const std::string& bare) {
+  YAML::Node node = YAML::Load(ConfigToYaml(config));
+  std::stringstream parts(bare);
+  for (std::string part; std::getline(parts, part, '.');) {
+    const YAML::Node child = ConstChild(node, part);
+    if (!child.IsDefined()) return 0;
+    node.reset(child);
+  }
+  return node.IsSequence() ? node.size() : 0;
+}
+
 // The config keys closest to a mistyped parameter path, for the "did you mean".
 std::string PathSuggestion(const std::string& path) {
   const std::string bare = path.substr(0, path.find('['));
@@ -621,9 +701,17 @@ void ProblemLoader::LoadParameters(const Field& f, OptimizationProblem* out) {
     for (const auto& [config_path, path_line] : paths) {
       Config probe = base_config_;
       if (!opt::SetConfigParameter(&probe, config_path, 1.0)) {
+        const std::string bare = config_path.substr(0, config_path.find('['));
+        if (const size_t n = VectorSize(base_config_, bare);
+            n > 0 && bare.size() < config_path.size()) {
+          Fail(path_key, path_line,
+               "index out of range in '" + internal::Shorten(config_path) + "': '" + bare +
+                   "' has " + std::to_string(n) + " entries (indices 0 to " +
+                   std::to_string(n - 1) + ")");
+        }
         Fail(path_key, path_line,
-             "unknown parameter path '" + config_path + "' (not a numeric config value)" +
-                 PathSuggestion(config_path));
+             "unknown parameter path '" + internal::Shorten(config_path) +
+                 "' (not a numeric config value)" + PathSuggestion(config_path));
       }
       spec.paths.push_back(config_path);
     }
@@ -695,9 +783,9 @@ void ProblemLoader::LoadObjective(const Field& f, OptimizationProblem* out) {
 void ProblemLoader::LoadConstraints(const Field& f, OptimizationProblem* out) {
   if (f.value.IsNull()) return;
   opt::ConstraintSpec& c = out->spec.constraints;
-  const Fields fields = Map(
-      f.value, "constraints", LineOf(f.key),
-      {"invertibility", "routh", "run_ok", "max_rotor_speed", "max_tilt_rate", "metric_bounds"});
+  const Fields fields = Map(f.value, "constraints", LineOf(f.key),
+                            {"invertibility", "routh", "run_ok", "poles", "max_rotor_speed",
+                             "max_tilt_rate", "metric_bounds"});
   // One built-in: `true`/`false`, or {enabled, <margin key>}.
   const auto builtin = [&](const char* name, const char* margin_key, bool* enabled,
                            double* margin) {
@@ -718,7 +806,8 @@ void ProblemLoader::LoadConstraints(const Field& f, OptimizationProblem* out) {
   };
   builtin("invertibility", "margin", &c.invertibility, &c.invertibility_margin);
   builtin("routh", "margin", &c.routh, &c.routh_margin);
-  builtin("run_ok", "min_decoupling_margin", &c.run_ok, &c.min_decoupling_margin);
+  LoadRunHealth(fields.Find("run_ok"), &c);
+  LoadPoles(fields.Find("poles"), &c);
   const auto optional_positive = [&](const char* name, std::optional<double>* value) {
     const Field* v = fields.Find(name);
     if (v == nullptr || v->value.IsNull()) return;
@@ -747,6 +836,132 @@ void ProblemLoader::LoadConstraints(const Field& f, OptimizationProblem* out) {
       bound.upper = Double(Required(m, "upper", path, line), path + ".upper");
       c.metric_bounds.push_back(bound);
     }
+  }
+}
+
+// Ceres solves bound-constrained least squares on the nominal plant's tracking error: it
+// would end wherever the constraints and the sampled plants say it must not.
+void ProblemLoader::RefuseConstraintsForCeres(const Fields& top,
+                                              const OptimizationProblem& out) const {
+  const opt::TiltrotorProblem problem(out.spec);
+  std::string why;
+  if (problem.num_constraints() > 0) {
+    const opt::ConstraintSpec& c = out.spec.constraints;
+    std::string kinds;
+    const auto add = [&](bool on, const char* name) {
+      if (on) kinds += (kinds.empty() ? "" : ", ") + std::string(name);
+    };
+    add(c.invertibility, "invertibility");
+    add(c.routh, "routh");
+    add(c.run_ok, "run_ok");
+    add(c.max_real_part || c.min_damping, "poles");
+    add(c.max_rotor_speed.has_value(), "max_rotor_speed");
+    add(c.max_tilt_rate.has_value(), "max_tilt_rate");
+    add(!c.metric_bounds.empty(), "metric_bounds");
+    why = "the problem has " + std::to_string(problem.num_constraints()) + " constraint rows (" +
+          kinds +
+          "); disable them (e.g. constraints: {invertibility: false, routh: false, "
+          "run_ok: false}) or use ipopt or nlopt";
+  } else if (out.spec.uncertainty.samples > 0) {
+    why =
+        "its residuals are the nominal plant's tracking errors; set uncertainty.samples: 0 "
+        "or use ipopt or nlopt";
+  }
+  if (why.empty()) return;
+  const Field* solver = top.Find("solver");
+  Fail(
+      "solver.backend", solver != nullptr ? LineOf(solver->key) : 0,
+      "ceres solves least squares with bounds only and would ignore what it cannot honour: " + why);
+}
+
+void ProblemLoader::LoadRunHealth(const Field* f, opt::ConstraintSpec* c) const {
+  if (f == nullptr) return;
+  const std::string path = "constraints.run_ok";
+  bool flag = false;
+  if (internal::ParseBool(f->value, &flag)) {
+    c->run_ok = flag;
+    return;
+  }
+  const Fields sub = Map(f->value, path, LineOf(f->key),
+                         {"enabled", "min_decoupling_margin", "rotor_speed_margin", "smoothing"});
+  if (const Field* e = sub.Find("enabled")) c->run_ok = Bool(*e, path + ".enabled");
+  const auto number = [&](const char* name, double* value, bool positive) {
+    const Field* m = sub.Find(name);
+    if (m == nullptr) return;
+    *value = Double(*m, JoinPath(path, name));
+    if (positive ? !(*value > 0) : *value < 0) {
+      Fail(JoinPath(path, name), LineOf(m->key),
+           positive ? "must be positive" : "must not be negative");
+    }
+  };
+  number("min_decoupling_margin", &c->min_decoupling_margin, false);
+  number("rotor_speed_margin", &c->rotor_speed_margin, false);
+  number("smoothing", &c->smoothing, true);
+}
+
+void ProblemLoader::LoadPoles(const Field* f, opt::ConstraintSpec* c) const {
+  if (f == nullptr || f->value.IsNull()) return;
+  const std::string path = "constraints.poles";
+  const Fields sub = Map(f->value, path, LineOf(f->key), {"max_real_part", "min_damping"});
+  if (const Field* m = sub.Find("max_real_part")) {
+    c->max_real_part = Double(*m, path + ".max_real_part");
+  }
+  if (const Field* m = sub.Find("min_damping")) {
+    c->min_damping = Double(*m, path + ".min_damping");
+    if (!(*c->min_damping >= 0 && *c->min_damping <= 1)) {
+      Fail(path + ".min_damping", LineOf(m->key), "must lie in [0, 1]");
+    }
+  }
+}
+
+void ProblemLoader::LoadUncertainty(const Field* f, const std::string& name,
+                                    opt::UncertaintySpec* u) const {
+  if (f == nullptr || f->value.IsNull()) return;
+  std::vector<std::string> keys = {"samples", "seed", "distributions"};
+  if (name == "uncertainty") keys.push_back("aggregate");
+  const Fields sub = Map(f->value, name, LineOf(f->key), keys);
+  if (const Field* n = sub.Find("samples")) {
+    u->samples = Int(*n, name + ".samples");
+    if (u->samples < 0) Fail(name + ".samples", LineOf(n->key), "must not be negative");
+  }
+  if (const Field* n = sub.Find("seed")) {
+    const int seed = Int(*n, name + ".seed");
+    if (seed < 0) Fail(name + ".seed", LineOf(n->key), "must not be negative");
+    u->seed = static_cast<uint64_t>(seed);
+  }
+  if (const Field* a = sub.Find("aggregate")) {
+    std::string why;
+    if (!opt::ParseAggregate(String(*a, name + ".aggregate"), &u->aggregate, &why)) {
+      Fail(name + ".aggregate", LineOf(a->key), why);
+    }
+  }
+  const Field* d = sub.Find("distributions");
+  if (d == nullptr || d->value.IsNull()) return;
+  const std::string dpath = name + ".distributions";
+  if (!d->value.IsMap()) {
+    Fail(dpath, LineOf(d->key),
+         "expected a mapping of config dot paths to SPEC (normal:MEAN:SD, uniform:LO:HI, "
+         "normal_rel:SD_FRACTION), got " +
+             Describe(d->value));
+  }
+  u->distributions.clear();
+  for (YAML::const_iterator it = d->value.begin(); it != d->value.end(); ++it) {
+    const YAML::Node key = it->first;
+    const YAML::Node value = it->second;
+    const std::string key_path = JoinPath(dpath, key.Scalar());
+    if (!value.IsScalar()) Fail(key_path, LineOf(key), "expected a SPEC, got " + Describe(value));
+    double nominal = 0.0;
+    if (!opt::ConfigParameter(base_config_, key.Scalar(), &nominal)) {
+      Fail(key_path, LineOf(key),
+           "unknown key '" + key.Scalar() + "' (not a numeric config value)" +
+               PathSuggestion(key.Scalar()));
+    }
+    opt::Distribution dist;
+    std::string why;
+    if (!opt::ParseDistributionSpec(key.Scalar(), value.Scalar(), &dist, &why)) {
+      Fail(key_path, LineOf(key), why);
+    }
+    u->distributions.push_back(dist);
   }
 }
 
@@ -826,6 +1041,11 @@ std::optional<ConfigError> Load(const std::string& yaml, const std::string& sour
                      "constraints, gradient, solver), got " +
                          Describe(root));
   }
+  // Before any --set: a duplicate in the file is the file's error, at its line.
+  if (internal::DuplicateKey d; internal::FindDuplicateKey(root, &d)) {
+    return MakeError(source_name, d.line, d.path,
+                     "duplicate key (first set on line " + std::to_string(d.first_line) + ")");
+  }
   std::vector<std::string> roots;
   try {
     bool backend_set = false, algorithm_set = false;
@@ -882,7 +1102,7 @@ bool LoadProblem(const std::string& path, const std::vector<std::string>& overri
                                  problem, error);
   }
   std::string text, message;
-  if (!internal::ReadTextFile(path, "problem", &text, &message)) {
+  if (!ReadInputFile(path, "problem", &text, &message)) {
     *error = MakeError(path, 0, "", message);
     return false;
   }

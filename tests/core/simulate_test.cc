@@ -17,7 +17,7 @@ TEST(Simulate, PaperPrintedAttitudeGainsDivergeWithAStatus) {
   c.controller.attitude.k3 << 50, 50, 1;
   RunSummary s;
   ASSERT_NO_THROW(s = Simulate(c));
-  // NOTES: attitude passes 1.5 rad within 0.5 s; sim.max_attitude = 1.2 rad stops it.
+  // docs/conventions.md: attitude passes 1.5 rad within 0.5 s; sim.max_attitude = 1.2 rad stops it.
   EXPECT_NE(s.status, RunStatus::kOk);
   EXPECT_LT(s.t_end, 1.0);
   EXPECT_FALSE(s.cause.empty());
@@ -25,8 +25,8 @@ TEST(Simulate, PaperPrintedAttitudeGainsDivergeWithAStatus) {
 }
 
 TEST(Simulate, CircleFromTheOriginWithModifiedDecouplerStopsSingular) {
-  // NOTES: starting 5 m off the circle, a rotor speed crosses zero within 0.25 s and the
-  // decoupling matrix, which carries 2|varpi_i|, becomes singular.
+  // docs/conventions.md: starting 5 m off the circle, a rotor speed crosses zero within 0.25 s and
+  // the decoupling matrix, which carries 2|varpi_i|, becomes singular.
   Config c;
   c.reference.type = "circle";
   c.controller.decoupler = "modified";
@@ -110,6 +110,28 @@ TEST(Simulate, AdaptiveAndFixedStepIntegratorsAgree) {
   ASSERT_EQ(dopri.status, RunStatus::kOk) << dopri.cause;
   // Both are accurate to ~1e-7 m or better; 1e-6 m leaves room for either.
   EXPECT_LT((rk4.final_error - dopri.final_error).norm(), 1e-6);
+}
+
+// A rejected dopri5 trial step (here the first one after a switch of the instant cat trot,
+// at t = 2 s) evaluates the model at states the solution never visits; its decoupling
+// margin must not end the run. The same flight with RK4 stays above a margin of 0.1.
+TEST(Simulate, RejectedDopri5TrialsDoNotCountTowardTheMargin) {
+  Config c;
+  c.gait.type = "cat_trot_instant";
+  c.reference.type = "circle";
+  c.initial.position << 5, 0, 0;
+  c.sim.duration = 10.0;
+  c.output.trajectory = false;
+  const RunSummary rk4 = Simulate(c);
+  ASSERT_EQ(rk4.status, RunStatus::kOk) << rk4.cause;
+  EXPECT_GT(rk4.min_decoupling_margin, 0.1);
+  c.sim.integrator = "dopri5";
+  c.sim.rtol = c.sim.atol = 1e-7;
+  const RunSummary s = Simulate(c);
+  EXPECT_EQ(s.status, RunStatus::kOk) << s.cause << " at t = " << s.t_end;
+  EXPECT_GT(s.rejected_steps, 0);
+  // Accepted steps see the same flight: the margins agree to the integration accuracy.
+  EXPECT_NEAR(s.min_decoupling_margin, rk4.min_decoupling_margin, 1e-3);
 }
 
 }  // namespace

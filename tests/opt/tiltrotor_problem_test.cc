@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <optional>
 
 #include "tiltopt/core/conditions.h"
 
@@ -140,7 +141,10 @@ TEST(TiltrotorProblem, AutomaticGradientsMatchCentralDifferences) {
 }
 
 // Least squares: 1/2 |r|^2 samples the planar errors every 50 ms with weight interval, so it
-// approximates 1/2 of the planar ise (a Riemann sum of a smooth periodic error: within 5 %).
+// approximates 1/2 of the planar ise: a Riemann sum of a smooth error with 121 samples over
+// [2, 8] s, both ends included, is off by about dt (e(2)^2 + e(8)^2) / 2 / ise ~ 1 % plus
+// O(dt^2); 5 % leaves room. The planar ise comes independently from the trajectory (every
+// step a row, trapezoid rule, as Simulate.MetricsAgreeWithTheTrajectory checks).
 TEST(TiltrotorProblem, ResidualsApproximateHalfThePlanarIseAndHaveExactJacobians) {
   ProblemSpec spec = LineSpec();
   spec.scenarios[0].config.reference.line.velocity << 1.5, 1.5, 0;  // planar motion
@@ -151,6 +155,17 @@ TEST(TiltrotorProblem, ResidualsApproximateHalfThePlanarIseAndHaveExactJacobians
   ASSERT_TRUE(p.EvaluateResiduals(x, &r, &jac));
   ASSERT_EQ(r.size(), p.num_residuals());
   EXPECT_EQ(p.num_residuals(), 2 * (static_cast<int>(std::floor(6.0 / 0.05 + 1e-9)) + 1));
+  Config c = p.ConfigsAt(x)[0];
+  c.output.interval = 0.0;
+  double planar_ise = 0.0, t_prev = 0.0, e2_prev = 0.0;
+  Simulate(c, [&](const TrajectorySample& row) {
+    const double e2 = row.error.head<2>().squaredNorm();
+    if (t_prev >= c.sim.settle_time - 1e-12) planar_ise += 0.5 * (row.t - t_prev) * (e2 + e2_prev);
+    t_prev = row.t;
+    e2_prev = e2;
+  });
+  ASSERT_GT(planar_ise, 0.0);
+  EXPECT_NEAR(0.5 * r.squaredNorm(), 0.5 * planar_ise, 0.05 * 0.5 * planar_ise);
   for (int j = 0; j < p.num_variables(); ++j) {
     const double h = 1e-6 * std::max(1.0, std::abs(x[j]));
     Eigen::VectorXd xp = x, xm = x, rp, rm;
@@ -228,6 +243,140 @@ TEST(TiltrotorProblem, GradientsThroughSmoothWaveformsAndTheExactDecoupler) {
             << waveform << " " << names[i] << " / " << p.variable_names()[j];
       }
     }
+  }
+}
+
+// More parameters than one Jet has derivative slots (16): every attitude, altitude and
+// position gain on its own, the gait amplitude, the mass and the yaw reference (whose column
+// no Jet run sees), 19 in all, so the Jets run in two chunks of 16 and 3.
+ProblemSpec ManyParameterSpec() {
+  ProblemSpec spec = LineSpec();
+  spec.scenarios[0].config.reference.line.velocity << 1.5, 1.5, 0;  // planar motion
+  spec.parameters.clear();
+  const Config c;
+  auto add = [&](const std::string& path, double value, bool log_scale) {
+    spec.parameters.push_back({path, {path}, 0.5 * value, 2.0 * value, value, log_scale});
+  };
+  for (const char* gain : {"k1", "k2", "k3"}) {
+    const Eigen::Vector3d& k = gain[1] == '1'   ? c.controller.attitude.k1
+                               : gain[1] == '2' ? c.controller.attitude.k2
+                                                : c.controller.attitude.k3;
+    for (int i = 0; i < 3; ++i) {
+      add(std::string("controller.attitude.") + gain + "[" + std::to_string(i) + "]", k[i], i == 2);
+    }
+  }
+  add("controller.altitude.k1", c.controller.altitude.k1, false);
+  add("controller.altitude.k2", c.controller.altitude.k2, false);
+  add("controller.altitude.k3", c.controller.altitude.k3, false);
+  for (int i = 0; i < 2; ++i) {
+    add("controller.position.k1[" + std::to_string(i) + "]", c.controller.position.k1[i], false);
+    add("controller.position.k2[" + std::to_string(i) + "]", c.controller.position.k2[i], false);
+  }
+  add("gait.amplitude", 0.65, false);
+  add("vehicle.mass", c.vehicle.mass, false);
+  // A small yaw reference: a large step from yaw 0 drives a rotor speed through zero.
+  spec.parameters.push_back({"yaw", {"controller.yaw_reference"}, -0.5, 0.5, 0.02, false});
+  return spec;
+}
+
+// With 19 parameters the residual Jacobian (two Jet runs of 16 and 3 directions, plus the
+// yaw column by differences) matches central differences column by column, with the
+// tolerance of the test above; and asking for the Jacobian leaves the residuals as the
+// double run gives them (1e-10 relative: the same flight in Jet and double arithmetic, which
+// agree to ~1e-12; a Jet written past its slots moved them by 6e-6 in issue 8).
+TEST(TiltrotorProblem, ResidualJacobianWithMoreParametersThanJetSlotsMatchesDifferences) {
+  const TiltrotorProblem p(ManyParameterSpec());
+  ASSERT_EQ(p.num_variables(), 19);
+  const Eigen::VectorXd x = p.initial_point();
+  Eigen::VectorXd r, r_plain;
+  Eigen::MatrixXd jac;
+  ASSERT_TRUE(p.EvaluateResiduals(x, &r, &jac));
+  ASSERT_TRUE(p.EvaluateResiduals(x, &r_plain, nullptr));
+  ASSERT_EQ(r.size(), r_plain.size());
+  EXPECT_LE((r - r_plain).norm(), 1e-10 * r_plain.norm());
+  ASSERT_EQ(jac.cols(), 19);
+  for (int j = 0; j < p.num_variables(); ++j) {
+    const double h = 1e-6 * std::max(1.0, std::abs(x[j]));
+    Eigen::VectorXd xp = x, xm = x, rp, rm;
+    xp[j] += h;
+    xm[j] -= h;
+    ASSERT_TRUE(p.EvaluateResiduals(xp, &rp, nullptr));
+    ASSERT_TRUE(p.EvaluateResiduals(xm, &rm, nullptr));
+    const Eigen::VectorXd fd = (rp - rm) / (2 * h);
+    EXPECT_GT(fd.norm(), 0.0) << p.variable_names()[j];  // every column carries information
+    EXPECT_LE((jac.col(j) - fd).norm(), 1e-5 * std::max(fd.norm(), 1e-3 * r.norm()))
+        << p.variable_names()[j];
+  }
+}
+
+// The same problem through Evaluate: exact gradients in chunks instead of the former
+// fall-back to differences, against EvaluateFiniteDifference (tolerances as above).
+TEST(TiltrotorProblem, GradientWithMoreParametersThanJetSlotsMatchesDifferences) {
+  const TiltrotorProblem p(ManyParameterSpec());
+  const Eigen::VectorXd x = p.initial_point();
+  const Evaluation ad = p.Evaluate(x, true);
+  const Evaluation fd = p.EvaluateFiniteDifference(x);
+  ASSERT_TRUE(ad.ok) << ad.status;
+  EXPECT_NEAR(ad.objective, fd.objective, 1e-12 * std::abs(fd.objective));
+  for (int j = 0; j < p.num_variables(); ++j) {
+    const double scale =
+        std::max(std::abs(fd.objective_gradient[j]), 1e-3 * std::abs(fd.objective));
+    EXPECT_NEAR(ad.objective_gradient[j], fd.objective_gradient[j], 1e-5 * scale)
+        << p.variable_names()[j];
+  }
+  for (int i = 0; i < p.num_constraints(); ++i) {
+    for (int j = 0; j < p.num_variables(); ++j) {
+      const double d = fd.constraint_jacobian(i, j);
+      const double scale = std::max({std::abs(d), 1e-3 * std::abs(fd.constraints[i]), 1e-9});
+      EXPECT_NEAR(ad.constraint_jacobian(i, j), d, 1e-4 * scale)
+          << p.constraint_names()[i] << " / " << p.variable_names()[j];
+    }
+  }
+}
+
+TEST(SetConfigParameter, PlantKeysStartFromTheVehicle) {
+  Config c;
+  EXPECT_TRUE(SetConfigParameter(&c, "plant.inertia[1]", 4e-3));
+  EXPECT_EQ(*c.plant.inertia, Eigen::Vector3d(2.24e-3, 4e-3, 4.80e-3));
+  EXPECT_FALSE(c.plant.mass.has_value());  // only the key set is filled in
+  EXPECT_TRUE(SetConfigParameter(&c, "plant.mass", 0.5));
+  EXPECT_EQ(c.plant.mass, std::optional<double>(0.5));
+  EXPECT_EQ(c.vehicle.mass, 0.429);
+  EXPECT_TRUE(SetConfigParameter(&c, "plant.servo.time_constant", 0.03));
+  EXPECT_EQ(c.plant.servo.time_constant, 0.03);
+  EXPECT_TRUE(SetConfigParameter(&c, "plant.center_of_mass[2]", 0.01));
+  EXPECT_EQ(c.plant.center_of_mass[2], 0.01);
+  EXPECT_FALSE(SetConfigParameter(&c, "plant.mas", 1.0));
+}
+
+// Plant keys are Jet-seeded like vehicle keys. With a plant of its own (here: its inertia
+// set), an unset plant key follows the vehicle, so d/d vehicle.mass must move the plant's
+// mass too; forgetting that shows as an AD gradient that differences do not confirm.
+TEST(TiltrotorProblem, PlantKeyGradientsMatchCentralDifferences) {
+  ProblemSpec spec = LineSpec();
+  Config& c = spec.scenarios[0].config;
+  c.plant.inertia = Eigen::Vector3d(2.4e-3, 2.9e-3, 5.0e-3);
+  c.plant.servo.time_constant = 0.05;
+  // plant.mass stays unset (the parameters write their paths into the configs).
+  spec.parameters = {{"plant_arm", {"plant.arm_length"}, 0.15, 0.2, 0.18, false},
+                     {"vehicle_mass", {"vehicle.mass"}, 0.3, 0.6, 0.429, false},
+                     {"servo", {"plant.servo.time_constant"}, 0.02, 0.1, 0.05, false},
+                     {"com_x", {"plant.center_of_mass[0]"}, -0.02, 0.02, 0.002, false}};
+  spec.objective = {{"ise", 1.0}};
+  spec.constraints = ConstraintSpec{};
+  ASSERT_TRUE(ValidateProblemSpec(spec).empty());
+  const TiltrotorProblem p(spec);
+  const Eigen::VectorXd x = p.initial_point();
+  const Evaluation ad = p.Evaluate(x, true);
+  const Evaluation fd = p.EvaluateFiniteDifference(x);
+  ASSERT_TRUE(ad.ok) << ad.status;
+  for (int j = 0; j < p.num_variables(); ++j) {
+    // Central differences with h = 1e-6: truncation and rounding near 1e-6 relative.
+    const double scale =
+        std::max(std::abs(fd.objective_gradient[j]), 1e-3 * std::abs(fd.objective));
+    EXPECT_NEAR(ad.objective_gradient[j], fd.objective_gradient[j], 1e-5 * scale)
+        << p.variable_names()[j];
+    EXPECT_NE(ad.objective_gradient[j], 0.0) << p.variable_names()[j];
   }
 }
 

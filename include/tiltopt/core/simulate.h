@@ -2,6 +2,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <atomic>
 #include <functional>
 #include <string>
 
@@ -11,12 +12,21 @@ namespace tiltopt {
 
 // How a run ended. A fault is a result, never an exception: optimizers meet thousands.
 enum class RunStatus {
-  kOk,        // reached sim.duration
-  kDiverged,  // non-finite state, rotor speed through zero, attitude or position bound
-  kSingular,  // the control law has no inverse: normalized |det| of the decoupling matrix fell
-              // below sim.min_decoupling_margin, or the exact decoupler's trim has no solution
+  kOk,           // reached sim.duration
+  kDiverged,     // non-finite state, rotor speed through zero, attitude or position bound
+  kSingular,     // the control law has no inverse: normalized |det| of the decoupling matrix
+                 // fell below sim.min_decoupling_margin, or the exact decoupler's trim has no
+                 // solution
+  kStepLimit,    // sim.max_steps integrator steps were taken before sim.duration
+  kInterrupted,  // stopped on request (SIGINT/SIGTERM) before sim.duration
 };
-const char* RunStatusName(RunStatus s);  // "ok", "diverged", "singular"
+// "ok", "diverged", "singular", "step_limit", "interrupted"
+const char* RunStatusName(RunStatus s);
+
+// Why a run stopped, as one word for counting failures: "" (ok), "rotor_speed" (a rotor
+// speed through zero or plant.rotor.min_speed), "attitude" (sim.max_attitude), "position"
+// (sim.max_position_error), "non_finite", "step_underflow" (dopri5), "singular", "other".
+const char* FailureCause(RunStatus status, const std::string& cause);
 
 // What summary.json holds. Errors are reference minus actual (e_X = X_r - X).
 struct RunSummary {
@@ -63,7 +73,14 @@ struct TrajectorySample {
 using TrajectorySink = std::function<void(const TrajectorySample&)>;
 
 // Runs the flight described by `config` (which must be valid, see Validate()). `sink`, when
-// set, receives a sample at t = 0, every output.interval, and at t_end.
-RunSummary Simulate(const Config& config, const TrajectorySink& sink = nullptr);
+// set, receives a sample at t = 0, every output.interval, and at t_end. Raising *stop ends
+// the run early with status kInterrupted.
+RunSummary Simulate(const Config& config, const TrajectorySink& sink = nullptr,
+                    const std::atomic<bool>* stop = nullptr);
+
+// Every field of a RunSummary, for batch results crossing between processes (batch.h): a
+// field added to RunSummary goes here too.
+class Wire;
+void Transfer(Wire& w, RunSummary& s);
 
 }  // namespace tiltopt

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -30,6 +31,8 @@ struct RunOptions {
   double max_attitude = 1.2;
   double max_position_error = 1000.0;
   double min_decoupling_margin = 1e-3;
+  long max_steps = 10000000;                // accepted + rejected steps, see SimConfig
+  const std::atomic<bool>* stop = nullptr;  // raised: stop with status kInterrupted
   // Test hook: when false, steps ignore the breakpoints (only to show what aligning them buys).
   bool align_breakpoints = true;
 
@@ -80,29 +83,34 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
     const bool finite = Values(x_new).allFinite();
     const bool trim_exists = ws.min_decoupler_slack > 0.0;  // the exact decoupler's
     r.min_decoupling_margin = std::min(r.min_decoupling_margin, ws.min_margin);
-    const ReferencePoint<T> ref = model.reference().At(t_new);
-    const State& x_kept = finite && trim_exists ? x_new : x;
-    const Vec3<T> e = ref.position - x_kept.template segment<3>(StateIndex::kPosition);
-    r.t_end = t_new;
+    // A step that went through a singular decoupling matrix (or produced a non-finite state)
+    // is not a state of the vehicle: the run reports the last accepted one (t, x).
+    const bool failed = !finite || !trim_exists || ws.min_margin < opt.min_decoupling_margin;
+    const double t_kept = failed ? t : t_new;
+    const State& x_kept = failed ? x : x_new;
+    r.t_end = t_kept;
     r.final_state = x_kept;
-    r.final_error = e;
+    r.final_error =
+        model.reference().At(t_kept).position - x_kept.template segment<3>(StateIndex::kPosition);
+    const Vec3<T>& e = r.final_error;
     if (!trim_exists) {
       r.status = RunStatus::kSingular;
       r.cause =
           "controller.decoupler exact: no roll and pitch produce the commanded horizontal "
           "acceleration at this tilt (u_x^2 + n_y^2 > 1, docs/exact_decoupler.md); a smaller "
-          "position error or tilt, or another decoupler";
+          "position error or tilt, or another decoupler (in the step after t = " +
+          std::to_string(t) + ")";
       return false;
     }
     if (!finite) {
       r.status = RunStatus::kDiverged;
-      r.cause = "non-finite state";
+      r.cause = "non-finite state in the step after t = " + std::to_string(t);
       return false;
     }
     if (ws.min_margin < opt.min_decoupling_margin) {
       r.status = RunStatus::kSingular;
       r.cause = "decoupling matrix near singular (normalized |det| " +
-                std::to_string(ws.min_margin) + ")";
+                std::to_string(ws.min_margin) + ") in the step after t = " + std::to_string(t);
       return false;
     }
     const Vec4<T> speed = x_new.template segment<4>(StateIndex::kRotorSpeed);
@@ -157,6 +165,24 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
     return true;
   };
 
+  // Every run is bounded: at most opt.max_steps steps (accepted and rejected), and it stops
+  // when *opt.stop is raised (a signal handler); both end the run with a status.
+  auto may_continue = [&]() -> bool {
+    if (opt.stop != nullptr && opt.stop->load(std::memory_order_relaxed)) {
+      r.status = RunStatus::kInterrupted;
+      r.cause = "interrupted at t = " + std::to_string(t);
+      return false;
+    }
+    if (r.steps + r.rejected_steps >= opt.max_steps) {
+      r.status = RunStatus::kStepLimit;
+      r.cause = "reached sim.max_steps (" + std::to_string(opt.max_steps) +
+                " steps) at t = " + std::to_string(t) +
+                "; increase sim.max_steps, or loosen sim.rtol/sim.atol";
+      return false;
+    }
+    return true;
+  };
+
   observer(t, x);
   bool running = after_step(0.0, x);
   double h_adaptive = opt.step;
@@ -172,9 +198,12 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
       // perturbation of 1e-6 s and turn finite-difference derivatives into noise.
       const double t0 = t;
       const double span = t_break - t0;
-      const long n = std::max(1L, std::lround(span / opt.step));
+      // (Clamped before the conversion to long; the step cap ends such a run long before.)
+      const double wanted = std::min(std::round(span / opt.step), 1e18);
+      const long n = std::max(1L, static_cast<long>(wanted));
       const double h = span / static_cast<double>(n);
       for (long i = 1; i <= n && running; ++i) {
+        if (!(running = may_continue())) break;
         const double t_next = (i == n) ? t_break : t0 + static_cast<double>(i) * h;
         Rk4Step(model, t, t_next - t, x, &x_new, &ws);
         model.Project(&x_new);
@@ -188,10 +217,28 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
       }
     } else {
       while (running && t < t_break) {
+        if (!(running = may_continue())) break;
         double h = std::min({h_adaptive, opt.max_step, t_break - t});
         // Do not leave a sliver before the breakpoint.
         if (t_break - (t + h) < 1e-3 * h) h = t_break - t;
+        if (!(t + h > t)) {  // a step below the resolution of t would never end the run
+          r.status = RunStatus::kDiverged;
+          r.cause = "step size underflow at t = " + std::to_string(t);
+          running = false;
+          break;
+        }
+        // A rejected trial's stages may visit states far from the solution: they must not
+        // count toward the smallest decoupling margin or the exact decoupler's trim slack
+        // (either would stop the run singular).
+        const double margin_before = ws.min_margin;
+        const T margin_value_before = ws.min_margin_value;
+        const double slack_before = ws.min_decoupler_slack;
         const double err = Dopri5Step(model, t, h, x, &x_new, &ws, opt.rtol, opt.atol);
+        if (err > 1.0) {
+          ws.min_margin = margin_before;
+          ws.min_margin_value = margin_value_before;
+          ws.min_decoupler_slack = slack_before;
+        }
         if (err <= 1.0) {
           model.Project(&x_new);
           ++r.steps;
@@ -208,7 +255,7 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
           h_adaptive = NextDopri5Step(h, err, false);
           if (h_adaptive < 1e-12 * std::max(1.0, t)) {
             r.status = RunStatus::kDiverged;
-            r.cause = "step size underflow";
+            r.cause = "step size underflow at t = " + std::to_string(t);
             r.t_end = t;
             running = false;
           }

@@ -7,6 +7,7 @@
 // rejected naming the file, line and key.
 #pragma once
 
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -35,10 +36,29 @@ bool LoadConfigFromString(const std::string& yaml, const std::string& source_nam
                           const std::vector<std::string>& overrides, Config* config,
                           ConfigError* error);
 
+// Sets `overrides` ("KEY=VALUE") on *config, each key and value checked exactly as by --set,
+// but without Validate(): for building a config one key at a time (the Python module's
+// attributes), where a value may be out of range until another key is set (sim.settle_time
+// against sim.duration). On failure *config is unchanged.
+bool SetConfigValues(const std::vector<std::string>& overrides, Config* config, ConfigError* error);
+
+// Validate() as a ConfigError naming the first offending key (file and line unknown).
+bool ValidateConfig(const Config& config, ConfigError* error);
+
 // The fully resolved config as YAML (every key, loadable by LoadConfig with the same result).
 std::string ConfigToYaml(const Config& config);
 
 // Every valid dot path, in Serialize order (for help texts and suggestions).
 std::vector<std::string> ConfigKeys();
+
+// Reads an input file (a config, a problem) whole; on failure *error is "cannot open WHAT:
+// reason" (WHAT e.g. "config"). In a distributed run (tiltopt/core/batch.h) rank 0 alone
+// reads it and broadcasts the bytes, or the error, to the other ranks, so every rank parses
+// and validates the same input (a collective call there, like a batch).
+bool ReadInputFile(const std::string& path, const std::string& what, std::string* text,
+                   std::string* error);
+
+// Levenshtein distance, for "did you mean" suggestions.
+size_t EditDistance(const std::string& a, const std::string& b);
 
 }  // namespace tiltopt::io

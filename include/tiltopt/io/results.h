@@ -6,6 +6,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <complex>
 #include <cstdio>
 #include <string>
@@ -48,6 +49,36 @@ OutputDirStatus PrepareOutputDir(const std::string& dir, bool force,
 // DIR/.NAME.tmp-PID.
 std::string TempPathFor(const std::string& final_path);
 
+// Whether `name` (a file name, no directory) is one of TempPathFor's temporaries.
+bool IsTempFileName(const std::string& name);
+
+// Removes every TempPathFor temporary in `dir` (left by an interrupted or killed run; call
+// only while holding the OutputDirLock). Returns how many were removed.
+int RemoveTempFiles(const std::string& dir);
+
+// File name of the lock every writing command holds in its output directory.
+inline constexpr char kLockFile[] = ".tiltopt.lock";
+
+// An exclusive advisory lock (flock) on DIR/.tiltopt.lock, so that two commands never write
+// into one directory at once: their results would mix. The kernel releases it when the
+// process ends, however it ends; the (empty but for a pid) file stays.
+class OutputDirLock {
+ public:
+  OutputDirLock() = default;
+  ~OutputDirLock();
+  OutputDirLock(const OutputDirLock&) = delete;
+  OutputDirLock& operator=(const OutputDirLock&) = delete;
+
+  // kReady when locked (or already locked by this object for `dir`); kRefused when another
+  // process holds it; kFailed when the lock file cannot be created. Fills *error unless kReady.
+  OutputDirStatus Acquire(const std::string& dir, std::string* error);
+  void Release();
+
+ private:
+  int fd_ = -1;
+  std::string dir_;
+};
+
 // Writes `contents` to a temporary file next to `path`, flushes it to disk and renames it
 // to `path`. On failure removes the temporary, leaves `path` as it was and fills *error.
 bool WriteFileAtomic(const std::string& path, const std::string& contents, std::string* error);
@@ -67,6 +98,11 @@ std::string MetricUnit(const std::string& metric);
 std::string SummaryToJson(const RunSummary& summary);
 bool WriteSummary(const std::string& dir, const RunSummary& summary, std::string* error);
 
+// After a run with --force: removes the `result_files` in `dir` that this run did not write
+// (`written`), so that an earlier run's file (say, a plot) does not pass for this one's.
+void RemoveStaleResults(const std::string& dir, const std::vector<std::string>& result_files,
+                        const std::vector<std::string>& written);
+
 // A config file at `path` (e.g. best.yaml): `header` (each line prefixed with "# ")
 // followed by ConfigToYaml(config); WriteConfigYaml writes DIR/config.yaml.
 bool WriteConfigYamlFile(const std::string& path, const Config& config, const std::string& header,
@@ -76,6 +112,10 @@ bool WriteConfigYaml(const std::string& dir, const Config& config, const std::st
 
 // Header line of trajectory.csv: comma-separated `name[unit]` columns.
 std::string TrajectoryCsvHeader();
+
+// One trajectory.csv row as numbers, in TrajectoryCsvHeader() order.
+inline constexpr int kTrajectoryColumns = 34;
+std::array<double, kTrajectoryColumns> TrajectoryRow(const TrajectorySample& sample);
 
 // Streams trajectory.csv row by row (a long run is never buffered in memory) into a
 // temporary file; Commit() renames it into place. A writer destroyed without Commit()
@@ -125,7 +165,9 @@ std::string FormatPolynomial(const Eigen::VectorXd& coefficients);
 std::string FormatPole(const std::complex<double>& pole);
 // Poles as text, a conjugate pair shown once: "-20, -0.5±0.866i".
 std::string FormatPoles(const std::vector<std::complex<double>>& poles);
-// The report as a JSON object (2-space indent); non-finite numbers as null.
-std::string CheckReportToJson(const CheckReport& report);
+// The report as a JSON object (2-space indent); non-finite numbers as null. `model` says the
+// conditions are the controller's model's; `plant_differs` whether the simulated plant is
+// another (config block plant:).
+std::string CheckReportToJson(const CheckReport& report, bool plant_differs = false);
 
 }  // namespace tiltopt::io
