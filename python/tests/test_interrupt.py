@@ -27,7 +27,9 @@ def test_sweep_stops_within_a_batch():
 
 
 def test_simulate_raises_after_the_run():
-    elapsed = interrupted_after(0.2, lambda: tiltopt.simulate(set=["sim.duration=1000"],
+    # 5000 s of flight (10^6 RK4 steps, ~2 s on an idle core): a 1000 s run (0.4 s) could
+    # end before a SIGINT sent after 0.2 s reached it on a loaded machine.
+    elapsed = interrupted_after(0.2, lambda: tiltopt.simulate(set=["sim.duration=5000"],
                                                               trajectory=False))
     assert elapsed < 30.0
     # The module is still usable afterwards.
