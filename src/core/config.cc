@@ -8,6 +8,7 @@
 #include <string>
 #include <type_traits>
 
+#include "tiltopt/core/gait.h"
 #include "tiltopt/core/waveform.h"
 
 namespace tiltopt {
@@ -101,15 +102,27 @@ class FiniteChecker {
   std::string prefix_;
 };
 
-// At most how many breakpoints (Gait::NextBreakpoint) a periodic gait has per period: each
-// of the four rotors' waveform breakpoints; 0 for a smooth waveform or an unknown name.
+// How many breakpoints (Gait::NextBreakpoint: every rotor's jumps, kinks and ramp ends) a
+// periodic gait has per period, counted by walking one period of its schedule (at most 4
+// rotors x 4, so the walk stops there even where rounding of a huge phase stalls it); 0 for
+// a smooth waveform, and for keys reported elsewhere (an unknown name, a bad period).
 int PeriodicBreakpointsPerPeriod(const GaitConfig& g) {
-  double breakpoints[4];
+  constexpr int kMost = 16;
+  if (!(g.period > 0.0) || !std::isfinite(g.period)) return 0;
+  if (!g.ResolvedAmplitudes().allFinite() || !g.ResolvedPhases().allFinite()) return 0;
+  Gait<double> gait;
   try {
-    return 4 * WaveformBreakpoints(ParseWaveformType(g.waveform), g.switch_fraction, breakpoints);
+    gait = Gait<double>::FromConfig(g);
   } catch (const std::invalid_argument&) {
-    return 0;  // ValidatePeriodicGait reports the name
+    return 0;
   }
+  const double side = 1e-9 * g.period;
+  int count = 0;
+  for (double t = gait.NextBreakpoint(-side); t < g.period - side && count < kMost;
+       t = gait.NextBreakpoint(t)) {
+    ++count;
+  }
+  return count;
 }
 
 // A run must be bounded: every setting that fixes a least number of steps is checked
@@ -142,7 +155,7 @@ void RequireBoundedWork(const Config& c, std::vector<ConfigIssue>* out) {
     check("sim.step", sim.step, "steps");
   }
   if (c.gait.type == "periodic") {
-    // Every rotor's waveform breakpoints end a step.
+    // Every breakpoint ends a step.
     const int per_period = PeriodicBreakpointsPerPeriod(c.gait);
     if (per_period > 0) check("gait.period", c.gait.period, "gait breakpoints", per_period);
   } else if (c.gait.type != "fixed") {

@@ -271,5 +271,35 @@ TEST(PeriodicGait, ValidationCoversTheWholeWaveform) {
   EXPECT_FALSE(IsValid(c));
 }
 
+// A run must be bounded before it starts: every breakpoint ends a step, so the validator
+// counts a periodic gait's breakpoints per period (not the cat trots' two half periods).
+// Square wave, phases (0, 0.1, 0.2, 0.3): the jumps of rotor i sit at (k + {0, 1/2} -
+// phase_i) T, i.e. at 0, 0.5, 0.9, 0.4, 0.8, 0.3, 0.7, 0.2 of each period, 8 distinct (the
+// cat-trot pattern's phases 0 give 2). With T = 0.01 s over 10 s, 8000 breakpoints exceed
+// sim.max_steps = 5000 (the 5000 RK4 steps of 2 ms alone fit), 2000 do not; and the run,
+// allowed more steps, does take at least 8000 (each breakpoint ends one).
+TEST(PeriodicGait, BoundedWorkCountsEveryBreakpoint) {
+  Config c;
+  c.gait = Periodic("square", 0.05, 0.01);
+  c.sim.duration = 10.0;
+  c.sim.settle_time = 0.0;
+  c.sim.step = 0.002;
+  c.sim.max_steps = 5000;
+  c.output.trajectory = false;
+  c.output.plot = false;
+  std::string why;
+  EXPECT_TRUE(IsValid(c, &why)) << why;  // cat-trot pattern: 2 per period
+  c.gait.phases = Eigen::Vector4d(0.0, 0.1, 0.2, 0.3);
+  const std::vector<ConfigIssue> issues = Validate(c);
+  ASSERT_EQ(issues.size(), 1u);
+  EXPECT_EQ(issues[0].key, "gait.period");
+  EXPECT_NE(issues[0].message.find("needs 8000 gait breakpoints"), std::string::npos)
+      << issues[0].message;
+  c.sim.max_steps = 1000000;
+  const RunSummary run = Simulate(c);
+  ASSERT_EQ(run.status, RunStatus::kOk) << run.cause;
+  EXPECT_GE(run.steps, 8000);
+}
+
 }  // namespace
 }  // namespace tiltopt
