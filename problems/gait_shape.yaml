@@ -1,10 +1,14 @@
 # The gait's shape (docs/gaits.md): a periodic smooth_square cat trot whose switch fraction
 # s, the phase of the second arm pair (rotors 3 and 4, tied), the amplitude A and the period
-# T are free, on the line reference with the modified decoupler, minimizing the sup error
-# after settling (the metric of Figs. 8-9), with the servos' tilt rate 6 A / (s T) limited to
-# 1.5 rad/s, as in gait_tilt_rate.yaml (whose continuous cat trot is this family's
-# triangle-like end, s = 1, up to the ramp shape). The gains are the defaults. The
-# amplitude is kept at 0.3 rad or more: a smaller tilt is a smaller gait, not a better one.
+# T are free, on the line reference with the modified decoupler, minimizing the mean sup
+# error after settling (the metric of Figs. 8-9) over the nominal plant and 8 plants with 5 %
+# normal uncertainty on the plant's mass, inertia, thrust and drag coefficients and arm
+# length (the controller keeps its nominal model), with the servos' tilt rate 6 A / (s T)
+# limited to 1.5 rad/s, as in gait_tilt_rate.yaml (whose continuous cat trot is this
+# family's triangle-like end, s = 1, up to the ramp shape; `--set config.gait.waveform=
+# triangle` flies it on the same problem). The gains are the defaults. The amplitude is kept
+# at 0.3 rad or more: a smaller tilt is a smaller gait, not a better one. After the solve,
+# both points fly 200 held-out plants. Measured result: README, "Optimization".
 base: ../configs/paper/line_continuous_T2_modified.yaml
 config:
   gait: {type: periodic, waveform: smooth_square, pattern: cat_trot}
@@ -37,6 +41,19 @@ objective:
   - {metric: sup_error, weight: 1}
 constraints:
   max_tilt_rate: 1.5
+uncertainty:
+  samples: 8
+  seed: 1
+  aggregate: mean
+  distributions:
+    plant.mass: normal_rel:0.05
+    plant.inertia[0]: normal_rel:0.05
+    plant.inertia[1]: normal_rel:0.05
+    plant.inertia[2]: normal_rel:0.05
+    plant.thrust_coefficient: normal_rel:0.05
+    plant.drag_coefficient: normal_rel:0.05
+    plant.arm_length: normal_rel:0.05
+verify: {samples: 200, seed: 2}
 solver:
   backend: nlopt
   algorithm: cobyla
