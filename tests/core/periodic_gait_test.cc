@@ -244,6 +244,35 @@ TEST(PeriodicGait, InvertibilityOverTheVisitedTilts) {
   EXPECT_NEAR(inv.min_abs_value, brute, 1e-4 * brute);  // 2001 vs 20001 samples
 }
 
+// A square wave's jump is swept by a real servo, so (20) is judged on the straight segment
+// between its two sides too. Pattern in_phase with A = 0.5 rad and bias (-0.4, -0.6, 0.4, 0)
+// (found by a scan of such gaits): both plateaus have |(20)| >= 0.325 and the same sign, but
+// on the segment between them (20) passes through zero; its minimum |(20)| over 1001 points
+// of the segment is computed here (below 0.001). `check` must fail this gait, and report a
+// minimum near the segment's (it samples the segment at 1/250 of its length; 0.02 allows
+// for that, far below the plateaus' 0.325); judged on the plateaus alone it would pass.
+TEST(PeriodicGait, InvertibilityAcrossAJumpIsJudgedOnTheSweptSegment) {
+  Config c;
+  c.gait = Periodic("square", 0.5, 2.0);
+  c.gait.pattern = "in_phase";
+  c.gait.bias << -0.4, -0.6, 0.4, 0.0;
+  const Eigen::Vector4d high = c.gait.bias + Eigen::Vector4d::Constant(0.5);
+  const Eigen::Vector4d low = c.gait.bias - Eigen::Vector4d::Constant(0.5);
+  const double value_high = InvertibilityValue(c.vehicle, high);
+  const double value_low = InvertibilityValue(c.vehicle, low);
+  ASSERT_GT(std::min(std::abs(value_high), std::abs(value_low)), 0.3);
+  ASSERT_GT(value_high * value_low, 0.0);  // the plateaus agree in sign
+  double segment = std::numeric_limits<double>::infinity();
+  for (int k = 0; k <= 1000; ++k) {
+    const Eigen::Vector4d alpha = low + (high - low) * (k / 1000.0);
+    segment = std::min(segment, std::abs(InvertibilityValue(c.vehicle, alpha)));
+  }
+  ASSERT_LT(segment, 0.001);
+  const InvertibilityReport inv = CheckConditions(c).invertibility;
+  EXPECT_NEAR(inv.min_abs_value, segment, 0.02);
+  EXPECT_FALSE(inv.holds);
+}
+
 TEST(PeriodicGait, ValidationCoversTheWholeWaveform) {
   Config c;
   c.gait = Periodic("fourier", 1.2, 2.0);
