@@ -26,14 +26,24 @@ struct GradientCheckOptions {
   double tolerance = 1e-4;
 };
 
-// |ad - fd| / max(|fd|, 1e-8 * scale), scale the largest derivative magnitude of the row:
-// relative where the derivative is sizeable, and a derivative that is zero up to rounding
-// (next to others 1e8 times larger) is not blown up into a huge relative error.
-double RelativeError(double ad, double fd, double scale) {
-  const double denominator = std::max(std::abs(fd), 1e-8 * scale);
-  if (denominator == 0.0) return ad == fd ? 0.0 : opt::kInfinity;
+// The relative rounding noise of a value computed by one simulation, ~100 ulps (seen: the
+// decoupling rows of the setpoint and circle flights, whose derivatives with respect to the
+// position gains are ~1e-9, differ from their central differences by ~1 ulp of the value
+// over h): a central difference over 2h cannot resolve derivatives closer than
+// kValueNoise |value| / h.
+constexpr double kValueNoise = 1e-14;
+
+// The part of |ad - fd| beyond `resolution` (what the central difference resolves, above),
+// over max(|fd|, 1e-8 * scale), scale the largest derivative magnitude of the row: relative
+// where the derivative is sizeable, and a derivative that is zero up to rounding (next to
+// others 1e8 times larger, or below the differences' resolution) is not blown up into a huge
+// relative error.
+double RelativeError(double ad, double fd, double scale, double resolution) {
   if (!std::isfinite(ad) || !std::isfinite(fd)) return opt::kInfinity;
-  return std::abs(ad - fd) / denominator;
+  const double excess = std::max(0.0, std::abs(ad - fd) - resolution);
+  const double denominator = std::max(std::abs(fd), 1e-8 * scale);
+  if (denominator == 0.0) return excess == 0.0 ? 0.0 : opt::kInfinity;
+  return excess / denominator;
 }
 
 int RunGradientCheck(const GradientCheckOptions& opts) {
@@ -91,6 +101,12 @@ int RunGradientCheck(const GradientCheckOptions& opts) {
   const auto per_unit = [&](int j) {
     return loaded.spec.parameters[j].log_scale ? 1.0 / values[j] : 1.0;
   };
+  // The resolution of a central difference of a value, in d/dp (per unit of the parameter,
+  // as shown): its step is finite_difference_step * max(1, |x_j|).
+  const auto resolution = [&](double value, int j) {
+    const double h = loaded.spec.finite_difference_step * std::max(1.0, std::abs(x[j]));
+    return kValueNoise * std::abs(value) / h * per_unit(j);
+  };
   double worst = 0.0;
   double scale = 0.0;
   for (int j = 0; j < n; ++j) {
@@ -102,7 +118,7 @@ int RunGradientCheck(const GradientCheckOptions& opts) {
   for (int j = 0; j < n; ++j) {
     const double a = ad.objective_gradient[j] * per_unit(j);
     const double f = fd.objective_gradient[j] * per_unit(j);
-    const double rel = RelativeError(a, f, scale);
+    const double rel = RelativeError(a, f, scale, resolution(ad.objective, j));
     worst = std::max(worst, rel);
     std::printf("%-28s %14s %18s %18s %10s%s\n", loaded.spec.parameters[j].name.c_str(),
                 Fmt(values[j], 8).c_str(), Fmt(a, 10).c_str(), Fmt(f, 10).c_str(),
@@ -119,7 +135,8 @@ int RunGradientCheck(const GradientCheckOptions& opts) {
     return kExitFailed;
   }
   if (!names.empty()) {
-    std::printf("\n%-28s %14s %10s %s\n", "constraint", "value", "max rel", "worst parameter");
+    std::printf("\n%-28s %14s %10s %-22s %16s %16s\n", "constraint", "value", "max rel",
+                "worst parameter", "its AD", "FD");
     for (size_t i = 0; i < names.size(); ++i) {
       double row_scale = 0.0, row_worst = 0.0;
       int worst_j = 0;
@@ -129,16 +146,19 @@ int RunGradientCheck(const GradientCheckOptions& opts) {
       }
       for (int j = 0; j < n; ++j) {
         const double rel = RelativeError(ad.constraint_jacobian(i, j) * per_unit(j),
-                                         fd.constraint_jacobian(i, j) * per_unit(j), row_scale);
+                                         fd.constraint_jacobian(i, j) * per_unit(j), row_scale,
+                                         resolution(ad.constraints[i], j));
         if (rel > row_worst) {
           row_worst = rel;
           worst_j = j;
         }
       }
       worst = std::max(worst, row_worst);
-      std::printf("%-28s %14s %10s %s%s\n", names[i].c_str(), Fmt(ad.constraints[i], 8).c_str(),
-                  Fmt(row_worst, 3).c_str(),
+      std::printf("%-28s %14s %10s %-22s %16s %16s%s\n", names[i].c_str(),
+                  Fmt(ad.constraints[i], 8).c_str(), Fmt(row_worst, 3).c_str(),
                   row_worst > 0 ? loaded.spec.parameters[worst_j].name.c_str() : "-",
+                  Fmt(ad.constraint_jacobian(i, worst_j) * per_unit(worst_j), 6).c_str(),
+                  Fmt(fd.constraint_jacobian(i, worst_j) * per_unit(worst_j), 6).c_str(),
                   row_worst < opts.tolerance ? "" : "  FAIL");
     }
   }

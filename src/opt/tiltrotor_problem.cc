@@ -245,9 +245,10 @@ class HealthTracker {
   explicit HealthTracker(const HealthSettings& h)
       : h_(h), decoupling_(1.0 / h.smoothing), rotor_(1.0 / (h.smoothing * h.rotor_speed_scale)) {}
 
-  void Observe(const ClosedLoop<T>& model, double t, const ClosedLoopState<T>& x) {
+  // t as a T: the step end moves with the gait period, and the margin with it.
+  void Observe(const ClosedLoop<T>& model, const T& t, const ClosedLoopState<T>& x) {
     // The margin is a by-product of the right-hand side: one more evaluation at the step end.
-    model.Derivative(t, t, x, &xdot_, &ws_);
+    model.Derivative(t, Value(t), x, &xdot_, &ws_);
     decoupling_.Add(ws_.decoupling_margin);
     AddRotors(x);
   }
@@ -287,7 +288,7 @@ ScenarioOutcome<T> RunScenario(const ClosedLoop<T>& model, const Config& c,
                                const std::vector<std::string>& metric_names,
                                const HealthSettings& health) {
   HealthTracker<T> tracker(health);
-  const auto observer = [&](double t, const ClosedLoopState<T>& x) {
+  const auto observer = [&](const T& t, const ClosedLoopState<T>& x) {
     if (health.enabled) tracker.Observe(model, t, x);
   };
   const RunResult<T> r =
@@ -774,8 +775,9 @@ Config SampleConfig(const ProblemSpec& spec, const Config& scenario,
   return c;
 }
 
-// The speed |varpi| at which a run fails: zero, where eq. (16) loses a rotor's sign.
-double RotorSpeedFloor(const Config& /*c*/) { return 0.0; }
+// The speed |varpi| at which a run fails: plant.rotor.min_speed (zero by default, where
+// eq. (16) loses a rotor's sign), the threshold RunClosedLoop stops the run at.
+double RotorSpeedFloor(const Config& c) { return c.plant.rotor.min_speed; }
 
 HealthSettings HealthOf(const ProblemSpec& spec, int scenario, const Config& c) {
   HealthSettings h;
@@ -898,16 +900,13 @@ void EvaluateWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
   }
 }
 
-// Parameter j's dependences a Jet run cannot see: the period of an instant-switch gait moves
-// its switch instants, which the fixed integration grid of one run does not see, and the
-// yaw reference enters through sin/cos outside the seeded fields. Those columns come from
-// central differences of the simulations.
-bool BlindToJets(const ProblemSpec& spec, const std::vector<Config>& configs, int j) {
+// Parameter j's dependences a Jet run cannot see: the yaw reference enters through sin/cos
+// outside the seeded fields; its columns come from central differences of the simulations.
+// (The period's derivative is exact: the run's breakpoints and the steps that end at them
+// are carried as T, see RunClosedLoop.)
+bool BlindToJets(const ProblemSpec& spec, int j) {
   for (const std::string& path : spec.parameters[static_cast<size_t>(j)].paths) {
     if (path == "controller.yaw_reference") return true;
-    for (const Config& c : configs) {
-      if (path == "gait.period" && c.gait.type == "cat_trot_instant") return true;
-    }
   }
   return false;
 }
@@ -971,7 +970,7 @@ Evaluation TiltrotorProblem::Evaluate(const Eigen::VectorXd& x, bool gradients) 
       e.constraint_jacobian(static_cast<Eigen::Index>(g_sim.size() + i), j) =
           (gp[i] - gm[i]) / (2 * h);
     }
-    if (BlindToJets(spec_, configs, j)) {
+    if (BlindToJets(spec_, j)) {
       const Evaluation ep = Evaluate(xp, false), em = Evaluate(xm, false);
       e.objective_gradient[j] = (ep.objective - em.objective) / (2 * h);
       for (size_t i = 0; i < g_sim.size(); ++i) {
@@ -1018,9 +1017,9 @@ void SampleResiduals(const ClosedLoop<T>& model, const Config& c, double interva
   const size_t start = r->size();
   double next = c.sim.settle_time;
   int taken = 0;
-  auto observer = [&](double t, const ClosedLoopState<T>& x) {
+  auto observer = [&](const T& t, const ClosedLoopState<T>& x) {
     // The first step end at or after each sample time (RK4 steps are 5 ms by default).
-    while (taken < n && t >= next - 1e-9) {
+    while (taken < n && Value(t) >= next - 1e-9) {
       const ReferencePoint<T> ref = model.reference().At(t);
       r->push_back(T(scale) * (ref.position[0] - x[StateIndex::kPosition + 0]));
       r->push_back(T(scale) * (ref.position[1] - x[StateIndex::kPosition + 1]));
@@ -1086,9 +1085,8 @@ bool TiltrotorProblem::EvaluateResiduals(const Eigen::VectorXd& x, Eigen::Vector
     ResidualsWithJets<decltype(slots)::value>(*this, x, block, r, jacobian);
   });
   // The columns no Jet run sees, by central differences of the residuals.
-  const std::vector<Config> configs = ConfigsAt(x);
   for (int j = 0; j < n; ++j) {
-    if (!BlindToJets(spec_, configs, j)) continue;
+    if (!BlindToJets(spec_, j)) continue;
     const double h = spec_.finite_difference_step * std::max(1.0, std::abs(x[j]));
     Eigen::VectorXd xp = x, xm = x, rp, rm;
     xp[j] += h;

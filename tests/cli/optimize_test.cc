@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "support/test_util.h"
 
@@ -278,6 +279,43 @@ TEST(GradientCheckCommand, DefaultProblemPasses) {
   const CommandResult strict = Tiltopt("gradient-check --tolerance 1e-300", tmp.path());
   EXPECT_EQ(strict.exit_code, 1) << Describe(strict);
 }
+
+// Every shipped problem (each file in problems/, so a new one is covered without editing
+// this list): `gradient-check` at its initial point passes, AD against central differences
+// of the simulations, step h = 1e-6 relative (the problems' finite_difference_step). The
+// tolerance 1e-4 relative is derived from that step: truncation of a central difference is
+// O(h^2) = 1e-12 relative; the metrics of a 6000-30000-step run carry a relative rounding
+// noise of at most ~1e-12, which a difference over 2h turns into ~1e-12 / 1e-6 = 1e-6
+// relative times |f| / |p df/dp| (at most ~10 for these metrics and parameters): 1e-5, and
+// 1e-4 leaves a factor 10. This includes gait_tilt_rate.yaml, whose period places the
+// breakpoints the steps end at: a derivative that ignores their motion misses it by more
+// than 1e-2 relative on sup_error (the check is then `FAIL`).
+std::vector<std::string> ShippedProblems() {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(fs::path(TILTOPT_SOURCE_DIR) / "problems")) {
+    if (e.path().extension() == ".yaml") out.push_back(e.path().stem().string());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+class GradientCheckShippedProblem : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(GradientCheckShippedProblem, AdMatchesCentralDifferences) {
+  TempDir tmp;
+  const std::string file =
+      (fs::path(TILTOPT_SOURCE_DIR) / "problems" / (GetParam() + ".yaml")).string();
+  const CommandResult r =
+      Tiltopt("gradient-check " + ShellQuote(file) + " --tolerance 1e-4", tmp.path());
+  EXPECT_EQ(r.exit_code, 0) << Describe(r);
+  EXPECT_THAT(r.out, HasSubstr("PASS")) << Describe(r);
+}
+
+INSTANTIATE_TEST_SUITE_P(Problems, GradientCheckShippedProblem,
+                         ::testing::ValuesIn(ShippedProblems()),
+                         [](const ::testing::TestParamInfo<std::string>& info) {
+                           return info.param;
+                         });
 
 }  // namespace
 }  // namespace tiltopt

@@ -7,6 +7,8 @@
 
 #include <cmath>
 #include <limits>
+#include <string>
+#include <utility>
 
 #include "tiltopt/core/simulation.h"
 
@@ -172,6 +174,33 @@ TEST(AutoDiff, GaitAmplitudeDerivative) {
       RunDualDerivative(c, [](auto*, Gait<Dual>* g, auto*) { g->amplitude.v = 1.0; });
   ExpectMatchesCentralDifference(ad, RunDouble(plus), RunDouble(minus), RunDouble(c), h,
                                  "gait amplitude");
+}
+
+// The period of a cat trot also places the breakpoints (every T/2) where steps end: the run
+// carries them, and the steps that divide each span, as T, so one dual run sees the grid
+// move as the central difference of two double runs does (each span keeps its step count
+// for both signs of the perturbation: round(span / step) sits at an integer, far from a
+// jump). For the instant switch that is the whole first-order effect of the moving switches;
+// for the continuous one, a derivative that ignores it is off by the derivative of the
+// discretization error (~1e-3 relative on ise), far beyond the 1e-6 of the comparison.
+// T = 1.7 s puts no breakpoint on settle_time (2 s) or the end (10 s); T = 2 s puts one on
+// both, where the run merges them (RunClosedLoop): a perturbation of 2e-5 s either way then
+// keeps the same grid, and the central difference sees no kink.
+TEST(AutoDiff, PeriodDerivativeOfBothCatTrotsSeesTheGridMove) {
+  for (const auto& [type, period] :
+       {std::pair{"cat_trot_instant", 1.7}, std::pair{"cat_trot_continuous", 1.7},
+        std::pair{"cat_trot_instant", 2.0}, std::pair{"cat_trot_continuous", 2.0}}) {
+    SCOPED_TRACE(std::string(type) + ", T = " + std::to_string(period));
+    Config c = LineRun(type);
+    c.gait.period = period;
+    const double h = 1e-5 * c.gait.period;
+    Config plus = c, minus = c;
+    plus.gait.period += h;
+    minus.gait.period -= h;
+    const Metrics ad = RunDualDerivative(c, [](auto*, Gait<Dual>* g, auto*) { g->period.v = 1.0; });
+    ExpectMatchesCentralDifference(ad, RunDouble(plus), RunDouble(minus), RunDouble(c), h, type);
+    EXPECT_NE(ad.ise, 0.0) << type;
+  }
 }
 
 // The workspace cache of the continuous cat trot's tilt terms (one per t and gait piece)

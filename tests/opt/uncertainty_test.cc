@@ -242,6 +242,28 @@ TEST(RunHealth, FailedRunViolatesBothRowsByAtLeastOne) {
   EXPECT_LE(e.constraints[1], -1.0);
 }
 
+// The rotor row measures the distance from where a run fails: plant.rotor.min_speed (where
+// RunClosedLoop stops the run), not zero. A floor below every speed of the flight changes
+// nothing in the run, so the row drops by exactly floor / varpi_hover, varpi_hover =
+// sqrt(m g / (4 K_f)) of the nominal vehicle (computed here), and the decoupling row stays.
+TEST(RunHealth, RotorRowCountsFromThePlantsMinimumSpeed) {
+  const ProblemSpec spec = RobustSpec(0);
+  ProblemSpec floored = spec;
+  const double floor = 100.0;
+  floored.scenarios[0].config.plant.rotor.min_speed = floor;
+  const TiltrotorProblem p(spec), q(floored);
+  const Evaluation a = p.Evaluate(p.initial_point(), false);
+  const Evaluation b = q.Evaluate(q.initial_point(), false);
+  ASSERT_TRUE(a.ok) << a.status;
+  ASSERT_TRUE(b.ok) << b.status;
+  ASSERT_EQ(p.constraint_names()[1], "rotor_speed_margin[line]");
+  const VehicleConfig& v = spec.scenarios[0].config.vehicle;
+  const double hover = std::sqrt(v.mass * v.gravity / (4.0 * v.thrust_coefficient));
+  // Rounding of one subtraction and division of O(1) values: 1e-12 absolute.
+  EXPECT_NEAR(a.constraints[1] - b.constraints[1], floor / hover, 1e-12);
+  EXPECT_EQ(a.constraints[0], b.constraints[0]);
+}
+
 TEST(PoleConstraints, MatchClosedFormRoots) {
   ProblemSpec spec = RobustSpec(0);
   spec.constraints.run_ok = false;

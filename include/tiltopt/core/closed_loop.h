@@ -190,8 +190,10 @@ class ClosedLoop {
     return x;
   }
 
-  // x' = f(t, x). `t_select` picks the piece of a piecewise gait (see Gait::Tilt).
-  void Derivative(double t, double t_select, const State& x, State* xdot,
+  // x' = f(t, x). `t_select` picks the piece of a piecewise gait (see Gait::Tilt). t is a
+  // double or a T (a run whose step ends move with the gait period, see RunClosedLoop).
+  template <class Time>
+  void Derivative(const Time& t, double t_select, const State& x, State* xdot,
                   ClosedLoopWorkspace<T>* ws) const {
     using std::abs;
     using std::sqrt;
@@ -293,8 +295,22 @@ class ClosedLoop {
   // The next instant after t where f is not smooth in t: a gait switch or kink, or the
   // start of the cost window.
   double NextBreakpoint(double t) const {
-    double b = gait_.NextBreakpoint(t);
-    if (settle_time_ > t && settle_time_ < b) b = settle_time_;
+    T unused;
+    return NextBreakpoint(t, 0.0, &unused);
+  }
+  // The same, also as a T in *value, whose derivative says how the instant moves with the
+  // parameters: a gait breakpoint k T/2 with the period, settle_time not at all. A gait
+  // breakpoint within `merge` of settle_time is merged into it (the cost window starts at a
+  // fixed instant), and one within `merge` after t was merged into t: no sliver steps, and a
+  // grid whose structure does not change when the period moves a breakpoint across
+  // settle_time by less than `merge` (see RunClosedLoop).
+  double NextBreakpoint(double t, double merge, T* value) const {
+    double b = gait_.NextBreakpoint(t, value);
+    while (b - t <= merge) b = gait_.NextBreakpoint(b, value);
+    if (settle_time_ > t && settle_time_ <= b + merge) {
+      b = settle_time_;
+      *value = T(settle_time_);
+    }
     return b;
   }
 
@@ -308,7 +324,8 @@ class ClosedLoop {
 
  private:
   // The controller's tilt terms at the actual tilt; sets the command and the servo rates.
-  const TiltTerms<T>& TiltAt(double t, double t_select, const State& x,
+  template <class Time>
+  const TiltTerms<T>& TiltAt(const Time& t, double t_select, const State& x,
                              ClosedLoopWorkspace<T>* ws) const {
     if (!plant_.ideal_servo) {
       ws->alpha_command = gait_.Tilt(t, t_select);
@@ -343,14 +360,16 @@ class ClosedLoop {
   // of (34)): an RK4 step's two middle stages share t + h/2, and its last stage is the next
   // step's first. The same t and piece give the same rho bit for bit (Gait::Rho depends on
   // t, floor(t_select / T) and the half only), so reusing them changes no result.
-  void ContinuousTilt(double t, double t_select, ClosedLoopWorkspace<T>* ws) const {
+  template <class Time>
+  void ContinuousTilt(const Time& t, double t_select, ClosedLoopWorkspace<T>* ws) const {
     const double period = Value(gait_.period);
     const double piece =
         2.0 * std::floor(t_select / period) + (gait_.InFirstHalf(t_select) ? 0 : 1);
-    if (ws->tilt_owner == this && ws->tilt_time == t && ws->tilt_piece == piece) return;
+    const double t_value = Value(t);
+    if (ws->tilt_owner == this && ws->tilt_time == t_value && ws->tilt_piece == piece) return;
     ws->tilt_scratch = TiltTerms<T>::CatTrot(vehicle_, gait_.Rho(t, t_select));
     ws->tilt_owner = this;
-    ws->tilt_time = t;
+    ws->tilt_time = t_value;
     ws->tilt_piece = piece;
   }
 

@@ -40,8 +40,10 @@ struct Gait {
   // Tilt angles at time t [s]. `t_select` chooses the piece of the piecewise definition:
   // an integrator step over [t0, t1] passes its midpoint, so that every stage of a step
   // uses the same smooth piece, even the stage at a switch instant (which (33) assigns to
-  // the left piece). Callers that just sample pass t_select = t.
-  Vec4<T> Tilt(double t, double t_select) const {
+  // the left piece). Callers that just sample pass t_select = t. The time may be a T: a run
+  // whose steps end at breakpoints that move with the period carries its times as T.
+  template <class Time>
+  Vec4<T> Tilt(const Time& t, double t_select) const {
     if (type == GaitType::kFixed) return fixed_angles;
     const T rho = Rho(t, t_select);
     Vec4<T> alpha;
@@ -59,7 +61,8 @@ struct Gait {
   }
 
   // rho(t) of (33) or (34), with `amplitude` for the paper's 0.65.
-  T Rho(double t, double t_select) const {
+  template <class Time>
+  T Rho(const Time& t, double t_select) const {
     const bool first_half = InFirstHalf(t_select);
     if (type == GaitType::kCatTrotInstant) return first_half ? amplitude : T(-amplitude);
     // Continuous: a triangle wave, +A at nT, -A at nT + T/2. `phase` is computed in T so
@@ -73,11 +76,21 @@ struct Gait {
   // The first instant strictly after t where the tilt schedule is not smooth (a switch of
   // (33) or a kink of (34)): the multiples of T/2. +infinity for the fixed gait.
   double NextBreakpoint(double t) const {
-    if (type == GaitType::kFixed) return std::numeric_limits<double>::infinity();
+    T unused;
+    return NextBreakpoint(t, &unused);
+  }
+  // The same, with the breakpoint k T/2 also as a T in *value: its derivative with respect
+  // to the period is k/2 (the grid of a run moves with T).
+  double NextBreakpoint(double t, T* value) const {
+    if (type == GaitType::kFixed) {
+      *value = T(std::numeric_limits<double>::infinity());
+      return std::numeric_limits<double>::infinity();
+    }
     const double half = 0.5 * Value(period);
     double k = std::floor(t / half) + 1.0;
     // Guard against t sitting a rounding error below a multiple of T/2.
     if (k * half - t <= 1e-12 * std::max(1.0, std::abs(t))) k += 1.0;
+    *value = T(k) * (T(0.5) * period);
     return k * half;
   }
 };

@@ -5,6 +5,8 @@
 // `t_select` is the step's midpoint: piecewise-smooth right-hand sides (the instant-switch
 // gait) use it to evaluate every stage of a step on the same piece. Callers end steps at the
 // system's breakpoints, so each step integrates a smooth function and keeps full order.
+// t and h are doubles, or the state's scalar where the breakpoints move with a parameter
+// (the gait period): then the derivative of the step with respect to it flows through h.
 #pragma once
 
 #include <algorithm>
@@ -15,10 +17,11 @@
 namespace tiltopt {
 
 // Classical fourth-order Runge-Kutta, one step of size h from (t, x).
-template <class System, class State, class Workspace>
-void Rk4Step(const System& sys, double t, double h, const State& x, State* x_next, Workspace* ws) {
+template <class System, class State, class Workspace, class Time>
+void Rk4Step(const System& sys, const Time& t, const Time& h, const State& x, State* x_next,
+             Workspace* ws) {
   using Scalar = typename State::Scalar;
-  const double t_select = t + 0.5 * h;
+  const double t_select = Value(t) + 0.5 * Value(h);
   const Scalar half_h(0.5 * h), full_h(h), sixth_h(h / 6.0);
   State k1, k2, k3, k4;
   sys.Derivative(t, t_select, x, &k1, ws);
@@ -31,11 +34,11 @@ void Rk4Step(const System& sys, double t, double h, const State& x, State* x_nex
 // Dormand-Prince 5(4): one trial step of size h from (t, x). Writes the fifth-order
 // solution to *x_next and returns the scaled RMS norm of the embedded error estimate
 // (accept when <= 1), computed on the double values of the state.
-template <class System, class State, class Workspace>
-double Dopri5Step(const System& sys, double t, double h, const State& x, State* x_next,
+template <class System, class State, class Workspace, class Time>
+double Dopri5Step(const System& sys, const Time& t, const Time& h, const State& x, State* x_next,
                   Workspace* ws, double rtol, double atol) {
   using S = typename State::Scalar;
-  const double ts = t + 0.5 * h;
+  const double ts = Value(t) + 0.5 * Value(h);
   // Butcher tableau of Dormand & Prince (1980).
   constexpr double a21 = 1.0 / 5.0;
   constexpr double a31 = 3.0 / 40.0, a32 = 9.0 / 40.0;

@@ -46,7 +46,9 @@ struct Reference {
     return r;
   }
 
-  ReferencePoint<T> At(double t) const {
+  // t is a double or a T (the time of a step end that moves with the gait period).
+  template <class Time>
+  ReferencePoint<T> At(const Time& t) const {
     ReferencePoint<T> p;
     p.velocity.setZero();
     p.acceleration.setZero();

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <type_traits>
 
 #include "tiltopt/core/closed_loop.h"
 #include "tiltopt/core/config.h"
@@ -39,6 +40,21 @@ struct RunOptions {
   static RunOptions FromConfig(const SimConfig& c);
 };
 
+// The time an observer of RunClosedLoop gets: the T copy when it accepts one (a Jet run's
+// observer that evaluates the model at the step end, so that its derivative sees the step
+// end move), else the double (an observer taking `double`).
+template <class T, class State, class Observer>
+struct ObservedTime {
+  static constexpr bool kTakesT = std::is_invocable_v<Observer&, const T&, const State&>;
+  static auto Of(double t, const T& t_value) {
+    if constexpr (kTakesT) {
+      return t_value;
+    } else {
+      return t;
+    }
+  }
+};
+
 template <class T>
 struct RunResult {
   RunStatus status = RunStatus::kOk;
@@ -64,7 +80,19 @@ struct RunResult {
 };
 
 // Calls `observer(t, x)` at t = 0 and after every accepted step (with the normalized state);
-// the observer may evaluate the model itself if it needs controller diagnostics.
+// the observer may evaluate the model itself if it needs controller diagnostics. t is a T
+// when the observer takes one (see ObservedTime), else a double.
+//
+// Times are carried twice: as doubles, for every decision (breakpoints, step counts,
+// faults), and as T, for the derivatives: a step that ends at a gait breakpoint k T/2 ends
+// at a T that moves with the period, and so do the steps before it that divide the span,
+// so one Jet run sees the grid move with the period as a finite difference of two runs does
+// (for double, the two copies are the same numbers). Breakpoints closer than a tenth of
+// sim.step to settle_time or to the end are merged into them (ClosedLoop::NextBreakpoint):
+// otherwise a period whose breakpoint falls on one of them (T = 2 s with settle_time 20 s)
+// would be a kink of every metric sampled on the grid (sup_error), as a perturbation of T
+// either way puts a sliver step on a different side. A merged switch moves by at most
+// that tenth of a step; the derivative is that of the merged grid.
 template <class T, class Observer>
 RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>& x0,
                            const RunOptions& opt, Observer&& observer) {
@@ -73,24 +101,26 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
   ClosedLoopWorkspace<T> ws;
   State x = x0;
   double t = 0.0;
+  T t_value = T(0);  // t, as a T (see above)
   const double settle = model.settle_time();
   const double sin_max_attitude = std::sin(opt.max_attitude);
   const double tan_max_attitude = std::tan(opt.max_attitude);
   double max_abs_r20 = 0.0, max_roll_ratio = 0.0;  // see the attitude check below
 
   // Per-step bookkeeping on double values; returns false when the run must stop.
-  auto after_step = [&](double t_new, const State& x_new) -> bool {
+  auto after_step = [&](double t_new, const T& t_new_value, const State& x_new) -> bool {
     const bool finite = Values(x_new).allFinite();
     r.min_decoupling_margin = std::min(r.min_decoupling_margin, ws.min_margin);
     // A step that went through a singular decoupling matrix (or produced a non-finite state)
     // is not a state of the vehicle: the run reports the last accepted one (t, x).
     const bool failed = !finite || ws.min_margin < opt.min_decoupling_margin;
     const double t_kept = failed ? t : t_new;
+    const T& t_kept_value = failed ? t_value : t_new_value;
     const State& x_kept = failed ? x : x_new;
     r.t_end = t_kept;
     r.final_state = x_kept;
-    r.final_error =
-        model.reference().At(t_kept).position - x_kept.template segment<3>(StateIndex::kPosition);
+    r.final_error = model.reference().At(t_kept_value).position -
+                    x_kept.template segment<3>(StateIndex::kPosition);
     const Vec3<T>& e = r.final_error;
     if (!finite) {
       r.status = RunStatus::kDiverged;
@@ -173,13 +203,23 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
     return true;
   };
 
-  observer(t, x);
-  bool running = after_step(0.0, x);
+  const auto observe = [&] { observer(ObservedTime<T, State, Observer>::Of(t, t_value), x); };
+  observe();
+  bool running = after_step(0.0, t_value, x);
   double h_adaptive = opt.step;
+  const double merge = 0.1 * opt.step;  // see above
   State x_new;
   while (running && t < opt.duration) {
     double t_break = opt.duration;
-    if (opt.align_breakpoints) t_break = std::min(t_break, model.NextBreakpoint(t));
+    T t_break_value = T(opt.duration);
+    if (opt.align_breakpoints) {
+      T b_value;
+      const double b = model.NextBreakpoint(t, merge, &b_value);
+      if (b < t_break - merge) {  // one within `merge` of the end is merged into it
+        t_break = b;
+        t_break_value = b_value;
+      }
+    }
     if (opt.integrator == IntegratorType::kRk4) {
       // Equal steps that end exactly at the breakpoint, as many as make them closest to
       // opt.step. Rounding (rather than ceil) puts the jump of the step count at half-integer
@@ -187,22 +227,27 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
       // exactly 2 s with 5 ms steps sits at 200, where ceil would jump to 201 steps under a
       // perturbation of 1e-6 s and turn finite-difference derivatives into noise.
       const double t0 = t;
+      const T t0_value = t_value;
       const double span = t_break - t0;
       // (Clamped before the conversion to long; the step cap ends such a run long before.)
       const double wanted = std::min(std::round(span / opt.step), 1e18);
       const long n = std::max(1L, static_cast<long>(wanted));
       const double h = span / static_cast<double>(n);
+      const T h_value = (t_break_value - t0_value) / T(static_cast<double>(n));
       for (long i = 1; i <= n && running; ++i) {
         if (!(running = may_continue())) break;
         const double t_next = (i == n) ? t_break : t0 + static_cast<double>(i) * h;
-        Rk4Step(model, t, t_next - t, x, &x_new, &ws);
+        const T t_next_value =
+            (i == n) ? t_break_value : t0_value + T(static_cast<double>(i)) * h_value;
+        Rk4Step(model, t_value, T(t_next_value - t_value), x, &x_new, &ws);
         model.Project(&x_new);
         ++r.steps;
-        running = after_step(t_next, x_new);
+        running = after_step(t_next, t_next_value, x_new);
         if (running) {
           x = x_new;
           t = t_next;
-          observer(t, x);
+          t_value = t_next_value;
+          observe();
         }
       }
     } else {
@@ -221,7 +266,10 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
         // count toward the smallest decoupling margin (which would stop the run singular).
         const double margin_before = ws.min_margin;
         const T margin_value_before = ws.min_margin_value;
-        const double err = Dopri5Step(model, t, h, x, &x_new, &ws, opt.rtol, opt.atol);
+        // The step that ends at the breakpoint ends at its T; the others have a fixed size.
+        const bool to_break = h == t_break - t;
+        const T h_value = to_break ? T(t_break_value - t_value) : T(h);
+        const double err = Dopri5Step(model, t_value, h_value, x, &x_new, &ws, opt.rtol, opt.atol);
         if (err > 1.0) {
           ws.min_margin = margin_before;
           ws.min_margin_value = margin_value_before;
@@ -229,12 +277,14 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
         if (err <= 1.0) {
           model.Project(&x_new);
           ++r.steps;
-          const double t_next = (h == t_break - t) ? t_break : t + h;
-          running = after_step(t_next, x_new);
+          const double t_next = to_break ? t_break : t + h;
+          const T t_next_value = to_break ? t_break_value : T(t_value + h_value);
+          running = after_step(t_next, t_next_value, x_new);
           if (running) {
             x = x_new;
             t = t_next;
-            observer(t, x);
+            t_value = t_next_value;
+            observe();
           }
           h_adaptive = NextDopri5Step(h, err, true);
         } else {
