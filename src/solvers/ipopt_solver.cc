@@ -10,10 +10,15 @@
 //    trial point recomputed with one ulp of rounding difference (seen on Rosenbrock:
 //    2.9580000296999991 then 2.9580000297), so points equal to within a few ulps count as
 //    the same point (the problem's own rounding noise is larger than that).
-//  - A failed evaluation (ok == false) with finite penalty values is passed through: Ipopt
-//    sees a bad objective and moves away. Non-finite values make the eval method for that
-//    quantity return false, which Ipopt treats as an evaluation error: in a line search it
-//    cuts the step back, at the starting point it gives up (reported as kFailure).
+//  - A failed evaluation (ok == false, e.g. a simulation that diverged) is an evaluation
+//    error for Ipopt once an ok point has been seen: eval_f and eval_g return false, and the
+//    line search cuts the step back toward the last iterate. Before that (a start where a
+//    run fails) its finite penalty values are passed through, so Ipopt has a direction back
+//    (the smooth run-health rows). Passing penalties through everywhere, as before, took
+//    256 evaluations on the robust default problem (123 now), most among failing points: the
+//    penalties jump where a run starts to fail, and Ipopt, which assumes continuous functions,
+//    wandered among failing points. Non-finite values also make the eval method return false; at
+//    the starting point Ipopt then gives up (reported as kFailure).
 //  - No exception ever crosses a TNLP callback (Ipopt is C++ but its state after an
 //    unwinding callback is unspecified): each callback catches everything, records the
 //    text, returns false, and every later callback returns false too, so Ipopt stops at the
@@ -205,7 +210,7 @@ class ProblemTnlp : public Ipopt::TNLP {
   bool eval_f(Index n, const Number* x, bool /*new_x*/, Number& obj_value) override {
     return Guard("eval_f", [&] {
       const opt::Evaluation* e = EvaluationAt(n, x);
-      if (e == nullptr || !std::isfinite(e->objective)) return false;
+      if (e == nullptr || !std::isfinite(e->objective) || Undefined(*e)) return false;
       obj_value = e->objective;
       return true;
     });
@@ -223,7 +228,7 @@ class ProblemTnlp : public Ipopt::TNLP {
   bool eval_g(Index n, const Number* x, bool /*new_x*/, Index m, Number* g) override {
     return Guard("eval_g", [&] {
       const opt::Evaluation* e = EvaluationAt(n, x);
-      if (e == nullptr || !e->constraints.allFinite()) return false;
+      if (e == nullptr || !e->constraints.allFinite() || Undefined(*e)) return false;
       std::copy(e->constraints.data(), e->constraints.data() + m, g);
       return true;
     });
@@ -311,6 +316,10 @@ class ProblemTnlp : public Ipopt::TNLP {
     return stop_reason_.has_value();
   }
 
+  // A failed evaluation after an ok one: an evaluation error for Ipopt (see the top of the
+  // file).
+  bool Undefined(const opt::Evaluation& e) const { return !e.ok && seen_ok_; }
+
   // Whether x is the cached point up to a few ulps of rounding (see the top of the file).
   bool SamePoint(Index n, const Number* x) const {
     constexpr double kUlps = 4 * std::numeric_limits<double>::epsilon();
@@ -346,6 +355,7 @@ class ProblemTnlp : public Ipopt::TNLP {
       throw std::runtime_error(msg.str());
     }
     if (evaluations_ == 1) initial_objective_ = e.objective;
+    seen_ok_ = seen_ok_ || e.ok;
     tracker_.Offer(cached_x_, e);
     if (observer_) observer_(cached_x_, e);
     cached_ = std::move(e);
@@ -363,6 +373,7 @@ class ProblemTnlp : public Ipopt::TNLP {
   opt::BestPointTracker tracker_;
 
   bool have_cached_ = false;
+  bool seen_ok_ = false;  // an evaluation so far was ok (see Undefined())
   Eigen::VectorXd cached_x_;
   opt::Evaluation cached_;
 

@@ -176,11 +176,13 @@ TEST(OptimizeCommand, DefaultProblemIsThirtyPercentBetterAndAsRobust) {
   EXPECT_THAT(refused.err, HasSubstr("--force"));
 }
 
-// Ipopt on the default problem converges (Solve_Succeeded, exit 0) to a feasible point.
+// Ipopt on the default problem converges (Solve_Succeeded, exit 0) to a feasible point
+// within 200 evaluations (it takes 123). When failed runs reached Ipopt as penalty values
+// instead of evaluation errors, it wandered among failing points and needed 256.
 TEST(OptimizeCommand, IpoptConvergesOnTheDefaultProblem) {
   TempDir tmp;
   const CommandResult r = Tiltopt(
-      "optimize --set solver.backend=ipopt --set solver.max_evaluations=300 --set "
+      "optimize --set solver.backend=ipopt --set solver.max_evaluations=200 --set "
       "verify.samples=0 --out out",
       tmp.path());
   ASSERT_EQ(r.exit_code, 0) << Describe(r);

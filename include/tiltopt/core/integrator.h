@@ -22,7 +22,7 @@ void Rk4Step(const System& sys, const Time& t, const Time& h, const State& x, St
              Workspace* ws) {
   using Scalar = typename State::Scalar;
   const double t_select = Value(t) + 0.5 * Value(h);
-  const Scalar half_h(0.5 * h), full_h(h), sixth_h(h / 6.0);
+  const Scalar half_h(0.5 * h), full_h(h), sixth_h(WithValue(Scalar(h / 6.0), Value(h) / 6.0));
   State k1, k2, k3, k4;
   sys.Derivative(t, t_select, x, &k1, ws);
   sys.Derivative(t + 0.5 * h, t_select, x + half_h * k1, &k2, ws);
@@ -55,7 +55,8 @@ double Dopri5Step(const System& sys, const Time& t, const Time& h, const State& 
   State k1, k2, k3, k4, k5, k6, k7;
   const S hh(h);
   sys.Derivative(t, ts, x, &k1, ws);
-  sys.Derivative(t + h / 5.0, ts, x + hh * (S(a21) * k1), &k2, ws);
+  sys.Derivative(WithValue(t + h / 5.0, Value(t) + Value(h) / 5.0), ts, x + hh * (S(a21) * k1), &k2,
+                 ws);
   sys.Derivative(t + 0.3 * h, ts, x + hh * (S(a31) * k1 + S(a32) * k2), &k3, ws);
   sys.Derivative(t + 0.8 * h, ts, x + hh * (S(a41) * k1 + S(a42) * k2 + S(a43) * k3), &k4, ws);
   sys.Derivative(t + 8.0 / 9.0 * h, ts,

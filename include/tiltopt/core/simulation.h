@@ -233,7 +233,8 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
       const double wanted = std::min(std::round(span / opt.step), 1e18);
       const long n = std::max(1L, static_cast<long>(wanted));
       const double h = span / static_cast<double>(n);
-      const T h_value = (t_break_value - t0_value) / T(static_cast<double>(n));
+      // (As the double h bit for bit: a Jet quotient rounds differently.)
+      const T h_value = WithValue((t_break_value - t0_value) / T(static_cast<double>(n)), h);
       for (long i = 1; i <= n && running; ++i) {
         if (!(running = may_continue())) break;
         const double t_next = (i == n) ? t_break : t0 + static_cast<double>(i) * h;

@@ -44,6 +44,15 @@ inline Eigen::Matrix<double, R, C> Values(const Eigen::Matrix<T, R, C>& m) {
   return m.unaryExpr([](const T& x) { return Value(x); });
 }
 
+// x with its value replaced by v and its derivative kept: x - Value(x) is exactly zero in
+// the value part, so the value is v bit for bit. A run carrying its times as ceres::Jet
+// uses it where Jet arithmetic rounds differently from double (Jet / s multiplies by 1 / s),
+// so that a Jet run's values stay those of the double run.
+template <class T>
+inline T WithValue(const T& x, double v) {
+  return x - T(Value(x)) + T(v);
+}
+
 // atan2 for any scalar. For double, x > 0 (the usual case: small yaw errors) takes atan(y / x),
 // which is the same angle at about a third of glibc's atan2 cost; other scalars (ceres::Jet)
 // use their own atan2. A math-library shortcut, not a branch of the model.
