@@ -15,10 +15,10 @@
 //    line search cuts the step back toward the last iterate. Before that (a start where a
 //    run fails) its finite penalty values are passed through, so Ipopt has a direction back
 //    (the smooth run-health rows). Passing penalties through everywhere, as before, took
-//    256 evaluations on the robust default problem (123 now), most among failing points: the
-//    penalties jump where a run starts to fail, and Ipopt, which assumes continuous functions,
-//    wandered among failing points. Non-finite values also make the eval method return false; at
-//    the starting point Ipopt then gives up (reported as kFailure).
+//    256 evaluations on the robust default problem (123 now), over half at failing points:
+//    the penalties jump where a run starts to fail, and Ipopt assumes continuous functions.
+//    Non-finite values also make the eval method return false; at the starting point Ipopt
+//    then gives up (reported as kFailure).
 //  - No exception ever crosses a TNLP callback (Ipopt is C++ but its state after an
 //    unwinding callback is unspecified): each callback catches everything, records the
 //    text, returns false, and every later callback returns false too, so Ipopt stops at the
