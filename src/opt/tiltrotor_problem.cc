@@ -262,9 +262,10 @@ class HealthTracker {
   explicit HealthTracker(const HealthSettings& h)
       : h_(h), decoupling_(1.0 / h.smoothing), rotor_(1.0 / (h.smoothing * h.rotor_speed_scale)) {}
 
-  void Observe(const ClosedLoop<T>& model, double t, const ClosedLoopState<T>& x) {
+  // t as a T: the step end moves with the gait period, and the margin with it.
+  void Observe(const ClosedLoop<T>& model, const T& t, const ClosedLoopState<T>& x) {
     // The margin is a by-product of the right-hand side: one more evaluation at the step end.
-    model.Derivative(t, t, x, &xdot_, &ws_);
+    model.Derivative(t, Value(t), x, &xdot_, &ws_);
     decoupling_.Add(ws_.decoupling_margin);
     AddRotors(x);
   }
@@ -304,7 +305,7 @@ ScenarioOutcome<T> RunScenario(const ClosedLoop<T>& model, const Config& c,
                                const std::vector<std::string>& metric_names,
                                const HealthSettings& health) {
   HealthTracker<T> tracker(health);
-  const auto observer = [&](double t, const ClosedLoopState<T>& x) {
+  const auto observer = [&](const T& t, const ClosedLoopState<T>& x) {
     if (health.enabled) tracker.Observe(model, t, x);
   };
   const RunResult<T> r =
@@ -785,8 +786,9 @@ Config SampleConfig(const ProblemSpec& spec, const Config& scenario,
   return c;
 }
 
-// The speed |varpi| at which a run fails: zero, where eq. (16) loses a rotor's sign.
-double RotorSpeedFloor(const Config& /*c*/) { return 0.0; }
+// The speed |varpi| at which a run fails: plant.rotor.min_speed (zero by default, where
+// eq. (16) loses a rotor's sign), the threshold RunClosedLoop stops the run at.
+double RotorSpeedFloor(const Config& c) { return c.plant.rotor.min_speed; }
 
 HealthSettings HealthOf(const ProblemSpec& spec, int scenario, const Config& c) {
   HealthSettings h;
@@ -909,17 +911,17 @@ void EvaluateWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
   }
 }
 
-// Parameter j's dependences a Jet run cannot see: the period of an instant-switch gait (and
-// the period and phases of a periodic square wave) moves its switch instants, which the fixed
-// integration grid of one run does not see, and the yaw reference enters through sin/cos
-// outside the seeded fields. Those columns come from central differences of the simulations.
+// Parameter j's dependences a Jet run cannot see: the period and phases of a periodic square
+// wave move its jumps, whose times the run does not carry as T (the cat trots' breakpoints
+// are: their period's derivative is exact, see RunClosedLoop), and the yaw reference enters
+// through sin/cos outside the seeded fields. Those columns come from central differences of
+// the simulations.
 bool BlindToJets(const ProblemSpec& spec, const std::vector<Config>& configs, int j) {
   for (const std::string& path : spec.parameters[static_cast<size_t>(j)].paths) {
     if (path == "controller.yaw_reference") return true;
     const bool moves_jumps = path == "gait.period" || path.rfind("gait.phases", 0) == 0;
     for (const Config& c : configs) {
-      const bool jumps = c.gait.type == "cat_trot_instant" ||
-                         (c.gait.type == "periodic" && c.gait.waveform == "square");
+      const bool jumps = c.gait.type == "periodic" && c.gait.waveform == "square";
       if (moves_jumps && jumps) return true;
     }
   }
@@ -1032,9 +1034,9 @@ void SampleResiduals(const ClosedLoop<T>& model, const Config& c, double interva
   const size_t start = r->size();
   double next = c.sim.settle_time;
   int taken = 0;
-  auto observer = [&](double t, const ClosedLoopState<T>& x) {
+  auto observer = [&](const T& t, const ClosedLoopState<T>& x) {
     // The first step end at or after each sample time (RK4 steps are 5 ms by default).
-    while (taken < n && t >= next - 1e-9) {
+    while (taken < n && Value(t) >= next - 1e-9) {
       const ReferencePoint<T> ref = model.reference().At(t);
       r->push_back(T(scale) * (ref.position[0] - x[StateIndex::kPosition + 0]));
       r->push_back(T(scale) * (ref.position[1] - x[StateIndex::kPosition + 1]));

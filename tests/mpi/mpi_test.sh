@@ -122,10 +122,13 @@ case $case_name in
     ls "$dir"/out/.* 2>/dev/null | grep -q tmp && fail "temporary files left" ;;
   optimize_interrupted)
     # mpirun turns Ctrl-C into SIGTERM to every rank: optimize stops its starts at their next
-    # evaluation, and rank 0 writes the best point so far (status interrupted).
+    # evaluation, and rank 0 writes the best point so far (status interrupted). Evaluations
+    # are kept cheap (one 2 s flight): mpirun sends SIGKILL a few seconds after SIGTERM, and
+    # the evaluation in progress must end well within that even on a loaded machine.
     TILTOPT_MPI_TEST=$dir "${mpirun[@]}" -x TILTOPT_MPI_TEST -np 2 "$tiltopt" optimize \
       --set solver.algorithm=isres --set solver.max_evaluations=1000000 \
-      --set solver.multistart=2 --jobs 1 --out "$dir/out" >"$dir/log" 2>&1 &
+      --set solver.multistart=2 --set config.sim.duration=2 --set config.sim.settle_time=1 \
+      --set uncertainty.samples=0 --set verify.samples=0 --jobs 1 --out "$dir/out" >"$dir/log" 2>&1 &
     job=$!
     for _ in $(seq 300); do  # until both ranks handle SIGTERM (at most 30 s)
       r0=$(rank_pid 0) r1=$(rank_pid 1)

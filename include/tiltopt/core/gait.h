@@ -57,8 +57,10 @@ struct Gait {
   // Tilt angles at time t [s]. `t_select` chooses the piece of the piecewise definition:
   // an integrator step over [t0, t1] passes its midpoint, so that every stage of a step
   // uses the same smooth piece, even the stage at a switch instant (which (33) assigns to
-  // the left piece). Callers that just sample pass t_select = t.
-  Vec4<T> Tilt(double t, double t_select) const {
+  // the left piece). Callers that just sample pass t_select = t. The time may be a T: a run
+  // whose steps end at breakpoints that move with the period carries its times as T.
+  template <class Time>
+  Vec4<T> Tilt(const Time& t, double t_select) const {
     if (type == GaitType::kFixed) return fixed_angles;
     if (type == GaitType::kPeriodic) return PeriodicTilt(t, t_select);
     const T rho = Rho(t, t_select);
@@ -77,7 +79,8 @@ struct Gait {
   }
 
   // rho(t) of (33) or (34), with `amplitude` for the paper's 0.65.
-  T Rho(double t, double t_select) const {
+  template <class Time>
+  T Rho(const Time& t, double t_select) const {
     const bool first_half = InFirstHalf(t_select);
     if (type == GaitType::kCatTrotInstant) return first_half ? amplitude : T(-amplitude);
     // Continuous: a triangle wave, +A at nT, -A at nT + T/2. `phase` is computed in T so
@@ -89,7 +92,8 @@ struct Gait {
   }
 
   // alpha_i = bias_i + A amplitudes_i w(t / T + phases_i), each rotor on its own piece.
-  Vec4<T> PeriodicTilt(double t, double t_select) const {
+  template <class Time>
+  Vec4<T> PeriodicTilt(const Time& t, double t_select) const {
     const double period_value = Value(period);
     Vec4<T> alpha;
     for (int i = 0; i < 4; ++i) {
@@ -103,7 +107,8 @@ struct Gait {
 
   // alpha'(t) of the periodic gait on the pieces of t_select (zero on a square wave's
   // plateaus).
-  Vec4<T> PeriodicTiltRate(double t, double t_select) const {
+  template <class Time>
+  Vec4<T> PeriodicTiltRate(const Time& t, double t_select) const {
     const double period_value = Value(period);
     Vec4<T> rate;
     for (int i = 0; i < 4; ++i) {
@@ -118,7 +123,8 @@ struct Gait {
   // alpha'(t) of the schedule on the pieces of t_select: zero where it is piecewise constant
   // (fixed, instant switch, square wave), (-rho', -rho', rho', rho') with rho' = -/+ 4 A / T
   // for (34).
-  Vec4<T> TiltRate(double t, double t_select) const {
+  template <class Time>
+  Vec4<T> TiltRate(const Time& t, double t_select) const {
     if (type == GaitType::kPeriodic) return PeriodicTiltRate(t, t_select);
     if (type != GaitType::kCatTrotContinuous) return Vec4<T>::Zero();
     const T rho_rate = (InFirstHalf(t_select) ? T(-4) : T(4)) * amplitude / period;
@@ -153,12 +159,28 @@ struct Gait {
   // (33) or a kink of (34): the multiples of T/2; for the periodic gait every rotor's
   // WaveformBreakpoints). +infinity for the fixed gait and the smooth periodic waveforms.
   double NextBreakpoint(double t) const {
-    if (type == GaitType::kFixed) return std::numeric_limits<double>::infinity();
-    if (type == GaitType::kPeriodic) return NextPeriodicBreakpoint(t);
+    T unused;
+    return NextBreakpoint(t, &unused);
+  }
+  // The same, with the breakpoint k T/2 also as a T in *value: its derivative with respect
+  // to the period is k/2 (the grid of a run moves with T). A periodic gait's breakpoints
+  // are plain values here: the problem sends its period and phases to finite differences
+  // (BlindToJets in tiltrotor_problem.cc).
+  double NextBreakpoint(double t, T* value) const {
+    if (type == GaitType::kFixed) {
+      *value = T(std::numeric_limits<double>::infinity());
+      return std::numeric_limits<double>::infinity();
+    }
+    if (type == GaitType::kPeriodic) {
+      const double next = NextPeriodicBreakpoint(t);
+      *value = T(next);
+      return next;
+    }
     const double half = 0.5 * Value(period);
     double k = std::floor(t / half) + 1.0;
     // Guard against t sitting a rounding error below a multiple of T/2.
     if (k * half - t <= 1e-12 * std::max(1.0, std::abs(t))) k += 1.0;
+    *value = T(k) * (T(0.5) * period);
     return k * half;
   }
 
