@@ -193,7 +193,9 @@ class YamlLoader {
     }
     std::vector<Entry> entries;
     for (YAML::const_iterator it = node.begin(); it != node.end(); ++it) {
-      const YAML::Node& key = it->first;
+      // A copy (a Node is a handle): yaml-cpp's operator-> returns a proxy by value, so a
+      // reference to it->first dangles after this statement (ASan: stack-use-after-scope).
+      const YAML::Node key = it->first;
       const int key_line = LineOf(key);
       if (!key.IsScalar()) {
         ctx->Fail(ctx->OriginOf(prefix, key_line), prefix,
