@@ -4,9 +4,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <new>
 #include <nlohmann/json.hpp>
 
 #include "support/test_util.h"
@@ -93,6 +95,21 @@ TEST(Results, UncommittedTrajectoryIsRemoved) {
             TrajectoryCsvHeader() +
                 "\n0.25,1,1,1,0,0,0,0,0,0,0,0,0,300,300,300,300,0,0,0,0,0,0,0,-1,-1,-1,0,0,0,"
                 "0.5,0.5,0.5,0.5\n");
+}
+
+// A sample filled only in part (as the first block of UncommittedTrajectoryIsRemoved does)
+// must write zeros in the columns nobody set, not what the memory held before: Eigen's
+// vectors are not initialized by their default constructor, and trajectory rows once showed
+// alpha_cmd = 1e-322. The sample is constructed on memory filled with a known byte pattern,
+// so a field left uninitialized reads as that pattern (a nonzero double), not as a lucky 0.
+TEST(Results, DefaultTrajectorySampleIsZeroInEveryColumn) {
+  alignas(TrajectorySample) unsigned char storage[sizeof(TrajectorySample)];
+  volatile unsigned char* fill = storage;  // volatile: the fill cannot be optimized away
+  for (size_t i = 0; i < sizeof storage; ++i) fill[i] = 0x5A;
+  const TrajectorySample* sample = new (storage) TrajectorySample;
+  const std::array<double, kTrajectoryColumns> row = TrajectoryRow(*sample);
+  for (int i = 0; i < kTrajectoryColumns; ++i) EXPECT_EQ(row[i], 0.0) << "column " << i;
+  sample->~TrajectorySample();
 }
 
 TEST(Results, Formatting) {

@@ -52,19 +52,24 @@ struct RunSummary {
   long rejected_steps = 0;  // dopri5 only
 };
 
-// One row of trajectory.csv (sampled every output.interval).
+// One row of trajectory.csv (sampled every output.interval). Every field is zero until set
+// (Eigen's vectors are not initialized by their default constructor): a sample filled only
+// in part writes zeros, never what the memory held before.
 struct TrajectorySample {
+  using V2 = Eigen::Vector2d;
+  using V3 = Eigen::Vector3d;
+  using V4 = Eigen::Vector4d;
   double t = 0.0;                      // s
-  Eigen::Vector3d position;            // m, world frame
-  Eigen::Vector3d velocity;            // m/s, world frame
-  Eigen::Vector3d attitude;            // roll, pitch, yaw (Z-Y-X Euler angles of R_WB) [rad]
-  Eigen::Vector3d omega_B;             // body rates [rad/s]
-  Eigen::Vector4d rotor_speed;         // signed varpi_i [rad/s]
-  Eigen::Vector4d tilt;                // alpha_i, the servos' actual angles [rad]
-  Eigen::Vector4d tilt_command;        // alpha_cmd_i, the gait's [rad]
-  Eigen::Vector3d reference;           // P_r [m]
-  Eigen::Vector3d error;               // P_r - P [m]
-  Eigen::Vector2d attitude_reference;  // phi_r, theta_r from the decoupler [rad]
+  V3 position = V3::Zero();            // m, world frame
+  V3 velocity = V3::Zero();            // m/s, world frame
+  V3 attitude = V3::Zero();            // roll, pitch, yaw (Z-Y-X Euler angles of R_WB) [rad]
+  V3 omega_B = V3::Zero();             // body rates [rad/s]
+  V4 rotor_speed = V4::Zero();         // signed varpi_i [rad/s]
+  V4 tilt = V4::Zero();                // alpha_i, the servos' actual angles [rad]
+  V4 tilt_command = V4::Zero();        // alpha_cmd_i, the gait's [rad]
+  V3 reference = V3::Zero();           // P_r [m]
+  V3 error = V3::Zero();               // P_r - P [m]
+  V2 attitude_reference = V2::Zero();  // phi_r, theta_r from the decoupler [rad]
   double decoupling_margin = 0.0;      // normalized |det| of the decoupling matrix
 };
 
