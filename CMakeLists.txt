@@ -173,6 +173,14 @@ if(TILTOPT_BUILD_TESTS)
     endif()
   endforeach()
 
+  # Every checked-in loader input (tests/fuzz/) through `tiltopt check` / `gradient-check`:
+  # exit 0, 1 or 2 with a message, never a crash (io.FuzzRegression.* replays them in-process).
+  add_test(NAME fuzz.cli_replay
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tests/fuzz/replay_cli.sh
+                   $<TARGET_FILE:tiltopt> ${CMAKE_CURRENT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/fuzz_replay)
+  set_tests_properties(fuzz.cli_replay PROPERTIES TIMEOUT 900)
+
   # The same commands on 2 MPI ranks, compared byte for byte with 1 process; bad input,
   # a dying rank and SIGINT to mpirun. Skipped (with the reason) without MPI.
   set(TILTOPT_TEST_HAVE_MPI 0)
