@@ -1,7 +1,11 @@
 #!/usr/bin/env bash
 # The standing memory-safety checks CI runs after the test suite (.ci/run):
-#   asan  the whole suite built with -fsanitize=address,undefined (GCC, -O1, no benchmarks)
-#         in build-asan/; UBSan halts on its first finding, so any finding fails a test;
+#   asan  the whole suite (but the `timing` label, as in CI) built with GCC and
+#         -fsanitize=address,undefined -fno-sanitize-recover=all at -O1, no benchmarks, in
+#         build-asan/. Every sanitizer finding aborts the process (abort_on_error: a signal,
+#         never the exit code 1 a test may expect from a diverged run), so it fails the test.
+#         The checked-in fuzz inputs (tests/fuzz/) are replayed here too (io.FuzzRegression.*
+#         in-process, fuzz.cli_replay through the command).
 #   fuzz  libFuzzer on the config and problem loaders (clang) in build-fuzz/, seeded with
 #         configs/, problems/ and the checked-in regression inputs under tests/fuzz/, for
 #         FUZZ_SECONDS (default 60) each; a crash, sanitizer finding, hang (> 10 s on one
@@ -9,12 +13,20 @@
 #         crash-*/timeout-*/oom-* (check it in under tests/fuzz/ once fixed).
 # Usage: scripts/sanitize.sh [asan] [fuzz]   (both when none is named). Run scripts/setup.sh
 # first (it installs clang and the sanitizer runtimes).
+#
+# Left out of the sanitizer build, each for a reason outside our code:
+#   the Python module (TILTOPT_BUILD_PYTHON=OFF): an ASan-instrumented extension module only
+#     loads into /usr/bin/python3 with libasan LD_PRELOADed, and then LeakSanitizer reports
+#     the interpreter's own allocations; the module only forwards to the library functions
+#     the C++ suite runs here, and python.* runs in the Release suite;
+#   install.consumer: it builds an outside project against the installed static libraries,
+#     which would need the sanitizer flags too; its subject is the CMake package, not memory;
 set -euo pipefail
 cd "$(dirname "$0")/.."
 JOBS=$(nproc)
 FUZZ_SECONDS=${FUZZ_SECONDS:-60}
 SANITIZED=(-DTILTOPT_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1"
-           -DTILTOPT_BUILD_BENCHMARKS=OFF)
+           -DTILTOPT_BUILD_BENCHMARKS=OFF -DTILTOPT_BUILD_PYTHON=OFF)
 parts=("$@")
 [ ${#parts[@]} -gt 0 ] || parts=(asan fuzz)
 
@@ -24,8 +36,9 @@ for part in "${parts[@]}"; do
       cmake -S . -B build-asan "${SANITIZED[@]}" >/dev/null
       cmake --build build-asan -j "$JOBS"
       ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 \
-      UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-        ctest --test-dir build-asan --output-on-failure -j "$JOBS"
+      UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1:abort_on_error=1 \
+        ctest --test-dir build-asan --output-on-failure -j "$JOBS" -LE timing \
+        -E '^install\.consumer$'
       ;;
     fuzz)
       cmake -S . -B build-fuzz -DCMAKE_CXX_COMPILER=clang++ -DTILTOPT_BUILD_FUZZERS=ON \
@@ -37,7 +50,7 @@ for part in "${parts[@]}"; do
         corpus="build-fuzz/corpus-$target"  # new inputs go here, the seed folders stay as they are
         mkdir -p "$corpus"
         echo "fuzz: $target loader for ${FUZZ_SECONDS} s (seeds: ${seeds[*]})" >&2
-        UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+        UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1:abort_on_error=1 \
           "build-fuzz/fuzz/fuzz_$target" -max_total_time="$FUZZ_SECONDS" -timeout=10 \
           -rss_limit_mb=2048 -max_len=16384 -print_final_stats=1 \
           -artifact_prefix="build-fuzz/" "$corpus" "${seeds[@]}" 2>"build-fuzz/fuzz_$target.log" \
