@@ -911,18 +911,20 @@ void EvaluateWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
   }
 }
 
-// Parameter j's dependences a Jet run cannot see: the period and phases of a periodic square
-// wave move its jumps, whose times the run does not carry as T (the cat trots' breakpoints
-// are: their period's derivative is exact, see RunClosedLoop), and the yaw reference enters
-// through sin/cos outside the seeded fields. Those columns come from central differences of
-// the simulations.
+// Parameter j's dependences a Jet run cannot see: the period, phases and switch fraction of
+// a periodic gait with breakpoints (square, triangle, smooth_square) move its jumps and kinks,
+// whose times the run does not carry as T (the cat trots' breakpoints are: their period's
+// derivative is exact, see RunClosedLoop), and the yaw reference enters through sin/cos
+// outside the seeded fields. Those columns come from central differences of the simulations.
 bool BlindToJets(const ProblemSpec& spec, const std::vector<Config>& configs, int j) {
   for (const std::string& path : spec.parameters[static_cast<size_t>(j)].paths) {
     if (path == "controller.yaw_reference") return true;
-    const bool moves_jumps = path == "gait.period" || path.rfind("gait.phases", 0) == 0;
+    const bool moves_breakpoints = path == "gait.period" || path == "gait.switch_fraction" ||
+                                   path.rfind("gait.phases", 0) == 0;
     for (const Config& c : configs) {
-      const bool jumps = c.gait.type == "periodic" && c.gait.waveform == "square";
-      if (moves_jumps && jumps) return true;
+      const bool breakpoints =
+          c.gait.type == "periodic" && c.gait.waveform != "sine" && c.gait.waveform != "fourier";
+      if (moves_breakpoints && breakpoints) return true;
     }
   }
   return false;

@@ -202,7 +202,8 @@ TEST(SetConfigParameter, PeriodicGaitKeys) {
 // (tolerances as in AutomaticGradientsMatchCentralDifferences): for fourier (no breakpoints)
 // a phase, a harmonic, a bias and the amplitude; for smooth_square the keys that do not move
 // its breakpoints (amplitude, a bias). Its switch fraction, phases and period move the step
-// grid, which one AD run does not see (up to 1 % off here, as for (34)'s period; docs/gaits.md).
+// grid, which one AD run does not see: the problem takes those columns by central differences
+// (BlindToJets in tiltrotor_problem.cc; docs/gaits.md).
 // A phase of rotor 2 of 0.1 period breaks the pattern's symmetry enough that both
 // decouplers lose the flight (a rotor speed crosses zero at 1.44 s); 0.02 flies.
 TEST(TiltrotorProblem, GradientsThroughSmoothWaveformsAndTheExactDecoupler) {
