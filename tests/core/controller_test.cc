@@ -95,12 +95,18 @@ std::vector<TrajectorySample> Rows(const Config& c) {
 // Tolerance 1e-9 m, rad: the two runs differ by the rounding of the rotated inputs (1e-16
 // relative), carried through a contracting closed loop over 2000 steps.
 TEST(Controller, YawReferenceRotatesTheWholeFlight) {
-  Config zero;
-  zero.reference.setpoint.position << 1.0, -2.0, 0.5;
-  zero.initial.position << 0.3, 0.2, 0.0;
-  zero.sim.duration = 10.0;
-  zero.output.interval = 0.1;
-  Config yawed = zero;
+  // Both configs built afresh rather than copied: copying a Config's disengaged
+  // std::optional<Eigen::Vector3d> draws a false -Wmaybe-uninitialized from GCC 12.
+  const auto base = [] {
+    Config c;
+    c.reference.setpoint.position << 1.0, -2.0, 0.5;
+    c.initial.position << 0.3, 0.2, 0.0;
+    c.sim.duration = 10.0;
+    c.output.interval = 0.1;
+    return c;
+  };
+  const Config zero = base();
+  Config yawed = base();
   yawed.controller.yaw_reference = kYaw;
   yawed.reference.setpoint.position = RotZ(zero.reference.setpoint.position);
   yawed.initial.position = RotZ(zero.initial.position);
@@ -126,9 +132,13 @@ TEST(Controller, YawReferenceRotatesTheWholeFlight) {
 // one rotated. Tolerances 1e-6 rad and 1e-6 m: after 100 s both runs sit at their steady
 // states to ~1e-14 (the transient decays at least as e^(-0.2 t)).
 TEST(Controller, YawSettlesToItsReferenceAndTheSteadyErrorRotatesWithIt) {
-  Config zero;  // fixed gait rho = 0.65, modified decoupler: Fig. 4's B1
-  zero.sim.duration = 100.0;
-  Config yawed = zero;
+  const auto base = [] {  // built afresh, not copied (see YawReferenceRotatesTheWholeFlight)
+    Config c;             // fixed gait rho = 0.65, modified decoupler: Fig. 4's B1
+    c.sim.duration = 100.0;
+    return c;
+  };
+  const Config zero = base();
+  Config yawed = base();
   yawed.controller.yaw_reference = kYaw;
   yawed.initial.attitude[2] = kYaw - 0.1;
   const std::vector<TrajectorySample> a = Rows(zero), b = Rows(yawed);
