@@ -29,19 +29,10 @@ using tiltopt::testing::ReadFile;
 using tiltopt::testing::RunCommand;
 using tiltopt::testing::ShellQuote;
 using tiltopt::testing::TempDir;
+using tiltopt::testing::TempFiles;
 using tiltopt::testing::Tiltopt;
 using tiltopt::testing::WriteFile;
 using Json = nlohmann::json;
-
-std::vector<std::string> TempFiles(const std::string& dir) {
-  std::vector<std::string> out;
-  std::error_code ec;
-  for (const auto& entry : fs::directory_iterator(dir, ec)) {
-    const std::string name = entry.path().filename().string();
-    if (name.find(".tmp-") != std::string::npos) out.push_back(name);
-  }
-  return out;
-}
 
 Json ReadJson(const std::string& path) {
   const std::string text = ReadFile(path);

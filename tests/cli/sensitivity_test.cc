@@ -18,6 +18,7 @@ using ::testing::HasSubstr;
 using ::testing::StartsWith;
 using tiltopt::testing::CommandResult;
 using tiltopt::testing::Describe;
+using tiltopt::testing::Lines;
 using tiltopt::testing::ReadFile;
 using tiltopt::testing::TempDir;
 using tiltopt::testing::Tiltopt;
@@ -27,13 +28,6 @@ constexpr char kShort[] =
     "--set gait.type=cat_trot_continuous "
     "--params controller.attitude.k2[0],vehicle.mass --metrics ise,sup_error "
     "--points 5 --samples 4 --jobs 2";
-
-std::vector<std::string> Lines(const std::string& text) {
-  std::vector<std::string> lines;
-  std::istringstream in(text);
-  for (std::string line; std::getline(in, line);) lines.push_back(line);
-  return lines;
-}
 
 bool GnuplotInstalled() { return std::system("command -v gnuplot >/dev/null 2>&1") == 0; }
 

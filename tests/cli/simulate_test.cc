@@ -22,33 +22,18 @@ using ::testing::Not;
 using tiltopt::testing::CommandResult;
 using tiltopt::testing::Describe;
 using tiltopt::testing::kPaperGains;
+using tiltopt::testing::Lines;
 using tiltopt::testing::ReadFile;
 using tiltopt::testing::RunCommand;
 using tiltopt::testing::ShellQuote;
 using tiltopt::testing::TempDir;
+using tiltopt::testing::TempFiles;
 using tiltopt::testing::Tiltopt;
 using tiltopt::testing::WriteFile;
 
 // Overrides for a run of `duration` seconds (sim.settle_time must not exceed it).
 std::string Short(const std::string& duration, const std::string& settle = "0") {
   return "--set sim.duration=" + duration + " --set sim.settle_time=" + settle;
-}
-
-// Names in `dir` that look like our temporaries (".NAME.tmp-PID").
-std::vector<std::string> TempFiles(const std::string& dir) {
-  std::vector<std::string> out;
-  for (const auto& entry : fs::directory_iterator(dir)) {
-    const std::string name = entry.path().filename().string();
-    if (name.find(".tmp-") != std::string::npos) out.push_back(name);
-  }
-  return out;
-}
-
-std::vector<std::string> SplitLines(const std::string& text) {
-  std::vector<std::string> lines;
-  std::istringstream in(text);
-  for (std::string line; std::getline(in, line);) lines.push_back(line);
-  return lines;
 }
 
 bool GnuplotInstalled() { return std::system("command -v gnuplot >/dev/null 2>&1") == 0; }
@@ -256,7 +241,7 @@ TEST(SimulateRun, ShortRunWritesEveryResult) {
   EXPECT_NEAR(s["t_end"].get<double>(), 2.0, 1e-9);
   EXPECT_GT(s["steps"].get<long>(), 0);
 
-  const std::vector<std::string> rows = SplitLines(ReadFile(dir + "/trajectory.csv"));
+  const std::vector<std::string> rows = Lines(ReadFile(dir + "/trajectory.csv"));
   ASSERT_GT(rows.size(), 100u);  // output.interval 0.01 s over 2 s
   EXPECT_EQ(rows[0],
             "t[s],X[m],Y[m],Z[m],VX[m/s],VY[m/s],VZ[m/s],roll[rad],pitch[rad],yaw[rad],"

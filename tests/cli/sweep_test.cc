@@ -19,19 +19,13 @@ using ::testing::HasSubstr;
 using ::testing::StartsWith;
 using tiltopt::testing::CommandResult;
 using tiltopt::testing::Describe;
+using tiltopt::testing::Lines;
 using tiltopt::testing::ReadFile;
 using tiltopt::testing::TempDir;
 using tiltopt::testing::Tiltopt;
 using tiltopt::testing::WriteFile;
 
 constexpr char kShort[] = "--set sim.duration=2 --set sim.settle_time=1";
-
-std::vector<std::string> Lines(const std::string& text) {
-  std::vector<std::string> lines;
-  std::istringstream in(text);
-  for (std::string line; std::getline(in, line);) lines.push_back(line);
-  return lines;
-}
 
 bool GnuplotInstalled() { return std::system("command -v gnuplot >/dev/null 2>&1") == 0; }
 

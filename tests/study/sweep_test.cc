@@ -22,6 +22,7 @@ namespace {
 
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
+using tiltopt::testing::Lines;
 using tiltopt::testing::TempDir;
 using tiltopt::testing::WriteFile;
 
@@ -38,13 +39,6 @@ std::string SpecError(const std::string& text) {
   std::string error;
   EXPECT_FALSE(ParseSweepParameter(text, &p, &error)) << text << " was accepted";
   return error;
-}
-
-std::vector<std::string> Lines(const std::string& text) {
-  std::vector<std::string> lines;
-  std::istringstream in(text);
-  for (std::string line; std::getline(in, line);) lines.push_back(line);
-  return lines;
 }
 
 // Short runs: 2 s each, metrics over [1, 2] s.

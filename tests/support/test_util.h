@@ -3,6 +3,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 namespace tiltopt::testing {
 
@@ -50,5 +51,10 @@ class TempDir {
 std::string ReadFile(const std::string& path);
 // Writes `contents` to `path`, creating parent directories; false on failure.
 bool WriteFile(const std::string& path, const std::string& contents);
+// The lines of `text`, without their newlines.
+std::vector<std::string> Lines(const std::string& text);
+// The names of the temporary files (*.tmp-PID) an atomic write leaves in `dir` while it runs
+// (none once it has finished or been stopped); empty if `dir` does not exist.
+std::vector<std::string> TempFiles(const std::string& dir);
 
 }  // namespace tiltopt::testing
