@@ -28,7 +28,7 @@ void PrintTable(const CheckReport& r, bool plant_differs) {
                               "differs from it and is not judged here"
                             : "");
   const Eigen::Vector4d& a = inv.alpha_at_min;
-  // Explicit fixed angles have no rho.
+  // Explicit fixed angles and the periodic gait have no rho.
   const std::string rho = std::isnan(inv.rho_at_min) ? "" : "rho " + Fmt(inv.rho_at_min, 4) + ", ";
   const std::string where = rho + "alpha (" + Fmt(a[0], 4) + ", " + Fmt(a[1], 4) + ", " +
                             Fmt(a[2], 4) + ", " + Fmt(a[3], 4) + ")";
@@ -42,8 +42,10 @@ void PrintTable(const CheckReport& r, bool plant_differs) {
   std::printf(
       "  normalized: |det| of the decoupling matrix over its untilted value (the run's\n"
       "  decoupling margin at hover), against sim.min_decoupling_margin; the paper's (20)\n"
-      "  value there %s (4 untilted); %d tilt sample%s over the gait\n\n",
+      "  value there %s (4 untilted); %d tilt sample%s over the gait\n",
       Fmt(inv.value_at_min, 6).c_str(), inv.samples, inv.samples == 1 ? "" : "s");
+  std::printf("  gait tilt rate: sup |alpha_i'| = %s rad/s%s\n\n", Fmt(r.max_tilt_rate, 6).c_str(),
+              std::isfinite(r.max_tilt_rate) ? "" : " (the schedule jumps)");
 
   std::printf("Routh-Hurwitz, closed-loop characteristic polynomial per axis\n");
   for (const AxisStability& axis : r.axes) {

@@ -4,8 +4,12 @@
 #include <cstring>
 #include <limits>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <type_traits>
+
+#include "tiltopt/core/gait.h"
+#include "tiltopt/core/waveform.h"
 
 namespace tiltopt {
 namespace {
@@ -98,6 +102,29 @@ class FiniteChecker {
   std::string prefix_;
 };
 
+// How many breakpoints (Gait::NextBreakpoint: every rotor's jumps, kinks and ramp ends) a
+// periodic gait has per period, counted by walking one period of its schedule (at most 4
+// rotors x 4, so the walk stops there even where rounding of a huge phase stalls it); 0 for
+// a smooth waveform, and for keys reported elsewhere (an unknown name, a bad period).
+int PeriodicBreakpointsPerPeriod(const GaitConfig& g) {
+  constexpr int kMost = 16;
+  if (!(g.period > 0.0) || !std::isfinite(g.period)) return 0;
+  if (!g.ResolvedAmplitudes().allFinite() || !g.ResolvedPhases().allFinite()) return 0;
+  Gait<double> gait;
+  try {
+    gait = Gait<double>::FromConfig(g);
+  } catch (const std::invalid_argument&) {
+    return 0;
+  }
+  const double side = 1e-9 * g.period;
+  int count = 0;
+  for (double t = gait.NextBreakpoint(-side); t < g.period - side && count < kMost;
+       t = gait.NextBreakpoint(t)) {
+    ++count;
+  }
+  return count;
+}
+
 // A run must be bounded: every setting that fixes a least number of steps is checked
 // against sim.max_steps before it starts. Each step of rk4 is about sim.step long; dopri5
 // never steps past sim.max_step; every half period of a cat trot is a breakpoint that ends
@@ -127,7 +154,13 @@ void RequireBoundedWork(const Config& c, std::vector<ConfigIssue>* out) {
   } else {
     check("sim.step", sim.step, "steps");
   }
-  if (c.gait.type != "fixed") check("gait.period", c.gait.period, "gait half periods", 2.0);
+  if (c.gait.type == "periodic") {
+    // Every breakpoint ends a step.
+    const int per_period = PeriodicBreakpointsPerPeriod(c.gait);
+    if (per_period > 0) check("gait.period", c.gait.period, "gait breakpoints", per_period);
+  } else if (c.gait.type != "fixed") {
+    check("gait.period", c.gait.period, "gait half periods", 2.0);
+  }
   if (c.output.trajectory || c.output.plot) {
     check("output.interval", c.output.interval, "trajectory rows");
   }
@@ -210,7 +243,92 @@ void ForEachPlantVehiclePair(PlantConfig* p, VehicleConfig* v, const std::string
   });
 }
 
+// The periodic gait: shape keys in range, and |alpha_i| < pi/2 over the whole waveform.
+void ValidatePeriodicGait(const GaitConfig& g, std::vector<ConfigIssue>* out) {
+  if (!(g.switch_fraction > 0.0 && g.switch_fraction <= 1.0)) {
+    std::ostringstream s;
+    s << "must be in (0, 1], got " << g.switch_fraction;
+    out->push_back({"gait.switch_fraction", s.str()});
+  }
+  WaveformType waveform;
+  try {
+    waveform = ParseWaveformType(g.waveform);
+  } catch (const std::invalid_argument& e) {
+    out->push_back({"gait.waveform", e.what()});
+    return;
+  }
+  Eigen::Vector4d signs, pattern_phases;
+  if (!GaitConfig::Pattern(g.pattern, &signs, &pattern_phases) && !(g.amplitudes && g.phases)) {
+    out->push_back({"gait.pattern", "unknown pattern '" + g.pattern + "'"});
+    return;
+  }
+  const Eigen::Vector4d amplitudes = g.ResolvedAmplitudes();
+  if (!g.harmonics.allFinite() || !g.bias.allFinite() || !amplitudes.allFinite() ||
+      !std::isfinite(g.amplitude)) {
+    return;
+  }
+  const double w_max = WaveformMaxAbs(waveform, g.harmonics);
+  for (int i = 0; i < 4; ++i) {
+    const double reach = std::abs(g.bias[i]) + std::abs(g.amplitude * amplitudes[i]) * w_max;
+    if (reach >= kHalfPi) {
+      std::ostringstream s;
+      s << "rotor " << i + 1 << " reaches |alpha| = |bias| + |amplitude * amplitudes[" << i
+        << "]| * max|w| = " << reach << " >= pi/2 over the waveform";
+      out->push_back({std::abs(g.bias[i]) >= kHalfPi ? "gait.bias" : "gait.amplitude", s.str()});
+    }
+  }
+}
+
+struct GaitPattern {
+  const char* name;
+  double signs[4];
+  double phases[4];
+};
+
+// Presets of gait.pattern (docs/gaits.md): signs of amplitudes_i and phases_i [periods].
+// Arms 1 and 3 lie on the body x axis, 2 and 4 on the y axis ((3), (5)).
+constexpr GaitPattern kGaitPatterns[] = {
+    {"cat_trot", {-1, -1, 1, 1}, {0, 0, 0, 0}},    // the paper's (21)-(24): 1,2 vs 3,4
+    {"pair_14_23", {-1, 1, 1, -1}, {0, 0, 0, 0}},  // adjacent arms 1,4 vs 2,3
+    {"pair_13_24", {-1, 1, -1, 1}, {0, 0, 0, 0}},  // opposite arms 1,3 vs 2,4
+    {"in_phase", {1, 1, 1, 1}, {0, 0, 0, 0}},      // all four together
+    {"wave", {1, 1, 1, 1}, {0, 0.25, 0.5, 0.75}},  // a quarter period from arm to arm
+};
+
 }  // namespace
+
+std::vector<std::string> GaitConfig::PatternNames() {
+  std::vector<std::string> names;
+  for (const GaitPattern& p : kGaitPatterns) names.emplace_back(p.name);
+  return names;
+}
+
+bool GaitConfig::Pattern(const std::string& name, Eigen::Vector4d* signs, Eigen::Vector4d* phases) {
+  for (const GaitPattern& p : kGaitPatterns) {
+    if (name != p.name) continue;
+    *signs = Eigen::Vector4d(p.signs[0], p.signs[1], p.signs[2], p.signs[3]);
+    *phases = Eigen::Vector4d(p.phases[0], p.phases[1], p.phases[2], p.phases[3]);
+    return true;
+  }
+  return false;
+}
+
+Eigen::Vector4d GaitConfig::ResolvedAmplitudes() const {
+  Eigen::Vector4d signs, pattern_phases;
+  if (!Pattern(pattern, &signs, &pattern_phases)) signs.setConstant(NAN);
+  return amplitudes ? *amplitudes : signs;
+}
+
+Eigen::Vector4d GaitConfig::ResolvedPhases() const {
+  Eigen::Vector4d signs, pattern_phases;
+  if (!Pattern(pattern, &signs, &pattern_phases)) pattern_phases.setConstant(NAN);
+  return phases ? *phases : pattern_phases;
+}
+
+void GaitConfig::FillUnset(const std::string& name) {
+  if (!amplitudes && (name.empty() || name == "amplitudes")) amplitudes = ResolvedAmplitudes();
+  if (!phases && (name.empty() || name == "phases")) phases = ResolvedPhases();
+}
 
 bool PlantConfig::OverridesVehicle() const {
   bool any = !center_of_mass.isZero(0.0);
@@ -263,6 +381,7 @@ std::vector<ConfigIssue> Validate(const Config& c) {
   }
   RequireTilt("gait.amplitude", c.gait.amplitude, &out);
   RequirePositive("gait.period", c.gait.period, &out);
+  if (c.gait.type == "periodic") ValidatePeriodicGait(c.gait, &out);
 
   // Gains that violate Routh-Hurwitz are not rejected here: they are simulable (and the
   // paper prints such gains); `tiltopt check` reports them.

@@ -40,6 +40,11 @@ bool ParsePath(const std::string& path, ParsedPath* out) {
   return true;
 }
 
+template <class V>
+struct IsOptional : std::false_type {};
+template <class V>
+struct IsOptional<std::optional<V>> : std::true_type {};
+
 // The double fields of a Config a parameter path names: pointers to each entry it sets.
 // "gait.rho" sets the rho of the fixed gait; "gait.angles" needs explicit angles.
 std::vector<double*> ConfigFields(Config* c, const ParsedPath& p) {
@@ -80,6 +85,18 @@ std::vector<double*> ConfigFields(Config* c, const ParsedPath& p) {
       out = field(&**f);
     });
   }
+  if (b.rfind("gait.", 0) == 0) {
+    // An unset gait.amplitudes or gait.phases starts from the pattern's.
+    c->gait.FillUnset(b.substr(5));
+    WithGaitField(&c->gait, b.substr(5), [&](auto* f) {
+      found = true;
+      if constexpr (IsOptional<std::decay_t<decltype(*f)>>::value) {
+        out = field(&**f);
+      } else {
+        out = field(f);
+      }
+    });
+  }
   if (found) return out;
   PlantConfig& plant = c->plant;
   if (b == "plant.center_of_mass") return vec(plant.center_of_mass);
@@ -89,8 +106,6 @@ std::vector<double*> ConfigFields(Config* c, const ParsedPath& p) {
   if (b == "plant.rotor.max_speed") return scalar(&plant.rotor.max_speed);
   if (b == "plant.rotor.max_acceleration") return scalar(&plant.rotor.max_acceleration);
   if (b == "gait.rho") return scalar(&c->gait.rho);
-  if (b == "gait.amplitude") return scalar(&c->gait.amplitude);
-  if (b == "gait.period") return scalar(&c->gait.period);
   if (b == "gait.angles") {
     if (!c->gait.angles) {
       const double r = c->gait.rho;
@@ -155,6 +170,10 @@ std::vector<std::pair<T*, double>> ModelFields(Vehicle<T>* v, Plant<T>* plant, G
     WithVehicleField(&plant->body, b.substr(6), [&](auto* f) { out = field(f); });
     if (!out.empty()) return out;
   }
+  if (b.rfind("gait.", 0) == 0) {
+    WithGaitField(g, b.substr(5), [&](auto* f) { out = field(f); });
+    if (!out.empty()) return out;
+  }
   if (b == "plant.center_of_mass") return vec(plant->center_of_mass);
   if (b == "plant.servo.time_constant") return scalar(&plant->servo_time_constant);
   if (b == "plant.servo.rate_limit") return scalar(&plant->servo_rate_limit);
@@ -168,8 +187,6 @@ std::vector<std::pair<T*, double>> ModelFields(Vehicle<T>* v, Plant<T>* plant, G
             {&g->fixed_angles[2], 1.0},
             {&g->fixed_angles[3], 1.0}};
   }
-  if (b == "gait.amplitude") return scalar(&g->amplitude);
-  if (b == "gait.period") return scalar(&g->period);
   if (b == "gait.angles") return vec(g->fixed_angles);
   if (b == "controller.yaw_reference") return {};  // enters through sin/cos: by differences
   if (b == "controller.attitude.k1") return vec(k->attitude_k1);
@@ -245,9 +262,10 @@ class HealthTracker {
   explicit HealthTracker(const HealthSettings& h)
       : h_(h), decoupling_(1.0 / h.smoothing), rotor_(1.0 / (h.smoothing * h.rotor_speed_scale)) {}
 
-  void Observe(const ClosedLoop<T>& model, double t, const ClosedLoopState<T>& x) {
+  // t as a T: the step end moves with the gait period, and the margin with it.
+  void Observe(const ClosedLoop<T>& model, const T& t, const ClosedLoopState<T>& x) {
     // The margin is a by-product of the right-hand side: one more evaluation at the step end.
-    model.Derivative(t, t, x, &xdot_, &ws_);
+    model.Derivative(t, Value(t), x, &xdot_, &ws_);
     decoupling_.Add(ws_.decoupling_margin);
     AddRotors(x);
   }
@@ -287,7 +305,7 @@ ScenarioOutcome<T> RunScenario(const ClosedLoop<T>& model, const Config& c,
                                const std::vector<std::string>& metric_names,
                                const HealthSettings& health) {
   HealthTracker<T> tracker(health);
-  const auto observer = [&](double t, const ClosedLoopState<T>& x) {
+  const auto observer = [&](const T& t, const ClosedLoopState<T>& x) {
     if (health.enabled) tracker.Observe(model, t, x);
   };
   const RunResult<T> r =
@@ -464,12 +482,6 @@ std::vector<std::string> ValidateProblemSpec(const ProblemSpec& spec) {
 namespace {
 
 const char* const kRouthAxes[] = {"roll", "pitch", "yaw", "altitude", "x", "y"};
-
-double TiltRate(const Config& c) {
-  if (c.gait.type == "fixed") return 0.0;
-  if (c.gait.type == "cat_trot_continuous") return 4.0 * std::abs(c.gait.amplitude) / c.gait.period;
-  return kInfinity;  // an instant switch
-}
 
 }  // namespace
 
@@ -695,7 +707,7 @@ std::vector<double> CheapValues(const ProblemSpec& spec, const std::vector<Confi
   const ConstraintSpec& c = spec.constraints;
   for (const Config& config : configs) {
     if (c.max_tilt_rate) {
-      const double rate = TiltRate(config);
+      const double rate = GaitMaxTiltRate(config.gait);
       // An instant switch has an unbounded tilt rate: a finite, clearly violated value.
       g.push_back(std::isfinite(rate) ? *c.max_tilt_rate - rate : -1e3);
     }
@@ -774,8 +786,9 @@ Config SampleConfig(const ProblemSpec& spec, const Config& scenario,
   return c;
 }
 
-// The speed |varpi| at which a run fails: zero, where eq. (16) loses a rotor's sign.
-double RotorSpeedFloor(const Config& /*c*/) { return 0.0; }
+// The speed |varpi| at which a run fails: plant.rotor.min_speed (zero by default, where
+// eq. (16) loses a rotor's sign), the threshold RunClosedLoop stops the run at.
+double RotorSpeedFloor(const Config& c) { return c.plant.rotor.min_speed; }
 
 HealthSettings HealthOf(const ProblemSpec& spec, int scenario, const Config& c) {
   HealthSettings h;
@@ -898,15 +911,20 @@ void EvaluateWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
   }
 }
 
-// Parameter j's dependences a Jet run cannot see: the period of an instant-switch gait moves
-// its switch instants, which the fixed integration grid of one run does not see, and the
-// yaw reference enters through sin/cos outside the seeded fields. Those columns come from
-// central differences of the simulations.
+// Parameter j's dependences a Jet run cannot see: the period, phases and switch fraction of
+// a periodic gait with breakpoints (square, triangle, smooth_square) move its jumps and kinks,
+// whose times the run does not carry as T (the cat trots' breakpoints are: their period's
+// derivative is exact, see RunClosedLoop), and the yaw reference enters through sin/cos
+// outside the seeded fields. Those columns come from central differences of the simulations.
 bool BlindToJets(const ProblemSpec& spec, const std::vector<Config>& configs, int j) {
   for (const std::string& path : spec.parameters[static_cast<size_t>(j)].paths) {
     if (path == "controller.yaw_reference") return true;
+    const bool moves_breakpoints = path == "gait.period" || path == "gait.switch_fraction" ||
+                                   path.rfind("gait.phases", 0) == 0;
     for (const Config& c : configs) {
-      if (path == "gait.period" && c.gait.type == "cat_trot_instant") return true;
+      const bool breakpoints =
+          c.gait.type == "periodic" && c.gait.waveform != "sine" && c.gait.waveform != "fourier";
+      if (moves_breakpoints && breakpoints) return true;
     }
   }
   return false;
@@ -1018,9 +1036,9 @@ void SampleResiduals(const ClosedLoop<T>& model, const Config& c, double interva
   const size_t start = r->size();
   double next = c.sim.settle_time;
   int taken = 0;
-  auto observer = [&](double t, const ClosedLoopState<T>& x) {
+  auto observer = [&](const T& t, const ClosedLoopState<T>& x) {
     // The first step end at or after each sample time (RK4 steps are 5 ms by default).
-    while (taken < n && t >= next - 1e-9) {
+    while (taken < n && Value(t) >= next - 1e-9) {
       const ReferencePoint<T> ref = model.reference().At(t);
       r->push_back(T(scale) * (ref.position[0] - x[StateIndex::kPosition + 0]));
       r->push_back(T(scale) * (ref.position[1] - x[StateIndex::kPosition + 1]));

@@ -180,6 +180,74 @@ TEST(TiltrotorProblem, ResidualsApproximateHalfThePlanarIseAndHaveExactJacobians
   }
 }
 
+// Every numeric key of the periodic gait is a parameter path; an unset gait.amplitudes or
+// gait.phases entry starts from the pattern's, the others keep it.
+TEST(SetConfigParameter, PeriodicGaitKeys) {
+  Config c;
+  c.gait.type = "periodic";
+  EXPECT_TRUE(SetConfigParameter(&c, "gait.switch_fraction", 0.3));
+  EXPECT_EQ(c.gait.switch_fraction, 0.3);
+  EXPECT_TRUE(SetConfigParameter(&c, "gait.phases[2]", 0.25));
+  EXPECT_EQ(*c.gait.phases, Eigen::Vector4d(0, 0, 0.25, 0));
+  EXPECT_TRUE(SetConfigParameter(&c, "gait.amplitudes[0]", 0.5));
+  EXPECT_EQ(*c.gait.amplitudes, Eigen::Vector4d(0.5, -1, 1, 1));  // cat_trot's signs
+  EXPECT_TRUE(SetConfigParameter(&c, "gait.bias[3]", -0.1));
+  EXPECT_EQ(c.gait.bias[3], -0.1);
+  EXPECT_TRUE(SetConfigParameter(&c, "gait.harmonics[7]", 0.2));
+  EXPECT_EQ(c.gait.harmonics[7], 0.2);
+  EXPECT_FALSE(SetConfigParameter(&c, "gait.harmonics[8]", 0.2));
+  EXPECT_FALSE(SetConfigParameter(&c, "gait.switch_fraction[0]", 0.2));
+}
+
+// AD through the smooth waveforms and the exact decoupler, against central differences
+// (tolerances as in AutomaticGradientsMatchCentralDifferences): for fourier (no breakpoints)
+// a phase, a harmonic, a bias and the amplitude; for smooth_square the keys that do not move
+// its breakpoints (amplitude, a bias). Its switch fraction, phases and period move the step
+// grid, which one AD run does not see: the problem takes those columns by central differences
+// (BlindToJets in tiltrotor_problem.cc; docs/gaits.md).
+// A phase of rotor 2 of 0.1 period breaks the pattern's symmetry enough that both
+// decouplers lose the flight (a rotor speed crosses zero at 1.44 s); 0.02 flies.
+TEST(TiltrotorProblem, GradientsThroughSmoothWaveformsAndTheExactDecoupler) {
+  for (const char* waveform : {"smooth_square", "fourier"}) {
+    ProblemSpec spec = LineSpec();
+    Config& c = spec.scenarios[0].config;
+    c.gait.type = "periodic";
+    c.gait.waveform = waveform;
+    c.gait.switch_fraction = 0.6;
+    c.gait.harmonics << 1.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0;
+    c.gait.phases = Eigen::Vector4d(0.0, 0.02, 0.0, 0.0);
+    c.controller.decoupler = "exact";
+    spec.parameters = {{"amplitude", {"gait.amplitude"}, 0.1, 1.0, 0.65, false},
+                       {"bias_1", {"gait.bias[0]"}, -0.2, 0.2, 0.05, false}};
+    if (std::string(waveform) == "fourier") {
+      spec.parameters.push_back({"phase_2", {"gait.phases[1]"}, -0.5, 0.5, 0.02, false});
+      spec.parameters.push_back({"a3", {"gait.harmonics[4]"}, -0.3, 0.3, 0.1, false});
+    }
+    spec.constraints.max_tilt_rate = 10.0;
+    const TiltrotorProblem p(spec);
+    const Eigen::VectorXd x = p.initial_point();
+    const Evaluation ad = p.Evaluate(x, true);
+    const Evaluation fd = p.EvaluateFiniteDifference(x);
+    ASSERT_TRUE(ad.ok) << waveform << ": " << ad.status;
+    EXPECT_NEAR(ad.objective, fd.objective, 1e-12 * std::abs(fd.objective));
+    for (int j = 0; j < p.num_variables(); ++j) {
+      const double scale =
+          std::max(std::abs(fd.objective_gradient[j]), 1e-3 * std::abs(fd.objective));
+      EXPECT_NEAR(ad.objective_gradient[j], fd.objective_gradient[j], 1e-5 * scale)
+          << waveform << " " << p.variable_names()[j];
+    }
+    const std::vector<std::string> names = p.constraint_names();
+    for (int i = 0; i < p.num_constraints(); ++i) {
+      for (int j = 0; j < p.num_variables(); ++j) {
+        const double d = fd.constraint_jacobian(i, j);
+        const double scale = std::max({std::abs(d), 1e-3 * std::abs(fd.constraints[i]), 1e-9});
+        EXPECT_NEAR(ad.constraint_jacobian(i, j), d, 1e-4 * scale)
+            << waveform << " " << names[i] << " / " << p.variable_names()[j];
+      }
+    }
+  }
+}
+
 // More parameters than one Jet has derivative slots (16): every attitude, altitude and
 // position gain on its own, the gait amplitude, the mass and the yaw reference (whose column
 // no Jet run sees), 19 in all, so the Jets run in two chunks of 16 and 3.

@@ -111,6 +111,7 @@ struct ClosedLoopWorkspace {
   T max_tilt_rate_value = T(0);
   double max_rotor_acceleration = 0.0;  // rad/s^2, max_i |U_i| applied
   T max_rotor_acceleration_value = T(0);
+  double min_decoupler_slack = std::numeric_limits<double>::infinity();  // exact decoupler
 
   // What tilt_scratch was computed for, with an ideal servo on the continuous cat trot (see
   // ClosedLoop::ContinuousTilt): the model, t and the gait's piece.
@@ -145,12 +146,7 @@ class ClosedLoop {
       CacheTilt(0, gait_.Tilt(0.0, 0.0));
       CacheTilt(1, -gait_.Tilt(0.0, 0.0));
     }
-    using std::abs;
-    if (gait_.type == GaitType::kCatTrotContinuous) {
-      ideal_tilt_rate_ = T(4) * abs(gait_.amplitude) / gait_.period;  // |rho'| of (34)
-    } else if (gait_.type == GaitType::kCatTrotInstant) {
-      ideal_tilt_rate_ = T(std::numeric_limits<double>::infinity());
-    }
+    ideal_tilt_rate_ = gait_.MaxTiltRate();
     // Normalization of the decoupling margin: |det Delta| of an untilted, level vehicle at
     // its hover rotor speed, so the margin reads 1 there.
     const TiltTerms<T> untilted = TiltTerms<T>::Compute(vehicle_, Vec4<T>::Zero());
@@ -165,6 +161,7 @@ class ClosedLoop {
     hover.omega_B_dot.setZero();
     hover.acceleration.setZero();
     hover.thrust_B.setZero();
+    hover.tilt_rate.setZero();
     ReferencePoint<T> rest{Vec3<T>::Zero(), Vec3<T>::Zero(), Vec3<T>::Zero()};
     using std::abs;
     nominal_determinant_ =
@@ -190,8 +187,10 @@ class ClosedLoop {
     return x;
   }
 
-  // x' = f(t, x). `t_select` picks the piece of a piecewise gait (see Gait::Tilt).
-  void Derivative(double t, double t_select, const State& x, State* xdot,
+  // x' = f(t, x). `t_select` picks the piece of a piecewise gait (see Gait::Tilt). t is a
+  // double or a T (a run whose step ends move with the gait period, see RunClosedLoop).
+  template <class Time>
+  void Derivative(const Time& t, double t_select, const State& x, State* xdot,
                   ClosedLoopWorkspace<T>* ws) const {
     using std::abs;
     using std::sqrt;
@@ -206,6 +205,10 @@ class ClosedLoop {
 
     const TiltTerms<T>& tilt = TiltAt(t, t_select, x, ws);
     ws->alpha = tilt.alpha;
+    if (control_.decoupler == DecouplerType::kExact) {  // the only reader of alpha'
+      p.tilt_moves = gait_.TimeVarying() || !plant_.ideal_servo;
+      p.tilt_rate = plant_.ideal_servo ? gait_.TiltRate(t, t_select) : ws->tilt_rate;
+    }
 
     // w_i = varpi_i |varpi_i|, eq. (1). The controller's model of (1) and (4):
     Vec4<T> w;
@@ -218,6 +221,7 @@ class ClosedLoop {
     ws->reference = reference_.At(t);
     ws->control = ComputeControl(vehicle_, control_, tilt, p, ws->reference);
     ws->decoupling_margin = abs(ws->control.determinant) / nominal_determinant_;
+    ws->min_decoupler_slack = std::min(ws->min_decoupler_slack, Value(ws->control.decoupler_slack));
     ++ws->evaluations;
     if (Value(ws->decoupling_margin) < ws->min_margin) {
       // Selecting the smallest evaluation keeps its derivative (the min of smooth values).
@@ -293,8 +297,22 @@ class ClosedLoop {
   // The next instant after t where f is not smooth in t: a gait switch or kink, or the
   // start of the cost window.
   double NextBreakpoint(double t) const {
-    double b = gait_.NextBreakpoint(t);
-    if (settle_time_ > t && settle_time_ < b) b = settle_time_;
+    T unused;
+    return NextBreakpoint(t, 0.0, &unused);
+  }
+  // The same, also as a T in *value, whose derivative says how the instant moves with the
+  // parameters: a gait breakpoint k T/2 with the period, settle_time not at all. A gait
+  // breakpoint within `merge` of settle_time is merged into it (the cost window starts at a
+  // fixed instant), and one within `merge` after t was merged into t: no sliver steps, and a
+  // grid whose structure does not change when the period moves a breakpoint across
+  // settle_time by less than `merge` (see RunClosedLoop).
+  double NextBreakpoint(double t, double merge, T* value) const {
+    double b = gait_.NextBreakpoint(t, value);
+    while (b - t <= merge) b = gait_.NextBreakpoint(b, value);
+    if (settle_time_ > t && settle_time_ <= b + merge) {
+      b = settle_time_;
+      *value = T(settle_time_);
+    }
     return b;
   }
 
@@ -308,7 +326,8 @@ class ClosedLoop {
 
  private:
   // The controller's tilt terms at the actual tilt; sets the command and the servo rates.
-  const TiltTerms<T>& TiltAt(double t, double t_select, const State& x,
+  template <class Time>
+  const TiltTerms<T>& TiltAt(const Time& t, double t_select, const State& x,
                              ClosedLoopWorkspace<T>* ws) const {
     if (!plant_.ideal_servo) {
       ws->alpha_command = gait_.Tilt(t, t_select);
@@ -334,6 +353,10 @@ class ClosedLoop {
       case GaitType::kCatTrotContinuous:
         ContinuousTilt(t, t_select, ws);
         break;
+      case GaitType::kPeriodic:
+        ws->tilt_scratch = TiltTerms<T>::Compute(vehicle_, gait_.Tilt(t, t_select));
+        ws->tilt_owner = nullptr;  // not ContinuousTilt's
+        break;
     }
     ws->alpha_command = tilt->alpha;
     return *tilt;
@@ -343,14 +366,16 @@ class ClosedLoop {
   // of (34)): an RK4 step's two middle stages share t + h/2, and its last stage is the next
   // step's first. The same t and piece give the same rho bit for bit (Gait::Rho depends on
   // t, floor(t_select / T) and the half only), so reusing them changes no result.
-  void ContinuousTilt(double t, double t_select, ClosedLoopWorkspace<T>* ws) const {
+  template <class Time>
+  void ContinuousTilt(const Time& t, double t_select, ClosedLoopWorkspace<T>* ws) const {
     const double period = Value(gait_.period);
     const double piece =
         2.0 * std::floor(t_select / period) + (gait_.InFirstHalf(t_select) ? 0 : 1);
-    if (ws->tilt_owner == this && ws->tilt_time == t && ws->tilt_piece == piece) return;
+    const double t_value = Value(t);
+    if (ws->tilt_owner == this && ws->tilt_time == t_value && ws->tilt_piece == piece) return;
     ws->tilt_scratch = TiltTerms<T>::CatTrot(vehicle_, gait_.Rho(t, t_select));
     ws->tilt_owner = this;
-    ws->tilt_time = t;
+    ws->tilt_time = t_value;
     ws->tilt_piece = piece;
   }
 

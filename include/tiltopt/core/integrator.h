@@ -5,6 +5,8 @@
 // `t_select` is the step's midpoint: piecewise-smooth right-hand sides (the instant-switch
 // gait) use it to evaluate every stage of a step on the same piece. Callers end steps at the
 // system's breakpoints, so each step integrates a smooth function and keeps full order.
+// t and h are doubles, or the state's scalar where the breakpoints move with a parameter
+// (the gait period): then the derivative of the step with respect to it flows through h.
 #pragma once
 
 #include <algorithm>
@@ -16,11 +18,12 @@
 namespace tiltopt {
 
 // Classical fourth-order Runge-Kutta, one step of size h from (t, x).
-template <class System, class State, class Workspace>
-void Rk4Step(const System& sys, double t, double h, const State& x, State* x_next, Workspace* ws) {
+template <class System, class State, class Workspace, class Time>
+void Rk4Step(const System& sys, const Time& t, const Time& h, const State& x, State* x_next,
+             Workspace* ws) {
   using Scalar = typename State::Scalar;
-  const double t_select = t + 0.5 * h;
-  const Scalar half_h(0.5 * h), full_h(h), sixth_h(h / 6.0);
+  const double t_select = Value(t) + 0.5 * Value(h);
+  const Scalar half_h(0.5 * h), full_h(h), sixth_h(WithValue(Scalar(h / 6.0), Value(h) / 6.0));
   State k1, k2, k3, k4;
   sys.Derivative(t, t_select, x, &k1, ws);
   sys.Derivative(t + 0.5 * h, t_select, x + half_h * k1, &k2, ws);
@@ -41,12 +44,12 @@ struct Dopri5Stages {
 // (evaluated with this step's t_select). Writes the fifth-order solution to *x_next, fills
 // stages k2..k7, and returns the scaled RMS norm of the embedded error estimate (accept when
 // <= 1), computed on the double values of the state. Six evaluations per step.
-template <class System, class State, class Workspace>
-double Dopri5Step(const System& sys, double t, double h, const State& x,
+template <class System, class State, class Workspace, class Time>
+double Dopri5Step(const System& sys, const Time& t, const Time& h, const State& x,
                   Dopri5Stages<State>* stages, State* x_next, Workspace* ws, double rtol,
                   double atol) {
   using S = typename State::Scalar;
-  const double ts = t + 0.5 * h;
+  const double ts = Value(t) + 0.5 * Value(h);
   // Butcher tableau of Dormand & Prince (1980).
   constexpr double a21 = 1.0 / 5.0;
   constexpr double a31 = 3.0 / 40.0, a32 = 9.0 / 40.0;
@@ -64,7 +67,8 @@ double Dopri5Step(const System& sys, double t, double h, const State& x,
   State &k2 = stages->k2, &k3 = stages->k3, &k4 = stages->k4, &k5 = stages->k5, &k6 = stages->k6,
         &k7 = stages->k7;
   const S hh(h);
-  sys.Derivative(t + h / 5.0, ts, x + hh * (S(a21) * k1), &k2, ws);
+  sys.Derivative(WithValue(t + h / 5.0, Value(t) + Value(h) / 5.0), ts, x + hh * (S(a21) * k1), &k2,
+                 ws);
   sys.Derivative(t + 0.3 * h, ts, x + hh * (S(a31) * k1 + S(a32) * k2), &k3, ws);
   sys.Derivative(t + 0.8 * h, ts, x + hh * (S(a41) * k1 + S(a42) * k2 + S(a43) * k3), &k4, ws);
   sys.Derivative(t + 8.0 / 9.0 * h, ts,
@@ -92,11 +96,12 @@ double Dopri5Step(const System& sys, double t, double h, const State& x,
 // continuous extension of order 4 of Hairer, Norsett & Wanner, Solving Ordinary Differential
 // Equations I, sec. II.6 (as in their DOPRI5 code), at t + theta h, theta in [0, 1], for the
 // N components starting at `first` (N = 3 at kPosition: the position only). It matches x and
-// x_next, and f at both ends.
-template <int N, class State>
+// x_next, and f at both ends. h is a double, or a T where the step's length moves with a
+// parameter (as in Dopri5Step).
+template <int N, class State, class Time>
 Eigen::Matrix<typename State::Scalar, N, 1> Dopri5DenseOutput(const State& x, const State& x_next,
                                                               const Dopri5Stages<State>& k,
-                                                              double h, double theta,
+                                                              const Time& h, double theta,
                                                               int first = 0) {
   using S = typename State::Scalar;
   constexpr double d1 = -12715105075.0 / 11282082432.0, d3 = 87487479700.0 / 32700410799.0,

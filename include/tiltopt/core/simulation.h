@@ -11,6 +11,7 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <type_traits>
 
 #include "tiltopt/core/closed_loop.h"
 #include "tiltopt/core/config.h"
@@ -42,6 +43,21 @@ struct RunOptions {
   double sample_interval = 0.0;
 
   static RunOptions FromConfig(const SimConfig& c);
+};
+
+// The time an observer of RunClosedLoop gets: the T copy when it accepts one (a Jet run's
+// observer that evaluates the model at the step end, so that its derivative sees the step
+// end move), else the double (an observer taking `double`).
+template <class T, class State, class Observer>
+struct ObservedTime {
+  static constexpr bool kTakesT = std::is_invocable_v<Observer&, const T&, const State&>;
+  static auto Of(double t, const T& t_value) {
+    if constexpr (kTakesT) {
+      return t_value;
+    } else {
+      return t;
+    }
+  }
 };
 
 template <class T>
@@ -90,28 +106,41 @@ inline double NextAdaptiveStep(double h, double h_wanted, double max_step, doubl
   return h < std::min(h_wanted, max_step) ? std::max(next, h_wanted) : next;
 }
 
-// Raises *sup to the largest planar tracking error |e_xy| inside the accepted dopri5 step
-// from (t, x) to (t + h, x_next), found on the dense output: samples at most `spacing` apart,
-// the largest refined to the vertex of the parabola through it and its neighbours (the error
-// is smooth inside a step, which ends at the gait's breakpoints). The sampling and the
-// choice of the instant use double values; the error at that instant is evaluated in T (by
-// the envelope theorem, the derivative of a maximum is the partial one at its argmax).
-template <class T, class State>
-void DenseSupError(const ClosedLoop<T>& model, const Reference<double>& reference, double t,
-                   double h, const State& x, const State& x_next, const Dopri5Stages<State>& k,
-                   double spacing, T* sup) {
+// An accepted dopri5 step from (t, x) to (t + h, x_next) with its stages, t and h also as T
+// (see RunClosedLoop: they move with the gait period when the step ends at a breakpoint).
+template <class T>
+struct AcceptedStep {
+  using State = ClosedLoopState<T>;
+  double t, h;
+  const T& t_value;
+  const T& h_value;
+  const State& x;
+  const State& x_next;
+  const Dopri5Stages<State>& k;
+};
+
+// Raises *sup to the largest planar tracking error |e_xy| inside the accepted step, found on
+// its dense output: samples at most `spacing` apart, the largest refined to the vertex of
+// the parabola through it and its neighbours (the error is smooth inside a step, which ends
+// at the gait's breakpoints). The sampling and the choice of the instant use double values;
+// the error at that instant is evaluated in T (by the envelope theorem, the derivative of a
+// maximum is the partial one at its argmax).
+template <class T>
+void DenseSupError(const ClosedLoop<T>& model, const Reference<double>& reference,
+                   const AcceptedStep<T>& s, double spacing, T* sup) {
+  using State = ClosedLoopState<T>;
   const int p = StateIndex::kPosition;
   const auto xy = [p](const State& v) { return Values(Vec2<T>(v.template segment<2>(p))); };
   Dopri5Stages<Vec2<double>> k2;
-  k2.k1 = xy(k.k1), k2.k3 = xy(k.k3), k2.k4 = xy(k.k4), k2.k5 = xy(k.k5);
-  k2.k6 = xy(k.k6), k2.k7 = xy(k.k7);
-  const Vec2<double> x2 = xy(x), x_next2 = xy(x_next);
+  k2.k1 = xy(s.k.k1), k2.k3 = xy(s.k.k3), k2.k4 = xy(s.k.k4), k2.k5 = xy(s.k.k5);
+  k2.k6 = xy(s.k.k6), k2.k7 = xy(s.k.k7);
+  const Vec2<double> x2 = xy(s.x), x_next2 = xy(s.x_next);
   const auto planar_squared = [&](double theta) {
-    const Vec2<double> e = reference.At(t + theta * h).position.template head<2>() -
-                           Dopri5DenseOutput<2>(x2, x_next2, k2, h, theta);
+    const Vec2<double> e = reference.At(s.t + theta * s.h).position.template head<2>() -
+                           Dopri5DenseOutput<2>(x2, x_next2, k2, s.h, theta);
     return e.squaredNorm();
   };
-  const int n = std::max(2, static_cast<int>(std::ceil(h / spacing)));
+  const int n = std::max(2, static_cast<int>(std::ceil(s.h / spacing)));
   const double d = 1.0 / n;
   double best = planar_squared(0.0);
   int best_i = 0;
@@ -132,33 +161,48 @@ void DenseSupError(const ClosedLoop<T>& model, const Reference<double>& referenc
   const double sup_value = Value(*sup);
   if (!(planar_squared(theta) > sup_value * sup_value)) return;
   using std::sqrt;
-  const Vec3<T> e = model.reference().At(t + theta * h).position -
-                    Dopri5DenseOutput<3>(x, x_next, k, h, theta, p);
+  const Vec3<T> e = model.reference().At(T(s.t_value + theta * s.h_value)).position -
+                    Dopri5DenseOutput<3>(s.x, s.x_next, s.k, s.h_value, theta, p);
   const T value = sqrt(e[0] * e[0] + e[1] * e[1]);
   if (Value(value) > Value(*sup)) *sup = value;
 }
 
-// With interval > 0, calls observer(tau, x(tau)) on the dense output of the accepted dopri5
-// step from (t, x) to (t + h, x_next) at each multiple tau of the interval in (t, t + h)
-// (the step's end is the caller's call).
-template <class T, class State, class Observer>
-void DenseObserve(const ClosedLoop<T>& model, double t, double h, const State& x,
-                  const State& x_next, const Dopri5Stages<State>& k, double interval,
+// With interval > 0, calls observer(tau, x(tau)) on the dense output of the accepted step at
+// each multiple tau of the interval in (t, t + h) (the step's end is the caller's call). The
+// T time is the step's instant at the same fraction of it, with tau as its value.
+template <class T, class Observer>
+void DenseObserve(const ClosedLoop<T>& model, const AcceptedStep<T>& s, double interval,
                   Observer&& observer) {
+  using State = ClosedLoopState<T>;
   if (!(interval > 0.0)) return;
   constexpr int kN = State::RowsAtCompileTime;
-  const double t_end = t + h, eps = 1e-9 * std::max(1.0, t_end);
-  for (double i = std::floor((t + eps) / interval) + 1.0; i * interval < t_end - eps; ++i) {
-    const double tau = i * interval;
-    State xi = Dopri5DenseOutput<kN>(x, x_next, k, h, (tau - t) / h);
+  const double t_end = s.t + s.h, eps = 1e-9 * std::max(1.0, t_end);
+  for (double i = std::floor((s.t + eps) / interval) + 1.0; i * interval < t_end - eps; ++i) {
+    const double tau = i * interval, theta = (tau - s.t) / s.h;
+    State xi = Dopri5DenseOutput<kN>(s.x, s.x_next, s.k, s.h_value, theta);
     model.Project(&xi);
-    observer(tau, xi);
+    const T tau_value = WithValue(T(s.t_value + theta * s.h_value), tau);
+    observer(ObservedTime<T, State, Observer>::Of(tau, tau_value), xi);
   }
 }
 
 // Calls `observer(t, x)` at t = 0 and after every accepted step (with the normalized state),
 // and with dopri5 and opt.sample_interval > 0 also at the interval's multiples in between;
-// the observer may evaluate the model itself if it needs controller diagnostics.
+// the observer may evaluate the model itself if it needs controller diagnostics. t is a T
+// when the observer takes one (see ObservedTime), else a double.
+//
+// Times are carried twice: as doubles, for every decision (breakpoints, step counts,
+// faults), and as T, for the derivatives: a step that ends at a gait breakpoint k T/2 ends
+// at a T that moves with the period, and with rk4 so do the steps before it that divide the
+// span, so one Jet run sees the grid move with the period as a finite difference of two runs
+// does (for double, the two copies are the same numbers). dopri5's other steps keep their
+// double sizes (the error control's choices, piecewise constant in the parameters).
+// Breakpoints closer than a tenth of sim.step to settle_time or to the end are merged into
+// them (ClosedLoop::NextBreakpoint): otherwise a period whose breakpoint falls on one of them
+// (T = 2 s with settle_time 20 s) would be a kink of every metric sampled on the grid
+// (sup_error), as a perturbation of T either way puts a sliver step on a different side. A
+// merged switch moves by at most that tenth of a step; the derivative is that of the merged
+// grid.
 template <class T, class Observer>
 RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>& x0,
                            const RunOptions& opt, Observer&& observer) {
@@ -167,25 +211,37 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
   ClosedLoopWorkspace<T> ws;
   State x = x0;
   double t = 0.0;
+  T t_value = T(0);  // t, as a T (see above)
   const double settle = model.settle_time();
   const double sin_max_attitude = std::sin(opt.max_attitude);
   const double tan_max_attitude = std::tan(opt.max_attitude);
   double max_abs_r20 = 0.0, max_roll_ratio = 0.0;  // see the attitude check below
 
   // Per-step bookkeeping on double values; returns false when the run must stop.
-  auto after_step = [&](double t_new, const State& x_new) -> bool {
+  auto after_step = [&](double t_new, const T& t_new_value, const State& x_new) -> bool {
     const bool finite = Values(x_new).allFinite();
+    const bool trim_exists = ws.min_decoupler_slack > 0.0;  // the exact decoupler's
     r.min_decoupling_margin = std::min(r.min_decoupling_margin, ws.min_margin);
     // A step that went through a singular decoupling matrix (or produced a non-finite state)
     // is not a state of the vehicle: the run reports the last accepted one (t, x).
-    const bool failed = !finite || ws.min_margin < opt.min_decoupling_margin;
+    const bool failed = !finite || !trim_exists || ws.min_margin < opt.min_decoupling_margin;
     const double t_kept = failed ? t : t_new;
+    const T& t_kept_value = failed ? t_value : t_new_value;
     const State& x_kept = failed ? x : x_new;
     r.t_end = t_kept;
     r.final_state = x_kept;
-    r.final_error =
-        model.reference().At(t_kept).position - x_kept.template segment<3>(StateIndex::kPosition);
+    r.final_error = model.reference().At(t_kept_value).position -
+                    x_kept.template segment<3>(StateIndex::kPosition);
     const Vec3<T>& e = r.final_error;
+    if (!trim_exists) {
+      r.status = RunStatus::kSingular;
+      r.cause =
+          "controller.decoupler exact: no roll and pitch produce the commanded horizontal "
+          "acceleration at this tilt (u_x^2 + n_y^2 > 1, docs/exact_decoupler.md); a smaller "
+          "position error or tilt, or another decoupler (in the step after t = " +
+          std::to_string(t) + ")";
+      return false;
+    }
     if (!finite) {
       r.status = RunStatus::kDiverged;
       r.cause = "non-finite state in the step after t = " + std::to_string(t);
@@ -267,9 +323,11 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
     return true;
   };
 
-  observer(t, x);
-  bool running = after_step(0.0, x);
+  const auto observe = [&] { observer(ObservedTime<T, State, Observer>::Of(t, t_value), x); };
+  observe();
+  bool running = after_step(0.0, t_value, x);
   double h_adaptive = opt.step;
+  const double merge = 0.1 * opt.step;  // see above
   State x_new;
   Dopri5Stages<State> stages;
   Dopri5StepControl step_control;
@@ -277,7 +335,15 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
   const Reference<double> reference_values = ReferenceValues(model.reference());
   while (running && t < opt.duration) {
     double t_break = opt.duration;
-    if (opt.align_breakpoints) t_break = std::min(t_break, model.NextBreakpoint(t));
+    T t_break_value = T(opt.duration);
+    if (opt.align_breakpoints) {
+      T b_value;
+      const double b = model.NextBreakpoint(t, merge, &b_value);
+      if (b < t_break - merge) {  // one within `merge` of the end is merged into it
+        t_break = b;
+        t_break_value = b_value;
+      }
+    }
     if (opt.integrator == IntegratorType::kRk4) {
       // Equal steps that end exactly at the breakpoint, as many as make them closest to
       // opt.step. Rounding (rather than ceil) puts the jump of the step count at half-integer
@@ -285,22 +351,28 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
       // exactly 2 s with 5 ms steps sits at 200, where ceil would jump to 201 steps under a
       // perturbation of 1e-6 s and turn finite-difference derivatives into noise.
       const double t0 = t;
+      const T t0_value = t_value;
       const double span = t_break - t0;
       // (Clamped before the conversion to long; the step cap ends such a run long before.)
       const double wanted = std::min(std::round(span / opt.step), 1e18);
       const long n = std::max(1L, static_cast<long>(wanted));
       const double h = span / static_cast<double>(n);
+      // (As the double h bit for bit: a Jet quotient rounds differently.)
+      const T h_value = WithValue((t_break_value - t0_value) / T(static_cast<double>(n)), h);
       for (long i = 1; i <= n && running; ++i) {
         if (!(running = may_continue())) break;
         const double t_next = (i == n) ? t_break : t0 + static_cast<double>(i) * h;
-        Rk4Step(model, t, t_next - t, x, &x_new, &ws);
+        const T t_next_value =
+            (i == n) ? t_break_value : t0_value + T(static_cast<double>(i)) * h_value;
+        Rk4Step(model, t_value, T(t_next_value - t_value), x, &x_new, &ws);
         model.Project(&x_new);
         ++r.steps;
-        running = after_step(t_next, x_new);
+        running = after_step(t_next, t_next_value, x_new);
         if (running) {
           x = x_new;
           t = t_next;
-          observer(t, x);
+          t_value = t_next_value;
+          observe();
         }
       }
     } else {
@@ -316,30 +388,39 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
           break;
         }
         // A rejected trial's stages may visit states far from the solution: they must not
-        // count toward the smallest decoupling margin (which would stop the run singular).
-        if (!have_k1) model.Derivative(t, t + 0.5 * h, x, &stages.k1, &ws);
+        // count toward the smallest decoupling margin or the exact decoupler's trim slack
+        // (either would stop the run singular).
+        // The step that ends at the breakpoint ends at its T; the others have a fixed size.
+        const bool to_break = h == t_break - t;
+        const T h_value = to_break ? T(t_break_value - t_value) : T(h);
+        if (!have_k1) model.Derivative(t_value, t + 0.5 * h, x, &stages.k1, &ws);
         have_k1 = true;
         const double margin_before = ws.min_margin;
         const T margin_value_before = ws.min_margin_value;
-        const double err = Dopri5Step(model, t, h, x, &stages, &x_new, &ws, opt.rtol, opt.atol);
+        const double slack_before = ws.min_decoupler_slack;
+        const double err =
+            Dopri5Step(model, t_value, h_value, x, &stages, &x_new, &ws, opt.rtol, opt.atol);
         if (err > 1.0) {
           ws.min_margin = margin_before;
           ws.min_margin_value = margin_value_before;
+          ws.min_decoupler_slack = slack_before;
         }
         if (err <= 1.0) {
           model.Project(&x_new);
           ++r.steps;
-          const double t_next = (h == t_break - t) ? t_break : t + h;
-          running = after_step(t_next, x_new);
+          const double t_next = to_break ? t_break : t + h;
+          const T t_next_value = to_break ? t_break_value : T(t_value + h_value);
+          running = after_step(t_next, t_next_value, x_new);
           if (running) {
+            const AcceptedStep<T> step{t, h, t_value, h_value, x, x_new, stages};
             if (t_next > settle) {
-              DenseSupError(model, reference_values, t, h, x, x_new, stages, opt.sup_spacing,
-                            &r.sup_error);
+              DenseSupError(model, reference_values, step, opt.sup_spacing, &r.sup_error);
             }
-            DenseObserve(model, t, h, x, x_new, stages, opt.sample_interval, observer);
+            DenseObserve(model, step, opt.sample_interval, observer);
             x = x_new;
             t = t_next;
-            observer(t, x);
+            t_value = t_next_value;
+            observe();
           }
           // The next step starts from f(t, x) = k7 unless the piece changes at a breakpoint
           // (or the projection may have clamped a rotor speed).
