@@ -167,20 +167,24 @@ TEST(RunClosedLoop, SingularStepReportsTheLastAcceptedState) {
   // The first step goes through a near-singular decoupling matrix and its end state is
   // garbage (the fuzzed run reported final_error ~ 1e27 m). The run must report the state it
   // last accepted, the initial one: at rest at the origin on the setpoint at the origin, so
-  // the error is exactly zero, and so are the integrals.
-  Config c;
-  // rk4: dopri5 rejects the garbage step and shrinks until underflow (status diverged, see
-  // README "Integration and accuracy"), never accepting a step to judge singular.
-  c.sim.integrator = "rk4";
-  c.gait.angles = kNearSingularAngles;
-  ASSERT_TRUE(Validate(c).empty());
-  const RunSummary s = Simulate(c);
-  ASSERT_EQ(s.status, RunStatus::kSingular);
-  EXPECT_EQ(s.t_end, 0.0);
-  EXPECT_EQ(s.final_error, Eigen::Vector3d::Zero());
-  EXPECT_EQ(s.ise, 0.0);
-  EXPECT_EQ(s.iae, 0.0);
-  EXPECT_LT(s.min_decoupling_margin, c.sim.min_decoupling_margin);
+  // the error is exactly zero, and so are the integrals. rk4 judges its first step; dopri5
+  // must judge f at the start itself (it would reject every garbage trial step and shrink it
+  // down to an underflow, status diverged, never accepting one to judge).
+  for (const char* integrator : {"rk4", "dopri5"}) {
+    SCOPED_TRACE(integrator);
+    Config c;
+    c.sim.integrator = integrator;
+    c.gait.angles = kNearSingularAngles;
+    ASSERT_TRUE(Validate(c).empty());
+    const RunSummary s = Simulate(c);
+    ASSERT_EQ(s.status, RunStatus::kSingular) << s.cause;
+    EXPECT_EQ(s.t_end, 0.0);
+    EXPECT_EQ(s.final_error, Eigen::Vector3d::Zero());
+    EXPECT_EQ(s.ise, 0.0);
+    EXPECT_EQ(s.iae, 0.0);
+    EXPECT_LT(s.min_decoupling_margin, c.sim.min_decoupling_margin);
+    EXPECT_EQ(s.rejected_steps, 0);
+  }
 }
 
 TEST(Condition20Check, JudgedByTheRunsNormalizedMargin) {
@@ -204,7 +208,6 @@ TEST(Condition20Check, JudgedByTheRunsNormalizedMargin) {
   // The angles of issue 8: normalized ~3e-7, below the run's 1e-3, so (20) fails in `check`
   // just as the run goes singular; a margin of 0 would let it pass.
   c.gait.angles = kNearSingularAngles;
-  c.sim.integrator = "rk4";  // see SingularStepReportsTheLastAcceptedState
   const CheckReport singular = CheckConditions(c);
   EXPECT_LT(singular.invertibility.min_normalized, 1e-5);
   EXPECT_EQ(singular.invertibility.margin, c.sim.min_decoupling_margin);

@@ -393,8 +393,17 @@ RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>&
         // The step that ends at the breakpoint ends at its T; the others have a fixed size.
         const bool to_break = h == t_break - t;
         const T h_value = to_break ? T(t_break_value - t_value) : T(h);
-        if (!have_k1) model.Derivative(t_value, t + 0.5 * h, x, &stages.k1, &ws);
-        have_k1 = true;
+        if (!have_k1) {
+          model.Derivative(t_value, t + 0.5 * h, x, &stages.k1, &ws);
+          have_k1 = true;
+          // f at the accepted state itself has no inverse ((20) fails at t = 0, or after a
+          // switch): no step size cures that, and every trial would be rejected down to an
+          // underflow. Stop singular with (t, x), as rk4 does after its step.
+          if (ws.min_margin < opt.min_decoupling_margin || !(ws.min_decoupler_slack > 0.0)) {
+            running = after_step(t, t_value, x);
+            break;
+          }
+        }
         const double margin_before = ws.min_margin;
         const T margin_value_before = ws.min_margin_value;
         const double slack_before = ws.min_decoupler_slack;
