@@ -1,6 +1,5 @@
 """tiltopt.simulate: the same run as `tiltopt simulate` (summary.json, trajectory.csv)."""
 import csv
-import math
 
 import numpy as np
 import pytest
@@ -42,10 +41,12 @@ def test_trajectory_equals_the_clis_trajectory_csv(tmp_path):
 
 def test_a_diverged_run_is_a_status_not_an_exception():
     r = tiltopt.simulate(PAPER / "printed_gains.yaml", trajectory=False)
-    # README: the printed gains violate (38); the run diverges at t = 0.44 s.
+    # README: the printed gains violate (38); the attitude passes sim.max_attitude at
+    # t = 0.436 s (RK4 at 0.2 ms). The run notices it at the end of the step that crosses,
+    # at most sim.max_step = 0.05 s later (the default dopri5 at 0.457 s).
     assert r.status == "diverged"
     assert r.summary["status"] == "diverged"
-    assert math.isclose(r.summary["t_end"], 0.44, abs_tol=0.01)
+    assert 0.435 < r.summary["t_end"] <= 0.436 + 0.05
     assert r.cause
     assert r.trajectory is None
 
