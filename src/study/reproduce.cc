@@ -176,20 +176,228 @@ Claim ExactDecouplerClaim(const Reproduction& r) {
   return c;
 }
 
+// Claim 1: the setpoint steady state (Fig. 4).
+Claim SetpointClaim(const Reproduction& r) {
+  Claim c;
+  c.number = 1;
+  c.text =
+      "The modified decoupler reduces the setpoint steady-state error for every rho != 0, "
+      "and both decouplers give zero error for rho = 0 (section 7.1, Fig. 4).";
+  c.criterion = "planar error norm at t_end, modified < conventional for each rho != 0; below " +
+                Num(kZeroError) + " m for both at rho = 0";
+  c.holds = !r.fig4.empty();
+  std::ostringstream ev;
+  ev << "| rho | conventional &#124;e&#124; [m] | modified &#124;e&#124; [m] | verdict |\n"
+        "|---|---|---|---|\n";
+  for (const Fig4Point& a : r.fig4) {
+    if (a.decoupler != 0) continue;
+    for (const Fig4Point& b : r.fig4) {
+      if (b.decoupler != 1 || b.rho != a.rho) continue;
+      const double ea = Planar(a.run.final_error), eb = Planar(b.run.final_error);
+      const bool ok_runs = a.run.status == RunStatus::kOk && b.run.status == RunStatus::kOk;
+      const bool ok = ok_runs && (a.rho == 0.0 ? (ea < kZeroError && eb < kZeroError) : eb < ea);
+      c.holds = c.holds && ok;
+      ev << "| " << Num(a.rho) << " | " << StatusOr(a.run, ea) << " | " << StatusOr(b.run, eb)
+         << " | " << (ok ? "holds" : "does not hold") << " |\n";
+    }
+  }
+  c.evidence = ev.str();
+  return c;
+}
+
+// Claim 2: the dynamic error, fixed gait and both cat trots at T = 2 s (Figs. 5-7, 10-12).
+Claim DynamicErrorClaim(const Reproduction& r) {
+  Claim c;
+  c.number = 2;
+  c.text =
+      "The modified decoupler reduces the dynamic error for the fixed gait and for both "
+      "cat-trot gaits with T = 2 s, on the line and on the circle (Figs. 5-7, 10-12).";
+  c.criterion = "sup error after settling, modified < conventional, for each gait and reference";
+  c.holds = !r.series.empty();
+  std::ostringstream ev;
+  ev << "| reference | gait | conventional [m] | modified [m] | verdict |\n"
+        "|---|---|---|---|---|\n";
+  for (const ErrorSeries& s : r.series) {
+    const bool ok = s.run[0].status == RunStatus::kOk && s.run[1].status == RunStatus::kOk &&
+                    s.run[1].sup_error < s.run[0].sup_error;
+    c.holds = c.holds && ok;
+    ev << "| " << s.reference << " | " << s.gait << " | " << StatusOr(s.run[0], s.run[0].sup_error)
+       << " | " << StatusOr(s.run[1], s.run[1].sup_error) << " | "
+       << (ok ? "holds" : "does not hold") << " |\n";
+  }
+  c.evidence = ev.str();
+  return c;
+}
+
+// Claim 3: a longer period gives a larger sup error (Figs. 8-9, 13-14).
+Claim PeriodClaim(const Reproduction& r) {
+  Claim c;
+  c.number = 3;
+  c.text = "A longer gait period gives a larger sup error after settling (Figs. 8-9, 13-14).";
+  c.criterion =
+      "sup error strictly increasing from each swept period to the next, on every curve "
+      "(reference x gait x decoupler)";
+  c.holds = !r.sweeps.empty();
+  std::ostringstream ev;
+  ev << "| reference | gait | decoupler | increasing steps | sup error at shortest / longest "
+        "period [m] | decreases at |\n|---|---|---|---|---|---|\n";
+  for (const PeriodSweep& w : r.sweeps) {
+    for (int d = 0; d < kPaperDecouplers; ++d) {
+      const std::vector<RunSummary>& runs = w.run[d];
+      int increasing = 0;
+      std::string decreases;
+      for (size_t k = 1; k < runs.size(); ++k) {
+        if (runs[k].sup_error > runs[k - 1].sup_error) {
+          ++increasing;
+        } else {
+          decreases += (decreases.empty() ? "" : ", ") + Num(w.periods[k - 1]) + " -> " +
+                       Num(w.periods[k]) + " s";
+        }
+      }
+      const bool ok = AllOk(runs) && increasing == static_cast<int>(runs.size()) - 1;
+      c.holds = c.holds && ok;
+      ev << "| " << w.reference << " | " << w.gait << " | " << kDecouplers[d] << " | " << increasing
+         << " of " << (runs.empty() ? 0 : runs.size() - 1) << " | "
+         << (runs.empty() ? "-" : Num(runs.front().sup_error) + " / " + Num(runs.back().sup_error))
+         << " | " << (decreases.empty() ? "-" : decreases) << " |\n";
+    }
+  }
+  c.evidence = ev.str();
+  return c;
+}
+
+// Claim 4: the modified decoupler helps most at long periods, little at short ones.
+Claim LongPeriodClaim(const Reproduction& r) {
+  Claim c;
+  c.number = 4;
+  c.text =
+      "The modified decoupler helps most for long periods, and makes little difference for "
+      "short ones (Figs. 8-9, 13-14).";
+  c.criterion =
+      "reduction d(T) = sup_conventional - sup_modified larger at the longest period than at "
+      "the shortest, and the relative difference d / sup_conventional within " +
+      Num(100 * kLittleDifference) + " % at the shortest period";
+  c.holds = !r.sweeps.empty();
+  std::ostringstream ev;
+  ev << "| reference | gait | d at shortest [m] (relative) | d at longest [m] (relative) | "
+        "d at shortest / largest sup error of the figure | verdict |\n"
+        "|---|---|---|---|---|---|\n";
+  for (const PeriodSweep& w : r.sweeps) {
+    if (w.periods.empty()) continue;
+    const RunSummary &c0 = w.run[0].front(), &m0 = w.run[1].front();
+    const RunSummary &c1 = w.run[0].back(), &m1 = w.run[1].back();
+    const double d0 = c0.sup_error - m0.sup_error, d1 = c1.sup_error - m1.sup_error;
+    const double rel0 = std::abs(d0) / c0.sup_error, rel1 = std::abs(d1) / c1.sup_error;
+    const bool ok = AllOk(w.run[0]) && AllOk(w.run[1]) && d1 > d0 && rel0 < kLittleDifference;
+    c.holds = c.holds && ok;
+    // On the scale of the figure (its largest sup error) a difference can be invisible
+    // while large in relative terms; both are reported, the verdict uses the relative one.
+    double largest = 0.0;
+    for (int d = 0; d < kPaperDecouplers; ++d) {
+      for (const RunSummary& s : w.run[d]) largest = std::max(largest, s.sup_error);
+    }
+    ev << "| " << w.reference << " | " << w.gait << " | " << Num(d0) << " (" << Num(100 * rel0, 3)
+       << " %) | " << Num(d1) << " (" << Num(100 * rel1, 3) << " %) | "
+       << Num(100 * std::abs(d0) / largest, 2) << " % | " << (ok ? "holds" : "does not hold")
+       << " |\n";
+  }
+  c.evidence = ev.str();
+  return c;
+}
+
+// Claim 5: the continuous switch beats the instant one.
+Claim ContinuousClaim(const Reproduction& r) {
+  Claim c;
+  c.number = 5;
+  c.text =
+      "The continuous switch gives a smaller sup error than the instant switch at equal "
+      "period and decoupler (sections 7.2-7.3).";
+  c.criterion =
+      "sup error continuous < instant at every swept period, per reference and "
+      "decoupler";
+  c.holds = false;
+  std::ostringstream ev;
+  ev << "| reference | decoupler | periods where continuous < instant | exceptions |\n"
+        "|---|---|---|---|\n";
+  bool any = false, all = true;
+  for (const PeriodSweep& inst : r.sweeps) {
+    if (inst.gait != "cat_trot_instant") continue;
+    for (const PeriodSweep& cont : r.sweeps) {
+      if (cont.gait != "cat_trot_continuous" || cont.reference != inst.reference) continue;
+      for (int d = 0; d < kPaperDecouplers; ++d) {
+        int better = 0;
+        std::string exceptions;
+        for (size_t k = 0; k < inst.periods.size(); ++k) {
+          const RunSummary &a = inst.run[d][k], &b = cont.run[d][k];
+          if (a.status == RunStatus::kOk && b.status == RunStatus::kOk &&
+              b.sup_error < a.sup_error) {
+            ++better;
+          } else {
+            exceptions += (exceptions.empty() ? "" : ", ") + std::string("T = ") +
+                          Num(inst.periods[k]) + " s (" + StatusOr(b, b.sup_error) + " vs " +
+                          StatusOr(a, a.sup_error) + ")";
+          }
+        }
+        any = true;
+        all = all && better == static_cast<int>(inst.periods.size());
+        ev << "| " << inst.reference << " | " << kDecouplers[d] << " | " << better << " of "
+           << inst.periods.size() << " | " << (exceptions.empty() ? "-" : exceptions) << " |\n";
+      }
+    }
+  }
+  c.holds = any && all;
+  c.evidence = ev.str();
+  return c;
+}
+
+// Claim 6: no run diverges (section 8).
+Claim NoDivergenceClaim(const Reproduction& r) {
+  Claim c;
+  c.number = 6;
+  c.text = "All references are tracked: no run diverges (section 8).";
+  c.criterion = "every run of the paper's two decouplers ends with status ok";
+  std::vector<std::string> failed;
+  int runs = 0;
+  auto note = [&](const std::string& what, const RunSummary& s) {
+    ++runs;
+    if (s.status != RunStatus::kOk) {
+      failed.push_back(what + ": " + RunStatusName(s.status) + " at t = " + Num(s.t_end) + " s (" +
+                       s.cause + ")");
+    }
+  };
+  for (const Fig4Point& p : r.fig4) {
+    if (p.decoupler < kPaperDecouplers) note("Fig. 4 " + p.label, p.run);
+  }
+  for (const ErrorSeries& s : r.series) {
+    for (int d = 0; d < kPaperDecouplers; ++d) note(s.config[d], s.run[d]);
+  }
+  for (const PeriodSweep& w : r.sweeps) {
+    for (int d = 0; d < kPaperDecouplers; ++d) {
+      for (size_t k = 0; k < w.periods.size(); ++k) {
+        note(w.config[d] + " with T = " + Num(w.periods[k]) + " s", w.run[d][k]);
+      }
+    }
+  }
+  c.holds = failed.empty() && runs > 0;
+  std::ostringstream ev;
+  ev << runs - static_cast<int>(failed.size()) << " of " << runs << " runs ok";
+  for (const std::string& f : failed) ev << "; " << f;
+  ev << "\n";
+  c.evidence = ev.str();
+  return c;
+}
+
 }  // namespace
 
-bool Reproduce(const ReproduceOptions& o, Reproduction* out, io::ConfigError* error,
-               const std::function<void(int, int)>& on_done) {
-  Reproduction r;
-  r.options = o;
-  std::vector<Job> jobs;
-  const std::string series_interval = "output.interval=" + Full(o.series_interval);
+namespace {
 
-  // Everything is loaded before anything runs, so a bad config stops the whole command.
-  r.fig4.resize(std::size(kFig4));
+// The Fig. 4 points and their jobs (the first jobs of the list).
+bool PlanFig4(const ReproduceOptions& o, Reproduction* r, std::vector<Job>* jobs,
+              io::ConfigError* error) {
+  r->fig4.resize(std::size(kFig4));
   for (size_t i = 0; i < std::size(kFig4); ++i) {
     const Fig4Spec& f = kFig4[i];
-    Fig4Point& p = r.fig4[i];
+    Fig4Point& p = r->fig4[i];
     p.label = f.label;
     p.decoupler = f.decoupler;
     p.rho = f.rho;
@@ -197,26 +405,30 @@ bool Reproduce(const ReproduceOptions& o, Reproduction* out, io::ConfigError* er
     Job job;
     const std::string file = ConfigFile(std::string("setpoint_rho") + f.rho_text, f.decoupler);
     if (!LoadExperiment(o, file, f.decoupler, {}, &job.config, error)) return false;
-    if (i == 0) r.setpoint_config = job.config;
-    jobs.push_back(std::move(job));
+    if (i == 0) r->setpoint_config = job.config;
+    job.summary = &p.run;  // r->fig4 has its final size
+    jobs->push_back(std::move(job));
   }
+  return true;
+}
 
-  int figure = 5;
+// The error series (Figs. 5-7, 10-12) and period sweeps (Figs. 8-9, 13-14) of each
+// reference, without their runs.
+bool PlanFigures(const ReproduceOptions& o, Reproduction* r, io::ConfigError* error) {
   for (const std::string& ref : o.references) {
     if (ref != "line" && ref != "circle") {
       *error =
           io::ConfigError{"reproduce", 0, "", "unknown reference '" + ref + "' (line, circle)"};
       return false;
     }
-    const int first_figure = ref == "line" ? 5 : 10;
-    figure = first_figure;
+    int figure = ref == "line" ? 5 : 10;
     for (const GaitSpec& g : kGaits) {
       ErrorSeries s;
       s.figure = "fig" + std::to_string(figure++);
       s.reference = ref;
       s.gait = g.gait;
       for (int d = 0; d < kNumDecouplers; ++d) s.config[d] = ConfigFile(ref + "_" + g.file_part, d);
-      r.series.push_back(s);
+      r->series.push_back(s);
     }
     for (const GaitSpec& g : kGaits) {
       if (std::string(g.gait) == "fixed") continue;
@@ -229,24 +441,30 @@ bool Reproduce(const ReproduceOptions& o, Reproduction* out, io::ConfigError* er
         w.config[d] = ConfigFile(ref + "_" + g.file_part, d);
         w.run[d].resize(o.periods.size());
       }
-      r.sweeps.push_back(w);
+      r->sweeps.push_back(w);
     }
   }
-  // Jobs point into r's vectors: create them only now that the vectors are final.
-  for (size_t i = 0; i < r.fig4.size(); ++i) jobs[i].summary = &r.fig4[i].run;
-  for (ErrorSeries& s : r.series) {
+  return true;
+}
+
+// The jobs of the series and sweeps. Jobs point into r's vectors, so they are made only once
+// those vectors are final.
+bool PlanFigureJobs(const ReproduceOptions& o, Reproduction* r, std::vector<Job>* jobs,
+                    io::ConfigError* error) {
+  const std::string series_interval = "output.interval=" + Full(o.series_interval);
+  for (ErrorSeries& s : r->series) {
     for (int d = 0; d < kNumDecouplers; ++d) {
       Job job;
       if (!LoadExperiment(o, s.config[d], d, {series_interval}, &job.config, error)) return false;
-      if (s.reference == "line" && s.gait == "fixed" && d == 1) r.line_config = job.config;
-      if (s.reference == "circle" && s.gait == "fixed" && d == 1) r.circle_config = job.config;
+      if (s.reference == "line" && s.gait == "fixed" && d == 1) r->line_config = job.config;
+      if (s.reference == "circle" && s.gait == "fixed" && d == 1) r->circle_config = job.config;
       job.summary = &s.run[d];
       job.t = &s.t[d];
       job.error = &s.error[d];
-      jobs.push_back(std::move(job));
+      jobs->push_back(std::move(job));
     }
   }
-  for (PeriodSweep& w : r.sweeps) {
+  for (PeriodSweep& w : r->sweeps) {
     for (int d = 0; d < kNumDecouplers; ++d) {
       for (size_t k = 0; k < w.periods.size(); ++k) {
         Job job;
@@ -255,17 +473,21 @@ bool Reproduce(const ReproduceOptions& o, Reproduction* out, io::ConfigError* er
           return false;
         }
         job.summary = &w.run[d][k];
-        jobs.push_back(std::move(job));
+        jobs->push_back(std::move(job));
       }
     }
   }
+  return true;
+}
 
-  const auto start = std::chrono::steady_clock::now();
+// Runs every job on the engine and stores each result where its job points.
+void RunJobs(const std::vector<Job>& jobs, int threads,
+             const std::function<void(int, int)>& on_done) {
   const int total = static_cast<int>(jobs.size());
   std::function<void(int, const JobResult&)> report;
   if (on_done) report = [&](int done, const JobResult&) { on_done(done, total); };
   std::vector<JobResult> results = RunBatch<JobResult>(
-      total, o.jobs,
+      total, threads,
       [&jobs](int i) {
         const Job& job = jobs[i];
         JobResult result;
@@ -287,224 +509,33 @@ bool Reproduce(const ReproduceOptions& o, Reproduction* out, io::ConfigError* er
       *jobs[i].error = std::move(results[i].error);
     }
   }
+}
+
+}  // namespace
+
+bool Reproduce(const ReproduceOptions& o, Reproduction* out, io::ConfigError* error,
+               const std::function<void(int, int)>& on_done) {
+  Reproduction r;
+  r.options = o;
+  std::vector<Job> jobs;
+  // Everything is loaded before anything runs, so a bad config stops the whole command.
+  if (!PlanFig4(o, &r, &jobs, error) || !PlanFigures(o, &r, error) ||
+      !PlanFigureJobs(o, &r, &jobs, error)) {
+    return false;
+  }
+
+  const auto start = std::chrono::steady_clock::now();
+  RunJobs(jobs, o.jobs, on_done);
   r.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  r.runs = total;
+  r.runs = static_cast<int>(jobs.size());
   r.claims = EvaluateClaims(r);
   *out = std::move(r);
   return true;
 }
 
 std::vector<Claim> EvaluateClaims(const Reproduction& r) {
-  std::vector<Claim> claims;
-
-  {  // 1: setpoint steady state.
-    Claim c;
-    c.number = 1;
-    c.text =
-        "The modified decoupler reduces the setpoint steady-state error for every rho != 0, "
-        "and both decouplers give zero error for rho = 0 (section 7.1, Fig. 4).";
-    c.criterion = "planar error norm at t_end, modified < conventional for each rho != 0; below " +
-                  Num(kZeroError) + " m for both at rho = 0";
-    c.holds = !r.fig4.empty();
-    std::ostringstream ev;
-    ev << "| rho | conventional &#124;e&#124; [m] | modified &#124;e&#124; [m] | verdict |\n"
-          "|---|---|---|---|\n";
-    for (const Fig4Point& a : r.fig4) {
-      if (a.decoupler != 0) continue;
-      for (const Fig4Point& b : r.fig4) {
-        if (b.decoupler != 1 || b.rho != a.rho) continue;
-        const double ea = Planar(a.run.final_error), eb = Planar(b.run.final_error);
-        const bool ok_runs = a.run.status == RunStatus::kOk && b.run.status == RunStatus::kOk;
-        const bool ok = ok_runs && (a.rho == 0.0 ? (ea < kZeroError && eb < kZeroError) : eb < ea);
-        c.holds = c.holds && ok;
-        ev << "| " << Num(a.rho) << " | " << StatusOr(a.run, ea) << " | " << StatusOr(b.run, eb)
-           << " | " << (ok ? "holds" : "does not hold") << " |\n";
-      }
-    }
-    c.evidence = ev.str();
-    claims.push_back(c);
-  }
-
-  {  // 2: dynamic error, fixed gait and both cat trots at T = 2 s.
-    Claim c;
-    c.number = 2;
-    c.text =
-        "The modified decoupler reduces the dynamic error for the fixed gait and for both "
-        "cat-trot gaits with T = 2 s, on the line and on the circle (Figs. 5-7, 10-12).";
-    c.criterion = "sup error after settling, modified < conventional, for each gait and reference";
-    c.holds = !r.series.empty();
-    std::ostringstream ev;
-    ev << "| reference | gait | conventional [m] | modified [m] | verdict |\n"
-          "|---|---|---|---|---|\n";
-    for (const ErrorSeries& s : r.series) {
-      const bool ok = s.run[0].status == RunStatus::kOk && s.run[1].status == RunStatus::kOk &&
-                      s.run[1].sup_error < s.run[0].sup_error;
-      c.holds = c.holds && ok;
-      ev << "| " << s.reference << " | " << s.gait << " | "
-         << StatusOr(s.run[0], s.run[0].sup_error) << " | "
-         << StatusOr(s.run[1], s.run[1].sup_error) << " | " << (ok ? "holds" : "does not hold")
-         << " |\n";
-    }
-    c.evidence = ev.str();
-    claims.push_back(c);
-  }
-
-  {  // 3: longer period, larger sup error.
-    Claim c;
-    c.number = 3;
-    c.text = "A longer gait period gives a larger sup error after settling (Figs. 8-9, 13-14).";
-    c.criterion =
-        "sup error strictly increasing from each swept period to the next, on every curve "
-        "(reference x gait x decoupler)";
-    c.holds = !r.sweeps.empty();
-    std::ostringstream ev;
-    ev << "| reference | gait | decoupler | increasing steps | sup error at shortest / longest "
-          "period [m] | decreases at |\n|---|---|---|---|---|---|\n";
-    for (const PeriodSweep& w : r.sweeps) {
-      for (int d = 0; d < kPaperDecouplers; ++d) {
-        const std::vector<RunSummary>& runs = w.run[d];
-        int increasing = 0;
-        std::string decreases;
-        for (size_t k = 1; k < runs.size(); ++k) {
-          if (runs[k].sup_error > runs[k - 1].sup_error) {
-            ++increasing;
-          } else {
-            decreases += (decreases.empty() ? "" : ", ") + Num(w.periods[k - 1]) + " -> " +
-                         Num(w.periods[k]) + " s";
-          }
-        }
-        const bool ok = AllOk(runs) && increasing == static_cast<int>(runs.size()) - 1;
-        c.holds = c.holds && ok;
-        ev << "| " << w.reference << " | " << w.gait << " | " << kDecouplers[d] << " | "
-           << increasing << " of " << (runs.empty() ? 0 : runs.size() - 1) << " | "
-           << (runs.empty() ? "-"
-                            : Num(runs.front().sup_error) + " / " + Num(runs.back().sup_error))
-           << " | " << (decreases.empty() ? "-" : decreases) << " |\n";
-      }
-    }
-    c.evidence = ev.str();
-    claims.push_back(c);
-  }
-
-  {  // 4: the modified decoupler helps most at long periods, little at short ones.
-    Claim c;
-    c.number = 4;
-    c.text =
-        "The modified decoupler helps most for long periods, and makes little difference for "
-        "short ones (Figs. 8-9, 13-14).";
-    c.criterion =
-        "reduction d(T) = sup_conventional - sup_modified larger at the longest period than at "
-        "the shortest, and the relative difference d / sup_conventional within " +
-        Num(100 * kLittleDifference) + " % at the shortest period";
-    c.holds = !r.sweeps.empty();
-    std::ostringstream ev;
-    ev << "| reference | gait | d at shortest [m] (relative) | d at longest [m] (relative) | "
-          "d at shortest / largest sup error of the figure | verdict |\n"
-          "|---|---|---|---|---|---|\n";
-    for (const PeriodSweep& w : r.sweeps) {
-      if (w.periods.empty()) continue;
-      const RunSummary &c0 = w.run[0].front(), &m0 = w.run[1].front();
-      const RunSummary &c1 = w.run[0].back(), &m1 = w.run[1].back();
-      const double d0 = c0.sup_error - m0.sup_error, d1 = c1.sup_error - m1.sup_error;
-      const double rel0 = std::abs(d0) / c0.sup_error, rel1 = std::abs(d1) / c1.sup_error;
-      const bool ok = AllOk(w.run[0]) && AllOk(w.run[1]) && d1 > d0 && rel0 < kLittleDifference;
-      c.holds = c.holds && ok;
-      // On the scale of the figure (its largest sup error) a difference can be invisible
-      // while large in relative terms; both are reported, the verdict uses the relative one.
-      double largest = 0.0;
-      for (int d = 0; d < kPaperDecouplers; ++d) {
-        for (const RunSummary& s : w.run[d]) largest = std::max(largest, s.sup_error);
-      }
-      ev << "| " << w.reference << " | " << w.gait << " | " << Num(d0) << " (" << Num(100 * rel0, 3)
-         << " %) | " << Num(d1) << " (" << Num(100 * rel1, 3) << " %) | "
-         << Num(100 * std::abs(d0) / largest, 2) << " % | " << (ok ? "holds" : "does not hold")
-         << " |\n";
-    }
-    c.evidence = ev.str();
-    claims.push_back(c);
-  }
-
-  {  // 5: continuous better than instant.
-    Claim c;
-    c.number = 5;
-    c.text =
-        "The continuous switch gives a smaller sup error than the instant switch at equal "
-        "period and decoupler (sections 7.2-7.3).";
-    c.criterion =
-        "sup error continuous < instant at every swept period, per reference and "
-        "decoupler";
-    c.holds = false;
-    std::ostringstream ev;
-    ev << "| reference | decoupler | periods where continuous < instant | exceptions |\n"
-          "|---|---|---|---|\n";
-    bool any = false, all = true;
-    for (const PeriodSweep& inst : r.sweeps) {
-      if (inst.gait != "cat_trot_instant") continue;
-      for (const PeriodSweep& cont : r.sweeps) {
-        if (cont.gait != "cat_trot_continuous" || cont.reference != inst.reference) continue;
-        for (int d = 0; d < kPaperDecouplers; ++d) {
-          int better = 0;
-          std::string exceptions;
-          for (size_t k = 0; k < inst.periods.size(); ++k) {
-            const RunSummary &a = inst.run[d][k], &b = cont.run[d][k];
-            if (a.status == RunStatus::kOk && b.status == RunStatus::kOk &&
-                b.sup_error < a.sup_error) {
-              ++better;
-            } else {
-              exceptions += (exceptions.empty() ? "" : ", ") + std::string("T = ") +
-                            Num(inst.periods[k]) + " s (" + StatusOr(b, b.sup_error) + " vs " +
-                            StatusOr(a, a.sup_error) + ")";
-            }
-          }
-          any = true;
-          all = all && better == static_cast<int>(inst.periods.size());
-          ev << "| " << inst.reference << " | " << kDecouplers[d] << " | " << better << " of "
-             << inst.periods.size() << " | " << (exceptions.empty() ? "-" : exceptions) << " |\n";
-        }
-      }
-    }
-    c.holds = any && all;
-    c.evidence = ev.str();
-    claims.push_back(c);
-  }
-
-  {  // 6: nothing diverges.
-    Claim c;
-    c.number = 6;
-    c.text = "All references are tracked: no run diverges (section 8).";
-    c.criterion = "every run of the paper's two decouplers ends with status ok";
-    std::vector<std::string> failed;
-    int runs = 0;
-    auto note = [&](const std::string& what, const RunSummary& s) {
-      ++runs;
-      if (s.status != RunStatus::kOk) {
-        failed.push_back(what + ": " + RunStatusName(s.status) + " at t = " + Num(s.t_end) +
-                         " s (" + s.cause + ")");
-      }
-    };
-    for (const Fig4Point& p : r.fig4) {
-      if (p.decoupler < kPaperDecouplers) note("Fig. 4 " + p.label, p.run);
-    }
-    for (const ErrorSeries& s : r.series) {
-      for (int d = 0; d < kPaperDecouplers; ++d) note(s.config[d], s.run[d]);
-    }
-    for (const PeriodSweep& w : r.sweeps) {
-      for (int d = 0; d < kPaperDecouplers; ++d) {
-        for (size_t k = 0; k < w.periods.size(); ++k) {
-          note(w.config[d] + " with T = " + Num(w.periods[k]) + " s", w.run[d][k]);
-        }
-      }
-    }
-    c.holds = failed.empty() && runs > 0;
-    std::ostringstream ev;
-    ev << runs - static_cast<int>(failed.size()) << " of " << runs << " runs ok";
-    for (const std::string& f : failed) ev << "; " << f;
-    ev << "\n";
-    c.evidence = ev.str();
-    claims.push_back(c);
-  }
-  claims.push_back(ExactDecouplerClaim(r));
-  return claims;
+  return {SetpointClaim(r),   DynamicErrorClaim(r), PeriodClaim(r),        LongPeriodClaim(r),
+          ContinuousClaim(r), NoDivergenceClaim(r), ExactDecouplerClaim(r)};
 }
 
 namespace {
