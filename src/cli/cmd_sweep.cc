@@ -45,24 +45,23 @@ std::vector<std::string> SweepResultFiles() {
   return files;
 }
 
-int RunSweepCommand(const SweepOptions& opts) {
-  // Nothing touches the disk until the base config, every --param, every --metric and
-  // every point of the grid are known to be good.
-  Config base;
-  if (!LoadConfigOrReport(opts.config, &base, std::cerr)) return kExitBadInput;
-
-  std::vector<study::SweepParameter> params;
+// The swept parameters as typed (`--param KEY=SPEC`); false after printing the error.
+bool ParseParams(const SweepOptions& opts, std::vector<study::SweepParameter>* params) {
   for (const std::string& text : opts.params) {
     study::SweepParameter p;
     std::string error;
     if (!study::ParseSweepParameter(text, &p, &error)) {
       PrintError(std::cerr, "--param: " + error);
-      return kExitBadInput;
+      return false;
     }
-    params.push_back(std::move(p));
+    params->push_back(std::move(p));
   }
+  return true;
+}
 
-  std::vector<std::string> plot_metrics;
+// The metrics to plot, each once (sup_error when none is named); false after printing the
+// error.
+bool ParsePlotMetrics(const SweepOptions& opts, std::vector<std::string>* plot_metrics) {
   for (const std::string& m : opts.metrics) {
     if (!study::IsSweepMetric(m)) {
       std::string names;
@@ -70,16 +69,19 @@ int RunSweepCommand(const SweepOptions& opts) {
         names += (names.empty() ? "" : ", ") + n;
       PrintError(std::cerr, "--metric: unknown metric '" + m + "'; expected one of " + names +
                                 " (or final_error_x, final_error_y, final_error_z)");
-      return kExitBadInput;
+      return false;
     }
-    if (std::find(plot_metrics.begin(), plot_metrics.end(), m) == plot_metrics.end()) {
-      plot_metrics.push_back(m);
+    if (std::find(plot_metrics->begin(), plot_metrics->end(), m) == plot_metrics->end()) {
+      plot_metrics->push_back(m);
     }
   }
-  if (plot_metrics.empty()) plot_metrics.push_back(kDefaultPlotMetric);
+  if (plot_metrics->empty()) plot_metrics->push_back(kDefaultPlotMetric);
+  return true;
+}
 
-  // sweep.csv holds every deterministic metric, plus any other one asked for (wall_time_s,
-  // which then makes the file differ from run to run).
+// sweep.csv holds every deterministic metric, plus any other one asked for (wall_time_s,
+// which then makes the file differ from run to run).
+std::vector<std::string> CsvMetrics(const std::vector<std::string>& plot_metrics) {
   std::vector<std::string> csv_metrics = study::DefaultSweepMetrics();
   for (const std::string& m : plot_metrics) {
     const std::vector<std::string> have = study::SweepMetricColumns(csv_metrics);
@@ -90,49 +92,35 @@ int RunSweepCommand(const SweepOptions& opts) {
       }
     }
   }
+  return csv_metrics;
+}
 
-  std::vector<study::SweepPoint> points;
-  io::ConfigError config_error;
-  if (!study::ExpandSweep(opts.config.path, opts.config.overrides, params, &points,
-                          &config_error)) {
-    PrintError(std::cerr, study::DescribeSweepError(config_error, params));
-    return kExitBadInput;
-  }
-
-  std::string error;
-  const std::vector<std::string> result_files = SweepResultFiles();
-  if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, result_files, std::cerr);
-      code != kExitOk) {
-    return code;
-  }
-
-  const int total = static_cast<int>(points.size());
-  const auto start = std::chrono::steady_clock::now();
-  {
-    ProgressLine progress("sweep", "points", total);
-    study::RunSweep(&points, opts.jobs,
-                    [&progress](int done, int failed) { progress.Update(done, failed); });
-    progress.Finish();
-  }
-  const double wall =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
-
-  // A signal while the results are written waits until they are (see signals.h).
-  InterruptGuard interrupt;
+// What WriteSweepResults wrote.
+struct SweepWritten {
   bool io_ok = true;
-  std::set<std::string> written;
+  std::set<std::string> files;
+  std::string plot_note;  // why no plot was drawn, when that is normal (no gnuplot)
+};
+
+// sweep.csv, config.yaml and the plots into opts.out; with every write ok, the result files
+// of an earlier sweep that this one did not rewrite are removed.
+SweepWritten WriteSweepResults(const SweepOptions& opts, const Config& base,
+                               const std::vector<study::SweepParameter>& params,
+                               const std::vector<study::SweepPoint>& points,
+                               const std::vector<std::string>& plot_metrics) {
+  SweepWritten out;
+  std::string error;
   auto record = [&](bool ok, const std::string& name) {
     if (ok) {
-      written.insert(name);
+      out.files.insert(name);
     } else {
       PrintError(std::cerr, error);
-      io_ok = false;
+      out.io_ok = false;
     }
   };
   namespace fs = std::filesystem;
   record(io::WriteFileAtomic((fs::path(opts.out) / kSweepCsv).string(),
-                             study::SweepCsv(params, points, csv_metrics), &error),
+                             study::SweepCsv(params, points, CsvMetrics(plot_metrics)), &error),
          kSweepCsv);
   std::string header = std::string("written by tiltopt ") + io::TiltoptVersion() +
                        " sweep: the base config, before the swept parameters\n";
@@ -142,17 +130,16 @@ int RunSweepCommand(const SweepOptions& opts) {
   }
   record(io::WriteConfigYaml(opts.out, base, header, &error), io::kConfigFile);
 
-  std::string plot_note;
   if (base.output.plot) {
     for (const std::string& column : study::SweepMetricColumns(plot_metrics)) {
       std::string note;
       // A plot is a convenience: failing to draw it never fails the sweep.
       switch (study::WriteSweepPlot(opts.out, params, points, column, &note)) {
         case io::PlotStatus::kWritten:
-          written.insert(study::SweepPlotFile(column));
+          out.files.insert(study::SweepPlotFile(column));
           break;
         case io::PlotStatus::kSkipped:
-          plot_note = note;  // no gnuplot is a normal set-up, not worth a warning
+          out.plot_note = note;  // no gnuplot is a normal set-up, not worth a warning
           break;
         case io::PlotStatus::kFailed:
           PrintWarning(std::cerr, note);
@@ -160,16 +147,21 @@ int RunSweepCommand(const SweepOptions& opts) {
       }
     }
   }
-
-  if (io_ok) {
-    for (const std::string& name : result_files) {
-      if (written.count(name) == 0) {
+  if (out.io_ok) {
+    for (const std::string& name : SweepResultFiles()) {
+      if (out.files.count(name) == 0) {
         std::error_code ec;
         fs::remove(fs::path(opts.out) / name, ec);
       }
     }
   }
+  return out;
+}
 
+// The console summary: the points by status, the swept keys, the files written.
+void PrintSweepSummary(const SweepOptions& opts, const std::vector<study::SweepParameter>& params,
+                       const std::vector<study::SweepPoint>& points, double wall,
+                       const SweepWritten& written) {
   int ok = 0, diverged = 0, singular = 0, step_limit = 0;
   for (const study::SweepPoint& p : points) {
     switch (p.summary.status) {
@@ -192,9 +184,10 @@ int RunSweepCommand(const SweepOptions& opts) {
   for (const study::SweepParameter& p : params) {
     keys += (keys.empty() ? "" : " x ") + p.key + " (" + std::to_string(p.values.size()) + ")";
   }
-  for (const std::string& name : result_files) {
-    if (written.count(name) != 0) files += (files.empty() ? "" : ", ") + name;
+  for (const std::string& name : SweepResultFiles()) {
+    if (written.files.count(name) != 0) files += (files.empty() ? "" : ", ") + name;
   }
+  const int total = static_cast<int>(points.size());
   const int threads = EffectiveJobs(opts.jobs, total);
   std::cout << "swept " << total << (total == 1 ? " point" : " points") << " over " << keys
             << " on " << threads << (threads == 1 ? " thread" : " threads") << " in "
@@ -202,9 +195,49 @@ int RunSweepCommand(const SweepOptions& opts) {
             << " singular"
             << (step_limit > 0 ? ", " + std::to_string(step_limit) + " at sim.max_steps" : "")
             << "; wrote " << opts.out << " (" << files << ")\n";
-  if (!plot_note.empty()) std::cout << "plot: " << plot_note << "\n";
-  if (io_ok && InterruptGuard::interrupted()) return InterruptGuard::exit_code();
-  return io_ok ? kExitOk : kExitIoError;
+  if (!written.plot_note.empty()) std::cout << "plot: " << written.plot_note << "\n";
+}
+
+int RunSweepCommand(const SweepOptions& opts) {
+  // Nothing touches the disk until the base config, every --param, every --metric and
+  // every point of the grid are known to be good.
+  Config base;
+  if (!LoadConfigOrReport(opts.config, &base, std::cerr)) return kExitBadInput;
+  std::vector<study::SweepParameter> params;
+  std::vector<std::string> plot_metrics;
+  if (!ParseParams(opts, &params) || !ParsePlotMetrics(opts, &plot_metrics)) {
+    return kExitBadInput;
+  }
+  std::vector<study::SweepPoint> points;
+  io::ConfigError config_error;
+  if (!study::ExpandSweep(opts.config.path, opts.config.overrides, params, &points,
+                          &config_error)) {
+    PrintError(std::cerr, study::DescribeSweepError(config_error, params));
+    return kExitBadInput;
+  }
+  if (const int code =
+          PrepareOutputDirOrReport(opts.out, opts.force, SweepResultFiles(), std::cerr);
+      code != kExitOk) {
+    return code;
+  }
+
+  const auto start = std::chrono::steady_clock::now();
+  {
+    ProgressLine progress("sweep", "points", static_cast<int>(points.size()));
+    study::RunSweep(&points, opts.jobs,
+                    [&progress](int done, int failed) { progress.Update(done, failed); });
+    progress.Finish();
+  }
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
+
+  // A signal while the results are written waits until they are (see signals.h).
+  InterruptGuard interrupt;
+  const SweepWritten written = WriteSweepResults(opts, base, params, points, plot_metrics);
+  PrintSweepSummary(opts, params, points, wall, written);
+  if (written.io_ok && InterruptGuard::interrupted()) return InterruptGuard::exit_code();
+  return written.io_ok ? kExitOk : kExitIoError;
 }
 
 }  // namespace
