@@ -46,6 +46,108 @@ double RelativeError(double ad, double fd, double scale, double resolution) {
   return excess / denominator;
 }
 
+// The parameter values of the config at `--at` into *values; false after printing why.
+bool ValuesFromConfig(const GradientCheckOptions& opts, const opt::ProblemSpec& spec,
+                      Eigen::VectorXd* values) {
+  Config config;
+  io::ConfigError error;
+  if (!io::LoadConfig(opts.at, {}, &config, &error)) {
+    PrintError(std::cerr, "--at: " + error.ToString());
+    return false;
+  }
+  for (Eigen::Index i = 0; i < values->size(); ++i) {
+    const opt::ParameterSpec& p = spec.parameters[i];
+    if (!io::ConfigParameterValue(config, p.paths.front(), &(*values)[i])) {
+      PrintError(std::cerr, "--at " + opts.at + ": no value at '" + p.paths.front() + "'");
+      return false;
+    }
+    if (p.log_scale && !((*values)[i] > 0)) {
+      PrintError(std::cerr, "--at " + opts.at + ": parameter '" + p.name +
+                                "' is log-scaled but its value is " + Fmt((*values)[i]));
+      return false;
+    }
+  }
+  return true;
+}
+
+// How the tables compare derivatives: per unit of the parameter (d/dp), undoing log
+// scaling (the relative errors are the same either way).
+struct Comparison {
+  const opt::ProblemSpec& spec;
+  const Eigen::VectorXd& values;  // the parameters
+  const Eigen::VectorXd& x;       // the solver's point
+  double tolerance;
+
+  double PerUnit(int j) const { return spec.parameters[j].log_scale ? 1.0 / values[j] : 1.0; }
+  // The resolution of a central difference of `value`, in d/dp: its step is
+  // finite_difference_step * max(1, |x_j|).
+  double Resolution(double value, int j) const {
+    const double h = spec.finite_difference_step * std::max(1.0, std::abs(x[j]));
+    return kValueNoise * std::abs(value) / h * PerUnit(j);
+  }
+  // The relative error of each entry of an AD row against its FD row (d/dp), on the row's
+  // scale; the largest, and where, into *worst / *worst_j.
+  Eigen::VectorXd RowErrors(const Eigen::VectorXd& ad, const Eigen::VectorXd& fd, double value,
+                            double* worst, int* worst_j) const {
+    double scale = 0.0;
+    for (int j = 0; j < ad.size(); ++j) {
+      scale = std::max({scale, std::abs(ad[j] * PerUnit(j)), std::abs(fd[j] * PerUnit(j))});
+    }
+    Eigen::VectorXd rel(ad.size());
+    *worst = 0.0;
+    *worst_j = 0;
+    for (int j = 0; j < ad.size(); ++j) {
+      rel[j] = RelativeError(ad[j] * PerUnit(j), fd[j] * PerUnit(j), scale, Resolution(value, j));
+      if (rel[j] > *worst) {
+        *worst = rel[j];
+        *worst_j = j;
+      }
+    }
+    return rel;
+  }
+};
+
+// The objective gradient's table; returns its largest relative error.
+double PrintObjectiveTable(const Comparison& c, const opt::Evaluation& ad,
+                           const opt::Evaluation& fd) {
+  double worst = 0.0;
+  int worst_j = 0;
+  const Eigen::VectorXd rel =
+      c.RowErrors(ad.objective_gradient, fd.objective_gradient, ad.objective, &worst, &worst_j);
+  std::printf("%-28s %14s %18s %18s %10s\n", "parameter", "value", "d objective/dp AD", "FD",
+              "rel error");
+  for (int j = 0; j < rel.size(); ++j) {
+    std::printf("%-28s %14s %18s %18s %10s%s\n", c.spec.parameters[j].name.c_str(),
+                Fmt(c.values[j], 8).c_str(),
+                Fmt(ad.objective_gradient[j] * c.PerUnit(j), 10).c_str(),
+                Fmt(fd.objective_gradient[j] * c.PerUnit(j), 10).c_str(), Fmt(rel[j], 3).c_str(),
+                rel[j] < c.tolerance ? "" : "  FAIL");
+  }
+  return worst;
+}
+
+// The constraint Jacobian's table, a row per constraint; returns its largest relative error.
+double PrintConstraintTable(const Comparison& c, const std::vector<std::string>& names,
+                            const opt::Evaluation& ad, const opt::Evaluation& fd) {
+  std::printf("\n%-28s %14s %10s %-22s %16s %16s\n", "constraint", "value", "max rel",
+              "worst parameter", "its AD", "FD");
+  double worst = 0.0;
+  for (size_t i = 0; i < names.size(); ++i) {
+    double row_worst = 0.0;
+    int j = 0;
+    c.RowErrors(ad.constraint_jacobian.row(i).transpose(),
+                fd.constraint_jacobian.row(i).transpose(), ad.constraints[i], &row_worst, &j);
+    worst = std::max(worst, row_worst);
+    std::printf("%-28s %14s %10s %-22s %16s %16s%s\n", names[i].c_str(),
+                Fmt(ad.constraints[i], 8).c_str(), Fmt(row_worst, 3).c_str(),
+                row_worst > 0 ? c.spec.parameters[j].name.c_str() : "-",
+                Fmt(ad.constraint_jacobian(i, j) * c.PerUnit(j), 6).c_str(),
+                Fmt(fd.constraint_jacobian(i, j) * c.PerUnit(j), 6).c_str(),
+                row_worst < c.tolerance ? "" : "  FAIL");
+  }
+  return worst;
+}
+
 int RunGradientCheck(const GradientCheckOptions& opts) {
   io::OptimizationProblem loaded;
   io::ConfigError error;
@@ -55,35 +157,14 @@ int RunGradientCheck(const GradientCheckOptions& opts) {
   }
   const opt::TiltrotorProblem problem(loaded.spec);
   const int n = problem.num_variables();
-  Eigen::VectorXd values(n);
-  std::string where = "the initial point";
-  if (opts.at == "initial") {
-    values = problem.ParameterValues(problem.initial_point());
-  } else {
-    Config config;
-    if (!io::LoadConfig(opts.at, {}, &config, &error)) {
-      PrintError(std::cerr, "--at: " + error.ToString());
-      return kExitBadInput;
-    }
-    for (int i = 0; i < n; ++i) {
-      const opt::ParameterSpec& p = loaded.spec.parameters[i];
-      if (!io::ConfigParameterValue(config, p.paths.front(), &values[i])) {
-        PrintError(std::cerr, "--at " + opts.at + ": no value at '" + p.paths.front() + "'");
-        return kExitBadInput;
-      }
-      if (p.log_scale && !(values[i] > 0)) {
-        PrintError(std::cerr, "--at " + opts.at + ": parameter '" + p.name +
-                                  "' is log-scaled but its value is " + Fmt(values[i]));
-        return kExitBadInput;
-      }
-    }
-    where = opts.at;
-  }
+  Eigen::VectorXd values = problem.ParameterValues(problem.initial_point());
+  const bool at_initial = opts.at == "initial";
+  if (!at_initial && !ValuesFromConfig(opts, loaded.spec, &values)) return kExitBadInput;
   const Eigen::VectorXd x = problem.SolverPoint(values);
   const opt::Evaluation ad = problem.Evaluate(x, true);
   const opt::Evaluation fd = problem.EvaluateFiniteDifference(x);
   std::printf("gradient check of %s at %s (AD vs central differences, step %s relative)\n",
-              loaded.source.c_str(), where.c_str(),
+              loaded.source.c_str(), at_initial ? "the initial point" : opts.at.c_str(),
               Fmt(loaded.spec.finite_difference_step, 3).c_str());
   std::printf("objective %s, status %s\n\n", Fmt(ad.objective, 10).c_str(), ad.status.c_str());
   if (!ad.ok || !fd.ok) {
@@ -95,36 +176,6 @@ int RunGradientCheck(const GradientCheckOptions& opts) {
     PrintError(std::cerr, "the problem returned no gradient");
     return kExitFailed;
   }
-
-  // Derivatives are shown per unit of the parameter (d/dp), undoing log scaling; the
-  // relative errors are the same either way.
-  const auto per_unit = [&](int j) {
-    return loaded.spec.parameters[j].log_scale ? 1.0 / values[j] : 1.0;
-  };
-  // The resolution of a central difference of a value, in d/dp (per unit of the parameter,
-  // as shown): its step is finite_difference_step * max(1, |x_j|).
-  const auto resolution = [&](double value, int j) {
-    const double h = loaded.spec.finite_difference_step * std::max(1.0, std::abs(x[j]));
-    return kValueNoise * std::abs(value) / h * per_unit(j);
-  };
-  double worst = 0.0;
-  double scale = 0.0;
-  for (int j = 0; j < n; ++j) {
-    scale = std::max({scale, std::abs(ad.objective_gradient[j] * per_unit(j)),
-                      std::abs(fd.objective_gradient[j] * per_unit(j))});
-  }
-  std::printf("%-28s %14s %18s %18s %10s\n", "parameter", "value", "d objective/dp AD", "FD",
-              "rel error");
-  for (int j = 0; j < n; ++j) {
-    const double a = ad.objective_gradient[j] * per_unit(j);
-    const double f = fd.objective_gradient[j] * per_unit(j);
-    const double rel = RelativeError(a, f, scale, resolution(ad.objective, j));
-    worst = std::max(worst, rel);
-    std::printf("%-28s %14s %18s %18s %10s%s\n", loaded.spec.parameters[j].name.c_str(),
-                Fmt(values[j], 8).c_str(), Fmt(a, 10).c_str(), Fmt(f, 10).c_str(),
-                Fmt(rel, 3).c_str(), rel < opts.tolerance ? "" : "  FAIL");
-  }
-
   const std::vector<std::string> names = problem.constraint_names();
   const bool have_jacobians =
       ad.constraint_jacobian.rows() == static_cast<Eigen::Index>(names.size()) &&
@@ -134,34 +185,10 @@ int RunGradientCheck(const GradientCheckOptions& opts) {
     PrintError(std::cerr, "the problem returned no constraint Jacobian");
     return kExitFailed;
   }
-  if (!names.empty()) {
-    std::printf("\n%-28s %14s %10s %-22s %16s %16s\n", "constraint", "value", "max rel",
-                "worst parameter", "its AD", "FD");
-    for (size_t i = 0; i < names.size(); ++i) {
-      double row_scale = 0.0, row_worst = 0.0;
-      int worst_j = 0;
-      for (int j = 0; j < n; ++j) {
-        row_scale = std::max({row_scale, std::abs(ad.constraint_jacobian(i, j) * per_unit(j)),
-                              std::abs(fd.constraint_jacobian(i, j) * per_unit(j))});
-      }
-      for (int j = 0; j < n; ++j) {
-        const double rel = RelativeError(ad.constraint_jacobian(i, j) * per_unit(j),
-                                         fd.constraint_jacobian(i, j) * per_unit(j), row_scale,
-                                         resolution(ad.constraints[i], j));
-        if (rel > row_worst) {
-          row_worst = rel;
-          worst_j = j;
-        }
-      }
-      worst = std::max(worst, row_worst);
-      std::printf("%-28s %14s %10s %-22s %16s %16s%s\n", names[i].c_str(),
-                  Fmt(ad.constraints[i], 8).c_str(), Fmt(row_worst, 3).c_str(),
-                  row_worst > 0 ? loaded.spec.parameters[worst_j].name.c_str() : "-",
-                  Fmt(ad.constraint_jacobian(i, worst_j) * per_unit(worst_j), 6).c_str(),
-                  Fmt(fd.constraint_jacobian(i, worst_j) * per_unit(worst_j), 6).c_str(),
-                  row_worst < opts.tolerance ? "" : "  FAIL");
-    }
-  }
+
+  const Comparison comparison{loaded.spec, values, x, opts.tolerance};
+  double worst = PrintObjectiveTable(comparison, ad, fd);
+  if (!names.empty()) worst = std::max(worst, PrintConstraintTable(comparison, names, ad, fd));
   const bool pass = worst < opts.tolerance;
   std::printf("\nmax relative error %s (tolerance %s): %s\n", Fmt(worst, 3).c_str(),
               Fmt(opts.tolerance, 3).c_str(), pass ? "PASS" : "FAIL");
