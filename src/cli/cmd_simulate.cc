@@ -3,7 +3,6 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
-#include <set>
 #include <string>
 
 #include "commands.h"
@@ -53,6 +52,42 @@ void PrintSummary(const Config& c, const RunSummary& s, const std::string& dir,
   if (!plot_note.empty()) std::cout << "plot                   " << plot_note << "\n";
 }
 
+// summary.json, config.yaml, the trajectory (committed from its temporary, or dropped
+// after plotting without output.trajectory) and plot.png into `dir`. `streamed`: the run
+// wrote its trajectory to `trajectory`.
+ResultLog WriteSimulateResults(const std::string& dir, const Config& config,
+                               const RunSummary& summary, bool streamed,
+                               io::TrajectoryWriter* trajectory) {
+  ResultLog log(dir, io::ResultFileNames());
+  std::string error;
+  log.Record(io::WriteSummary(dir, summary, &error), io::kSummaryFile, error);
+  log.Record(io::WriteConfigYaml(dir, config,
+                                 std::string("written by tiltopt ") + io::TiltoptVersion() +
+                                     " simulate; rerun with: tiltopt simulate config.yaml",
+                                 &error),
+             io::kConfigFile, error);
+  std::string plot_data;
+  if (config.output.trajectory) {
+    const bool ok = trajectory->Commit(&error);
+    log.Record(ok, io::kTrajectoryFile, error);
+    if (ok) plot_data = (std::filesystem::path(dir) / io::kTrajectoryFile).string();
+  } else if (streamed && trajectory->Close(&error)) {
+    plot_data = trajectory->temp_path();
+  }
+  if (config.output.plot) {
+    if (plot_data.empty() && !io::FindGnuplot().empty()) {
+      PrintWarning(std::cerr, "no trajectory to plot; plot.png not written");
+    } else {
+      std::string note;
+      log.RecordPlot(io::WritePlot(dir, plot_data, PlotTitle(config, summary), &note),
+                     io::kPlotFile, note);
+    }
+  }
+  if (!config.output.trajectory) trajectory->Discard();
+  log.RemoveStale();
+  return log;
+}
+
 int RunSimulate(const SimulateOptions& opts) {
   // Nothing touches the disk until the config is known to be good.
   Config config;
@@ -82,77 +117,15 @@ int RunSimulate(const SimulateOptions& opts) {
 
   const RunSummary summary = Simulate(config, sink, InterruptGuard::flag());
 
-  bool io_ok = true;
-  std::set<std::string> written;
-  auto record = [&](bool ok, const char* name) {
-    if (ok) {
-      written.insert(name);
-    } else {
-      PrintError(std::cerr, error);
-      io_ok = false;
-    }
-  };
-  record(io::WriteSummary(opts.out, summary, &error), io::kSummaryFile);
-  record(io::WriteConfigYaml(opts.out, config,
-                             std::string("written by tiltopt ") + io::TiltoptVersion() +
-                                 " simulate; rerun with: tiltopt simulate config.yaml",
-                             &error),
-         io::kConfigFile);
-
-  std::string plot_data;
-  if (config.output.trajectory) {
-    const bool ok = trajectory.Commit(&error);
-    record(ok, io::kTrajectoryFile);
-    if (ok) plot_data = (std::filesystem::path(opts.out) / io::kTrajectoryFile).string();
-  } else if (stream && trajectory.Close(&error)) {
-    plot_data = trajectory.temp_path();
-  }
-
-  std::string plot_note;
-  if (config.output.plot) {
-    std::string note;
-    if (plot_data.empty() && want_plot) {
-      PrintWarning(std::cerr, "no trajectory to plot; plot.png not written");
-    } else {
-      // plot.png is a convenience: failing to draw it never fails the run.
-      switch (io::WritePlot(opts.out, plot_data, PlotTitle(config, summary), &note)) {
-        case io::PlotStatus::kWritten:
-          written.insert(io::kPlotFile);
-          break;
-        case io::PlotStatus::kSkipped:
-          plot_note = note;  // no gnuplot is a normal set-up, not worth a warning
-          break;
-        case io::PlotStatus::kFailed:
-          PrintWarning(std::cerr, note);
-          break;
-      }
-    }
-  }
-  if (!config.output.trajectory) trajectory.Discard();
-
-  // With --force, results of an earlier run that this run did not rewrite (say, its
-  // trajectory.csv when this one has output.trajectory false) would be mistaken for ours.
-  if (io_ok) {
-    for (const std::string& name : io::ResultFileNames()) {
-      if (written.count(name) == 0) {
-        std::error_code ec;
-        std::filesystem::remove(std::filesystem::path(opts.out) / name, ec);
-      }
-    }
-  }
-
-  std::string files;
-  for (const std::string& name : io::ResultFileNames()) {
-    if (written.count(name) != 0) files += (files.empty() ? "" : ", ") + name;
-  }
-  PrintSummary(config, summary, opts.out, files, plot_note);
+  const ResultLog written = WriteSimulateResults(opts.out, config, summary, stream, &trajectory);
+  PrintSummary(config, summary, opts.out, written.WrittenList(), written.plot_note());
 
   if (summary.status != RunStatus::kOk) {
     std::cerr << "tiltopt: run " << RunStatusName(summary.status)
               << " at t = " << Fmt(summary.t_end) << " s: " << summary.cause << "\n";
   }
   // Unwritten results outrank a failed run: the caller cannot inspect what is not there.
-  if (!io_ok) return kExitIoError;
+  if (!written.ok()) return kExitIoError;
   if (InterruptGuard::interrupted()) return InterruptGuard::exit_code();
   return summary.status == RunStatus::kOk ? kExitOk : kExitFailed;
 }

@@ -7,7 +7,6 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
-#include <set>
 #include <string>
 #include <vector>
 
@@ -95,73 +94,40 @@ std::vector<std::string> CsvMetrics(const std::vector<std::string>& plot_metrics
   return csv_metrics;
 }
 
-// What WriteSweepResults wrote.
-struct SweepWritten {
-  bool io_ok = true;
-  std::set<std::string> files;
-  std::string plot_note;  // why no plot was drawn, when that is normal (no gnuplot)
-};
-
 // sweep.csv, config.yaml and the plots into opts.out; with every write ok, the result files
 // of an earlier sweep that this one did not rewrite are removed.
-SweepWritten WriteSweepResults(const SweepOptions& opts, const Config& base,
-                               const std::vector<study::SweepParameter>& params,
-                               const std::vector<study::SweepPoint>& points,
-                               const std::vector<std::string>& plot_metrics) {
-  SweepWritten out;
+ResultLog WriteSweepResults(const SweepOptions& opts, const Config& base,
+                            const std::vector<study::SweepParameter>& params,
+                            const std::vector<study::SweepPoint>& points,
+                            const std::vector<std::string>& plot_metrics) {
+  ResultLog log(opts.out, SweepResultFiles());
   std::string error;
-  auto record = [&](bool ok, const std::string& name) {
-    if (ok) {
-      out.files.insert(name);
-    } else {
-      PrintError(std::cerr, error);
-      out.io_ok = false;
-    }
-  };
   namespace fs = std::filesystem;
-  record(io::WriteFileAtomic((fs::path(opts.out) / kSweepCsv).string(),
-                             study::SweepCsv(params, points, CsvMetrics(plot_metrics)), &error),
-         kSweepCsv);
+  log.Record(io::WriteFileAtomic((fs::path(opts.out) / kSweepCsv).string(),
+                                 study::SweepCsv(params, points, CsvMetrics(plot_metrics)), &error),
+             kSweepCsv, error);
   std::string header = std::string("written by tiltopt ") + io::TiltoptVersion() +
                        " sweep: the base config, before the swept parameters\n";
   for (size_t k = 0; k < params.size(); ++k) {
     header += "--param " + opts.params[k] + " (" + std::to_string(params[k].values.size()) +
               (params[k].values.size() == 1 ? " value)\n" : " values)\n");
   }
-  record(io::WriteConfigYaml(opts.out, base, header, &error), io::kConfigFile);
-
+  log.Record(io::WriteConfigYaml(opts.out, base, header, &error), io::kConfigFile, error);
   if (base.output.plot) {
     for (const std::string& column : study::SweepMetricColumns(plot_metrics)) {
       std::string note;
-      // A plot is a convenience: failing to draw it never fails the sweep.
-      switch (study::WriteSweepPlot(opts.out, params, points, column, &note)) {
-        case io::PlotStatus::kWritten:
-          out.files.insert(study::SweepPlotFile(column));
-          break;
-        case io::PlotStatus::kSkipped:
-          out.plot_note = note;  // no gnuplot is a normal set-up, not worth a warning
-          break;
-        case io::PlotStatus::kFailed:
-          PrintWarning(std::cerr, note);
-          break;
-      }
+      log.RecordPlot(study::WriteSweepPlot(opts.out, params, points, column, &note),
+                     study::SweepPlotFile(column), note);
     }
   }
-  if (out.io_ok) {
-    for (const std::string& name : SweepResultFiles()) {
-      if (out.files.count(name) == 0) {
-        std::error_code ec;
-        fs::remove(fs::path(opts.out) / name, ec);
-      }
-    }
-  }
-  return out;
+  log.RemoveStale();
+  return log;
 }
 
 // The console summary: the points by status, the swept keys, the files written.
 void PrintSweepSummary(const SweepOptions& opts, const std::vector<study::SweepParameter>& params,
                        const std::vector<study::SweepPoint>& points, double wall,
-                       const SweepWritten& written) {
+                       const ResultLog& written) {
   int ok = 0, diverged = 0, singular = 0, step_limit = 0;
   for (const study::SweepPoint& p : points) {
     switch (p.summary.status) {
@@ -180,12 +146,9 @@ void PrintSweepSummary(const SweepOptions& opts, const std::vector<study::SweepP
         break;
     }
   }
-  std::string keys, files;
+  std::string keys;
   for (const study::SweepParameter& p : params) {
     keys += (keys.empty() ? "" : " x ") + p.key + " (" + std::to_string(p.values.size()) + ")";
-  }
-  for (const std::string& name : SweepResultFiles()) {
-    if (written.files.count(name) != 0) files += (files.empty() ? "" : ", ") + name;
   }
   const int total = static_cast<int>(points.size());
   const int threads = EffectiveJobs(opts.jobs, total);
@@ -194,8 +157,8 @@ void PrintSweepSummary(const SweepOptions& opts, const std::vector<study::SweepP
             << Fmt(wall, 3) << " s: " << ok << " ok, " << diverged << " diverged, " << singular
             << " singular"
             << (step_limit > 0 ? ", " + std::to_string(step_limit) + " at sim.max_steps" : "")
-            << "; wrote " << opts.out << " (" << files << ")\n";
-  if (!written.plot_note.empty()) std::cout << "plot: " << written.plot_note << "\n";
+            << "; wrote " << opts.out << " (" << written.WrittenList() << ")\n";
+  if (!written.plot_note().empty()) std::cout << "plot: " << written.plot_note() << "\n";
 }
 
 int RunSweepCommand(const SweepOptions& opts) {
@@ -234,10 +197,10 @@ int RunSweepCommand(const SweepOptions& opts) {
 
   // A signal while the results are written waits until they are (see signals.h).
   InterruptGuard interrupt;
-  const SweepWritten written = WriteSweepResults(opts, base, params, points, plot_metrics);
+  const ResultLog written = WriteSweepResults(opts, base, params, points, plot_metrics);
   PrintSweepSummary(opts, params, points, wall, written);
-  if (written.io_ok && InterruptGuard::interrupted()) return InterruptGuard::exit_code();
-  return written.io_ok ? kExitOk : kExitIoError;
+  if (written.ok() && InterruptGuard::interrupted()) return InterruptGuard::exit_code();
+  return written.ok() ? kExitOk : kExitIoError;
 }
 
 }  // namespace

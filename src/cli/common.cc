@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <iostream>
 #include <ostream>
 
 #include "tiltopt/core/batch.h"
@@ -112,6 +113,48 @@ std::string Fmt(double v, int precision) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.*g", precision, v);
   return buf;
+}
+
+void ResultLog::Record(bool ok, const std::string& name, const std::string& error) {
+  if (ok) {
+    written_.insert(name);
+  } else {
+    PrintError(std::cerr, error);
+    ok_ = false;
+  }
+}
+
+void ResultLog::RecordPlot(io::PlotStatus status, const std::string& name,
+                           const std::string& note) {
+  switch (status) {
+    case io::PlotStatus::kWritten:
+      written_.insert(name);
+      break;
+    case io::PlotStatus::kSkipped:
+      plot_note_ = note;
+      break;
+    case io::PlotStatus::kFailed:
+      PrintWarning(std::cerr, note);
+      break;
+  }
+}
+
+void ResultLog::RemoveStale() const {
+  if (!ok_) return;
+  for (const std::string& name : names_) {
+    if (written_.count(name) == 0) {
+      std::error_code ec;
+      std::filesystem::remove(std::filesystem::path(dir_) / name, ec);
+    }
+  }
+}
+
+std::string ResultLog::WrittenList() const {
+  std::string files;
+  for (const std::string& name : names_) {
+    if (written_.count(name) != 0) files += (files.empty() ? "" : ", ") + name;
+  }
+  return files;
 }
 
 }  // namespace tiltopt::cli

@@ -8,10 +8,12 @@
 #include <CLI/CLI.hpp>
 #include <functional>
 #include <iosfwd>
+#include <set>
 #include <string>
 #include <vector>
 
 #include "tiltopt/core/config.h"
+#include "tiltopt/io/gnuplot.h"
 
 namespace tiltopt::cli {
 
@@ -53,6 +55,35 @@ int PrepareOutputDirOrReport(const std::string& dir, bool force,
 std::vector<std::string> WithExistingFiles(const std::string& dir, std::vector<std::string> files,
                                            const std::string& prefix,
                                            const std::vector<std::string>& suffixes);
+
+// The result files a command writes into its output directory: which were written, whether
+// every write succeeded, and, once all did, the removal of the files of an earlier run that
+// this one did not rewrite (with --force, a stale plot or trajectory would pass for ours).
+class ResultLog {
+ public:
+  ResultLog(std::string dir, std::vector<std::string> names)
+      : dir_(std::move(dir)), names_(std::move(names)) {}
+
+  // A write of `name`; when it failed, prints `error` and the log is no longer ok.
+  void Record(bool ok, const std::string& name, const std::string& error);
+  // A plot is a convenience: failing to draw it prints a warning and never fails the
+  // command; a skipped one (no gnuplot, a normal set-up) keeps its note for the summary.
+  void RecordPlot(io::PlotStatus status, const std::string& name, const std::string& note);
+  // Removes the files of `names` not written, if every write was ok.
+  void RemoveStale() const;
+
+  bool ok() const { return ok_; }
+  bool written(const std::string& name) const { return written_.count(name) != 0; }
+  std::string WrittenList() const;  // "a, b, c", in the order of `names`
+  const std::string& plot_note() const { return plot_note_; }
+
+ private:
+  std::string dir_;
+  std::vector<std::string> names_;
+  std::set<std::string> written_;
+  bool ok_ = true;
+  std::string plot_note_;
+};
 
 // "tiltopt: error: MESSAGE" / "tiltopt: warning: MESSAGE" on `err`.
 void PrintError(std::ostream& err, const std::string& message);
