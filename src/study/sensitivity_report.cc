@@ -354,12 +354,12 @@ std::string MarginText(const Boundary& b) {
   return Percent(b.margin) + " (" + Short(b.value, 6) + ")";
 }
 
-std::string Report(const Config& config, const SensitivityOptions& o, const SensitivityResults& r,
-                   const std::vector<std::string>& pngs) {
-  auto has_png = [&](const std::string& name) {
-    return std::find(pngs.begin(), pngs.end(), name) != pngs.end();
-  };
-  std::ostringstream md;
+bool HasPng(const std::vector<std::string>& pngs, const std::string& name) {
+  return std::find(pngs.begin(), pngs.end(), name) != pngs.end();
+}
+
+// The settings table at the top of the report.
+void ReportSettings(const Config& config, const SensitivityOptions& o, std::ostringstream& md) {
   md << "# Sensitivity report\n\n"
      << "Written by tiltopt " << io::TiltoptVersion() << " `sensitivity` on the config in "
      << "[config.yaml](config.yaml) (reference " << config.reference.type << ", gait "
@@ -375,118 +375,132 @@ std::string Report(const Config& config, const SensitivityOptions& o, const Sens
   std::vector<std::string> dists;
   for (const Distribution& d : o.distributions) dists.push_back(DistributionText(d));
   md << "| distributions | " << Cell(Join(dists)) << " |\n\n";
+}
 
-  if (const LocalSensitivity* l = r.local) {
-    md << "## Local sensitivity\n\n";
-    if (!l->ok) {
-      md << "The nominal run did not end ok (" << l->status << "): no local analysis.\n\n";
-    } else {
-      md << "Gradients by forward-mode AD through the simulation; `fd` by central differences "
-            "of the same simulation (h = 1e-6 |p|); `rel. err.` = |ad - fd| |p| / "
-            "max(|fd p|, 1e-8 max over the row); elasticity = p / m dm/dp. Every number in "
-            "[gradients.csv](gradients.csv).\n\n";
-      for (size_t k = 0; k < l->metrics.size(); ++k) {
-        md << "### " << l->metrics[k] << " = " << Short(l->metric_values[k], 6) << " "
-           << io::MetricUnit(l->metrics[k]) << " (largest rel. err. "
-           << Short(l->max_relative_error[k], 2) << ")\n\n"
-           << "| parameter | value | d/dp (AD) | d/dp (fd) | rel. err. | elasticity |\n"
-           << "|---|---|---|---|---|---|\n";
-        for (size_t j = 0; j < l->params.size(); ++j) {
-          md << "| " << Cell(l->params[j]) << (l->by_differences[j] ? " (*)" : "") << " | "
-             << Short(l->values[j], 6) << " | " << Short(l->gradient_ad(k, j), 6) << " | "
-             << Short(l->gradient_fd(k, j), 6) << " | " << Short(l->relative_error(k, j), 2)
-             << " | " << Short(l->elasticity(k, j)) << " |\n";
-        }
-        md << "\n";
-      }
-      if (std::find(l->by_differences.begin(), l->by_differences.end(), true) !=
-          l->by_differences.end()) {
-        md << "(*) by central differences of the simulation (h = 1e-3 |p|; `fd` with h = 3e-3 "
-              "|p|), not AD: the cat trot's period also places the integration breakpoints "
-              "(every T/2), which AD on one fixed grid does not see, and moving them jitters "
-              "the metrics at the discretization error's level: good to a few % only (see rel. "
-              "err.).\n\n";
-      }
-      if (has_png(kTornadoPng)) md << "![tornado](tornado.png)\n\n";
-      md << "### Hessian of " << l->objective << "\n\n"
-         << "Central differences of the AD gradient (h = 1e-4 |p|), symmetrized "
-            "([hessian.csv](hessian.csv)); eigen-decomposition of D H D with D = diag(p), i.e. "
-            "in relative parameter changes, so eigenvalues compare across units "
-            "([eigen.csv](eigen.csv)). A small eigenvalue is a direction along which the "
-            "objective hardly changes: that combination of parameters is poorly determined.\n\n"
-         << "| # | eigenvalue | poorly determined | dominant combination |\n|---|---|---|---|\n";
-      std::vector<std::string> poor;
-      for (int i = 0; i < l->eigenvalues.size(); ++i) {
-        md << "| " << i << " | " << Short(l->eigenvalues[i]) << " | "
-           << (l->poorly_determined[i] ? "**yes**" : "no") << " | " << Cell(l->combinations[i])
-           << " |\n";
-        if (l->poorly_determined[i]) poor.push_back("`" + l->combinations[i] + "`");
-      }
-      if (l->eigenvalues.size() == 0) md << "| - | Hessian not finite | - | - |\n";
-      md << "\n"
-         << (poor.empty() ? std::string("No eigenvalue is below 1e-3 of the largest: every "
-                                        "direction is determined.")
-                          : "Poorly determined (|eigenvalue| < 1e-3 of the largest): " +
-                                Join(poor, "; ") + ".")
-         << "\n\n";
-    }
-  }
-
-  if (const std::vector<ParameterSweep>* sweeps = r.sweeps) {
-    md << "## One-at-a-time sweeps and margins\n\n"
-       << "Each parameter alone over +-" << Short(100 * o.span) << " % of its value ("
-       << o.sweep_points
-       << " points; `sweep_*.csv`). A margin is where, going outward from the nominal value, "
-          "the run first stops being ok or (20) / (35)-(40) first fail, refined by 20 "
-          "bisection steps ([margins.csv](margins.csv) also has the run and the conditions "
-          "separately); `> span` when nothing fails within the span.\n\n"
-       << "| parameter | nominal | margin down | fails below by | margin up | fails above by |\n"
-       << "|---|---|---|---|---|---|\n";
-    for (const ParameterSweep& s : *sweeps) {
-      md << "| " << Cell(s.param) << " | " << Short(s.nominal, 6) << " | " << MarginText(s.any[0])
-         << " | " << Cell(s.any[0].found ? s.any[0].cause : "") << " | " << MarginText(s.any[1])
-         << " | " << Cell(s.any[1].found ? s.any[1].cause : "") << " |\n";
-    }
-    md << "\n";
-    for (const ParameterSweep& s : *sweeps) {
-      const std::string png = SweepFileStem(s.param) + ".png";
-      if (has_png(png)) md << "![" << s.param << "](" << png << ")\n";
-    }
-    md << "\n";
-  }
-
-  if (const MonteCarloResult* mc = r.monte_carlo) {
-    const double n = static_cast<double>(mc->samples.size());
-    md << "## Monte Carlo robustness\n\n"
-       << mc->samples.size() << " samples (seed " << o.seed
-       << "; [montecarlo.csv](montecarlo.csv), "
-       << "[montecarlo_summary.csv](montecarlo_summary.csv)): " << mc->ok << " ok, " << mc->diverged
-       << " diverged (" << Short(100 * mc->diverged / n, 3) << " %), " << mc->singular
-       << " singular (" << Short(100 * mc->singular / n, 3) << " %)"
-       << (mc->invalid > 0 ? ", " + std::to_string(mc->invalid) + " invalid" : std::string())
-       << ". " << DrawnText(DrawnModel(mc->keys)) << "\n\n";
-    if (!mc->causes.empty()) {
-      md << "| failure cause | samples |\n|---|---|\n";
-      for (const auto& [cause, count] : mc->causes) {
-        md << "| " << CauseText(cause) << " | " << count << " |\n";
+// "## Local sensitivity": the AD gradients against differences, the Hessian's eigen-analysis.
+void ReportLocal(const LocalSensitivity* l, const std::vector<std::string>& pngs,
+                 std::ostringstream& md) {
+  md << "## Local sensitivity\n\n";
+  if (!l->ok) {
+    md << "The nominal run did not end ok (" << l->status << "): no local analysis.\n\n";
+  } else {
+    md << "Gradients by forward-mode AD through the simulation; `fd` by central differences "
+          "of the same simulation (h = 1e-6 |p|); `rel. err.` = |ad - fd| |p| / "
+          "max(|fd p|, 1e-8 max over the row); elasticity = p / m dm/dp. Every number in "
+          "[gradients.csv](gradients.csv).\n\n";
+    for (size_t k = 0; k < l->metrics.size(); ++k) {
+      md << "### " << l->metrics[k] << " = " << Short(l->metric_values[k], 6) << " "
+         << io::MetricUnit(l->metrics[k]) << " (largest rel. err. "
+         << Short(l->max_relative_error[k], 2) << ")\n\n"
+         << "| parameter | value | d/dp (AD) | d/dp (fd) | rel. err. | elasticity |\n"
+         << "|---|---|---|---|---|---|\n";
+      for (size_t j = 0; j < l->params.size(); ++j) {
+        md << "| " << Cell(l->params[j]) << (l->by_differences[j] ? " (*)" : "") << " | "
+           << Short(l->values[j], 6) << " | " << Short(l->gradient_ad(k, j), 6) << " | "
+           << Short(l->gradient_fd(k, j), 6) << " | " << Short(l->relative_error(k, j), 2) << " | "
+           << Short(l->elasticity(k, j)) << " |\n";
       }
       md << "\n";
     }
-    md << "Statistics over the ok runs.\n\n"
-       << "| metric | mean | std | min | p5 | p50 | p95 | max "
-          "|\n|---|---|---|---|---|---|---|---|\n";
-    for (size_t k = 0; k < mc->metrics.size(); ++k) {
-      const MetricStats& s = mc->stats[k];
-      md << "| " << mc->metrics[k] << " | " << Short(s.mean) << " | " << Short(s.std) << " | "
-         << Short(s.min) << " | " << Short(s.p5) << " | " << Short(s.p50) << " | " << Short(s.p95)
-         << " | " << Short(s.max) << " |\n";
+    if (std::find(l->by_differences.begin(), l->by_differences.end(), true) !=
+        l->by_differences.end()) {
+      md << "(*) by central differences of the simulation (h = 1e-3 |p|; `fd` with h = 3e-3 "
+            "|p|), not AD: the cat trot's period also places the integration breakpoints "
+            "(every T/2), which AD on one fixed grid does not see, and moving them jitters "
+            "the metrics at the discretization error's level: good to a few % only (see rel. "
+            "err.).\n\n";
     }
-    md << "\n";
-    for (const std::string& m : mc->metrics) {
-      if (has_png("mc_" + m + ".png")) md << "![" << m << "](mc_" << m << ".png)\n";
+    if (HasPng(pngs, kTornadoPng)) md << "![tornado](tornado.png)\n\n";
+    md << "### Hessian of " << l->objective << "\n\n"
+       << "Central differences of the AD gradient (h = 1e-4 |p|), symmetrized "
+          "([hessian.csv](hessian.csv)); eigen-decomposition of D H D with D = diag(p), i.e. "
+          "in relative parameter changes, so eigenvalues compare across units "
+          "([eigen.csv](eigen.csv)). A small eigenvalue is a direction along which the "
+          "objective hardly changes: that combination of parameters is poorly determined.\n\n"
+       << "| # | eigenvalue | poorly determined | dominant combination |\n|---|---|---|---|\n";
+    std::vector<std::string> poor;
+    for (int i = 0; i < l->eigenvalues.size(); ++i) {
+      md << "| " << i << " | " << Short(l->eigenvalues[i]) << " | "
+         << (l->poorly_determined[i] ? "**yes**" : "no") << " | " << Cell(l->combinations[i])
+         << " |\n";
+      if (l->poorly_determined[i]) poor.push_back("`" + l->combinations[i] + "`");
+    }
+    if (l->eigenvalues.size() == 0) md << "| - | Hessian not finite | - | - |\n";
+    md << "\n"
+       << (poor.empty() ? std::string("No eigenvalue is below 1e-3 of the largest: every "
+                                      "direction is determined.")
+                        : "Poorly determined (|eigenvalue| < 1e-3 of the largest): " +
+                              Join(poor, "; ") + ".")
+       << "\n\n";
+  }
+}
+
+// "## One-at-a-time sweeps and margins".
+void ReportSweeps(const SensitivityOptions& o, const std::vector<ParameterSweep>* sweeps,
+                  const std::vector<std::string>& pngs, std::ostringstream& md) {
+  md << "## One-at-a-time sweeps and margins\n\n"
+     << "Each parameter alone over +-" << Short(100 * o.span) << " % of its value ("
+     << o.sweep_points
+     << " points; `sweep_*.csv`). A margin is where, going outward from the nominal value, "
+        "the run first stops being ok or (20) / (35)-(40) first fail, refined by 20 "
+        "bisection steps ([margins.csv](margins.csv) also has the run and the conditions "
+        "separately); `> span` when nothing fails within the span.\n\n"
+     << "| parameter | nominal | margin down | fails below by | margin up | fails above by |\n"
+     << "|---|---|---|---|---|---|\n";
+  for (const ParameterSweep& s : *sweeps) {
+    md << "| " << Cell(s.param) << " | " << Short(s.nominal, 6) << " | " << MarginText(s.any[0])
+       << " | " << Cell(s.any[0].found ? s.any[0].cause : "") << " | " << MarginText(s.any[1])
+       << " | " << Cell(s.any[1].found ? s.any[1].cause : "") << " |\n";
+  }
+  md << "\n";
+  for (const ParameterSweep& s : *sweeps) {
+    const std::string png = SweepFileStem(s.param) + ".png";
+    if (HasPng(pngs, png)) md << "![" << s.param << "](" << png << ")\n";
+  }
+  md << "\n";
+}
+
+// "## Monte Carlo robustness".
+void ReportMonteCarlo(const SensitivityOptions& o, const MonteCarloResult* mc,
+                      const std::vector<std::string>& pngs, std::ostringstream& md) {
+  const double n = static_cast<double>(mc->samples.size());
+  md << "## Monte Carlo robustness\n\n"
+     << mc->samples.size() << " samples (seed " << o.seed << "; [montecarlo.csv](montecarlo.csv), "
+     << "[montecarlo_summary.csv](montecarlo_summary.csv)): " << mc->ok << " ok, " << mc->diverged
+     << " diverged (" << Short(100 * mc->diverged / n, 3) << " %), " << mc->singular
+     << " singular (" << Short(100 * mc->singular / n, 3) << " %)"
+     << (mc->invalid > 0 ? ", " + std::to_string(mc->invalid) + " invalid" : std::string()) << ". "
+     << DrawnText(DrawnModel(mc->keys)) << "\n\n";
+  if (!mc->causes.empty()) {
+    md << "| failure cause | samples |\n|---|---|\n";
+    for (const auto& [cause, count] : mc->causes) {
+      md << "| " << CauseText(cause) << " | " << count << " |\n";
     }
     md << "\n";
   }
+  md << "Statistics over the ok runs.\n\n"
+     << "| metric | mean | std | min | p5 | p50 | p95 | max "
+        "|\n|---|---|---|---|---|---|---|---|\n";
+  for (size_t k = 0; k < mc->metrics.size(); ++k) {
+    const MetricStats& s = mc->stats[k];
+    md << "| " << mc->metrics[k] << " | " << Short(s.mean) << " | " << Short(s.std) << " | "
+       << Short(s.min) << " | " << Short(s.p5) << " | " << Short(s.p50) << " | " << Short(s.p95)
+       << " | " << Short(s.max) << " |\n";
+  }
+  md << "\n";
+  for (const std::string& m : mc->metrics) {
+    if (HasPng(pngs, "mc_" + m + ".png")) md << "![" << m << "](mc_" << m << ".png)\n";
+  }
+  md << "\n";
+}
+
+std::string Report(const Config& config, const SensitivityOptions& o, const SensitivityResults& r,
+                   const std::vector<std::string>& pngs) {
+  std::ostringstream md;
+  ReportSettings(config, o, md);
+  if (r.local != nullptr) ReportLocal(r.local, pngs, md);
+  if (r.sweeps != nullptr) ReportSweeps(o, r.sweeps, pngs, md);
+  if (r.monte_carlo != nullptr) ReportMonteCarlo(o, r.monte_carlo, pngs, md);
   return md.str();
 }
 
