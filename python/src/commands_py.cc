@@ -285,6 +285,82 @@ py::dict HistoryColumns(const opt::TiltrotorProblem& problem, const opt::MultiSt
   return columns;
 }
 
+// The problem argument of optimize (a path, a dict or None), loaded with `set` applied;
+// raises ValueError with the command's message.
+io::OptimizationProblem LoadProblemArgument(const py::object& problem, const py::object& set) {
+  io::OptimizationProblem loaded;
+  io::ConfigError error;
+  const std::vector<std::string> overrides = Overrides(set);
+  bool ok = false;
+  if (py::isinstance<py::dict>(problem)) {
+    ok = io::LoadProblemFromString(ToYaml(problem), "<dict>",
+                                   std::filesystem::current_path().string(), overrides,
+                                   solvers::SolverCatalog(), &loaded, &error);
+    if (!ok && error.file == "<dict>") error.line = 0;
+  } else {
+    ok = io::LoadProblem(Fspath(problem), overrides, solvers::SolverCatalog(), &loaded, &error);
+  }
+  if (!ok) ThrowConfigError(error);
+  return loaded;
+}
+
+// The output directory made ready (io::PrepareOutputDir): ValueError when it holds results
+// and not force, OSError when it cannot be made.
+void PrepareDirOrRaise(const std::string& dir, bool force, const std::vector<std::string>& files) {
+  std::string why;
+  const io::OutputDirStatus status = io::PrepareOutputDir(dir, force, files, &why);
+  if (status == io::OutputDirStatus::kRefused) throw py::value_error(why);
+  if (status == io::OutputDirStatus::kFailed) {
+    PyErr_SetString(PyExc_OSError, why.c_str());
+    throw py::error_already_set();
+  }
+}
+
+// tiltopt.optimize: RunMultiStart as the command runs it, with Ctrl-C and the GIL released.
+OptimizeResult Optimize(const py::object& problem, const py::object& set, int jobs,
+                        const py::object& out, bool force) {
+  const io::OptimizationProblem loaded = LoadProblemArgument(problem, set);
+  const std::string dir = Fspath(out);
+  const std::vector<std::string> files = io::OptimizeResultFiles(loaded.spec);
+  if (!dir.empty()) PrepareDirOrRaise(dir, force, files);
+
+  const opt::TiltrotorProblem tiltrotor(loaded.spec);
+  const std::unique_ptr<opt::Solver> solver = solvers::MakeSolver(loaded.backend);
+  Interruptible run;
+  opt::SolverOptions options = loaded.solver;
+  options.stop = &run.stop();
+  opt::MultiStartResult result;
+  std::vector<RunSummary> at_best;
+  Eigen::VectorXd x;
+  run.Run([&] {
+    result = opt::RunMultiStart(tiltrotor, *solver, options, loaded.multistart, jobs);
+    x = io::ReportedPoint(result);
+    if (x.size() > 0) at_best = tiltrotor.SimulateAt(x);
+  });
+
+  bool written_ok = true;
+  std::string why;
+  if (!dir.empty()) {
+    std::vector<std::string> written;
+    std::string plot_note;
+    written_ok = io::WriteOptimizeResults(dir, loaded, tiltrotor, result, at_best, &written,
+                                          &plot_note, &why);
+    if (written_ok) io::RemoveStaleResults(dir, files, written);
+  }
+  OptimizeResult r;
+  r.status = opt::TerminationStatusName(result.summary.status);
+  r.feasible = result.summary.feasible;
+  r.summary = Json(io::OptimizeSummaryJson(loaded, tiltrotor, result, at_best));
+  r.best_config = x.size() > 0 ? NewConfig(tiltrotor.ConfigsAt(x)[0]) : py::none();
+  r.history = HistoryColumns(tiltrotor, result);
+  if (run.interrupted()) run.Reraise("result", py::cast(r));
+  if (!written_ok) {
+    PyErr_SetString(PyExc_OSError, why.c_str());
+    throw py::error_already_set();
+  }
+  return r;
+}
+
 void BindOptimize(py::module_& m) {
   py::class_<OptimizeResult>(m, "OptimizeResult",
                              "What tiltopt.optimize returns; unpacks as (summary, best_config).")
@@ -306,85 +382,21 @@ void BindOptimize(py::module_& m) {
                " best_objective=" + py::repr(r.summary["best_objective"]).cast<std::string>() + ">";
       });
 
-  m.def(
-      "optimize",
-      [](const py::object& problem, const py::object& set, int jobs, const py::object& out,
-         bool force) {
-        io::OptimizationProblem loaded;
-        io::ConfigError error;
-        const std::vector<std::string> overrides = Overrides(set);
-        bool ok = false;
-        if (py::isinstance<py::dict>(problem)) {
-          ok = io::LoadProblemFromString(ToYaml(problem), "<dict>",
-                                         std::filesystem::current_path().string(), overrides,
-                                         solvers::SolverCatalog(), &loaded, &error);
-          if (!ok && error.file == "<dict>") error.line = 0;
-        } else {
-          ok = io::LoadProblem(Fspath(problem), overrides, solvers::SolverCatalog(), &loaded,
-                               &error);
-        }
-        if (!ok) ThrowConfigError(error);
-        const std::string dir = Fspath(out);
-        const std::vector<std::string> files = io::OptimizeResultFiles(loaded.spec);
-        std::string why;
-        if (!dir.empty()) {
-          const io::OutputDirStatus status = io::PrepareOutputDir(dir, force, files, &why);
-          if (status == io::OutputDirStatus::kRefused) throw py::value_error(why);
-          if (status == io::OutputDirStatus::kFailed) {
-            PyErr_SetString(PyExc_OSError, why.c_str());
-            throw py::error_already_set();
-          }
-        }
-
-        const opt::TiltrotorProblem tiltrotor(loaded.spec);
-        const std::unique_ptr<opt::Solver> solver = solvers::MakeSolver(loaded.backend);
-        Interruptible run;
-        opt::SolverOptions options = loaded.solver;
-        options.stop = &run.stop();
-        opt::MultiStartResult result;
-        std::vector<RunSummary> at_best;
-        Eigen::VectorXd x;
-        run.Run([&] {
-          result = opt::RunMultiStart(tiltrotor, *solver, options, loaded.multistart, jobs);
-          x = io::ReportedPoint(result);
-          if (x.size() > 0) at_best = tiltrotor.SimulateAt(x);
-        });
-
-        bool written_ok = true;
-        if (!dir.empty()) {
-          std::vector<std::string> written;
-          std::string plot_note;
-          written_ok = io::WriteOptimizeResults(dir, loaded, tiltrotor, result, at_best, &written,
-                                                &plot_note, &why);
-          if (written_ok) io::RemoveStaleResults(dir, files, written);
-        }
-        OptimizeResult r;
-        r.status = opt::TerminationStatusName(result.summary.status);
-        r.feasible = result.summary.feasible;
-        r.summary = Json(io::OptimizeSummaryJson(loaded, tiltrotor, result, at_best));
-        r.best_config = x.size() > 0 ? NewConfig(tiltrotor.ConfigsAt(x)[0]) : py::none();
-        r.history = HistoryColumns(tiltrotor, result);
-        if (run.interrupted()) run.Reraise("result", py::cast(r));
-        if (!written_ok) {
-          PyErr_SetString(PyExc_OSError, why.c_str());
-          throw py::error_already_set();
-        }
-        return r;
-      },
-      py::arg("problem") = py::none(), py::kw_only(), py::arg("set") = py::none(),
-      py::arg("jobs") = 0, py::arg("out") = py::none(), py::arg("force") = false,
-      "Tunes the free parameters of a problem, as `tiltopt optimize`.\n\n"
-      "problem: a problem YAML path (problems/*.yaml), a dict with the same keys, or None "
-      "(the built-in problems/default.yaml); a relative `base:` in a dict is taken from the "
-      "working directory.\n"
-      "set: problem overrides by dot path, e.g. ['solver.max_evaluations=20'].\n"
-      "jobs: threads for the multi-start runs (0: one per core); results do not depend on it.\n"
-      "out: a directory for best.yaml, history.csv, summary.json, convergence.png (refused if "
-      "it holds results, unless force=True).\n"
-      "Returns an OptimizeResult, which unpacks as (summary, best_config); its .history holds "
-      "every evaluation (history.csv's columns). Ctrl-C stops at the "
-      "next evaluation: out is written with the best point so far and KeyboardInterrupt is "
-      "raised with that OptimizeResult as its .result.");
+  m.def("optimize", &Optimize, py::arg("problem") = py::none(), py::kw_only(),
+        py::arg("set") = py::none(), py::arg("jobs") = 0, py::arg("out") = py::none(),
+        py::arg("force") = false,
+        "Tunes the free parameters of a problem, as `tiltopt optimize`.\n\n"
+        "problem: a problem YAML path (problems/*.yaml), a dict with the same keys, or None "
+        "(the built-in problems/default.yaml); a relative `base:` in a dict is taken from the "
+        "working directory.\n"
+        "set: problem overrides by dot path, e.g. ['solver.max_evaluations=20'].\n"
+        "jobs: threads for the multi-start runs (0: one per core); results do not depend on it.\n"
+        "out: a directory for best.yaml, history.csv, summary.json, convergence.png (refused if "
+        "it holds results, unless force=True).\n"
+        "Returns an OptimizeResult, which unpacks as (summary, best_config); its .history holds "
+        "every evaluation (history.csv's columns). Ctrl-C stops at the "
+        "next evaluation: out is written with the best point so far and KeyboardInterrupt is "
+        "raised with that OptimizeResult as its .result.");
 }
 
 py::dict BoundaryDict(const study::Boundary& b) {

@@ -466,7 +466,8 @@ py::object NewConfig(const Config& config) {
   return py::cast(PyConfig{std::make_shared<Config>(config)});
 }
 
-void BindConfig(py::module_& m) {
+// tiltopt.ConfigSection: a view of one section.
+void BindSection(py::module_& m) {
   py::class_<PySection>(m, "ConfigSection",
                         "One section of a tiltopt.Config (cfg.gait, cfg.controller.attitude): a "
                         "view, so assigning to it changes the config. See help(tiltopt.Config) "
@@ -490,7 +491,11 @@ void BindConfig(py::module_& m) {
         return "<tiltopt.ConfigSection " + s.path + " " + Repr(SectionDict(s.root.get(), s.path)) +
                ">";
       });
+}
 
+// tiltopt.Config: attribute access by the keys of the one list (config.h Serialize), dicts,
+// YAML, copies and pickling.
+void BindConfigClass(py::module_& m) {
   py::class_<PyConfig>(m, "Config", ConfigDoc().c_str())
       .def(py::init([] { return PyConfig{std::make_shared<Config>()}; }),
            "The built-in defaults (configs/default.yaml).")
@@ -570,7 +575,11 @@ void BindConfig(py::module_& m) {
                       }));
   // __eq__ without __hash__: configs are mutable, so unhashable.
   m.attr("Config").attr("__hash__") = py::none();
+}
 
+void BindConfig(py::module_& m) {
+  BindSection(m);
+  BindConfigClass(m);
   m.def(
       "load_config",
       [](const py::object& path, const py::object& set) {

@@ -140,13 +140,7 @@ void ResultLog::RecordPlot(io::PlotStatus status, const std::string& name,
 }
 
 void ResultLog::RemoveStale() const {
-  if (!ok_) return;
-  for (const std::string& name : names_) {
-    if (written_.count(name) == 0) {
-      std::error_code ec;
-      std::filesystem::remove(std::filesystem::path(dir_) / name, ec);
-    }
-  }
+  if (ok_) io::RemoveStaleResults(dir_, names_, {written_.begin(), written_.end()});
 }
 
 std::string ResultLog::WrittenList() const {
