@@ -340,6 +340,9 @@ class ProblemLoader {
 
   void LoadConfigs(const Fields& top, OptimizationProblem* out);
   void LoadParameters(const Field& f, OptimizationProblem* out);
+  std::vector<std::string> LoadParameterPaths(const Fields& p, const std::string& path, int line);
+  void LoadParameterRange(const Fields& p, const std::string& path, int line,
+                          opt::ParameterSpec* spec);
   void LoadObjective(const Field& f, OptimizationProblem* out);
   void LoadConstraints(const Field& f, OptimizationProblem* out);
   void LoadSolver(const Field* f, OptimizationProblem* out);
@@ -657,6 +660,95 @@ std::string PathSuggestion(const std::string& path) {
   return "";
 }
 
+// The config dot paths of one parameter (`path`, or `paths` for tied values), each a
+// numeric config value.
+std::vector<std::string> ProblemLoader::LoadParameterPaths(const Fields& p, const std::string& path,
+                                                           int line) {
+  std::vector<std::string> config_paths;
+  const Field* one = p.Find("path");
+  const Field* many = p.Find("paths");
+  if (one != nullptr && many != nullptr) {
+    Fail(path + ".paths", LineOf(many->key), "give either 'path' or 'paths', not both");
+  }
+  if (one == nullptr && many == nullptr) {
+    Fail(path, line, "missing key '" + path + ".path' (or 'paths' for tied values)");
+  }
+  std::vector<std::pair<std::string, int>> paths;  // with their lines
+  if (one != nullptr) {
+    paths.emplace_back(String(*one, path + ".path"), LineOf(one->key));
+  } else {
+    if (!many->value.IsSequence() || many->value.size() == 0) {
+      Fail(path + ".paths", LineOf(many->key),
+           "expected a non-empty list of config dot paths, got " + Describe(many->value));
+    }
+    for (size_t k = 0; k < many->value.size(); ++k) {
+      const YAML::Node item = many->value[k];
+      if (!item.IsScalar()) {
+        Fail(path + ".paths", LineOf(many->key),
+             "expected a config dot path, got " + Describe(item));
+      }
+      paths.emplace_back(item.Scalar(), LineOf(item) > 0 ? LineOf(item) : LineOf(many->key));
+    }
+  }
+  const std::string path_key = path + (one != nullptr ? ".path" : ".paths");
+  for (const auto& [config_path, path_line] : paths) {
+    Config probe = base_config_;
+    if (!opt::SetConfigParameter(&probe, config_path, 1.0)) {
+      const std::string bare = config_path.substr(0, config_path.find('['));
+      if (const size_t n = VectorSize(base_config_, bare);
+          n > 0 && bare.size() < config_path.size()) {
+        Fail(path_key, path_line,
+             "index out of range in '" + internal::Shorten(config_path) + "': '" + bare + "' has " +
+                 std::to_string(n) + " entries (indices 0 to " + std::to_string(n - 1) + ")");
+      }
+      Fail(path_key, path_line,
+           "unknown parameter path '" + internal::Shorten(config_path) +
+               "' (not a numeric config value)" + PathSuggestion(config_path));
+    }
+    config_paths.push_back(config_path);
+  }
+  return config_paths;
+}
+
+// lower, upper, log and initial of one parameter (initial defaults to the base config's).
+void ProblemLoader::LoadParameterRange(const Fields& p, const std::string& path, int line,
+                                       opt::ParameterSpec* spec) {
+  const Field& lower = Required(p, "lower", path, line);
+  const Field& upper = Required(p, "upper", path, line);
+  spec->lower = Double(lower, path + ".lower");
+  spec->upper = Double(upper, path + ".upper");
+  if (!(spec->lower < spec->upper)) {
+    Fail(path + ".upper", LineOf(upper.key),
+         "empty bounds: lower (" + internal::FormatDouble(spec->lower) + ") must be below upper (" +
+             internal::FormatDouble(spec->upper) + ")");
+  }
+  if (const Field* l = p.Find("log")) spec->log_scale = Bool(*l, path + ".log");
+  if (spec->log_scale && spec->lower <= 0) {
+    Fail(path + ".lower", LineOf(lower.key),
+         "log scaling needs a positive lower bound, got " + internal::FormatDouble(spec->lower));
+  }
+  const std::string range =
+      "[" + internal::FormatDouble(spec->lower) + ", " + internal::FormatDouble(spec->upper) + "]";
+  if (const Field* init = p.Find("initial")) {
+    spec->initial = Double(*init, path + ".initial");
+    if (spec->initial < spec->lower || spec->initial > spec->upper) {
+      Fail(path + ".initial", LineOf(init->key),
+           "initial value " + internal::FormatDouble(spec->initial) + " outside the bounds " +
+               range);
+    }
+  } else {
+    if (!ConfigParameterValue(base_config_, spec->paths.front(), &spec->initial)) {
+      Fail(path + ".initial", line, "no initial value and none at '" + spec->paths.front() + "'");
+    }
+    if (spec->initial < spec->lower || spec->initial > spec->upper) {
+      Fail(path + ".initial", line,
+           "no initial value given, and the base config's value at '" + spec->paths.front() +
+               "' (" + internal::FormatDouble(spec->initial) + ") lies outside the bounds " +
+               range + "; give 'initial'");
+    }
+  }
+}
+
 void ProblemLoader::LoadParameters(const Field& f, OptimizationProblem* out) {
   if (!f.value.IsSequence() || f.value.size() == 0) {
     Fail("parameters", LineOf(f.key),
@@ -672,49 +764,7 @@ void ProblemLoader::LoadParameters(const Field& f, OptimizationProblem* out) {
     const Fields p =
         Map(node, path, line, {"name", "path", "paths", "lower", "upper", "initial", "log"});
     opt::ParameterSpec spec;
-    const Field* one = p.Find("path");
-    const Field* many = p.Find("paths");
-    if (one != nullptr && many != nullptr) {
-      Fail(path + ".paths", LineOf(many->key), "give either 'path' or 'paths', not both");
-    }
-    if (one == nullptr && many == nullptr) {
-      Fail(path, line, "missing key '" + path + ".path' (or 'paths' for tied values)");
-    }
-    std::vector<std::pair<std::string, int>> paths;  // with their lines
-    if (one != nullptr) {
-      paths.emplace_back(String(*one, path + ".path"), LineOf(one->key));
-    } else {
-      if (!many->value.IsSequence() || many->value.size() == 0) {
-        Fail(path + ".paths", LineOf(many->key),
-             "expected a non-empty list of config dot paths, got " + Describe(many->value));
-      }
-      for (size_t k = 0; k < many->value.size(); ++k) {
-        const YAML::Node item = many->value[k];
-        if (!item.IsScalar()) {
-          Fail(path + ".paths", LineOf(many->key),
-               "expected a config dot path, got " + Describe(item));
-        }
-        paths.emplace_back(item.Scalar(), LineOf(item) > 0 ? LineOf(item) : LineOf(many->key));
-      }
-    }
-    const std::string path_key = path + (one != nullptr ? ".path" : ".paths");
-    for (const auto& [config_path, path_line] : paths) {
-      Config probe = base_config_;
-      if (!opt::SetConfigParameter(&probe, config_path, 1.0)) {
-        const std::string bare = config_path.substr(0, config_path.find('['));
-        if (const size_t n = VectorSize(base_config_, bare);
-            n > 0 && bare.size() < config_path.size()) {
-          Fail(path_key, path_line,
-               "index out of range in '" + internal::Shorten(config_path) + "': '" + bare +
-                   "' has " + std::to_string(n) + " entries (indices 0 to " +
-                   std::to_string(n - 1) + ")");
-        }
-        Fail(path_key, path_line,
-             "unknown parameter path '" + internal::Shorten(config_path) +
-                 "' (not a numeric config value)" + PathSuggestion(config_path));
-      }
-      spec.paths.push_back(config_path);
-    }
+    spec.paths = LoadParameterPaths(p, path, line);
     spec.name = spec.paths.front();
     if (const Field* n = p.Find("name")) spec.name = String(*n, path + ".name");
     if (std::find(names.begin(), names.end(), spec.name) != names.end()) {
@@ -722,40 +772,7 @@ void ProblemLoader::LoadParameters(const Field& f, OptimizationProblem* out) {
     }
     names.push_back(spec.name);
 
-    const Field& lower = Required(p, "lower", path, line);
-    const Field& upper = Required(p, "upper", path, line);
-    spec.lower = Double(lower, path + ".lower");
-    spec.upper = Double(upper, path + ".upper");
-    if (!(spec.lower < spec.upper)) {
-      Fail(path + ".upper", LineOf(upper.key),
-           "empty bounds: lower (" + internal::FormatDouble(spec.lower) +
-               ") must be below upper (" + internal::FormatDouble(spec.upper) + ")");
-    }
-    if (const Field* l = p.Find("log")) spec.log_scale = Bool(*l, path + ".log");
-    if (spec.log_scale && spec.lower <= 0) {
-      Fail(path + ".lower", LineOf(lower.key),
-           "log scaling needs a positive lower bound, got " + internal::FormatDouble(spec.lower));
-    }
-    const std::string range =
-        "[" + internal::FormatDouble(spec.lower) + ", " + internal::FormatDouble(spec.upper) + "]";
-    if (const Field* init = p.Find("initial")) {
-      spec.initial = Double(*init, path + ".initial");
-      if (spec.initial < spec.lower || spec.initial > spec.upper) {
-        Fail(path + ".initial", LineOf(init->key),
-             "initial value " + internal::FormatDouble(spec.initial) + " outside the bounds " +
-                 range);
-      }
-    } else {
-      if (!ConfigParameterValue(base_config_, spec.paths.front(), &spec.initial)) {
-        Fail(path + ".initial", line, "no initial value and none at '" + spec.paths.front() + "'");
-      }
-      if (spec.initial < spec.lower || spec.initial > spec.upper) {
-        Fail(path + ".initial", line,
-             "no initial value given, and the base config's value at '" + spec.paths.front() +
-                 "' (" + internal::FormatDouble(spec.initial) + ") lies outside the bounds " +
-                 range + "; give 'initial'");
-      }
-    }
+    LoadParameterRange(p, path, line, &spec);
     out->parameter_lines.push_back(OriginOf(path, line).line);
     out->spec.parameters.push_back(std::move(spec));
   }
