@@ -175,6 +175,23 @@ TEST(SimulateOutput, ForceReplacesExistingResults) {
   EXPECT_EQ(ReadFile(tmp.Path("out/notes.txt")), "not ours") << "only our files are touched";
 }
 
+TEST(SimulateOutput, ForceRemovesAnEarlierRunsFilesThisRunDoesNotWrite) {
+  // An earlier run's trajectory.csv and plot.png next to this run's summary.json would
+  // pass for this run's: a run without them removes them.
+  TempDir tmp;
+  ASSERT_TRUE(WriteFile(tmp.Path("out/trajectory.csv"), "old trajectory"));
+  ASSERT_TRUE(WriteFile(tmp.Path("out/plot.png"), "old plot"));
+  const CommandResult r = Tiltopt("simulate " + Short("0.5") +
+                                      " --set output.trajectory=false --set output.plot=false "
+                                      "--out out --force",
+                                  tmp.path());
+  EXPECT_EQ(r.exit_code, 0) << Describe(r);
+  EXPECT_TRUE(fs::exists(tmp.Path("out/summary.json")));
+  EXPECT_FALSE(fs::exists(tmp.Path("out/trajectory.csv")));
+  EXPECT_FALSE(fs::exists(tmp.Path("out/plot.png")));
+  EXPECT_THAT(r.out, Not(HasSubstr("trajectory.csv"))) << "the summary lists what was written";
+}
+
 TEST(SimulateOutput, EmptyDirectoryWithoutResultsIsAccepted) {
   TempDir tmp;
   fs::create_directories(tmp.Path("out"));
