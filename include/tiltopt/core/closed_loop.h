@@ -326,9 +326,13 @@ class ClosedLoop {
 
  private:
   // The controller's tilt terms at the actual tilt; sets the command and the servo rates.
+  // Inlined by force: once templated on the time, GCC 12 stopped inlining it into
+  // Derivative, which cost the double RK4 run about 20 instructions per evaluation (1.8 %
+  // of a fixed-gait line flight, callgrind) for a call that mostly returns a cached value.
   template <class Time>
-  const TiltTerms<T>& TiltAt(const Time& t, double t_select, const State& x,
-                             ClosedLoopWorkspace<T>* ws) const {
+  [[gnu::always_inline]] inline const TiltTerms<T>& TiltAt(const Time& t, double t_select,
+                                                           const State& x,
+                                                           ClosedLoopWorkspace<T>* ws) const {
     if (!plant_.ideal_servo) {
       ws->alpha_command = gait_.Tilt(t, t_select);
       const Vec4<T> alpha = x.template segment<4>(StateIndex::kTilt);
