@@ -204,6 +204,33 @@ TEST(AutoDiff, PeriodDerivativeOfBothCatTrotsSeesTheGridMove) {
   }
 }
 
+// With dopri5 (the default), the step that ends at a breakpoint k T/2 ends at its T too;
+// the other steps keep the sizes the error control chose, so the dual derivative is that of
+// the discrete map with those sizes frozen, and finite differences of two adaptive runs
+// (whose step sequences differ) are no reference. It is compared with the dual derivative
+// of RK4 at h = 1 ms instead (the test above checks RK4's against central differences):
+// both approximate the same exact derivative, RK4 to ~1e-6 relative at 1 ms, dopri5 to
+// about its tolerance (3e-7) over the state's scale; 1e-4 relative bounds both with room.
+// For the instant switch, the moving switch instants are the whole derivative (the tilt is
+// constant between them), so a run that left that step's T out would report zero.
+TEST(AutoDiff, PeriodDerivativeWithDopri5MatchesTheFixedStepOne) {
+  for (const char* type : {"cat_trot_instant", "cat_trot_continuous"}) {
+    SCOPED_TRACE(type);
+    Config c = LineRun(type);
+    c.gait.period = 1.7;
+    Config fine = c;
+    fine.sim.step = 0.001;
+    c.sim.integrator = "dopri5";
+    const auto seed = [](auto*, Gait<Dual>* g, auto*) { g->period.v = 1.0; };
+    const Metrics adaptive = RunDualDerivative(c, seed);
+    const Metrics reference = RunDualDerivative(fine, seed);
+    EXPECT_NEAR(adaptive.ise, reference.ise, 1e-4 * std::abs(reference.ise));
+    EXPECT_NEAR(adaptive.iae, reference.iae, 1e-4 * std::abs(reference.iae));
+    EXPECT_NEAR(adaptive.e_x, reference.e_x, 1e-4 * std::abs(reference.e_x));
+    EXPECT_GT(std::abs(reference.ise), 1e-3) << "a derivative to compare";
+  }
+}
+
 // The workspace cache of the continuous cat trot's tilt terms (one per t and gait piece)
 // changes no result, value or derivative, also across the kinks of (34) where the two pieces
 // give the same rho but different derivatives with respect to the period: RK4 steps over
