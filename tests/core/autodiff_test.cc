@@ -209,10 +209,9 @@ TEST(AutoDiff, PeriodDerivativeOfBothCatTrotsSeesTheGridMove) {
 // the discrete map with those sizes frozen, and finite differences of two adaptive runs
 // (whose step sequences differ) are no reference. It is compared with the dual derivative
 // of RK4 at h = 1 ms instead (the test above checks RK4's against central differences):
-// both approximate the same exact derivative, RK4 to ~1e-6 relative at 1 ms, dopri5 to
-// about its tolerance (3e-7) over the state's scale; 1e-4 relative bounds both with room.
-// For the instant switch, the moving switch instants are the whole derivative (the tilt is
-// constant between them), so a run that left that step's T out would report zero.
+// both approximate the same exact derivative. Measured: 1.5e-6 (instant) and 1.1e-5
+// (continuous) relative on ise, less on iae and e_X; 1e-4 relative leaves a factor 9. With
+// the breakpoint step's length left a double, the derivatives are off by 80 % and more.
 TEST(AutoDiff, PeriodDerivativeWithDopri5MatchesTheFixedStepOne) {
   for (const char* type : {"cat_trot_instant", "cat_trot_continuous"}) {
     SCOPED_TRACE(type);
