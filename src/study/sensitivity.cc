@@ -314,9 +314,10 @@ std::string Combination(const Eigen::VectorXd& v, const std::vector<std::string>
 }
 
 // Parameters whose derivative AD on one fixed integration grid does not see (see the
-// header): the period of a cat trot.
+// header): the period of the periodic gait, whose breakpoints are plain doubles. A cat
+// trot's breakpoints k T/2 are carried as the scalar type, so AD is exact on its period.
 bool DifferencedParameter(const Config& config, const std::string& param) {
-  return param == "gait.period" && config.gait.type != "fixed";
+  return param == "gait.period" && config.gait.type == "periodic";
 }
 
 }  // namespace
@@ -360,8 +361,8 @@ LocalSensitivity ComputeLocal(const Config& config, const SensitivityOptions& o,
     const double scale = x[j] == 0 ? 1.0 : std::abs(x[j]);
     h_fd[j] = 1e-6 * scale;
     h_hess[j] = 1e-4 * scale;
-    // The cat trot's period moves the integration breakpoints: tiny steps appear next to
-    // each switch instant, a jitter of the metrics at the discretization error's level
+    // The periodic gait's period moves the integration breakpoints: tiny steps appear next
+    // to each switch instant, a jitter of the metrics at the discretization error's level
     // (~1e-8 relative) that would swamp differences with small steps. Its gradient comes
     // from h = 1e-3 |T| (jitter / h ~ 1e-5 relative; measured against 1e-4: within 1 %),
     // checked and differenced for the Hessian with h = 3e-3 |T| (second differences need
@@ -406,8 +407,8 @@ LocalSensitivity ComputeLocal(const Config& config, const SensitivityOptions& o,
   const int rows = nm;  // the metric bound rows are the only constraints
   r.metric_values = -ev[0].constraints.head(rows);
   r.gradient_ad = -ev[0].constraint_jacobian.topRows(rows);
-  // The period of a cat trot also places the integration breakpoints (steps end at every
-  // multiple of T/2), which one AD run on a fixed grid does not see; its column comes from
+  // The period of the periodic gait also places the integration breakpoints, which one AD
+  // run does not see (they are not carried as the scalar type); its column comes from
   // central differences of the simulation instead (h = 1e-4 |T|: well above the breakpoint
   // jitter), and the report says so.
   r.by_differences.assign(n, false);

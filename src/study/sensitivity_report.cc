@@ -402,8 +402,8 @@ std::string Report(const Config& config, const SensitivityOptions& o, const Sens
       if (std::find(l->by_differences.begin(), l->by_differences.end(), true) !=
           l->by_differences.end()) {
         md << "(*) by central differences of the simulation (h = 1e-3 |p|; `fd` with h = 3e-3 "
-              "|p|), not AD: the cat trot's period also places the integration breakpoints "
-              "(every T/2), which AD on one fixed grid does not see, and moving them jitters "
+              "|p|), not AD: the periodic gait's period also places its integration "
+              "breakpoints, which AD does not see, and moving them jitters "
               "the metrics at the discretization error's level: good to a few % only (see rel. "
               "err.).\n\n";
       }

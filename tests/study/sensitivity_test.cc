@@ -91,10 +91,11 @@ TEST(Sensitivity, GradientsAndElasticitiesMatchDifferencesOfSimulate) {
       double row_scale = 0.0;
       for (size_t j = 0; j < c.params.size(); ++j) {
         const double p = l.values[j];
-        // gait.period of a cat trot is differenced by ComputeLocal too (h = 1e-3 |T|, the
-        // breakpoints move with T): compare with the same step.
-        const bool period = c.params[j] == "gait.period";
-        const double h = (period ? 1e-3 : 1e-4) * std::abs(p);
+        // gait.period of a cat trot included: its breakpoints move with T in the AD run too.
+        // Its elasticities reach -10 (final_error), so its log difference takes a smaller
+        // step (3e-5 |T|: truncation 1e-5 relative at 1e-4, 10x less here; rounding ~1e-14 /
+        // 3e-5 still far below the tolerance).
+        const double h = (c.params[j] == "gait.period" ? 3e-5 : 1e-4) * std::abs(p);
         const double mp = Metric(c.config, c.params[j], p + h, m);
         const double mm = Metric(c.config, c.params[j], p - h, m);
         fd[j] = (mp - mm) / (2 * h);
@@ -104,19 +105,13 @@ TEST(Sensitivity, GradientsAndElasticitiesMatchDifferencesOfSimulate) {
       }
       for (size_t j = 0; j < c.params.size(); ++j) {
         const double p = std::abs(l.values[j]);
-        const bool period = c.params[j] == "gait.period";
         EXPECT_NEAR(l.gradient_ad(k, j) * p, fd[j] * p, 1e-5 * (row_scale + std::abs(fd[j] * p)))
             << m << " / " << c.params[j];
-        // The period's log difference at h = 1e-3 carries a truncation error of ~1e-3 (its
-        // elasticities reach -10); every other one is at h = 1e-4.
-        EXPECT_NEAR(l.elasticity(k, j), elast[j],
-                    (period ? 2e-3 : 1e-5) * (1.0 + std::abs(elast[j])))
+        EXPECT_NEAR(l.elasticity(k, j), elast[j], 1e-5 * (1.0 + std::abs(elast[j])))
             << m << " / " << c.params[j];
-        // The report's own check (differences through TiltrotorProblem, h = 1e-6 |p|) agrees;
-        // for the period it compares two difference steps (1e-3 and 3e-3 |T|), which agree
-        // only to the truncation level of the larger (~1 %).
-        EXPECT_LT(l.relative_error(k, j), period ? 3e-2 : 1e-3) << m << " / " << c.params[j];
-        EXPECT_EQ(l.by_differences[j], period);
+        // The report's own check (differences through TiltrotorProblem, h = 1e-6 |p|) agrees.
+        EXPECT_LT(l.relative_error(k, j), 1e-3) << m << " / " << c.params[j];
+        EXPECT_FALSE(l.by_differences[j]);  // AD on every parameter, the period included
       }
     }
     // The Hessian is symmetric and its eigenvectors orthonormal.
@@ -125,6 +120,35 @@ TEST(Sensitivity, GradientsAndElasticitiesMatchDifferencesOfSimulate) {
     const Eigen::MatrixXd vtv = l.eigenvectors.transpose() * l.eigenvectors;
     EXPECT_TRUE(vtv.isApprox(Eigen::MatrixXd::Identity(vtv.rows(), vtv.cols()), 1e-10));
   }
+}
+
+// The periodic gait's period still places breakpoints that AD does not see (plain doubles):
+// ComputeLocal takes that one column by central differences (h = 1e-3 |T|) and says so,
+// every other column by AD. Reference: central differences of Simulate computed here with
+// the same step (so both carry the same truncation error; 1e-6 of the row's scale is the
+// rounding of a difference at that step), and the report's own check (h = 3e-3 |T|), which
+// agrees to the truncation level of the larger step (a few %).
+TEST(Sensitivity, PeriodicGaitPeriodIsDifferenced) {
+  Config c = LineContinuous();
+  c.gait.type = "periodic";
+  c.gait.waveform = "smooth_square";
+  c.gait.pattern = "cat_trot";
+  SensitivityOptions o;
+  o.params = {"gait.period", "controller.attitude.k2[0]"};
+  o.metrics = {"ise"};
+  o.jobs = 2;
+  std::string error;
+  ASSERT_TRUE(ResolveSensitivityOptions(c, &o, &error)) << error;
+  const LocalSensitivity l = ComputeLocal(c, o);
+  ASSERT_TRUE(l.ok) << l.status;
+  ASSERT_EQ(l.by_differences.size(), 2u);
+  EXPECT_TRUE(l.by_differences[0]);
+  EXPECT_FALSE(l.by_differences[1]);
+  const double T = l.values[0], h = 1e-3 * T;
+  const double fd =
+      (Metric(c, "gait.period", T + h, "ise") - Metric(c, "gait.period", T - h, "ise")) / (2 * h);
+  EXPECT_NEAR(l.gradient_ad(0, 0), fd, 1e-6 * std::abs(fd));
+  EXPECT_LT(l.relative_error(0, 0), 5e-2);
 }
 
 // An exact redundancy: scaling m, K_f, K_m and I_B by one factor leaves F / m, I_B^-1 tau

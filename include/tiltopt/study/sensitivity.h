@@ -85,8 +85,8 @@ struct LocalSensitivity {
   Eigen::VectorXd values;         // nominal parameter values
   Eigen::VectorXd metric_values;  // per metric
   Eigen::MatrixXd gradient_ad;    // (metric, param): d metric / d param by AD
-  // Per param: its gradient_ad column is by central differences instead (gait.period of a
-  // cat trot, whose switch instants set the integration grid, see ComputeLocal).
+  // Per param: its gradient_ad column is by central differences instead (gait.period of the
+  // periodic gait, whose switch instants set the integration grid, see ComputeLocal).
   std::vector<bool> by_differences;
   Eigen::MatrixXd gradient_fd;            // the same by central differences of the simulation
   Eigen::MatrixXd fd_steps;               // (1, param): the difference step used
@@ -107,13 +107,14 @@ struct LocalSensitivity {
 // |x|), which is larger than K_f = 8e-6 itself). relative_error = |ad - fd| |p| /
 // max(|fd p|, 1e-8 max_j |fd_j p_j|): in elasticity units, so comparable across params.
 // Hessian: central differences of the AD objective gradient with h = 1e-4 |p|.
-// Exception: gait.period of a cat trot also places the integration breakpoints (every
-// T/2), which AD on one fixed grid does not see (AD and differences disagree by ~1 % on ise
-// and more on sup_error), and moving them jitters the metrics at the discretization error's
-// level: its derivative is good to ~1 % (ise) to ~8 % (final_error) only. Its column is by central
-// differences with h = 1e-3 |T|, checked against h = 3e-3 |T| (fd_steps), its Hessian row and
-// column by differences (h = 3e-3 |T|) of the other, exact entries along it, its diagonal by a
-// second difference; by_differences says so.
+// A cat trot's period is exact by AD too: its breakpoints k T/2 and the steps that divide
+// each span are carried as the scalar type. Exception: gait.period of the periodic gait
+// (docs/gaits.md) also places its integration breakpoints, which are plain doubles, and
+// moving them jitters the metrics at the discretization error's level: its derivative is
+// good to a few % only. Its column is by central differences with h = 1e-3 |T|, checked
+// against h = 3e-3 |T| (fd_steps), its Hessian row and column by differences (h = 3e-3 |T|)
+// of the other, exact entries along it, its diagonal by a second difference; by_differences
+// says so.
 LocalSensitivity ComputeLocal(const Config& config, const SensitivityOptions& options,
                               const SensitivityProgress& progress = nullptr);
 
