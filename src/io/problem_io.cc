@@ -32,8 +32,9 @@ constexpr char kDefaultProblem[] =
     R"yaml(# The default problem of `tiltopt optimize` (run without PROBLEM): the attitude gains of the
 # third-order PD (26), roll and pitch tied (yaw keeps its default), for the line reference
 # with the continuous cat trot (T = 2 s) and the modified decoupler, minimizing the mean
-# integrated squared position error over t in [10, 30] s on the nominal plant and 8 plants
-# with 5 % normal uncertainty on mass, inertia, thrust and drag coefficients and arm length,
+# integrated squared position error over t in [10, 30] s on the nominal plant and 16
+# plants with 5 % normal uncertainty on the plant's mass, inertia, thrust and drag
+# coefficients and arm length (the controller keeps its nominal model: a real mismatch),
 # each of which must keep every rotor 150 rad/s clear of zero. It starts from the default
 # gains (a triple attitude pole at -20); SLSQP with AD gradients. After the solve, both
 # points fly 200 held-out plants. See problems/README.md.
@@ -68,17 +69,17 @@ constraints:
   routh: {enabled: true, margin: 0.001}
   run_ok: {enabled: true, min_decoupling_margin: 0.05, rotor_speed_margin: 150}
 uncertainty:
-  samples: 8
+  samples: 16
   seed: 1
   aggregate: mean
   distributions:
-    vehicle.mass: normal_rel:0.05
-    vehicle.inertia[0]: normal_rel:0.05
-    vehicle.inertia[1]: normal_rel:0.05
-    vehicle.inertia[2]: normal_rel:0.05
-    vehicle.thrust_coefficient: normal_rel:0.05
-    vehicle.drag_coefficient: normal_rel:0.05
-    vehicle.arm_length: normal_rel:0.05
+    plant.mass: normal_rel:0.05
+    plant.inertia[0]: normal_rel:0.05
+    plant.inertia[1]: normal_rel:0.05
+    plant.inertia[2]: normal_rel:0.05
+    plant.thrust_coefficient: normal_rel:0.05
+    plant.drag_coefficient: normal_rel:0.05
+    plant.arm_length: normal_rel:0.05
 verify: {samples: 200, seed: 2}
 gradient: ad
 solver:
