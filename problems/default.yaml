@@ -4,9 +4,11 @@
 # integrated squared position error over t in [10, 30] s on the nominal plant and 16
 # plants with 5 % normal uncertainty on the plant's mass, inertia, thrust and drag
 # coefficients and arm length (the controller keeps its nominal model: a real mismatch),
-# each of which must keep every rotor 150 rad/s clear of zero. It starts from the default
-# gains (a triple attitude pole at -20); SLSQP with AD gradients. After the solve, both
-# points fly 200 held-out plants. See problems/README.md.
+# each of which must keep every rotor 150 rad/s clear of zero, with every closed-loop pole
+# damped at least 0.2 (without it the optima are attitude loops damped 0.1 that lose
+# held-out plants). It starts from the default gains (a triple attitude pole at -20);
+# SLSQP with AD gradients. After the solve, both points fly 200 held-out plants. See
+# problems/README.md.
 config:
   gait: {type: cat_trot_continuous, amplitude: 0.65, period: 2}
   controller: {decoupler: modified}
@@ -37,6 +39,9 @@ constraints:
   invertibility: {enabled: true, margin: 0.1}
   routh: {enabled: true, margin: 0.001}
   run_ok: {enabled: true, min_decoupling_margin: 0.05, rotor_speed_margin: 150}
+  # Damping ratio of every axis' closed-loop poles; 0.2 is what the fixed axes allow (the
+  # default altitude loop's pair is damped 0.202).
+  poles: {min_damping: 0.2}
 uncertainty:
   samples: 16
   seed: 1
@@ -56,6 +61,7 @@ solver:
   algorithm: slsqp
   ftol_rel: 1e-6
   xtol_rel: 1e-6
+  constraint_tol: 1e-5  # SLSQP ends within 3e-6 of the damping bound (dimensionless)
   max_evaluations: 100
   seed: 1
   multistart: 1

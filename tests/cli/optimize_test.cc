@@ -112,7 +112,8 @@ TEST(OptimizeCommand, BadSetAndMissingFileExitTwo) {
 }
 
 // The default problem (problems/default.yaml: the attitude gains on the line with the
-// continuous cat trot, on the nominal and 8 sampled plants) with its own solver (SLSQP):
+// continuous cat trot, on the nominal and 16 sampled plants, plant.*) with its own solver
+// (SLSQP):
 // it converges (exit 0) to a point whose nominal objective, computed independently by
 // `tiltopt simulate` of best.yaml, is at least 30 % below the default gains'; every
 // constraint holds; and on the 200 held-out plants the result ends ok on at least 99 % and
@@ -135,14 +136,21 @@ TEST(OptimizeCommand, DefaultProblemIsThirtyPercentBetterAndAsRobust) {
     ASSERT_TRUE(value.is_number()) << name;
     const Json& bounds = s["constraint_bounds"][name];
     if (bounds[0].is_number()) {
-      // SLSQP's own feasibility tolerance (1e-6) on the active rows.
-      EXPECT_GE(value.get<double>(), bounds[0].get<double>() - 1e-6) << name;
+      // The problem's solver.constraint_tol (1e-5) on the active rows.
+      EXPECT_GE(value.get<double>(), bounds[0].get<double>() - 1e-5) << name;
     }
     if (bounds[1].is_number()) {
       EXPECT_LE(value.get<double>(), bounds[1].get<double>()) << name;
     }
   }
-  EXPECT_GT(s["constraints"].size(), 20u);  // run health, (20), and 22 Routh rows at least
+  // Two run-health rows, (20), 20 Routh rows ((35)-(38) on four axes, (39)-(40) on two) and
+  // 6 pole damping rows.
+  EXPECT_EQ(s["constraints"].size(), 29u);
+  // The samples move the plant only: the controller keeps its nominal model.
+  EXPECT_EQ(s["uncertainty"]["samples"], 16);
+  for (const auto& [key, spec] : s["uncertainty"]["distributions"].items()) {
+    EXPECT_EQ(key.rfind("plant.", 0), 0u) << key;
+  }
 
   // The default gains' nominal objective, independently: the same flight, default gains.
   const CommandResult base = Tiltopt(
@@ -177,19 +185,22 @@ TEST(OptimizeCommand, DefaultProblemIsThirtyPercentBetterAndAsRobust) {
 }
 
 // Ipopt on the default problem converges (Solve_Succeeded, exit 0) to a feasible point
-// within 200 evaluations (it takes 123). When failed runs reached Ipopt as penalty values
-// instead of evaluation errors, it wandered among failing points and needed 256.
+// within the problem's own budget of 100 evaluations (it takes 77). When failed runs reached
+// Ipopt as penalty values instead of evaluation errors, it wandered among failing points and
+// needed 256 on the problem of that day.
 TEST(OptimizeCommand, IpoptConvergesOnTheDefaultProblem) {
   TempDir tmp;
-  const CommandResult r = Tiltopt(
-      "optimize --set solver.backend=ipopt --set solver.max_evaluations=200 --set "
-      "verify.samples=0 --out out",
-      tmp.path());
+  const CommandResult r =
+      Tiltopt("optimize --set solver.backend=ipopt --set verify.samples=0 --out out", tmp.path());
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
   const Json s = ReadJson(tmp.Path("out/summary.json"));
   EXPECT_EQ(s["status"], "converged") << s["message"];
+  EXPECT_EQ(s["message"], "Solve_Succeeded");
   EXPECT_TRUE(s["feasible"].get<bool>());
-  EXPECT_LT(s["best_objective"].get<double>(), 0.3 * s["initial_objective"].get<double>());
+  EXPECT_LE(s["evaluations"].get<int>(), 100);
+  // The mean over 17 plants is dominated by the mismatched plants' offsets, which the
+  // attitude gains cannot remove: at least 5 % lower (SLSQP: 10.3 %, Ipopt: 11.0 %).
+  EXPECT_LT(s["best_objective"].get<double>(), 0.95 * s["initial_objective"].get<double>());
 }
 
 // From the paper's printed attitude gains (which violate (38)), with the Routh constraint
