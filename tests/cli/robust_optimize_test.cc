@@ -76,13 +76,15 @@ TEST(RobustOptimize, SameHistoryAndVerificationForAnyJobs) {
   EXPECT_TRUE(std::regex_search(one.out, std::regex(R"(best +\d+/10 ok)"))) << one.out;
 }
 
-// The nominal problem's optimum sits on the run-health bounds of the nominal plant and
-// loses a rotor on many plants 5 % away (the finding that motivated robust problems); the
-// default gains fly them all. The command says so.
+// The nominal problem's optimum without the damping bound sits on the run-health bounds of
+// the nominal plant and loses a rotor on many plants 5 % away (the finding that motivated
+// robust problems); the default gains fly them all. The command says so. (With the default
+// problem's damping bound, poles.min_damping 0.2, this nominal optimum flies all 40.)
 TEST(RobustOptimize, WarnsWhenTheBestPointIsLessRobustThanTheInitialOne) {
   TempDir tmp;
   const CommandResult r = Tiltopt(
-      "optimize --set uncertainty.samples=0 --set solver.backend=nlopt --set "
+      "optimize --set uncertainty.samples=0 --set constraints.poles=null --set "
+      "solver.backend=nlopt --set "
       "solver.algorithm=cobyla --set solver.max_evaluations=80 --set solver.multistart=1 --set "
       "verify.samples=40 --out out",
       tmp.path());
