@@ -252,7 +252,11 @@ TEST(OptimizeCommand, JobsDoNotChangeTheResult) {
   const CommandResult two = Tiltopt(args + "--jobs 2 --out two", tmp.path());
   ASSERT_EQ(two.exit_code, 0) << Describe(two);
   const std::string history = ReadFile(tmp.Path("one/history.csv"));
-  EXPECT_EQ(std::count(history.begin(), history.end(), '\n'), 1 + 2 * 25);
+  // A row per evaluation of both starts (each at most 25; SLSQP may converge sooner).
+  const Json s = ReadJson(tmp.Path("one/summary.json"));
+  EXPECT_EQ(s["starts"], 2);
+  EXPECT_EQ(std::count(history.begin(), history.end(), '\n'), 1 + s["evaluations"].get<int>());
+  EXPECT_GT(s["evaluations"].get<int>(), 25);  // both starts ran
   EXPECT_EQ(history, ReadFile(tmp.Path("two/history.csv")));
   EXPECT_EQ(ReadFile(tmp.Path("one/best.yaml")), ReadFile(tmp.Path("two/best.yaml")));
   EXPECT_THAT(history,
