@@ -80,8 +80,9 @@ struct ConstraintSpec {
 };
 
 // How gradients are computed: "ad" (ceres::Jet through the simulation, with central
-// differences only where AD cannot see a dependence: the period of an instant-switch gait,
-// whose switch instants move), or "finite_difference" (central differences throughout).
+// differences only for the columns AD cannot see: the period, phases and switch fraction of
+// a periodic gait with jumps or kinks, and the yaw reference; see BlindToJets in
+// tiltrotor_problem.cc), or "finite_difference" (central differences throughout).
 struct ProblemSpec {
   std::vector<ScenarioSpec> scenarios;
   std::vector<ParameterSpec> parameters;
