@@ -1,6 +1,8 @@
 #include "yaml_archive.h"
 
 #include <sys/stat.h>
+#include <yaml-cpp/eventhandler.h>
+#include <yaml-cpp/parser.h>
 
 #include <cerrno>
 #include <charconv>
@@ -142,6 +144,43 @@ std::string Describe(const YAML::Node& node) {
   return "'" + text + "'";
 }
 
+namespace {
+
+// Records where each document starts; builds no nodes.
+class DocumentStartRecorder : public YAML::EventHandler {
+ public:
+  std::vector<YAML::Mark> starts;
+  void OnDocumentStart(const YAML::Mark& mark) override { starts.push_back(mark); }
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                const std::string&) override {}
+  void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                       YAML::EmitterStyle::value) override {}
+  void OnSequenceEnd() override {}
+  void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                  YAML::EmitterStyle::value) override {}
+  void OnMapEnd() override {}
+};
+
+// The start of every document of `yaml`, in order; throws YAML::ParserException. Stops at
+// the first document that starts where the one before it did: yaml-cpp 0.7 (Debian 12)
+// reports a null document without consuming a ',' outside a flow collection, so its
+// LoadAll(",") loops forever, allocating (jbeder/yaml-cpp#1040, found by fuzz_config).
+std::vector<YAML::Mark> DocumentStarts(const std::string& yaml) {
+  std::istringstream in(yaml);
+  YAML::Parser parser(in);
+  DocumentStartRecorder recorder;
+  while (parser.HandleNextDocument(recorder)) {
+    const size_t n = recorder.starts.size();
+    if (n >= 2 && recorder.starts[n - 1].pos == recorder.starts[n - 2].pos) break;
+  }
+  return recorder.starts;
+}
+
+}  // namespace
+
 bool ParseSingleDocument(const std::string& yaml, YAML::Node* root, int* line,
                          std::string* message) {
   if (const size_t bad = FindInvalidUtf8(yaml); bad != std::string::npos) {
@@ -149,20 +188,27 @@ bool ParseSingleDocument(const std::string& yaml, YAML::Node* root, int* line,
     *message = "invalid UTF-8 (byte " + std::to_string(bad) + "): YAML text must be UTF-8";
     return false;
   }
-  std::vector<YAML::Node> documents;
+  std::vector<YAML::Mark> starts;
   try {
-    documents = YAML::LoadAll(yaml);
+    starts = DocumentStarts(yaml);
   } catch (const YAML::ParserException& e) {
     *line = e.mark.is_null() ? 0 : e.mark.line + 1;
     *message = "YAML syntax error: " + e.msg;
     return false;
   }
-  if (documents.size() > 1) {
-    *line = LineOf(documents[1]);
-    *message = "expected one YAML document, found " + std::to_string(documents.size());
+  const size_t n = starts.size();
+  if (n >= 2 && starts[n - 1].pos == starts[n - 2].pos) {
+    const size_t at = static_cast<size_t>(starts[n - 1].pos);
+    *line = starts[n - 1].line + 1;
+    *message = "YAML syntax error: unexpected '" + yaml.substr(at, 1) + "'";
     return false;
   }
-  *root = documents.empty() ? YAML::Node() : documents[0];
+  if (n > 1) {
+    *line = starts[1].line + 1;
+    *message = "expected one YAML document, found " + std::to_string(n);
+    return false;
+  }
+  *root = YAML::Load(yaml);  // the one document (a null node for an empty text)
   return true;
 }
 

@@ -378,6 +378,24 @@ TEST(ConfigIo, YamlSyntaxErrorHasLine) {
   EXPECT_EQ(e.line, 3);
 }
 
+// A ',' outside a flow collection: yaml-cpp 0.7's LoadAll never returned on it (found by
+// fuzz_config: tests/fuzz/config/stray_comma.yaml). A syntax error on its line instead, also
+// after a first document.
+TEST(ConfigIo, StrayCommaIsASyntaxErrorNotAHang) {
+  ConfigError e = Reject(",");
+  EXPECT_EQ(e.line, 1);
+  EXPECT_EQ(e.message, "YAML syntax error: unexpected ','");
+  e = Reject("vehicle: {mass: 1}\n---\n,\n");
+  EXPECT_EQ(e.line, 3);
+  EXPECT_THAT(e.message, HasSubstr("unexpected ','"));
+}
+
+TEST(ConfigIo, SecondDocumentIsRejectedAtItsLine) {
+  const ConfigError e = Reject("vehicle: {mass: 1}\n---\nsim: {duration: 2}\n");
+  EXPECT_EQ(e.line, 2);  // the second document's "---"
+  EXPECT_EQ(e.message, "expected one YAML document, found 2");
+}
+
 TEST(ConfigIo, ErrorInFileOnDiskNamesPath) {
   TempDir dir;
   const std::string path = dir.Write("c.yaml", "sim:\n  duration: 10\n  stpe: 0.1\n");
