@@ -1,7 +1,7 @@
 # AddressSanitizer and UndefinedBehaviorSanitizer for every target of the build, our code and
 # the tests alike (the suite runs under them in CI, .ci/run, in its own build folder):
 #   cmake -S . -B build-asan -DTILTOPT_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug \
-#         -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" -DTILTOPT_BUILD_BENCHMARKS=OFF
+#         -DCMAKE_CXX_FLAGS_DEBUG="-O2 -g1" -DTILTOPT_BUILD_BENCHMARKS=OFF
 # UBSan halts on the first finding (-fno-sanitize-recover=all), so a finding fails the test
 # that hit it instead of printing a line nobody reads. Included before any target is defined,
 # so the flags reach every target in every folder.

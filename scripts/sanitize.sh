@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The standing memory-safety checks CI runs after the test suite (.ci/run):
 #   asan  the whole suite (but the `timing` label, as in CI) built with GCC and
-#         -fsanitize=address,undefined -fno-sanitize-recover=all at -O1, no benchmarks, in
-#         build-asan/. Every sanitizer finding aborts the process (abort_on_error: a signal,
+#         -fsanitize=address,undefined -fno-sanitize-recover=all at -O2 -g1 (assertions on,
+#         frame pointers kept), no benchmarks, in build-asan/. Not -O1: the Eigen and Jet code
+#         of the optimizer tests barely inlines there and ran over 25 min under ASan. Every sanitizer finding aborts the process (abort_on_error: a signal,
 #         never the exit code 1 a test may expect from a diverged run), so it fails the test.
 #         The checked-in fuzz inputs (tests/fuzz/) are replayed here too (io.FuzzRegression.*
 #         in-process, fuzz.cli_replay through the command).
@@ -25,7 +26,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 JOBS=$(nproc)
 FUZZ_SECONDS=${FUZZ_SECONDS:-60}
-SANITIZED=(-DTILTOPT_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1"
+SANITIZED=(-DTILTOPT_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O2 -g1"
            -DTILTOPT_BUILD_BENCHMARKS=OFF -DTILTOPT_BUILD_PYTHON=OFF)
 parts=("$@")
 [ ${#parts[@]} -gt 0 ] || parts=(asan fuzz)
