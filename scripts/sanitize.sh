@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The standing memory-safety checks CI runs after the test suite (.ci/run):
 #   asan  the whole suite (but the `timing` label, as in CI) built with GCC and
-#         -fsanitize=address,undefined -fno-sanitize-recover=all at -O1, no benchmarks, in
-#         build-asan/. Every sanitizer finding aborts the process (abort_on_error: a signal,
+#         -fsanitize=address,undefined -fno-sanitize-recover=all at -O2 -g1 (assertions on,
+#         frame pointers kept), no benchmarks, in build-asan/. Not -O1: the Eigen and Jet code
+#         of the optimizer tests barely inlines there and ran over 25 min under ASan. Every sanitizer finding aborts the process (abort_on_error: a signal,
 #         never the exit code 1 a test may expect from a diverged run), so it fails the test.
 #         The checked-in fuzz inputs (tests/fuzz/) are replayed here too (io.FuzzRegression.*
 #         in-process, fuzz.cli_replay through the command).
@@ -25,7 +26,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 JOBS=$(nproc)
 FUZZ_SECONDS=${FUZZ_SECONDS:-60}
-SANITIZED=(-DTILTOPT_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1"
+SANITIZED=(-DTILTOPT_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O2 -g1"
            -DTILTOPT_BUILD_BENCHMARKS=OFF -DTILTOPT_BUILD_PYTHON=OFF)
 parts=("$@")
 [ ${#parts[@]} -gt 0 ] || parts=(asan fuzz)
@@ -35,10 +36,15 @@ for part in "${parts[@]}"; do
     asan)
       cmake -S . -B build-asan "${SANITIZED[@]}" >/dev/null
       cmake --build build-asan -j "$JOBS"
+      export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1:abort_on_error=1
       ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 \
-      UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1:abort_on_error=1 \
         ctest --test-dir build-asan --output-on-failure -j "$JOBS" -LE timing \
-        -E '^install\.consumer$'
+        -E '^(install\.consumer|mpi\..*)$'
+      # The MPI tests without LeakSanitizer: at exit it reports OpenMPI's own allocations
+      # (ompi_op_base_op_select, its unloaded MCA components) in every rank. Memory errors
+      # and undefined behaviour still abort; leaks in our code are checked by the rest.
+      ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:strict_string_checks=1 \
+        ctest --test-dir build-asan --output-on-failure -j "$JOBS" -LE timing -R '^mpi\.'
       ;;
     fuzz)
       cmake -S . -B build-fuzz -DCMAKE_CXX_COMPILER=clang++ -DTILTOPT_BUILD_FUZZERS=ON \
