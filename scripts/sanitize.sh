@@ -7,12 +7,20 @@
 #         never the exit code 1 a test may expect from a diverged run), so it fails the test.
 #         The checked-in fuzz inputs (tests/fuzz/) are replayed here too (io.FuzzRegression.*
 #         in-process, fuzz.cli_replay through the command).
+#   asan-library  the same build, but only the in-process suites of the library layers
+#         (core, io, opt, solvers, study, bench: the test binaries that link the library, not
+#         the cli/mpi tests, which start the tiltopt binary): what CI runs. The command-level
+#         tests are too slow under ASan for CI's 90 minutes: GCC stops inlining the Jet
+#         arithmetic there (41 % of a profile in an out-of-line ceres::operator*), and the
+#         default optimize job took over 214 s CPU unfinished against 15 s in Release.
 #   fuzz  libFuzzer on the config and problem loaders (clang) in build-fuzz/, seeded with
 #         configs/, problems/ and the checked-in regression inputs under tests/fuzz/, for
-#         FUZZ_SECONDS (default 60) each; a crash, sanitizer finding, hang (> 10 s on one
+#         FUZZ_RUNS inputs each (default 20000, seed FUZZ_SEED = 1, at most FUZZ_SECONDS =
+#         120 s); a crash, sanitizer finding, hang (> 10 s on one
 #         input) or out-of-memory fails, and the input is left in build-fuzz/ as
 #         crash-*/timeout-*/oom-* (check it in under tests/fuzz/ once fixed).
-# Usage: scripts/sanitize.sh [asan] [fuzz]   (both when none is named). Run scripts/setup.sh
+# Usage: scripts/sanitize.sh [asan | asan-library] [fuzz]   (asan and fuzz when none is
+# named; CI: asan-library fuzz). Run scripts/setup.sh
 # first (it installs clang and the sanitizer runtimes).
 #
 # Left out of the sanitizer build, each for a reason outside our code:
@@ -25,7 +33,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 JOBS=$(nproc)
-FUZZ_SECONDS=${FUZZ_SECONDS:-60}
+FUZZ_SECONDS=${FUZZ_SECONDS:-120}
+# A fixed seed and a fixed number of inputs make a CI run repeatable: from a fresh corpus it
+# tries the same inputs every time, so a finding is the code's, not luck's (FUZZ_SECONDS
+# only caps a slow machine). Explore further with e.g. FUZZ_SEED=0 FUZZ_RUNS=-1
+# FUZZ_SECONDS=600 (a random seed, until the time is up).
+FUZZ_RUNS=${FUZZ_RUNS:-20000}
+FUZZ_SEED=${FUZZ_SEED:-1}
 SANITIZED=(-DTILTOPT_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O2 -g1"
            -DTILTOPT_BUILD_BENCHMARKS=OFF -DTILTOPT_BUILD_PYTHON=OFF)
 parts=("$@")
@@ -46,6 +60,15 @@ for part in "${parts[@]}"; do
       ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:strict_string_checks=1 \
         ctest --test-dir build-asan --output-on-failure -j "$JOBS" -LE timing -R '^mpi\.'
       ;;
+    asan-library)
+      layers=(core io opt solvers study bench)
+      cmake -S . -B build-asan "${SANITIZED[@]}" >/dev/null
+      cmake --build build-asan -j "$JOBS" --target "${layers[@]/#/test_}"
+      UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1:abort_on_error=1 \
+      ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 \
+        ctest --test-dir build-asan --output-on-failure -j "$JOBS" -LE timing \
+        -R "^($(IFS='|'; echo "${layers[*]}"))\."
+      ;;
     fuzz)
       cmake -S . -B build-fuzz -DCMAKE_CXX_COMPILER=clang++ -DTILTOPT_BUILD_FUZZERS=ON \
         -DTILTOPT_BUILD_TESTS=OFF "${SANITIZED[@]}" >/dev/null
@@ -55,9 +78,10 @@ for part in "${parts[@]}"; do
         [ "$target" = problem ] && seeds=(problems tests/fuzz/problem)
         corpus="build-fuzz/corpus-$target"  # new inputs go here, the seed folders stay as they are
         mkdir -p "$corpus"
-        echo "fuzz: $target loader for ${FUZZ_SECONDS} s (seeds: ${seeds[*]})" >&2
+        echo "fuzz: $target loader, $FUZZ_RUNS inputs (seed $FUZZ_SEED, at most $FUZZ_SECONDS s; seeds: ${seeds[*]})" >&2
         UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1:abort_on_error=1 \
-          "build-fuzz/fuzz/fuzz_$target" -max_total_time="$FUZZ_SECONDS" -timeout=10 \
+          "build-fuzz/fuzz/fuzz_$target" -runs="$FUZZ_RUNS" -seed="$FUZZ_SEED" \
+          -max_total_time="$FUZZ_SECONDS" -timeout=10 \
           -rss_limit_mb=2048 -max_len=16384 -print_final_stats=1 \
           -artifact_prefix="build-fuzz/" "$corpus" "${seeds[@]}" 2>"build-fuzz/fuzz_$target.log" \
           || { tail -60 "build-fuzz/fuzz_$target.log" >&2; exit 1; }
@@ -65,7 +89,7 @@ for part in "${parts[@]}"; do
       done
       ;;
     *)
-      echo "usage: scripts/sanitize.sh [asan] [fuzz]" >&2
+      echo "usage: scripts/sanitize.sh [asan | asan-library] [fuzz]" >&2
       exit 2
       ;;
   esac
