@@ -129,8 +129,8 @@ template <class T>
 void DenseSupError(const ClosedLoop<T>& model, const Reference<double>& reference,
                    const AcceptedStep<T>& s, double spacing, T* sup) {
   using State = ClosedLoopState<T>;
-  const int p = StateIndex::kPosition;
-  const auto xy = [p](const State& v) { return Values(Vec2<T>(v.template segment<2>(p))); };
+  constexpr int p = StateIndex::kPosition;
+  const auto xy = [](const State& v) { return Values(Vec2<T>(v.template segment<2>(p))); };
   Dopri5Stages<Vec2<double>> k2;
   k2.k1 = xy(s.k.k1), k2.k3 = xy(s.k.k3), k2.k4 = xy(s.k.k4), k2.k5 = xy(s.k.k5);
   k2.k6 = xy(s.k.k6), k2.k7 = xy(s.k.k7);
