@@ -114,17 +114,25 @@ std::string StatusOr(const RunSummary& s, double value) {
   return s.status == RunStatus::kOk ? Num(value) : std::string(RunStatusName(s.status));
 }
 
+// A claim with its number, the paper's words and the criterion it is judged by.
+Claim NewClaim(int number, std::string text, std::string criterion) {
+  Claim c;
+  c.number = number;
+  c.text = std::move(text);
+  c.criterion = std::move(criterion);
+  return c;
+}
+
 // 7 (not the paper's): what the exact decoupler changes against the modified one.
 Claim ExactDecouplerClaim(const Reproduction& r) {
-  Claim c;
-  c.number = 7;
-  c.text =
+  Claim c = NewClaim(
+      7,
       "Not in the paper: the exact decoupler (docs/exact_decoupler.md) removes the setpoint "
       "steady-state error for every rho and lowers the sup error of every flight over time "
-      "below the modified decoupler's (Figs. 4-7, 10-12).";
-  c.criterion = "planar error at t_end below " + Num(kZeroError) +
-                " m at every rho of Fig. 4; sup error after settling, exact < modified, for each "
-                "gait and reference at T = 2 s";
+      "below the modified decoupler's (Figs. 4-7, 10-12).",
+      "planar error at t_end below " + Num(kZeroError) +
+          " m at every rho of Fig. 4; sup error after settling, exact < modified, for each "
+          "gait and reference at T = 2 s");
   c.holds = !r.fig4.empty();
   std::ostringstream ev;
   ev << "| experiment | modified [m] | exact [m] | exact / modified | verdict |\n"
@@ -178,13 +186,12 @@ Claim ExactDecouplerClaim(const Reproduction& r) {
 
 // Claim 1: the setpoint steady state (Fig. 4).
 Claim SetpointClaim(const Reproduction& r) {
-  Claim c;
-  c.number = 1;
-  c.text =
-      "The modified decoupler reduces the setpoint steady-state error for every rho != 0, "
-      "and both decouplers give zero error for rho = 0 (section 7.1, Fig. 4).";
-  c.criterion = "planar error norm at t_end, modified < conventional for each rho != 0; below " +
-                Num(kZeroError) + " m for both at rho = 0";
+  Claim c =
+      NewClaim(1,
+               "The modified decoupler reduces the setpoint steady-state error for every rho != 0, "
+               "and both decouplers give zero error for rho = 0 (section 7.1, Fig. 4).",
+               "planar error norm at t_end, modified < conventional for each rho != 0; below " +
+                   Num(kZeroError) + " m for both at rho = 0");
   c.holds = !r.fig4.empty();
   std::ostringstream ev;
   ev << "| rho | conventional &#124;e&#124; [m] | modified &#124;e&#124; [m] | verdict |\n"
@@ -207,12 +214,11 @@ Claim SetpointClaim(const Reproduction& r) {
 
 // Claim 2: the dynamic error, fixed gait and both cat trots at T = 2 s (Figs. 5-7, 10-12).
 Claim DynamicErrorClaim(const Reproduction& r) {
-  Claim c;
-  c.number = 2;
-  c.text =
-      "The modified decoupler reduces the dynamic error for the fixed gait and for both "
-      "cat-trot gaits with T = 2 s, on the line and on the circle (Figs. 5-7, 10-12).";
-  c.criterion = "sup error after settling, modified < conventional, for each gait and reference";
+  Claim c =
+      NewClaim(2,
+               "The modified decoupler reduces the dynamic error for the fixed gait and for both "
+               "cat-trot gaits with T = 2 s, on the line and on the circle (Figs. 5-7, 10-12).",
+               "sup error after settling, modified < conventional, for each gait and reference");
   c.holds = !r.series.empty();
   std::ostringstream ev;
   ev << "| reference | gait | conventional [m] | modified [m] | verdict |\n"
@@ -231,12 +237,10 @@ Claim DynamicErrorClaim(const Reproduction& r) {
 
 // Claim 3: a longer period gives a larger sup error (Figs. 8-9, 13-14).
 Claim PeriodClaim(const Reproduction& r) {
-  Claim c;
-  c.number = 3;
-  c.text = "A longer gait period gives a larger sup error after settling (Figs. 8-9, 13-14).";
-  c.criterion =
+  Claim c = NewClaim(
+      3, "A longer gait period gives a larger sup error after settling (Figs. 8-9, 13-14).",
       "sup error strictly increasing from each swept period to the next, on every curve "
-      "(reference x gait x decoupler)";
+      "(reference x gait x decoupler)");
   c.holds = !r.sweeps.empty();
   std::ostringstream ev;
   ev << "| reference | gait | decoupler | increasing steps | sup error at shortest / longest "
@@ -268,15 +272,13 @@ Claim PeriodClaim(const Reproduction& r) {
 
 // Claim 4: the modified decoupler helps most at long periods, little at short ones.
 Claim LongPeriodClaim(const Reproduction& r) {
-  Claim c;
-  c.number = 4;
-  c.text =
+  Claim c = NewClaim(
+      4,
       "The modified decoupler helps most for long periods, and makes little difference for "
-      "short ones (Figs. 8-9, 13-14).";
-  c.criterion =
+      "short ones (Figs. 8-9, 13-14).",
       "reduction d(T) = sup_conventional - sup_modified larger at the longest period than at "
       "the shortest, and the relative difference d / sup_conventional within " +
-      Num(100 * kLittleDifference) + " % at the shortest period";
+          Num(100 * kLittleDifference) + " % at the shortest period");
   c.holds = !r.sweeps.empty();
   std::ostringstream ev;
   ev << "| reference | gait | d at shortest [m] (relative) | d at longest [m] (relative) | "
@@ -307,14 +309,12 @@ Claim LongPeriodClaim(const Reproduction& r) {
 
 // Claim 5: the continuous switch beats the instant one.
 Claim ContinuousClaim(const Reproduction& r) {
-  Claim c;
-  c.number = 5;
-  c.text =
-      "The continuous switch gives a smaller sup error than the instant switch at equal "
-      "period and decoupler (sections 7.2-7.3).";
-  c.criterion =
-      "sup error continuous < instant at every swept period, per reference and "
-      "decoupler";
+  Claim c =
+      NewClaim(5,
+               "The continuous switch gives a smaller sup error than the instant switch at equal "
+               "period and decoupler (sections 7.2-7.3).",
+               "sup error continuous < instant at every swept period, per reference and "
+               "decoupler");
   c.holds = false;
   std::ostringstream ev;
   ev << "| reference | decoupler | periods where continuous < instant | exceptions |\n"
@@ -352,10 +352,8 @@ Claim ContinuousClaim(const Reproduction& r) {
 
 // Claim 6: no run diverges (section 8).
 Claim NoDivergenceClaim(const Reproduction& r) {
-  Claim c;
-  c.number = 6;
-  c.text = "All references are tracked: no run diverges (section 8).";
-  c.criterion = "every run of the paper's two decouplers ends with status ok";
+  Claim c = NewClaim(6, "All references are tracked: no run diverges (section 8).",
+                     "every run of the paper's two decouplers ends with status ok");
   std::vector<std::string> failed;
   int runs = 0;
   auto note = [&](const std::string& what, const RunSummary& s) {
