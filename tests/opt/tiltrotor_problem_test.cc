@@ -115,19 +115,18 @@ TEST(TiltrotorProblem, ConstraintValuesMatchTheClosedForms) {
 // derivative and the function scale) bounds both with room; the nonsmooth metrics
 // (sup_error, min decoupling margin) are piecewise smooth and agree away from a switch of
 // their argmax, which a step of 1e-6 does not cross here.
-TEST(TiltrotorProblem, AutomaticGradientsMatchCentralDifferences) {
-  const TiltrotorProblem p(LineSpec());
-  const Eigen::VectorXd x = p.initial_point();
-  const Evaluation ad = p.Evaluate(x, true);
-  const Evaluation fd = p.EvaluateFiniteDifference(x);
-  ASSERT_TRUE(ad.ok) << ad.status;
-  // The same flight in Jet and in double arithmetic (atan vs atan2 shortcuts): 1e-12 relative.
-  EXPECT_NEAR(ad.objective, fd.objective, 1e-12 * std::abs(fd.objective));
+// AD against central differences of the same evaluation: the objective to 1e-12 relative
+// (the same flight in Jet and in double arithmetic, atan vs atan2 shortcuts), its gradient
+// to 1e-5 and the constraint Jacobian to 1e-4 of each entry's scale (the tolerances both
+// callers used before they shared this).
+void ExpectAdMatchesDifferences(const TiltrotorProblem& p, const Evaluation& ad,
+                                const Evaluation& fd, const std::string& label) {
+  EXPECT_NEAR(ad.objective, fd.objective, 1e-12 * std::abs(fd.objective)) << label;
   for (int j = 0; j < p.num_variables(); ++j) {
     const double scale =
         std::max(std::abs(fd.objective_gradient[j]), 1e-3 * std::abs(fd.objective));
     EXPECT_NEAR(ad.objective_gradient[j], fd.objective_gradient[j], 1e-5 * scale)
-        << p.variable_names()[j];
+        << label << " " << p.variable_names()[j];
   }
   const std::vector<std::string> names = p.constraint_names();
   for (int i = 0; i < p.num_constraints(); ++i) {
@@ -135,9 +134,18 @@ TEST(TiltrotorProblem, AutomaticGradientsMatchCentralDifferences) {
       const double d = fd.constraint_jacobian(i, j);
       const double scale = std::max({std::abs(d), 1e-3 * std::abs(fd.constraints[i]), 1e-9});
       EXPECT_NEAR(ad.constraint_jacobian(i, j), d, 1e-4 * scale)
-          << names[i] << " / " << p.variable_names()[j];
+          << label << " " << names[i] << " / " << p.variable_names()[j];
     }
   }
+}
+
+TEST(TiltrotorProblem, AutomaticGradientsMatchCentralDifferences) {
+  const TiltrotorProblem p(LineSpec());
+  const Eigen::VectorXd x = p.initial_point();
+  const Evaluation ad = p.Evaluate(x, true);
+  const Evaluation fd = p.EvaluateFiniteDifference(x);
+  ASSERT_TRUE(ad.ok) << ad.status;
+  ExpectAdMatchesDifferences(p, ad, fd, "line");
   EXPECT_NE(ad.objective_gradient[0], 0.0);
 }
 
@@ -229,22 +237,7 @@ TEST(TiltrotorProblem, GradientsThroughSmoothWaveformsAndTheExactDecoupler) {
     const Evaluation ad = p.Evaluate(x, true);
     const Evaluation fd = p.EvaluateFiniteDifference(x);
     ASSERT_TRUE(ad.ok) << waveform << ": " << ad.status;
-    EXPECT_NEAR(ad.objective, fd.objective, 1e-12 * std::abs(fd.objective));
-    for (int j = 0; j < p.num_variables(); ++j) {
-      const double scale =
-          std::max(std::abs(fd.objective_gradient[j]), 1e-3 * std::abs(fd.objective));
-      EXPECT_NEAR(ad.objective_gradient[j], fd.objective_gradient[j], 1e-5 * scale)
-          << waveform << " " << p.variable_names()[j];
-    }
-    const std::vector<std::string> names = p.constraint_names();
-    for (int i = 0; i < p.num_constraints(); ++i) {
-      for (int j = 0; j < p.num_variables(); ++j) {
-        const double d = fd.constraint_jacobian(i, j);
-        const double scale = std::max({std::abs(d), 1e-3 * std::abs(fd.constraints[i]), 1e-9});
-        EXPECT_NEAR(ad.constraint_jacobian(i, j), d, 1e-4 * scale)
-            << waveform << " " << names[i] << " / " << p.variable_names()[j];
-      }
-    }
+    ExpectAdMatchesDifferences(p, ad, fd, waveform);
   }
 }
 
