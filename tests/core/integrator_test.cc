@@ -137,6 +137,54 @@ TEST(Integrator, DefaultsMatchAConvergedReferenceOnThePaperCatTrots) {
   }
 }
 
+// The same on the paper's circle (configs/paper/circle_instant_T2_modified.yaml: section
+// 6.3, starting on the circle at rest, 150 s, settled after 50 s), the cat-trot flight whose
+// defaults were least accurate in bench_kernel (4.5e-7 m final, 2.1e-8 m sup): its sup_error
+// is found on the dense output with the reference walked from sample to sample (below).
+TEST(Integrator, DefaultsMatchAConvergedReferenceOnThePaperCircle) {
+  Config c;
+  c.gait.type = "cat_trot_instant";
+  c.controller.decoupler = "modified";
+  c.reference.type = "circle";
+  c.initial.position = Eigen::Vector3d(5.0, 0.0, 0.0);
+  c.sim.duration = 150.0;
+  c.sim.settle_time = 50.0;
+  c.output.trajectory = false;
+  const RunSummary s = Simulate(c);
+  Config fine = c;
+  fine.sim.integrator = "rk4";
+  fine.sim.step = 2e-4;
+  const RunSummary reference = Simulate(fine);
+  ASSERT_EQ(s.status, RunStatus::kOk) << s.cause;
+  ASSERT_EQ(reference.status, RunStatus::kOk) << reference.cause;
+  EXPECT_LT((s.final_error - reference.final_error).norm(), 1e-6);
+  EXPECT_NEAR(s.sup_error, reference.sup_error, 1e-6);
+  EXPECT_GT(reference.sup_error, 1e-3);  // a peak worth resolving
+}
+
+// DenseSupError walks the reference from sample to sample (the circle turned by one rotation
+// per sample instead of a sin/cos each): every walked position agrees with the closed forms
+// (41)-(43) (Reference::At). Tolerance 1e-12 m over 200 samples of a fast circle (radius
+// 5 m, 3 rad/s, 2 ms apart, off-center): the walk accumulates about one ulp of the radius
+// per sample (200 x 5 m x 1.1e-16 = 1e-13 m); a wrong sign or turn is off by millimetres.
+TEST(Integrator, DenseSupErrorsReferenceWalkMatchesTheClosedForms) {
+  for (const char* type : {"setpoint", "line", "circle"}) {
+    ReferenceConfig rc;
+    rc.type = type;
+    rc.setpoint.position = Eigen::Vector3d(1.0, -2.0, 3.0);
+    rc.line.start = Eigen::Vector3d(0.5, -1.0, 2.0);
+    rc.circle.center = Eigen::Vector3d(2.0, -1.0, 4.0);
+    rc.circle.angular_rate = 3.0;
+    const Reference<double> reference = Reference<double>::FromConfig(rc);
+    const double t0 = 7.3, dt = 0.002;
+    PlanarReferenceWalk walk(reference, t0, dt);
+    for (int i = 0; i < 200; ++i) {
+      const Vec2<double> expected = reference.At(t0 + i * dt).position.head<2>();
+      ASSERT_LT((walk.Next() - expected).norm(), 1e-12) << type << ", sample " << i;
+    }
+  }
+}
+
 // A scalar ODE with a closed-form solution for the Dormand-Prince pieces: y' = y cos t,
 // y = y0 exp(sin t - sin t0).
 struct ScalarOde {

@@ -94,28 +94,50 @@ double Dopri5Step(const System& sys, const Time& t, const Time& h, const State& 
 
 // Dense output of an accepted Dormand-Prince step from (t, x) to (t + h, x_next): the
 // continuous extension of order 4 of Hairer, Norsett & Wanner, Solving Ordinary Differential
-// Equations I, sec. II.6 (as in their DOPRI5 code), at t + theta h, theta in [0, 1], for the
-// N components starting at `first` (N = 3 at kPosition: the position only). It matches x and
-// x_next, and f at both ends. h is a double, or a T where the step's length moves with a
-// parameter (as in Dopri5Step).
+// Equations I, sec. II.6 (as in their DOPRI5 code), for the N components starting at `first`
+// (N = 3 at kPosition: the position only). It matches x and x_next, and f at both ends. h is
+// a double, or a T where the step's length moves with a parameter (as in Dopri5Step). Its
+// coefficients are computed once, so that each instant costs a few flops per component.
+template <class S, int N>
+class Dopri5Interpolant {
+ public:
+  using Vector = Eigen::Matrix<S, N, 1>;
+
+  // The continuous extension of the step from x to x_next of size h with stages k, on the N
+  // components from `first`.
+  template <class State, class Time>
+  Dopri5Interpolant(const State& x, const State& x_next, const Dopri5Stages<State>& k,
+                    const Time& h, int first = 0) {
+    constexpr double d1 = -12715105075.0 / 11282082432.0, d3 = 87487479700.0 / 32700410799.0,
+                     d4 = -10690763975.0 / 1880347072.0, d5 = 701980252875.0 / 199316789632.0,
+                     d6 = -1453857185.0 / 822651844.0, d7 = 69997945.0 / 29380423.0;
+    const auto seg = [first](const State& v) { return v.template segment<N>(first); };
+    const S hh(h);
+    x_ = seg(x);
+    diff_ = seg(x_next) - x_;
+    bspl_ = hh * seg(k.k1) - diff_;
+    r4_ = diff_ - hh * seg(k.k7) - bspl_;
+    r5_ = hh * (S(d1) * seg(k.k1) + S(d3) * seg(k.k3) + S(d4) * seg(k.k4) + S(d5) * seg(k.k5) +
+                S(d6) * seg(k.k6) + S(d7) * seg(k.k7));
+  }
+
+  // The state at t + theta h, theta in [0, 1].
+  Vector At(double theta) const {
+    const S th(theta), th1(1.0 - theta);
+    return x_ + th * (diff_ + th1 * (bspl_ + th * (r4_ + th1 * r5_)));
+  }
+
+ private:
+  Vector x_, diff_, bspl_, r4_, r5_;
+};
+
+// One instant of the continuous extension (see Dopri5Interpolant).
 template <int N, class State, class Time>
 Eigen::Matrix<typename State::Scalar, N, 1> Dopri5DenseOutput(const State& x, const State& x_next,
                                                               const Dopri5Stages<State>& k,
                                                               const Time& h, double theta,
                                                               int first = 0) {
-  using S = typename State::Scalar;
-  constexpr double d1 = -12715105075.0 / 11282082432.0, d3 = 87487479700.0 / 32700410799.0,
-                   d4 = -10690763975.0 / 1880347072.0, d5 = 701980252875.0 / 199316789632.0,
-                   d6 = -1453857185.0 / 822651844.0, d7 = 69997945.0 / 29380423.0;
-  const auto seg = [first](const State& v) { return v.template segment<N>(first); };
-  const S hh(h), th(theta), th1(1.0 - theta);
-  const Eigen::Matrix<S, N, 1> diff = seg(x_next) - seg(x);
-  const Eigen::Matrix<S, N, 1> bspl = hh * seg(k.k1) - diff;
-  const Eigen::Matrix<S, N, 1> r4 = diff - hh * seg(k.k7) - bspl;
-  const Eigen::Matrix<S, N, 1> r5 =
-      hh * (S(d1) * seg(k.k1) + S(d3) * seg(k.k3) + S(d4) * seg(k.k4) + S(d5) * seg(k.k5) +
-            S(d6) * seg(k.k6) + S(d7) * seg(k.k7));
-  return seg(x) + th * (diff + th1 * (bspl + th * (r4 + th1 * r5)));
+  return Dopri5Interpolant<typename State::Scalar, N>(x, x_next, k, h, first).At(theta);
 }
 
 // Step-size control of an order-5 embedded pair: the PI controller of Hairer & Wanner's

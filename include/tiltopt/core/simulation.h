@@ -12,6 +12,7 @@
 #include <limits>
 #include <string>
 #include <type_traits>
+#include <vector>
 
 #include "tiltopt/core/closed_loop.h"
 #include "tiltopt/core/config.h"
@@ -119,47 +120,82 @@ struct AcceptedStep {
   const Dopri5Stages<State>& k;
 };
 
+// The reference's planar position at t0 + i dt for i = 0, 1, 2, ... in turn (the samples of
+// DenseSupError): the circle's by turning the previous one by the angle of dt, one sin/cos
+// pair for a whole step instead of one per sample. The rounding this accumulates (about i
+// ulps of the radius) only moves the instant DenseSupError refines, never the error it
+// reports, which it evaluates directly.
+class PlanarReferenceWalk {
+ public:
+  PlanarReferenceWalk(const Reference<double>& reference, double t0, double dt)
+      : reference_(reference), t0_(t0), dt_(dt) {
+    if (reference.type != ReferenceType::kCircle) return;
+    const double angle = reference.angular_rate * t0, turn = reference.angular_rate * dt;
+    cos_ = std::cos(angle), sin_ = std::sin(angle);
+    cos_turn_ = std::cos(turn), sin_turn_ = std::sin(turn);
+  }
+
+  Vec2<double> Next() {
+    const Reference<double>& r = reference_;
+    Vec2<double> xy = r.point.head<2>();
+    if (r.type == ReferenceType::kLine) {
+      xy += r.velocity.head<2>() * (t0_ + static_cast<double>(i_) * dt_);
+    } else if (r.type == ReferenceType::kCircle) {
+      xy += r.radius * Vec2<double>(cos_, sin_);
+      const double c = cos_ * cos_turn_ - sin_ * sin_turn_;
+      sin_ = sin_ * cos_turn_ + cos_ * sin_turn_;
+      cos_ = c;
+    }
+    ++i_;
+    return xy;
+  }
+
+ private:
+  const Reference<double>& reference_;
+  double t0_, dt_;
+  long i_ = 0;
+  double cos_ = 1.0, sin_ = 0.0, cos_turn_ = 1.0, sin_turn_ = 0.0;
+};
+
 // Raises *sup to the largest planar tracking error |e_xy| inside the accepted step, found on
 // its dense output: samples at most `spacing` apart, the largest refined to the vertex of
 // the parabola through it and its neighbours (the error is smooth inside a step, which ends
-// at the gait's breakpoints). The sampling and the choice of the instant use double values;
-// the error at that instant is evaluated in T (by the envelope theorem, the derivative of a
-// maximum is the partial one at its argmax).
+// at the gait's breakpoints). The sampling and the choice of the instant use double values
+// (the samples' squared errors are kept in *samples, a buffer the run reuses); the error at
+// that instant is evaluated in T (by the envelope theorem, the derivative of a maximum is
+// the partial one at its argmax).
 template <class T>
 void DenseSupError(const ClosedLoop<T>& model, const Reference<double>& reference,
-                   const AcceptedStep<T>& s, double spacing, T* sup) {
+                   const AcceptedStep<T>& s, double spacing, std::vector<double>* samples, T* sup) {
   using State = ClosedLoopState<T>;
   constexpr int p = StateIndex::kPosition;
   const auto xy = [](const State& v) { return Values(Vec2<T>(v.template segment<2>(p))); };
   Dopri5Stages<Vec2<double>> k2;
   k2.k1 = xy(s.k.k1), k2.k3 = xy(s.k.k3), k2.k4 = xy(s.k.k4), k2.k5 = xy(s.k.k5);
   k2.k6 = xy(s.k.k6), k2.k7 = xy(s.k.k7);
-  const Vec2<double> x2 = xy(s.x), x_next2 = xy(s.x_next);
-  const auto planar_squared = [&](double theta) {
-    const Vec2<double> e = reference.At(s.t + theta * s.h).position.template head<2>() -
-                           Dopri5DenseOutput<2>(x2, x_next2, k2, s.h, theta);
-    return e.squaredNorm();
-  };
+  const Dopri5Interpolant<double, 2> planar(xy(s.x), xy(s.x_next), k2, s.h);
   const int n = std::max(2, static_cast<int>(std::ceil(s.h / spacing)));
   const double d = 1.0 / n;
-  double best = planar_squared(0.0);
+  std::vector<double>& f = *samples;
+  if (f.size() < static_cast<size_t>(n) + 1) f.resize(n + 1);
+  PlanarReferenceWalk walk(reference, s.t, d * s.h);
   int best_i = 0;
-  for (int i = 1; i <= n; ++i) {
-    const double f = planar_squared(i * d);
-    if (f > best) best = f, best_i = i;
+  for (int i = 0; i <= n; ++i) {
+    f[i] = (walk.Next() - planar.At(i * d)).squaredNorm();
+    if (f[i] > f[best_i]) best_i = i;
   }
   // The parabola through the largest sample and its neighbours (the two nearest inside the
   // step when it is an end: the peak may lie just inside the step), fitted to |e_xy|.
   const int c = std::clamp(best_i, 1, n - 1);
-  const double f_left = std::sqrt(planar_squared((c - 1) * d)),
-               f_mid = std::sqrt(planar_squared(c * d)),
-               f_right = std::sqrt(planar_squared((c + 1) * d));
+  const double f_left = std::sqrt(f[c - 1]), f_mid = std::sqrt(f[c]), f_right = std::sqrt(f[c + 1]);
   const double curvature = f_left - 2.0 * f_mid + f_right;
   if (!(curvature < 0.0)) return;  // no interior maximum near the best sample
   const double theta =
       std::clamp(c * d + 0.5 * d * (f_left - f_right) / curvature, (c - 1) * d, (c + 1) * d);
   const double sup_value = Value(*sup);
-  if (!(planar_squared(theta) > sup_value * sup_value)) return;
+  const Vec2<double> e_theta =
+      reference.At(s.t + theta * s.h).position.template head<2>() - planar.At(theta);
+  if (!(e_theta.squaredNorm() > sup_value * sup_value)) return;
   using std::sqrt;
   const Vec3<T> e = model.reference().At(T(s.t_value + theta * s.h_value)).position -
                     Dopri5DenseOutput<3>(s.x, s.x_next, s.k, s.h_value, theta, p);
@@ -177,14 +213,346 @@ void DenseObserve(const ClosedLoop<T>& model, const AcceptedStep<T>& s, double i
   if (!(interval > 0.0)) return;
   constexpr int kN = State::RowsAtCompileTime;
   const double t_end = s.t + s.h, eps = 1e-9 * std::max(1.0, t_end);
-  for (double i = std::floor((s.t + eps) / interval) + 1.0; i * interval < t_end - eps; ++i) {
+  const double first = std::floor((s.t + eps) / interval) + 1.0;
+  if (!(first * interval < t_end - eps)) return;  // no multiple inside this step
+  const Dopri5Interpolant<T, kN> dense(s.x, s.x_next, s.k, s.h_value);
+  for (double i = first; i * interval < t_end - eps; ++i) {
     const double tau = i * interval, theta = (tau - s.t) / s.h;
-    State xi = Dopri5DenseOutput<kN>(s.x, s.x_next, s.k, s.h_value, theta);
+    State xi = dense.At(theta);
     model.Project(&xi);
     const T tau_value = WithValue(T(s.t_value + theta * s.h_value), tau);
     observer(ObservedTime<T, State, Observer>::Of(tau, tau_value), xi);
   }
 }
+
+namespace internal {
+
+// One run of RunClosedLoop (below): the state it carries from step to step, and one member
+// function per part of a step, so that each reads at once. Build it, call Run() once.
+template <class T, class Observer>
+class ClosedLoopRun {
+ public:
+  using State = ClosedLoopState<T>;
+
+  ClosedLoopRun(const ClosedLoop<T>& model, const State& x0, const RunOptions& opt,
+                Observer& observer)
+      : model_(model),
+        opt_(opt),
+        observer_(observer),
+        x_(x0),
+        settle_(model.settle_time()),
+        sin_max_attitude_(std::sin(opt.max_attitude)),
+        tan_max_attitude_(std::tan(opt.max_attitude)),
+        h_adaptive_(opt.step),
+        merge_(0.1 * opt.step),
+        reference_values_(ReferenceValues(model.reference())) {}
+
+  RunResult<T> Run() {
+    Observe();
+    running_ = AfterStep(0.0, t_value_, x_);
+    while (running_ && t_ < opt_.duration) {
+      double t_break = opt_.duration;
+      T t_break_value = T(opt_.duration);
+      if (opt_.align_breakpoints) {
+        T b_value;
+        const double b = model_.NextBreakpoint(t_, merge_, &b_value);
+        if (b < t_break - merge_) {  // one within `merge` of the end is merged into it
+          t_break = b;
+          t_break_value = b_value;
+        }
+      }
+      if (opt_.integrator == IntegratorType::kRk4) {
+        Rk4Piece(t_break, t_break_value);
+      } else {
+        Dopri5Piece(t_break, t_break_value);
+      }
+    }
+    Finish();
+    return std::move(r_);
+  }
+
+ private:
+  bool Stop(RunStatus status, std::string cause) {
+    r_.status = status;
+    r_.cause = std::move(cause);
+    return false;
+  }
+
+  void Observe() { observer_(ObservedTime<T, State, Observer>::Of(t_, t_value_), x_); }
+
+  // The step to (t_next, x_new_) is accepted: it becomes the current state.
+  void Advance(double t_next, const T& t_next_value) {
+    x_ = x_new_;
+    t_ = t_next;
+    t_value_ = t_next_value;
+    Observe();
+  }
+
+  // Per-step bookkeeping on double values; returns false when the run must stop.
+  bool AfterStep(double t_new, const T& t_new_value, const State& x_new) {
+    const bool finite = Values(x_new).allFinite();
+    const bool trim_exists = ws_.min_decoupler_slack > 0.0;  // the exact decoupler's
+    r_.min_decoupling_margin = std::min(r_.min_decoupling_margin, ws_.min_margin);
+    // A step that went through a singular decoupling matrix (or produced a non-finite state)
+    // is not a state of the vehicle: the run reports the last accepted one (t, x).
+    const bool failed = !finite || !trim_exists || ws_.min_margin < opt_.min_decoupling_margin;
+    const T& t_kept_value = failed ? t_value_ : t_new_value;
+    const State& x_kept = failed ? x_ : x_new;
+    r_.t_end = failed ? t_ : t_new;
+    r_.final_state = x_kept;
+    r_.final_error = model_.reference().At(t_kept_value).position -
+                     x_kept.template segment<3>(StateIndex::kPosition);
+    if (!trim_exists) {
+      return Stop(RunStatus::kSingular,
+                  "controller.decoupler exact: no roll and pitch produce the commanded "
+                  "horizontal acceleration at this tilt (u_x^2 + n_y^2 > 1, "
+                  "docs/exact_decoupler.md); a smaller position error or tilt, or another "
+                  "decoupler (in the step after t = " +
+                      std::to_string(t_) + ")");
+    }
+    if (!finite) {
+      return Stop(RunStatus::kDiverged,
+                  "non-finite state in the step after t = " + std::to_string(t_));
+    }
+    if (ws_.min_margin < opt_.min_decoupling_margin) {
+      return Stop(RunStatus::kSingular, "decoupling matrix near singular (normalized |det| " +
+                                            std::to_string(ws_.min_margin) +
+                                            ") in the step after t = " + std::to_string(t_));
+    }
+    return RotorSpeedsHold(x_new) && AttitudeHolds(x_new) && PositionErrorHolds(t_new);
+  }
+
+  bool RotorSpeedsHold(const State& x_new) {
+    const Vec4<T> speed = x_new.template segment<4>(StateIndex::kRotorSpeed);
+    for (int i = 0; i < 4; ++i) {
+      // Eq. (16) needs varpi_1,3 < 0 and varpi_2,4 > 0 throughout.
+      const double signed_speed = (i % 2 == 0 ? -1.0 : 1.0) * Value(speed[i]);
+      const double min_speed = model_.plant().rotor_min_speed;
+      if (std::abs(Value(speed[i])) > r_.max_rotor_speed) {
+        using std::abs;
+        r_.max_rotor_speed = std::abs(Value(speed[i]));
+        r_.max_rotor_speed_value = abs(speed[i]);
+      }
+      if (signed_speed <= min_speed) {
+        return Stop(RunStatus::kDiverged,
+                    "rotor " + std::to_string(i + 1) +
+                        (min_speed == 0.0 ? " speed crossed zero"
+                                          : " speed fell to plant.rotor.min_speed (" +
+                                                std::to_string(min_speed) + " rad/s)"));
+      }
+    }
+    return true;
+  }
+
+  // |pitch| <= m  <=>  |R20| <= sin m;  |roll| <= m  <=>  R22 > 0 and |R21| <= tan(m) R22
+  // (m < pi/2; R's last row is (-sin pitch, sin roll cos pitch, cos roll cos pitch)). No
+  // transcendental per step: the largest |R20| and |R21| / R22 become angles in Finish().
+  bool AttitudeHolds(const State& x_new) {
+    const Vec4<double> q = Values(Vec4<T>(x_new.template segment<4>(StateIndex::kQuaternion)));
+    const double r20 = 2.0 * (q[1] * q[3] - q[0] * q[2]);
+    const double r21 = 2.0 * (q[2] * q[3] + q[0] * q[1]);
+    const double r22 = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]);
+    max_abs_r20_ = std::max(max_abs_r20_, std::abs(r20));
+    if (r22 > 0.0) max_roll_ratio_ = std::max(max_roll_ratio_, std::abs(r21) / r22);
+    if (std::abs(r20) <= sin_max_attitude_ && r22 > 0.0 &&
+        std::abs(r21) <= tan_max_attitude_ * r22) {
+      return true;
+    }
+    const Vec3<double> rpy = EulerFromRotation(RotationFromQuaternion<double>(q));
+    const double tilt = std::max(std::abs(rpy[0]), std::abs(rpy[1]));
+    r_.max_attitude = std::max(r_.max_attitude, tilt);
+    return Stop(RunStatus::kDiverged, "attitude beyond sim.max_attitude (|roll| or |pitch| " +
+                                          std::to_string(tilt) + " rad)");
+  }
+
+  // The error at the step end (r_.final_error): bounded, and its planar part raises
+  // sup_error once the vehicle has settled.
+  bool PositionErrorHolds(double t_new) {
+    const Vec3<T>& e = r_.final_error;
+    const double e_norm = Values(e).norm();
+    if (e_norm > opt_.max_position_error) {
+      return Stop(RunStatus::kDiverged, "position error beyond sim.max_position_error (" +
+                                            std::to_string(e_norm) + " m)");
+    }
+    if (t_new >= settle_) {
+      using std::sqrt;
+      const T planar = sqrt(e[0] * e[0] + e[1] * e[1]);
+      if (Value(planar) > Value(r_.sup_error)) r_.sup_error = planar;
+    }
+    return true;
+  }
+
+  // Every run is bounded: at most opt.max_steps steps (accepted and rejected), and it stops
+  // when *opt.stop is raised (a signal handler); both end the run with a status.
+  bool MayContinue() {
+    if (opt_.stop != nullptr && opt_.stop->load(std::memory_order_relaxed)) {
+      return Stop(RunStatus::kInterrupted, "interrupted at t = " + std::to_string(t_));
+    }
+    if (r_.steps + r_.rejected_steps >= opt_.max_steps) {
+      return Stop(RunStatus::kStepLimit, "reached sim.max_steps (" +
+                                             std::to_string(opt_.max_steps) +
+                                             " steps) at t = " + std::to_string(t_) +
+                                             "; increase sim.max_steps, or loosen "
+                                             "sim.rtol/sim.atol");
+    }
+    return true;
+  }
+
+  // rk4 from t to the breakpoint: equal steps that end exactly at it, as many as make them
+  // closest to opt.step. Rounding (rather than ceil) puts the jump of the step count at
+  // half-integer span / step, away from the round values a schedule usually has: a gait
+  // period of exactly 2 s with 5 ms steps sits at 200, where ceil would jump to 201 steps
+  // under a perturbation of 1e-6 s and turn finite-difference derivatives into noise.
+  void Rk4Piece(double t_break, const T& t_break_value) {
+    const double t0 = t_;
+    const T t0_value = t_value_;
+    const double span = t_break - t0;
+    // (Clamped before the conversion to long; the step cap ends such a run long before.)
+    const double wanted = std::min(std::round(span / opt_.step), 1e18);
+    const long n = std::max(1L, static_cast<long>(wanted));
+    const double h = span / static_cast<double>(n);
+    // (As the double h bit for bit: a Jet quotient rounds differently.)
+    const T h_value = WithValue((t_break_value - t0_value) / T(static_cast<double>(n)), h);
+    for (long i = 1; i <= n && running_; ++i) {
+      if (!(running_ = MayContinue())) break;
+      const double t_next = (i == n) ? t_break : t0 + static_cast<double>(i) * h;
+      const T t_next_value =
+          (i == n) ? t_break_value : t0_value + T(static_cast<double>(i)) * h_value;
+      Rk4Step(model_, t_value_, T(t_next_value - t_value_), x_, &x_new_, &ws_);
+      model_.Project(&x_new_);
+      ++r_.steps;
+      running_ = AfterStep(t_next, t_next_value, x_new_);
+      if (running_) Advance(t_next, t_next_value);
+    }
+  }
+
+  // dopri5 from t to the breakpoint: adaptive steps, the last one ending exactly at it.
+  void Dopri5Piece(double t_break, const T& t_break_value) {
+    while (running_ && t_ < t_break) {
+      if (!(running_ = MayContinue())) break;
+      double h = std::min({h_adaptive_, opt_.max_step, t_break - t_});
+      // Do not leave a sliver before the breakpoint.
+      if (t_break - (t_ + h) < 1e-3 * h) h = t_break - t_;
+      if (!(t_ + h > t_)) {  // a step below the resolution of t would never end the run
+        running_ = Stop(RunStatus::kDiverged, "step size underflow at t = " + std::to_string(t_));
+        break;
+      }
+      // The step that ends at the breakpoint ends at its T; the others have a fixed size.
+      const bool to_break = h == t_break - t_;
+      const T h_value = to_break ? T(t_break_value - t_value_) : T(h);
+      if (!have_k1_ && !FirstStage(h)) break;
+      const double err = Dopri5Trial(h_value);
+      if (err <= 1.0) {
+        const double t_next = to_break ? t_break : t_ + h;
+        AcceptDopri5(h, h_value, t_next, to_break ? t_break_value : T(t_value_ + h_value), err);
+        // The next step starts from f(t, x) = k7 unless the piece changes at a breakpoint
+        // (or the projection may have clamped a rotor speed).
+        have_k1_ = t_next != t_break && !model_.plant().rotor_limits;
+        if (have_k1_) stages_.k1 = stages_.k7;
+      } else {
+        RejectDopri5(h, err);
+      }
+    }
+  }
+
+  // stages_.k1 = f(t, x) for a step of size h. False (and the run stopped singular with
+  // (t, x), as rk4 does after its step) when f at the accepted state itself has no inverse
+  // ((20) fails at t = 0, or after a switch): no step size cures that, and every trial
+  // would be rejected down to an underflow.
+  bool FirstStage(double h) {
+    model_.Derivative(t_value_, t_ + 0.5 * h, x_, &stages_.k1, &ws_);
+    have_k1_ = true;
+    if (ws_.min_margin < opt_.min_decoupling_margin || !(ws_.min_decoupler_slack > 0.0)) {
+      running_ = AfterStep(t_, t_value_, x_);
+      return false;
+    }
+    return true;
+  }
+
+  // One trial step into x_new_; returns its error norm (accepted when <= 1). A rejected
+  // trial's stages may visit states far from the solution: they must not count toward the
+  // smallest decoupling margin or the exact decoupler's trim slack (either would stop the
+  // run singular), so a rejection restores both.
+  double Dopri5Trial(const T& h_value) {
+    const double margin_before = ws_.min_margin;
+    const T margin_value_before = ws_.min_margin_value;
+    const double slack_before = ws_.min_decoupler_slack;
+    const double err =
+        Dopri5Step(model_, t_value_, h_value, x_, &stages_, &x_new_, &ws_, opt_.rtol, opt_.atol);
+    if (err > 1.0) {
+      ws_.min_margin = margin_before;
+      ws_.min_margin_value = margin_value_before;
+      ws_.min_decoupler_slack = slack_before;
+    }
+    return err;
+  }
+
+  void AcceptDopri5(double h, const T& h_value, double t_next, const T& t_next_value, double err) {
+    model_.Project(&x_new_);
+    ++r_.steps;
+    running_ = AfterStep(t_next, t_next_value, x_new_);
+    if (running_) {
+      const AcceptedStep<T> step{t_, h, t_value_, h_value, x_, x_new_, stages_};
+      if (t_next > settle_) {
+        DenseSupError(model_, reference_values_, step, opt_.sup_spacing, &sup_samples_,
+                      &r_.sup_error);
+      }
+      DenseObserve(model_, step, opt_.sample_interval, observer_);
+      Advance(t_next, t_next_value);
+    }
+    h_adaptive_ = NextAdaptiveStep(h, h_adaptive_, opt_.max_step, err, &step_control_);
+  }
+
+  void RejectDopri5(double h, double err) {
+    ++r_.rejected_steps;
+    h_adaptive_ = step_control_.Next(h, err, false);
+    if (h_adaptive_ < 1e-12 * std::max(1.0, t_)) {
+      running_ = Stop(RunStatus::kDiverged, "step size underflow at t = " + std::to_string(t_));
+      r_.t_end = t_;
+    }
+  }
+
+  // The totals the workspace and the per-step maxima hold, into the result.
+  void Finish() {
+    r_.rhs_evaluations = ws_.evaluations;
+    r_.min_decoupling_margin_value = ws_.min_margin_value;
+    r_.max_attitude = std::max(r_.max_attitude, std::max(std::asin(std::min(1.0, max_abs_r20_)),
+                                                         std::atan(max_roll_ratio_)));
+    if (r_.min_decoupling_margin == std::numeric_limits<double>::infinity()) {
+      r_.min_decoupling_margin = ws_.min_margin;
+    }
+    r_.ise = r_.final_state[StateIndex::kIse];
+    r_.iae = r_.final_state[StateIndex::kIae];
+    r_.effort = r_.final_state[StateIndex::kEffort];
+    r_.rotor_saturation_time = r_.final_state[StateIndex::kSaturationTime];
+    r_.max_tilt_rate = ws_.max_tilt_rate;
+    r_.max_tilt_rate_value = ws_.max_tilt_rate_value;
+    r_.max_rotor_acceleration = ws_.max_rotor_acceleration;
+    r_.max_rotor_acceleration_value = ws_.max_rotor_acceleration_value;
+  }
+
+  const ClosedLoop<T>& model_;
+  const RunOptions& opt_;
+  Observer& observer_;
+  RunResult<T> r_;
+  ClosedLoopWorkspace<T> ws_;
+  State x_, x_new_;
+  double t_ = 0.0;
+  T t_value_ = T(0);  // t, as a T (see RunClosedLoop)
+  bool running_ = true;
+  const double settle_;
+  const double sin_max_attitude_, tan_max_attitude_;
+  double max_abs_r20_ = 0.0, max_roll_ratio_ = 0.0;  // see AttitudeHolds
+  double h_adaptive_;
+  const double merge_;  // see RunClosedLoop
+  Dopri5Stages<State> stages_;
+  Dopri5StepControl step_control_;
+  bool have_k1_ = false;  // stages_.k1 = f(t, x) on the coming step's piece (FSAL)
+  const Reference<double> reference_values_;
+  std::vector<double> sup_samples_;  // DenseSupError's buffer
+};
+
+}  // namespace internal
 
 // Calls `observer(t, x)` at t = 0 and after every accepted step (with the normalized state),
 // and with dopri5 and opt.sample_interval > 0 also at the interval's multiples in between;
@@ -206,265 +574,8 @@ void DenseObserve(const ClosedLoop<T>& model, const AcceptedStep<T>& s, double i
 template <class T, class Observer>
 RunResult<T> RunClosedLoop(const ClosedLoop<T>& model, const ClosedLoopState<T>& x0,
                            const RunOptions& opt, Observer&& observer) {
-  using State = ClosedLoopState<T>;
-  RunResult<T> r;
-  ClosedLoopWorkspace<T> ws;
-  State x = x0;
-  double t = 0.0;
-  T t_value = T(0);  // t, as a T (see above)
-  const double settle = model.settle_time();
-  const double sin_max_attitude = std::sin(opt.max_attitude);
-  const double tan_max_attitude = std::tan(opt.max_attitude);
-  double max_abs_r20 = 0.0, max_roll_ratio = 0.0;  // see the attitude check below
-
-  // Per-step bookkeeping on double values; returns false when the run must stop.
-  auto after_step = [&](double t_new, const T& t_new_value, const State& x_new) -> bool {
-    const bool finite = Values(x_new).allFinite();
-    const bool trim_exists = ws.min_decoupler_slack > 0.0;  // the exact decoupler's
-    r.min_decoupling_margin = std::min(r.min_decoupling_margin, ws.min_margin);
-    // A step that went through a singular decoupling matrix (or produced a non-finite state)
-    // is not a state of the vehicle: the run reports the last accepted one (t, x).
-    const bool failed = !finite || !trim_exists || ws.min_margin < opt.min_decoupling_margin;
-    const double t_kept = failed ? t : t_new;
-    const T& t_kept_value = failed ? t_value : t_new_value;
-    const State& x_kept = failed ? x : x_new;
-    r.t_end = t_kept;
-    r.final_state = x_kept;
-    r.final_error = model.reference().At(t_kept_value).position -
-                    x_kept.template segment<3>(StateIndex::kPosition);
-    const Vec3<T>& e = r.final_error;
-    if (!trim_exists) {
-      r.status = RunStatus::kSingular;
-      r.cause =
-          "controller.decoupler exact: no roll and pitch produce the commanded horizontal "
-          "acceleration at this tilt (u_x^2 + n_y^2 > 1, docs/exact_decoupler.md); a smaller "
-          "position error or tilt, or another decoupler (in the step after t = " +
-          std::to_string(t) + ")";
-      return false;
-    }
-    if (!finite) {
-      r.status = RunStatus::kDiverged;
-      r.cause = "non-finite state in the step after t = " + std::to_string(t);
-      return false;
-    }
-    if (ws.min_margin < opt.min_decoupling_margin) {
-      r.status = RunStatus::kSingular;
-      r.cause = "decoupling matrix near singular (normalized |det| " +
-                std::to_string(ws.min_margin) + ") in the step after t = " + std::to_string(t);
-      return false;
-    }
-    const Vec4<T> speed = x_new.template segment<4>(StateIndex::kRotorSpeed);
-    for (int i = 0; i < 4; ++i) {
-      // Eq. (16) needs varpi_1,3 < 0 and varpi_2,4 > 0 throughout.
-      const double signed_speed = (i % 2 == 0 ? -1.0 : 1.0) * Value(speed[i]);
-      const double min_speed = model.plant().rotor_min_speed;
-      if (std::abs(Value(speed[i])) > r.max_rotor_speed) {
-        using std::abs;
-        r.max_rotor_speed = std::abs(Value(speed[i]));
-        r.max_rotor_speed_value = abs(speed[i]);
-      }
-      if (signed_speed <= min_speed) {
-        r.status = RunStatus::kDiverged;
-        r.cause = "rotor " + std::to_string(i + 1) +
-                  (min_speed == 0.0 ? " speed crossed zero"
-                                    : " speed fell to plant.rotor.min_speed (" +
-                                          std::to_string(min_speed) + " rad/s)");
-        return false;
-      }
-    }
-    // |pitch| <= m  <=>  |R20| <= sin m;  |roll| <= m  <=>  R22 > 0 and |R21| <= tan(m) R22
-    // (m < pi/2; R's last row is (-sin pitch, sin roll cos pitch, cos roll cos pitch)). No
-    // transcendental per step: the largest |R20| and |R21| / R22 become angles at the end.
-    const Vec4<double> q = Values(Vec4<T>(x_new.template segment<4>(StateIndex::kQuaternion)));
-    const double r20 = 2.0 * (q[1] * q[3] - q[0] * q[2]);
-    const double r21 = 2.0 * (q[2] * q[3] + q[0] * q[1]);
-    const double r22 = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]);
-    max_abs_r20 = std::max(max_abs_r20, std::abs(r20));
-    if (r22 > 0.0) max_roll_ratio = std::max(max_roll_ratio, std::abs(r21) / r22);
-    if (std::abs(r20) > sin_max_attitude || !(r22 > 0.0) ||
-        std::abs(r21) > tan_max_attitude * r22) {
-      const Vec3<double> rpy = EulerFromRotation(RotationFromQuaternion<double>(q));
-      const double tilt = std::max(std::abs(rpy[0]), std::abs(rpy[1]));
-      r.max_attitude = std::max(r.max_attitude, tilt);
-      r.status = RunStatus::kDiverged;
-      r.cause =
-          "attitude beyond sim.max_attitude (|roll| or |pitch| " + std::to_string(tilt) + " rad)";
-      return false;
-    }
-    const double e_norm = Values(e).norm();
-    if (e_norm > opt.max_position_error) {
-      r.status = RunStatus::kDiverged;
-      r.cause = "position error beyond sim.max_position_error (" + std::to_string(e_norm) + " m)";
-      return false;
-    }
-    if (t_new >= settle) {
-      using std::sqrt;
-      const T planar = sqrt(e[0] * e[0] + e[1] * e[1]);
-      if (Value(planar) > Value(r.sup_error)) r.sup_error = planar;
-    }
-    return true;
-  };
-
-  // Every run is bounded: at most opt.max_steps steps (accepted and rejected), and it stops
-  // when *opt.stop is raised (a signal handler); both end the run with a status.
-  auto may_continue = [&]() -> bool {
-    if (opt.stop != nullptr && opt.stop->load(std::memory_order_relaxed)) {
-      r.status = RunStatus::kInterrupted;
-      r.cause = "interrupted at t = " + std::to_string(t);
-      return false;
-    }
-    if (r.steps + r.rejected_steps >= opt.max_steps) {
-      r.status = RunStatus::kStepLimit;
-      r.cause = "reached sim.max_steps (" + std::to_string(opt.max_steps) +
-                " steps) at t = " + std::to_string(t) +
-                "; increase sim.max_steps, or loosen sim.rtol/sim.atol";
-      return false;
-    }
-    return true;
-  };
-
-  const auto observe = [&] { observer(ObservedTime<T, State, Observer>::Of(t, t_value), x); };
-  observe();
-  bool running = after_step(0.0, t_value, x);
-  double h_adaptive = opt.step;
-  const double merge = 0.1 * opt.step;  // see above
-  State x_new;
-  Dopri5Stages<State> stages;
-  Dopri5StepControl step_control;
-  bool have_k1 = false;  // stages.k1 = f(t, x) on the coming step's piece (first same as last)
-  const Reference<double> reference_values = ReferenceValues(model.reference());
-  while (running && t < opt.duration) {
-    double t_break = opt.duration;
-    T t_break_value = T(opt.duration);
-    if (opt.align_breakpoints) {
-      T b_value;
-      const double b = model.NextBreakpoint(t, merge, &b_value);
-      if (b < t_break - merge) {  // one within `merge` of the end is merged into it
-        t_break = b;
-        t_break_value = b_value;
-      }
-    }
-    if (opt.integrator == IntegratorType::kRk4) {
-      // Equal steps that end exactly at the breakpoint, as many as make them closest to
-      // opt.step. Rounding (rather than ceil) puts the jump of the step count at half-integer
-      // span / step, away from the round values a schedule usually has: a gait period of
-      // exactly 2 s with 5 ms steps sits at 200, where ceil would jump to 201 steps under a
-      // perturbation of 1e-6 s and turn finite-difference derivatives into noise.
-      const double t0 = t;
-      const T t0_value = t_value;
-      const double span = t_break - t0;
-      // (Clamped before the conversion to long; the step cap ends such a run long before.)
-      const double wanted = std::min(std::round(span / opt.step), 1e18);
-      const long n = std::max(1L, static_cast<long>(wanted));
-      const double h = span / static_cast<double>(n);
-      // (As the double h bit for bit: a Jet quotient rounds differently.)
-      const T h_value = WithValue((t_break_value - t0_value) / T(static_cast<double>(n)), h);
-      for (long i = 1; i <= n && running; ++i) {
-        if (!(running = may_continue())) break;
-        const double t_next = (i == n) ? t_break : t0 + static_cast<double>(i) * h;
-        const T t_next_value =
-            (i == n) ? t_break_value : t0_value + T(static_cast<double>(i)) * h_value;
-        Rk4Step(model, t_value, T(t_next_value - t_value), x, &x_new, &ws);
-        model.Project(&x_new);
-        ++r.steps;
-        running = after_step(t_next, t_next_value, x_new);
-        if (running) {
-          x = x_new;
-          t = t_next;
-          t_value = t_next_value;
-          observe();
-        }
-      }
-    } else {
-      while (running && t < t_break) {
-        if (!(running = may_continue())) break;
-        double h = std::min({h_adaptive, opt.max_step, t_break - t});
-        // Do not leave a sliver before the breakpoint.
-        if (t_break - (t + h) < 1e-3 * h) h = t_break - t;
-        if (!(t + h > t)) {  // a step below the resolution of t would never end the run
-          r.status = RunStatus::kDiverged;
-          r.cause = "step size underflow at t = " + std::to_string(t);
-          running = false;
-          break;
-        }
-        // A rejected trial's stages may visit states far from the solution: they must not
-        // count toward the smallest decoupling margin or the exact decoupler's trim slack
-        // (either would stop the run singular).
-        // The step that ends at the breakpoint ends at its T; the others have a fixed size.
-        const bool to_break = h == t_break - t;
-        const T h_value = to_break ? T(t_break_value - t_value) : T(h);
-        if (!have_k1) {
-          model.Derivative(t_value, t + 0.5 * h, x, &stages.k1, &ws);
-          have_k1 = true;
-          // f at the accepted state itself has no inverse ((20) fails at t = 0, or after a
-          // switch): no step size cures that, and every trial would be rejected down to an
-          // underflow. Stop singular with (t, x), as rk4 does after its step.
-          if (ws.min_margin < opt.min_decoupling_margin || !(ws.min_decoupler_slack > 0.0)) {
-            running = after_step(t, t_value, x);
-            break;
-          }
-        }
-        const double margin_before = ws.min_margin;
-        const T margin_value_before = ws.min_margin_value;
-        const double slack_before = ws.min_decoupler_slack;
-        const double err =
-            Dopri5Step(model, t_value, h_value, x, &stages, &x_new, &ws, opt.rtol, opt.atol);
-        if (err > 1.0) {
-          ws.min_margin = margin_before;
-          ws.min_margin_value = margin_value_before;
-          ws.min_decoupler_slack = slack_before;
-        }
-        if (err <= 1.0) {
-          model.Project(&x_new);
-          ++r.steps;
-          const double t_next = to_break ? t_break : t + h;
-          const T t_next_value = to_break ? t_break_value : T(t_value + h_value);
-          running = after_step(t_next, t_next_value, x_new);
-          if (running) {
-            const AcceptedStep<T> step{t, h, t_value, h_value, x, x_new, stages};
-            if (t_next > settle) {
-              DenseSupError(model, reference_values, step, opt.sup_spacing, &r.sup_error);
-            }
-            DenseObserve(model, step, opt.sample_interval, observer);
-            x = x_new;
-            t = t_next;
-            t_value = t_next_value;
-            observe();
-          }
-          // The next step starts from f(t, x) = k7 unless the piece changes at a breakpoint
-          // (or the projection may have clamped a rotor speed).
-          have_k1 = t_next != t_break && !model.plant().rotor_limits;
-          if (have_k1) stages.k1 = stages.k7;
-          h_adaptive = NextAdaptiveStep(h, h_adaptive, opt.max_step, err, &step_control);
-        } else {
-          ++r.rejected_steps;
-          h_adaptive = step_control.Next(h, err, false);
-          if (h_adaptive < 1e-12 * std::max(1.0, t)) {
-            r.status = RunStatus::kDiverged;
-            r.cause = "step size underflow at t = " + std::to_string(t);
-            r.t_end = t;
-            running = false;
-          }
-        }
-      }
-    }
-  }
-  r.rhs_evaluations = ws.evaluations;
-  r.min_decoupling_margin_value = ws.min_margin_value;
-  r.max_attitude = std::max(
-      r.max_attitude, std::max(std::asin(std::min(1.0, max_abs_r20)), std::atan(max_roll_ratio)));
-  if (r.min_decoupling_margin == std::numeric_limits<double>::infinity()) {
-    r.min_decoupling_margin = ws.min_margin;
-  }
-  r.ise = r.final_state[StateIndex::kIse];
-  r.iae = r.final_state[StateIndex::kIae];
-  r.effort = r.final_state[StateIndex::kEffort];
-  r.rotor_saturation_time = r.final_state[StateIndex::kSaturationTime];
-  r.max_tilt_rate = ws.max_tilt_rate;
-  r.max_tilt_rate_value = ws.max_tilt_rate_value;
-  r.max_rotor_acceleration = ws.max_rotor_acceleration;
-  r.max_rotor_acceleration_value = ws.max_rotor_acceleration_value;
-  return r;
+  return internal::ClosedLoopRun<T, std::remove_reference_t<Observer>>(model, x0, opt, observer)
+      .Run();
 }
 
 }  // namespace tiltopt
