@@ -19,6 +19,7 @@
 #include "tiltopt/io/config_io.h"
 #include "tiltopt/io/results.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
+#include "tiltopt/opt/verification.h"
 
 namespace tiltopt::study {
 
@@ -322,21 +323,17 @@ bool DifferencedParameter(const Config& config, const std::string& param) {
 
 }  // namespace
 
-LocalSensitivity ComputeLocal(const Config& config, const SensitivityOptions& o,
-                              const SensitivityProgress& progress) {
-  LocalSensitivity r;
-  r.params = o.params;
-  r.metrics = o.metrics;
-  r.objective = o.objective;
-  const int n = static_cast<int>(o.params.size());
-  const int nm = static_cast<int>(o.metrics.size());
-  r.values.resize(n);
-  for (int j = 0; j < n; ++j) GetConfigParameter(config, o.params[j], &r.values[j]);
+namespace {
 
+// The problem behind ComputeLocal: the parameters at their nominal values (bounds +-50 %,
+// unused), the objective, and one metric bound row per metric (row k of g is 0 - metric_k,
+// so one AD run gives every metric's gradient); no other constraint.
+opt::TiltrotorProblem LocalProblem(const Config& config, const SensitivityOptions& o,
+                                   const Eigen::VectorXd& values) {
   opt::ProblemSpec spec;
   spec.scenarios.push_back({"config", config, 1.0});
-  for (int j = 0; j < n; ++j) {
-    const double p = r.values[j];
+  for (size_t j = 0; j < o.params.size(); ++j) {
+    const double p = values[j];
     opt::ParameterSpec ps;
     ps.name = o.params[j];
     ps.paths = {o.params[j]};
@@ -349,18 +346,22 @@ LocalSensitivity ComputeLocal(const Config& config, const SensitivityOptions& o,
   spec.constraints.invertibility = false;
   spec.constraints.routh = false;
   spec.constraints.run_ok = false;
-  // Row k of g is 0 - metric_k, so one AD run gives every metric's gradient.
   for (const std::string& m : o.metrics) spec.constraints.metric_bounds.push_back({m, "", 0.0});
-  const opt::TiltrotorProblem problem(spec);
-  const Eigen::VectorXd x = r.values;
+  return opt::TiltrotorProblem(spec);
+}
 
-  // Steps relative to |p| itself: the problem's own max(1, |x|) would be far larger than
-  // K_f ~ 8e-6 or an inertia ~ 2e-3.
-  Eigen::VectorXd h_fd(n), h_hess(n);
+// The difference steps of ComputeLocal at x: h_fd for the gradient check, h_hess for the
+// Hessian. Relative to |p| itself: the problem's own max(1, |x|) would be far larger than
+// K_f ~ 8e-6 or an inertia ~ 2e-3.
+void LocalSteps(const Config& config, const SensitivityOptions& o, const Eigen::VectorXd& x,
+                Eigen::VectorXd* h_fd, Eigen::VectorXd* h_hess) {
+  const int n = static_cast<int>(x.size());
+  h_fd->resize(n);
+  h_hess->resize(n);
   for (int j = 0; j < n; ++j) {
     const double scale = x[j] == 0 ? 1.0 : std::abs(x[j]);
-    h_fd[j] = 1e-6 * scale;
-    h_hess[j] = 1e-4 * scale;
+    (*h_fd)[j] = 1e-6 * scale;
+    (*h_hess)[j] = 1e-4 * scale;
     // The periodic gait's period moves the integration breakpoints: tiny steps appear next
     // to each switch instant, a jitter of the metrics at the discretization error's level
     // (~1e-8 relative) that would swamp differences with small steps. Its gradient comes
@@ -368,24 +369,33 @@ LocalSensitivity ComputeLocal(const Config& config, const SensitivityOptions& o,
     // checked and differenced for the Hessian with h = 3e-3 |T| (second differences need
     // the larger step; the metrics' curvature in T makes 1e-2 |T| 6 % off).
     if (DifferencedParameter(config, o.params[j])) {
-      h_fd[j] = 1e-3 * scale;
-      h_hess[j] = 3e-3 * scale;
+      (*h_fd)[j] = 1e-3 * scale;
+      (*h_hess)[j] = 3e-3 * scale;
     }
   }
+}
 
-  // Task 0: the AD run at x; 1..2n: plain runs at x -+ h_fd e_j; 2n+1..4n: AD runs at
-  // x -+ h_hess e_j for the Hessian. Independent, so all in parallel into slots.
-  const int tasks = 1 + 4 * n;
-  int failed = 0;
-  std::function<void(int, const opt::Evaluation&)> report;
-  if (progress) {
-    report = [&](int done, const opt::Evaluation& e) {
-      if (!e.ok) ++failed;
-      progress(done, failed);
-    };
-  }
-  const std::vector<opt::Evaluation> ev = RunBatch<opt::Evaluation>(
-      tasks, o.jobs,
+// The evaluations ComputeLocal needs, independent, so in one batch: task 0 the AD run at x;
+// 1..2n plain runs at x -+ h_fd e_j; 2n+1..4n AD runs at x -+ h_hess e_j (the Hessian).
+// The accessors name them.
+struct LocalRuns {
+  std::vector<opt::Evaluation> ev;
+  int n = 0;
+  const opt::Evaluation& Nominal() const { return ev[0]; }
+  const opt::Evaluation& FdMinus(int j) const { return ev[1 + 2 * j]; }
+  const opt::Evaluation& FdPlus(int j) const { return ev[2 + 2 * j]; }
+  const opt::Evaluation& HessMinus(int j) const { return ev[2 * n + 1 + 2 * j]; }
+  const opt::Evaluation& HessPlus(int j) const { return ev[2 * n + 2 + 2 * j]; }
+};
+
+LocalRuns RunLocal(const opt::TiltrotorProblem& problem, const Eigen::VectorXd& x,
+                   const Eigen::VectorXd& h_fd, const Eigen::VectorXd& h_hess, int jobs,
+                   const SensitivityProgress& progress) {
+  LocalRuns runs;
+  runs.n = static_cast<int>(x.size());
+  const int n = runs.n;
+  runs.ev = RunBatch<opt::Evaluation>(
+      1 + 4 * n, jobs,
       [&](int t) {
         Eigen::VectorXd xt = x;
         bool grad = true;
@@ -399,100 +409,139 @@ LocalSensitivity ComputeLocal(const Config& config, const SensitivityOptions& o,
         }
         return problem.Evaluate(xt, grad);
       },
-      report);
+      CountingFailures<opt::Evaluation>(progress, [](const opt::Evaluation& e) { return !e.ok; }));
+  return runs;
+}
 
-  r.status = ev[0].status;
-  r.ok = ev[0].ok;
-  if (!r.ok) return r;
-  const int rows = nm;  // the metric bound rows are the only constraints
-  r.metric_values = -ev[0].constraints.head(rows);
-  r.gradient_ad = -ev[0].constraint_jacobian.topRows(rows);
-  // The period of the periodic gait also places the integration breakpoints, which one AD
-  // run does not see (they are not carried as the scalar type); its column comes from
-  // central differences of the simulation instead (h = 1e-4 |T|: well above the breakpoint
-  // jitter), and the report says so.
-  r.by_differences.assign(n, false);
-  r.gradient_fd.resize(nm, n);
-  r.fd_steps = h_fd.transpose();
+// gradient_ad from the nominal AD run, gradient_fd from central differences. The period of
+// the periodic gait also places the integration breakpoints, which one AD run does not see
+// (they are not carried as the scalar type): its gradient_ad column comes from differences
+// with h_fd instead, checked against h_hess, and the report says so (by_differences).
+void LocalGradients(const LocalRuns& runs, const Config& config, const SensitivityOptions& o,
+                    const Eigen::VectorXd& h_fd, const Eigen::VectorXd& h_hess,
+                    LocalSensitivity* r) {
+  const int n = runs.n, nm = static_cast<int>(o.metrics.size());
+  r->metric_values = -runs.Nominal().constraints.head(nm);  // metric rows: the only ones
+  r->gradient_ad = -runs.Nominal().constraint_jacobian.topRows(nm);
+  r->by_differences.assign(n, false);
+  r->gradient_fd.resize(nm, n);
+  r->fd_steps = h_fd.transpose();
   auto difference = [&](const opt::Evaluation& em, const opt::Evaluation& ep, int k, double h) {
     return (em.ok && ep.ok) ? -(ep.constraints[k] - em.constraints[k]) / (2 * h) : kNaN;
   };
   for (int j = 0; j < n; ++j) {
-    const opt::Evaluation &fm = ev[1 + 2 * j], &fp = ev[2 + 2 * j];
-    const opt::Evaluation &hm = ev[2 * n + 1 + 2 * j], &hp = ev[2 * n + 2 + 2 * j];
-    r.by_differences[j] = DifferencedParameter(config, o.params[j]);
+    r->by_differences[j] = DifferencedParameter(config, o.params[j]);
     for (int k = 0; k < nm; ++k) {
-      if (r.by_differences[j]) {
-        r.gradient_ad(k, j) = difference(fm, fp, k, h_fd[j]);
-        r.gradient_fd(k, j) = difference(hm, hp, k, h_hess[j]);
+      if (r->by_differences[j]) {
+        r->gradient_ad(k, j) = difference(runs.FdMinus(j), runs.FdPlus(j), k, h_fd[j]);
+        r->gradient_fd(k, j) = difference(runs.HessMinus(j), runs.HessPlus(j), k, h_hess[j]);
       } else {
-        r.gradient_fd(k, j) = difference(fm, fp, k, h_fd[j]);
+        r->gradient_fd(k, j) = difference(runs.FdMinus(j), runs.FdPlus(j), k, h_fd[j]);
       }
     }
-    if (r.by_differences[j]) r.fd_steps(0, j) = h_hess[j];
+    if (r->by_differences[j]) r->fd_steps(0, j) = h_hess[j];
   }
-  r.relative_error.resize(nm, n);
-  r.max_relative_error = Eigen::VectorXd::Zero(nm);
-  r.elasticity.resize(nm, n);
-  for (int k = 0; k < nm; ++k) {
+}
+
+// relative_error (see the header) and elasticity, from the gradients.
+void LocalErrorsAndElasticities(const Eigen::VectorXd& x, LocalSensitivity* r) {
+  const Eigen::Index n = x.size(), nm = r->gradient_ad.rows();
+  r->relative_error.resize(nm, n);
+  r->max_relative_error = Eigen::VectorXd::Zero(nm);
+  r->elasticity.resize(nm, n);
+  for (Eigen::Index k = 0; k < nm; ++k) {
     double scale = 0.0;
-    for (int j = 0; j < n; ++j) scale = std::max(scale, std::abs(r.gradient_fd(k, j) * x[j]));
-    for (int j = 0; j < n; ++j) {
+    for (Eigen::Index j = 0; j < n; ++j) {
+      scale = std::max(scale, std::abs(r->gradient_fd(k, j) * x[j]));
+    }
+    for (Eigen::Index j = 0; j < n; ++j) {
       const double p = x[j] == 0 ? 1.0 : std::abs(x[j]);
-      const double denom = std::max(std::abs(r.gradient_fd(k, j)) * p, 1e-8 * scale);
+      const double denom = std::max(std::abs(r->gradient_fd(k, j)) * p, 1e-8 * scale);
       const double e =
-          denom > 0 ? std::abs(r.gradient_ad(k, j) - r.gradient_fd(k, j)) * p / denom : 0.0;
-      r.relative_error(k, j) = e;
-      if (!(e <= r.max_relative_error[k])) r.max_relative_error[k] = e;  // NaN propagates
-      const double m = r.metric_values[k];
-      r.elasticity(k, j) = m != 0 ? x[j] / m * r.gradient_ad(k, j) : kNaN;
+          denom > 0 ? std::abs(r->gradient_ad(k, j) - r->gradient_fd(k, j)) * p / denom : 0.0;
+      r->relative_error(k, j) = e;
+      if (!(e <= r->max_relative_error[k])) r->max_relative_error[k] = e;  // NaN propagates
+      const double m = r->metric_values[k];
+      r->elasticity(k, j) = m != 0 ? x[j] / m * r->gradient_ad(k, j) : kNaN;
     }
   }
+}
 
-  r.hessian.resize(n, n);
+// The objective's Hessian: central differences of its AD gradient, symmetrized. A
+// differenced parameter's gradient entry is not exact at x +- h e_i either: its row and
+// column come from the other (exact) entries differenced along it, its diagonal from a
+// second difference of the objective.
+void LocalHessian(const LocalRuns& runs, const Eigen::VectorXd& h_hess, LocalSensitivity* r) {
+  const int n = runs.n;
+  r->hessian.resize(n, n);
   for (int j = 0; j < n; ++j) {
-    const opt::Evaluation& em = ev[2 * n + 1 + 2 * j];
-    const opt::Evaluation& ep = ev[2 * n + 2 + 2 * j];
-    r.hessian.col(j) =
+    const opt::Evaluation &em = runs.HessMinus(j), &ep = runs.HessPlus(j);
+    r->hessian.col(j) =
         (em.ok && ep.ok)
             ? Eigen::VectorXd((ep.objective_gradient - em.objective_gradient) / (2 * h_hess[j]))
             : Eigen::VectorXd::Constant(n, kNaN);
   }
-  r.hessian = (0.5 * (r.hessian + r.hessian.transpose())).eval();
-  // A differenced parameter's gradient entry is not exact at x +- h e_i either: its row and
-  // column come from the other (exact) entries differenced along it, its diagonal from a
-  // second difference of the objective.
+  r->hessian = (0.5 * (r->hessian + r->hessian.transpose())).eval();
   for (int d = 0; d < n; ++d) {
-    if (!r.by_differences[d]) continue;
-    const opt::Evaluation& em = ev[2 * n + 1 + 2 * d];
-    const opt::Evaluation& ep = ev[2 * n + 2 + 2 * d];
+    if (!r->by_differences[d]) continue;
+    const opt::Evaluation &em = runs.HessMinus(d), &ep = runs.HessPlus(d);
+    const bool ok = em.ok && ep.ok;
     for (int i = 0; i < n; ++i) {
-      if (i == d || r.by_differences[i]) continue;
+      if (i == d || r->by_differences[i]) continue;
       const double hid =
-          (em.ok && ep.ok) ? (ep.objective_gradient[i] - em.objective_gradient[i]) / (2 * h_hess[d])
-                           : kNaN;
-      r.hessian(i, d) = r.hessian(d, i) = hid;
+          ok ? (ep.objective_gradient[i] - em.objective_gradient[i]) / (2 * h_hess[d]) : kNaN;
+      r->hessian(i, d) = r->hessian(d, i) = hid;
     }
-    r.hessian(d, d) = (em.ok && ep.ok) ? (ep.objective - 2 * ev[0].objective + em.objective) /
-                                             (h_hess[d] * h_hess[d])
-                                       : kNaN;
+    r->hessian(d, d) =
+        ok ? (ep.objective - 2 * runs.Nominal().objective + em.objective) / (h_hess[d] * h_hess[d])
+           : kNaN;
   }
+}
+
+// The eigen-decomposition of the Hessian scaled by the parameters (D H D, D = diag(p)).
+void LocalEigenvectors(const Eigen::VectorXd& x, const SensitivityOptions& o, LocalSensitivity* r) {
+  const Eigen::Index n = x.size();
   Eigen::VectorXd d(n);
-  for (int j = 0; j < n; ++j) d[j] = x[j] == 0 ? 1.0 : x[j];
-  r.scaled_hessian = d.asDiagonal() * r.hessian * d.asDiagonal();
-  if (r.scaled_hessian.allFinite()) {
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(r.scaled_hessian);
-    r.eigenvalues = es.eigenvalues();
-    r.eigenvectors = es.eigenvectors();
-    const double top = r.eigenvalues.cwiseAbs().maxCoeff();
-    for (int i = 0; i < n; ++i) {
-      Eigen::Index big = 0;
-      r.eigenvectors.col(i).cwiseAbs().maxCoeff(&big);
-      if (r.eigenvectors(big, i) < 0) r.eigenvectors.col(i) *= -1.0;  // a fixed sign
-      r.poorly_determined.push_back(std::abs(r.eigenvalues[i]) < 1e-3 * top);
-      r.combinations.push_back(Combination(r.eigenvectors.col(i), o.params));
-    }
+  for (Eigen::Index j = 0; j < n; ++j) d[j] = x[j] == 0 ? 1.0 : x[j];
+  r->scaled_hessian = d.asDiagonal() * r->hessian * d.asDiagonal();
+  if (!r->scaled_hessian.allFinite()) return;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(r->scaled_hessian);
+  r->eigenvalues = es.eigenvalues();
+  r->eigenvectors = es.eigenvectors();
+  const double top = r->eigenvalues.cwiseAbs().maxCoeff();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    Eigen::Index big = 0;
+    r->eigenvectors.col(i).cwiseAbs().maxCoeff(&big);
+    if (r->eigenvectors(big, i) < 0) r->eigenvectors.col(i) *= -1.0;  // a fixed sign
+    r->poorly_determined.push_back(std::abs(r->eigenvalues[i]) < 1e-3 * top);
+    r->combinations.push_back(Combination(r->eigenvectors.col(i), o.params));
   }
+}
+
+}  // namespace
+
+LocalSensitivity ComputeLocal(const Config& config, const SensitivityOptions& o,
+                              const SensitivityProgress& progress) {
+  LocalSensitivity r;
+  r.params = o.params;
+  r.metrics = o.metrics;
+  r.objective = o.objective;
+  r.values.resize(static_cast<Eigen::Index>(o.params.size()));
+  for (size_t j = 0; j < o.params.size(); ++j) {
+    GetConfigParameter(config, o.params[j], &r.values[j]);
+  }
+  const Eigen::VectorXd& x = r.values;
+  const opt::TiltrotorProblem problem = LocalProblem(config, o, x);
+  Eigen::VectorXd h_fd, h_hess;
+  LocalSteps(config, o, x, &h_fd, &h_hess);
+  const LocalRuns runs = RunLocal(problem, x, h_fd, h_hess, o.jobs, progress);
+  r.status = runs.Nominal().status;
+  r.ok = runs.Nominal().ok;
+  if (!r.ok) return r;
+  LocalGradients(runs, config, o, h_fd, h_hess, &r);
+  LocalErrorsAndElasticities(x, &r);
+  LocalHessian(runs, h_hess, &r);
+  LocalEigenvectors(x, o, &r);
   return r;
 }
 
@@ -694,6 +743,82 @@ std::string DrawnModel(const std::vector<std::string>& keys) {
   return "mixed";
 }
 
+namespace {
+
+// Monte Carlo sample i: its drawn values, and the run of the config with them.
+MonteCarloSample RunSample(const Config& config, const SensitivityOptions& o,
+                           const std::vector<double>& nominal, int i) {
+  MonteCarloSample sample;
+  sample.values = opt::DrawSample(o.distributions, nominal, o.seed, i);
+  sample.metrics.assign(o.metrics.size(), kNaN);
+  Config c = config;
+  for (size_t k = 0; k < o.distributions.size(); ++k) {
+    if (std::isnan(sample.values[k])) {  // no valid value within DrawSample's attempts
+      sample.status = sample.cause = "invalid";
+      return sample;
+    }
+    opt::SetConfigParameter(&c, o.distributions[k].key, sample.values[k]);
+  }
+  const RunSummary s = SimulateChecked(c, &sample.status);
+  sample.cause = sample.status == "invalid" ? "invalid" : FailureCause(s.status, s.cause);
+  if (sample.status == "ok") {
+    for (size_t k = 0; k < o.metrics.size(); ++k) {
+      sample.metrics[k] = SummaryMetric(s, o.metrics[k]);
+    }
+  }
+  return sample;
+}
+
+// The counts per status, and the failed samples per cause, most frequent first.
+void CountOutcomes(MonteCarloResult* r) {
+  for (const MonteCarloSample& s : r->samples) {
+    if (s.status == "ok") ++r->ok;
+    if (s.status == "diverged") ++r->diverged;
+    if (s.status == "singular") ++r->singular;
+    if (s.status == "invalid") ++r->invalid;
+    if (s.status == "ok") continue;
+    auto it =
+        std::find_if(r->causes.begin(), r->causes.end(),
+                     [&](const std::pair<std::string, int>& c) { return c.first == s.cause; });
+    if (it == r->causes.end()) {
+      r->causes.emplace_back(s.cause, 1);
+    } else {
+      ++it->second;
+    }
+  }
+  std::stable_sort(r->causes.begin(), r->causes.end(),
+                   [](const auto& a, const auto& b) { return a.second > b.second; });
+}
+
+// Metric k over the ok samples.
+MetricStats StatsOfMetric(const std::vector<MonteCarloSample>& samples, size_t k) {
+  std::vector<double> v;
+  for (const MonteCarloSample& s : samples) {
+    if (s.status == "ok") v.push_back(s.metrics[k]);
+  }
+  std::sort(v.begin(), v.end());
+  MetricStats st;
+  st.count = static_cast<int>(v.size());
+  if (v.empty()) {
+    st.mean = st.std = st.min = st.p5 = st.p50 = st.p95 = st.max = kNaN;
+    return st;
+  }
+  double sum = 0.0;
+  for (double x : v) sum += x;
+  st.mean = sum / v.size();
+  double ss = 0.0;
+  for (double x : v) ss += (x - st.mean) * (x - st.mean);
+  st.std = v.size() > 1 ? std::sqrt(ss / (v.size() - 1)) : 0.0;
+  st.min = v.front();
+  st.p5 = opt::Percentile(v, 0.05);
+  st.p50 = opt::Percentile(v, 0.5);
+  st.p95 = opt::Percentile(v, 0.95);
+  st.max = v.back();
+  return st;
+}
+
+}  // namespace
+
 MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOptions& o,
                                    const SensitivityProgress& progress) {
   MonteCarloResult r;
@@ -703,93 +828,12 @@ MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOption
     r.keys.push_back(o.distributions[k].key);
     GetConfigParameter(config, o.distributions[k].key, &nominal[k]);
   }
-  int failed = 0;
-  std::function<void(int, const MonteCarloSample&)> report;
-  if (progress) {
-    report = [&](int done, const MonteCarloSample& sample) {
-      if (sample.status != "ok") ++failed;
-      progress(done, failed);
-    };
-  }
   r.samples = RunBatch<MonteCarloSample>(
-      o.mc_samples, o.jobs,
-      [&](int i) {
-        MonteCarloSample sample;
-        sample.values = opt::DrawSample(o.distributions, nominal, o.seed, i);
-        Config c = config;
-        bool valid = true;
-        for (size_t k = 0; k < o.distributions.size(); ++k) {
-          if (std::isnan(sample.values[k])) {
-            valid = false;
-          } else {
-            opt::SetConfigParameter(&c, o.distributions[k].key, sample.values[k]);
-          }
-        }
-        sample.metrics.assign(o.metrics.size(), kNaN);
-        if (!valid) {
-          sample.status = "invalid";
-          sample.cause = "invalid";
-        } else {
-          const RunSummary s = SimulateChecked(c, &sample.status);
-          sample.cause = sample.status == "invalid" ? "invalid" : FailureCause(s.status, s.cause);
-          if (sample.status == "ok") {
-            for (size_t k = 0; k < o.metrics.size(); ++k) {
-              sample.metrics[k] = SummaryMetric(s, o.metrics[k]);
-            }
-          }
-        }
-        return sample;
-      },
-      report);
-
-  for (const MonteCarloSample& s : r.samples) {
-    if (s.status == "ok") ++r.ok;
-    if (s.status == "diverged") ++r.diverged;
-    if (s.status == "singular") ++r.singular;
-    if (s.status == "invalid") ++r.invalid;
-    if (s.status == "ok") continue;
-    auto it =
-        std::find_if(r.causes.begin(), r.causes.end(),
-                     [&](const std::pair<std::string, int>& c) { return c.first == s.cause; });
-    if (it == r.causes.end()) {
-      r.causes.emplace_back(s.cause, 1);
-    } else {
-      ++it->second;
-    }
-  }
-  std::stable_sort(r.causes.begin(), r.causes.end(),
-                   [](const auto& a, const auto& b) { return a.second > b.second; });
-  for (size_t k = 0; k < o.metrics.size(); ++k) {
-    std::vector<double> v;
-    for (const MonteCarloSample& s : r.samples) {
-      if (s.status == "ok") v.push_back(s.metrics[k]);
-    }
-    std::sort(v.begin(), v.end());
-    MetricStats st;
-    st.count = static_cast<int>(v.size());
-    if (v.empty()) {
-      st.mean = st.std = st.min = st.p5 = st.p50 = st.p95 = st.max = kNaN;
-    } else {
-      double sum = 0.0;
-      for (double x : v) sum += x;
-      st.mean = sum / v.size();
-      double ss = 0.0;
-      for (double x : v) ss += (x - st.mean) * (x - st.mean);
-      st.std = v.size() > 1 ? std::sqrt(ss / (v.size() - 1)) : 0.0;
-      auto pct = [&](double q) {
-        const double pos = q * (v.size() - 1);
-        const size_t i = static_cast<size_t>(std::floor(pos));
-        if (i + 1 >= v.size()) return v.back();
-        return v[i] + (pos - i) * (v[i + 1] - v[i]);
-      };
-      st.min = v.front();
-      st.p5 = pct(0.05);
-      st.p50 = pct(0.5);
-      st.p95 = pct(0.95);
-      st.max = v.back();
-    }
-    r.stats.push_back(st);
-  }
+      o.mc_samples, o.jobs, [&](int i) { return RunSample(config, o, nominal, i); },
+      CountingFailures<MonteCarloSample>(
+          progress, [](const MonteCarloSample& s) { return s.status != "ok"; }));
+  CountOutcomes(&r);
+  for (size_t k = 0; k < o.metrics.size(); ++k) r.stats.push_back(StatsOfMetric(r.samples, k));
   return r;
 }
 

@@ -271,14 +271,6 @@ std::string DescribeSweepError(const io::ConfigError& error,
 
 void RunSweep(std::vector<SweepPoint>* points, int jobs,
               const std::function<void(int done, int failed)>& on_done) {
-  int failed = 0;  // counted in the serialized on_done, so never ahead of `done`
-  std::function<void(int, const RunSummary&)> report;
-  if (on_done) {
-    report = [&](int done, const RunSummary& s) {
-      if (s.status != RunStatus::kOk) ++failed;
-      on_done(done, failed);
-    };
-  }
   const std::vector<RunSummary> summaries = RunBatch<RunSummary>(
       static_cast<int>(points->size()), jobs,
       [points](int i) {
@@ -294,7 +286,8 @@ void RunSweep(std::vector<SweepPoint>* points, int jobs,
           return s;
         }
       },
-      report);
+      CountingFailures<RunSummary>(on_done,
+                                   [](const RunSummary& s) { return s.status != RunStatus::kOk; }));
   for (size_t i = 0; i < points->size(); ++i) (*points)[i].summary = summaries[i];
 }
 

@@ -129,6 +129,19 @@ void RunOnThreads(int count, int jobs, const std::function<void(int)>& body,
 [[noreturn]] void WireUnderrun();
 }  // namespace internal
 
+// An on_done for RunBatch that calls progress(done, failed): failed counts the results so
+// far for which is_failed(result) holds (on_done is serialized, so the count is never
+// ahead of `done`). Empty when progress is.
+template <typename R, typename IsFailed>
+std::function<void(int, const R&)> CountingFailures(
+    const std::function<void(int done, int failed)>& progress, IsFailed is_failed) {
+  if (!progress) return nullptr;
+  return [progress, is_failed, failed = 0](int done, const R& result) mutable {
+    if (is_failed(result)) ++failed;
+    progress(done, failed);
+  };
+}
+
 // Runs job(i) (returning R) for i in [0, n) on `jobs` threads in this process (<= 0: one
 // per hardware thread) and across the ranks of a distributed run; returns the results in
 // index order. job must be safe to call concurrently and must not throw (an escaping
