@@ -321,6 +321,262 @@ nlopt::opt MakeOpt(nlopt::algorithm a, int n, const opt::SolverOptions& options)
   return o;
 }
 
+// What runs: the chosen algorithm, MLSL's local one, and the augmented Lagrangian that
+// penalizes the constraints the chosen one cannot handle (using it as the subsidiary).
+struct Plan {
+  const AlgorithmInfo* info = nullptr;
+  const AlgorithmInfo* local = nullptr;  // MLSL's local optimizer
+  bool gradient = false, stochastic = false;
+  std::optional<nlopt::algorithm> wrapper;
+  std::string wrapper_name;
+  std::vector<Side> inequalities, equalities;  // each finite side one NLopt constraint
+  Eigen::VectorXd lb, ub, x0;                  // x0 projected into [lb, ub]
+};
+
+// The algorithm and MLSL's local one; an error message when either is unknown or needs
+// gradients the problem lacks.
+std::string ChooseAlgorithms(const opt::Problem& problem, const opt::SolverOptions& options,
+                             Plan* plan) {
+  plan->info = FindAlgorithm(options.algorithm);
+  if (!plan->info) {
+    return "unknown NLopt algorithm '" + options.algorithm + "'; valid: " + JoinNames(false);
+  }
+  const AlgorithmInfo* info = plan->info;
+  if (info->algorithm == nlopt::G_MLSL_LDS) {
+    const std::string local_name = !options.local_algorithm.empty() ? options.local_algorithm
+                                   : problem.has_gradients()        ? "slsqp"
+                                                                    : "cobyla";
+    plan->local = FindAlgorithm(local_name);
+    if (!plan->local || plan->local->global) {
+      return "unknown MLSL local algorithm '" + local_name + "'; valid: " + JoinNames(true);
+    }
+  }
+  const AlgorithmInfo* local = plan->local;
+  plan->gradient = info->gradient || (local && local->gradient);
+  if (plan->gradient && !problem.has_gradients()) {
+    return std::string("NLopt ") + (local && local->gradient ? local->name : info->name) +
+           " needs gradients, but the problem does not provide them (has_gradients() is "
+           "false); use a derivative-free algorithm such as cobyla or bobyqa";
+  }
+  plan->stochastic = info->stochastic || (local && local->stochastic);
+  return "";
+}
+
+// Bounds and start point (projected into the bounds: NLopt rejects one outside them with
+// INVALID_ARGS); an error message when they are inconsistent.
+std::string CheckBoundsAndStart(const opt::Problem& problem, const Eigen::VectorXd* x0_in,
+                                Plan* plan) {
+  const int n = problem.num_variables();
+  plan->lb = problem.lower_bounds();
+  plan->ub = problem.upper_bounds();
+  plan->x0 = x0_in ? *x0_in : problem.initial_point();
+  const Eigen::VectorXd &lb = plan->lb, &ub = plan->ub;
+  if (n <= 0 || lb.size() != n || ub.size() != n || plan->x0.size() != n ||
+      problem.constraint_lower_bounds().size() != problem.num_constraints() ||
+      problem.constraint_upper_bounds().size() != problem.num_constraints()) {
+    return "inconsistent problem dimensions (variables, bounds, start point or constraint "
+           "bounds)";
+  }
+  for (int j = 0; j < n; ++j) {
+    if (std::isnan(lb[j]) || std::isnan(ub[j]) || lb[j] > ub[j]) {
+      return "invalid bounds for variable " + std::to_string(j);
+    }
+    if (plan->info->global && (!std::isfinite(lb[j]) || !std::isfinite(ub[j]))) {
+      return std::string("NLopt ") + plan->info->name +
+             " is a global algorithm and needs finite bounds on every variable; variable " +
+             std::to_string(j) + " is unbounded";
+    }
+    if (!std::isfinite(plan->x0[j])) return "start point is not finite";
+  }
+  plan->x0 = plan->x0.cwiseMax(lb).cwiseMin(ub);
+  return "";
+}
+
+// Each finite side of a constraint one NLopt constraint, and the wrapper for those the
+// algorithm cannot handle; an error message for invalid constraint bounds.
+std::string SplitConstraints(const opt::Problem& problem, Plan* plan) {
+  const Eigen::VectorXd gl = problem.constraint_lower_bounds();
+  const Eigen::VectorXd gu = problem.constraint_upper_bounds();
+  for (int i = 0; i < problem.num_constraints(); ++i) {
+    if (std::isnan(gl[i]) || std::isnan(gu[i]) || gl[i] > gu[i]) {
+      return "invalid bounds for constraint " + std::to_string(i);
+    }
+    if (gl[i] == gu[i]) {
+      if (!std::isfinite(gu[i])) {
+        return "constraint " + std::to_string(i) + " is fixed at an infinite value";
+      }
+      plan->equalities.push_back({i, gu[i], 1.0});
+      continue;
+    }
+    if (std::isfinite(gu[i])) plan->inequalities.push_back({i, gu[i], 1.0});
+    if (std::isfinite(gl[i])) plan->inequalities.push_back({i, gl[i], -1.0});
+  }
+  const AlgorithmInfo* info = plan->info;
+  if ((!plan->equalities.empty() && !info->equality) ||
+      (!plan->inequalities.empty() && !info->inequality)) {
+    // AUGLAG_EQ keeps the inequalities for the subsidiary optimizer (MMA handles them);
+    // AUGLAG penalizes everything.
+    const bool eq_only = info->inequality;
+    plan->wrapper = eq_only ? nlopt::AUGLAG_EQ : nlopt::AUGLAG;
+    plan->wrapper_name = eq_only ? "auglag_eq" : "auglag";
+  }
+  return "";
+}
+
+// The summary's counts, best point and status; a best point outside the constraints turns
+// a normal end into kInfeasible.
+void Finish(const Evaluator& evaluator, const opt::SolverOptions& options, TerminationStatus status,
+            std::string message, opt::SolverSummary* summary) {
+  summary->evaluations = evaluator.evaluations();
+  summary->gradient_evaluations = evaluator.gradient_evaluations();
+  summary->iterations = evaluator.evaluations();
+  evaluator.tracker().FillSummary(summary);
+  if (!summary->feasible && status != TerminationStatus::kInterrupted &&
+      status != TerminationStatus::kFailure) {
+    status = TerminationStatus::kInfeasible;
+    std::ostringstream os;
+    os << "; best point infeasible (violation " << summary->best_violation << " > "
+       << options.constraint_tol << ")";
+    message += os.str();
+  }
+  if (evaluator.nonfinite_evaluations() > 0) {
+    message += "; " + std::to_string(evaluator.nonfinite_evaluations()) +
+               " evaluations returned non-finite values (NLopt saw 1e30 / 0 gradients)";
+  }
+  summary->status = status;
+  summary->message = std::move(message);
+}
+
+// The outermost NLopt object (the wrapper or the algorithm itself), without callbacks yet.
+// set_local_optimizer copies its argument, so the nested ones can be locals here.
+nlopt::opt MakeMainOpt(const Plan& plan, const opt::SolverOptions& options) {
+  const int n = static_cast<int>(plan.x0.size());
+  nlopt::opt core = MakeOpt(plan.info->algorithm, n, options);
+  if (options.population > 0 && plan.info->stochastic) {
+    core.set_population(static_cast<unsigned>(options.population));
+  }
+  if (plan.local) core.set_local_optimizer(MakeOpt(plan.local->algorithm, n, options));
+  if (!plan.wrapper) return core;
+  nlopt::opt main = MakeOpt(*plan.wrapper, n, options);
+  main.set_local_optimizer(core);
+  return main;
+}
+
+// Bounds, budgets and the callbacks (their data: the evaluator) on `main`, in place: the
+// C++ wrapper's callback data keeps a pointer to `main` itself, so it must not move from
+// here until optimize() returns.
+void SetUpMainOpt(const Plan& plan, const opt::SolverOptions& options, Evaluator* evaluator,
+                  nlopt::opt* main) {
+  const int n = static_cast<int>(plan.x0.size());
+  main->set_lower_bounds(std::vector<double>(plan.lb.data(), plan.lb.data() + n));
+  main->set_upper_bounds(std::vector<double>(plan.ub.data(), plan.ub.data() + n));
+  if (options.max_evaluations > 0) main->set_maxeval(options.max_evaluations);
+  if (options.max_time_s > 0) main->set_maxtime(options.max_time_s);
+  main->set_min_objective(&Evaluator::Objective, evaluator);
+  if (!plan.inequalities.empty()) {
+    main->add_inequality_mconstraint(
+        &Evaluator::Inequalities, evaluator,
+        std::vector<double>(plan.inequalities.size(), options.constraint_tol));
+  }
+  if (!plan.equalities.empty()) {
+    main->add_equality_mconstraint(
+        &Evaluator::Equalities, evaluator,
+        std::vector<double>(plan.equalities.size(), options.constraint_tol));
+  }
+  evaluator->set_opt(main);
+}
+
+// Runs `main` from x0 (seeding NLopt's generator for a stochastic algorithm, under the lock
+// that keeps concurrent solves from sharing it); returns NLopt's result and, when
+// optimize() threw, its message.
+nlopt::result Optimize(nlopt::opt* main, const Plan& plan, const opt::SolverOptions& options,
+                       std::string* detail) {
+  std::vector<double> x(plan.x0.data(), plan.x0.data() + plan.x0.size());
+  double f = 0.0;
+  SeedRngOnce();
+  std::unique_lock<std::mutex> lock(RngMutex(), std::defer_lock);
+  if (plan.stochastic) {
+    lock.lock();
+    nlopt::srand(static_cast<unsigned long>(options.seed));
+  }
+  try {
+    return main->optimize(x, f);
+  } catch (const std::exception& e) {
+    // nlopt::opt::optimize throws for every negative result (also roundoff-limited and
+    // forced stop); the code is still recorded.
+    *detail = e.what();
+    return main->last_optimize_result();
+  }
+}
+
+// NLopt's result as a status and message.
+TerminationStatus StatusOf(nlopt::result result, const Evaluator& evaluator,
+                           const std::string& detail, std::string* message) {
+  *message = ResultName(result);
+  switch (result) {
+    case nlopt::SUCCESS:
+    case nlopt::STOPVAL_REACHED:
+    case nlopt::FTOL_REACHED:
+    case nlopt::XTOL_REACHED:
+      return TerminationStatus::kConverged;
+    case nlopt::MAXEVAL_REACHED:
+      return TerminationStatus::kMaxEvaluations;
+    case nlopt::MAXTIME_REACHED:
+      return TerminationStatus::kMaxTime;
+    case nlopt::ROUNDOFF_LIMITED:
+      // NLopt's own advice: the result is usually still useful, just not to the tolerance.
+      *message += ": roundoff limited the progress; the result is usually still useful";
+      return TerminationStatus::kConverged;
+    case nlopt::FORCED_STOP:
+      if (evaluator.interrupted()) {
+        *message += ": stopped by request (options.stop)";
+        return TerminationStatus::kInterrupted;
+      }
+      *message += ": " + (!evaluator.error().empty() ? evaluator.error() : detail);
+      return TerminationStatus::kFailure;
+    default:  // FAILURE, INVALID_ARGS, OUT_OF_MEMORY
+      if (!detail.empty()) *message += ": " + detail;
+      return TerminationStatus::kFailure;
+  }
+}
+
+void SolveImpl(const opt::Problem& problem, const opt::SolverOptions& options,
+               const opt::EvaluationObserver& observer, const Eigen::VectorXd* x0,
+               opt::SolverSummary* summary) {
+  Plan plan;
+  std::string error = ChooseAlgorithms(problem, options, &plan);
+  if (error.empty()) error = CheckBoundsAndStart(problem, x0, &plan);
+  if (error.empty()) error = SplitConstraints(problem, &plan);
+  if (!error.empty()) {
+    summary->status = TerminationStatus::kFailure;
+    summary->message = error;
+    return;
+  }
+  summary->algorithm = (plan.wrapper ? plan.wrapper_name + "+" : "") + plan.info->name +
+                       (plan.local ? std::string("+") + plan.local->name : "");
+
+  // The start point is evaluated first (counted; it seeds the tracker and the cache, with
+  // gradients when the algorithm will ask for them so that its first call is a cache hit).
+  Evaluator evaluator(problem, options, observer, plan.inequalities, plan.equalities);
+  try {
+    summary->initial_objective = evaluator.At(plan.x0.data(), plan.gradient).objective;
+  } catch (const std::exception& e) {
+    Finish(evaluator, options, TerminationStatus::kFailure,
+           std::string("evaluation at the start point failed: ") + e.what(), summary);
+    return;
+  } catch (...) {
+    Finish(evaluator, options, TerminationStatus::kFailure,
+           "evaluation at the start point failed: unknown exception", summary);
+    return;
+  }
+  nlopt::opt main = MakeMainOpt(plan, options);
+  SetUpMainOpt(plan, options, &evaluator, &main);
+  std::string detail, message;
+  const nlopt::result result = Optimize(&main, plan, options, &detail);
+  const TerminationStatus status = StatusOf(result, evaluator, detail, &message);
+  Finish(evaluator, options, status, std::move(message), summary);
+}
+
 class NloptSolver : public opt::Solver {
  public:
   std::string name() const override { return "nlopt"; }
@@ -351,226 +607,6 @@ class NloptSolver : public opt::Solver {
     summary.wall_time_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return summary;
-  }
-
- private:
-  static void SolveImpl(const opt::Problem& problem, const opt::SolverOptions& options,
-                        const opt::EvaluationObserver& observer, const Eigen::VectorXd* x0_in,
-                        opt::SolverSummary* summary) {
-    auto fail = [summary](const std::string& message) {
-      summary->status = TerminationStatus::kFailure;
-      summary->message = message;
-    };
-
-    // ---- algorithm
-    const AlgorithmInfo* info = FindAlgorithm(options.algorithm);
-    if (!info) {
-      fail("unknown NLopt algorithm '" + options.algorithm + "'; valid: " + JoinNames(false));
-      return;
-    }
-    const AlgorithmInfo* local = nullptr;  // MLSL's local optimizer
-    if (info->algorithm == nlopt::G_MLSL_LDS) {
-      const std::string local_name = !options.local_algorithm.empty() ? options.local_algorithm
-                                     : problem.has_gradients()        ? "slsqp"
-                                                                      : "cobyla";
-      local = FindAlgorithm(local_name);
-      if (!local || local->global) {
-        fail("unknown MLSL local algorithm '" + local_name + "'; valid: " + JoinNames(true));
-        return;
-      }
-    }
-    const bool gradient = info->gradient || (local && local->gradient);
-    if (gradient && !problem.has_gradients()) {
-      fail(std::string("NLopt ") + (local && local->gradient ? local->name : info->name) +
-           " needs gradients, but the problem does not provide them (has_gradients() is "
-           "false); use a derivative-free algorithm such as cobyla or bobyqa");
-      return;
-    }
-    const bool stochastic = info->stochastic || (local && local->stochastic);
-
-    // ---- dimensions and bounds
-    const int n = problem.num_variables();
-    const int m = problem.num_constraints();
-    const Eigen::VectorXd lb = problem.lower_bounds(), ub = problem.upper_bounds();
-    const Eigen::VectorXd gl = problem.constraint_lower_bounds();
-    const Eigen::VectorXd gu = problem.constraint_upper_bounds();
-    Eigen::VectorXd x0 = x0_in ? *x0_in : problem.initial_point();
-    if (n <= 0 || lb.size() != n || ub.size() != n || x0.size() != n || gl.size() != m ||
-        gu.size() != m) {
-      fail(
-          "inconsistent problem dimensions (variables, bounds, start point or constraint "
-          "bounds)");
-      return;
-    }
-    for (int j = 0; j < n; ++j) {
-      if (std::isnan(lb[j]) || std::isnan(ub[j]) || lb[j] > ub[j]) {
-        fail("invalid bounds for variable " + std::to_string(j));
-        return;
-      }
-      if (info->global && (!std::isfinite(lb[j]) || !std::isfinite(ub[j]))) {
-        fail(std::string("NLopt ") + info->name +
-             " is a global algorithm and needs finite bounds on every variable; variable " +
-             std::to_string(j) + " is unbounded");
-        return;
-      }
-      if (!std::isfinite(x0[j])) {
-        fail("start point is not finite");
-        return;
-      }
-    }
-    // NLopt rejects a start point outside the bounds (INVALID_ARGS); project it instead.
-    x0 = x0.cwiseMax(lb).cwiseMin(ub);
-
-    // ---- constraints: each finite side one NLopt constraint
-    std::vector<Side> inequalities, equalities;
-    for (int i = 0; i < m; ++i) {
-      if (std::isnan(gl[i]) || std::isnan(gu[i]) || gl[i] > gu[i]) {
-        fail("invalid bounds for constraint " + std::to_string(i));
-        return;
-      }
-      if (gl[i] == gu[i]) {
-        if (!std::isfinite(gu[i])) {
-          fail("constraint " + std::to_string(i) + " is fixed at an infinite value");
-          return;
-        }
-        equalities.push_back({i, gu[i], 1.0});
-        continue;
-      }
-      if (std::isfinite(gu[i])) inequalities.push_back({i, gu[i], 1.0});
-      if (std::isfinite(gl[i])) inequalities.push_back({i, gl[i], -1.0});
-    }
-    // Which algorithm runs on the outside: the chosen one, or an augmented Lagrangian that
-    // penalizes what the chosen one cannot handle and uses it as the subsidiary optimizer.
-    std::optional<nlopt::algorithm> wrapper;
-    std::string wrapper_name;
-    if ((!equalities.empty() && !info->equality) || (!inequalities.empty() && !info->inequality)) {
-      // AUGLAG_EQ keeps the inequalities for the subsidiary optimizer (MMA handles them);
-      // AUGLAG penalizes everything.
-      const bool eq_only = info->inequality;
-      wrapper = eq_only ? nlopt::AUGLAG_EQ : nlopt::AUGLAG;
-      wrapper_name = eq_only ? "auglag_eq" : "auglag";
-    }
-    summary->algorithm = (wrapper ? wrapper_name + "+" : "") + info->name +
-                         (local ? std::string("+") + local->name : "");
-
-    // ---- the start point: evaluated first (counted; seeds the tracker and the cache, with
-    // gradients when the algorithm will ask for them so that its first call is a cache hit)
-    Evaluator evaluator(problem, options, observer, inequalities, equalities);
-    auto finish = [&](TerminationStatus status, std::string message) {
-      summary->evaluations = evaluator.evaluations();
-      summary->gradient_evaluations = evaluator.gradient_evaluations();
-      summary->iterations = evaluator.evaluations();
-      evaluator.tracker().FillSummary(summary);
-      if (!summary->feasible && status != TerminationStatus::kInterrupted &&
-          status != TerminationStatus::kFailure) {
-        status = TerminationStatus::kInfeasible;
-        std::ostringstream os;
-        os << "; best point infeasible (violation " << summary->best_violation << " > "
-           << options.constraint_tol << ")";
-        message += os.str();
-      }
-      if (evaluator.nonfinite_evaluations() > 0) {
-        message += "; " + std::to_string(evaluator.nonfinite_evaluations()) +
-                   " evaluations returned non-finite values (NLopt saw 1e30 / 0 gradients)";
-      }
-      summary->status = status;
-      summary->message = std::move(message);
-    };
-    try {
-      summary->initial_objective = evaluator.At(x0.data(), gradient).objective;
-    } catch (const std::exception& e) {
-      finish(TerminationStatus::kFailure,
-             std::string("evaluation at the start point failed: ") + e.what());
-      return;
-    } catch (...) {
-      finish(TerminationStatus::kFailure,
-             "evaluation at the start point failed: unknown exception");
-      return;
-    }
-
-    // ---- the NLopt objects. `main` is what optimize() runs; set_local_optimizer copies its
-    // argument, so the nested ones can be locals.
-    nlopt::opt core = MakeOpt(info->algorithm, n, options);
-    if (options.population > 0 && info->stochastic) {
-      core.set_population(static_cast<unsigned>(options.population));
-    }
-    if (local) core.set_local_optimizer(MakeOpt(local->algorithm, n, options));
-    nlopt::opt main = wrapper ? MakeOpt(*wrapper, n, options) : core;
-    if (wrapper) main.set_local_optimizer(core);
-    main.set_lower_bounds(std::vector<double>(lb.data(), lb.data() + n));
-    main.set_upper_bounds(std::vector<double>(ub.data(), ub.data() + n));
-    if (options.max_evaluations > 0) main.set_maxeval(options.max_evaluations);
-    if (options.max_time_s > 0) main.set_maxtime(options.max_time_s);
-    // The callbacks' data is the evaluator; the C++ wrapper keeps a pointer to `main` (which
-    // must therefore not move until optimize() returns).
-    main.set_min_objective(&Evaluator::Objective, &evaluator);
-    if (!inequalities.empty()) {
-      main.add_inequality_mconstraint(
-          &Evaluator::Inequalities, &evaluator,
-          std::vector<double>(inequalities.size(), options.constraint_tol));
-    }
-    if (!equalities.empty()) {
-      main.add_equality_mconstraint(&Evaluator::Equalities, &evaluator,
-                                    std::vector<double>(equalities.size(), options.constraint_tol));
-    }
-    evaluator.set_opt(&main);
-
-    // ---- optimize
-    std::vector<double> x(x0.data(), x0.data() + n);
-    double f = 0.0;
-    nlopt::result result = nlopt::FAILURE;
-    std::string detail;
-    SeedRngOnce();
-    {
-      std::unique_lock<std::mutex> lock(RngMutex(), std::defer_lock);
-      if (stochastic) {
-        lock.lock();
-        nlopt::srand(static_cast<unsigned long>(options.seed));
-      }
-      try {
-        result = main.optimize(x, f);
-      } catch (const std::exception& e) {
-        // nlopt::opt::optimize throws for every negative result (also roundoff-limited and
-        // forced stop); the code is still recorded.
-        result = main.last_optimize_result();
-        detail = e.what();
-      }
-    }
-
-    // ---- status
-    TerminationStatus status = TerminationStatus::kFailure;
-    std::string message = ResultName(result);
-    switch (result) {
-      case nlopt::SUCCESS:
-      case nlopt::STOPVAL_REACHED:
-      case nlopt::FTOL_REACHED:
-      case nlopt::XTOL_REACHED:
-        status = TerminationStatus::kConverged;
-        break;
-      case nlopt::MAXEVAL_REACHED:
-        status = TerminationStatus::kMaxEvaluations;
-        break;
-      case nlopt::MAXTIME_REACHED:
-        status = TerminationStatus::kMaxTime;
-        break;
-      case nlopt::ROUNDOFF_LIMITED:
-        // NLopt's own advice: the result is usually still useful, just not to the tolerance.
-        status = TerminationStatus::kConverged;
-        message += ": roundoff limited the progress; the result is usually still useful";
-        break;
-      case nlopt::FORCED_STOP:
-        if (evaluator.interrupted()) {
-          status = TerminationStatus::kInterrupted;
-          message += ": stopped by request (options.stop)";
-        } else {
-          message += ": " + (!evaluator.error().empty() ? evaluator.error() : detail);
-        }
-        break;
-      default:  // FAILURE, INVALID_ARGS, OUT_OF_MEMORY
-        if (!detail.empty()) message += ": " + detail;
-        break;
-    }
-    finish(status, std::move(message));
   }
 };
 
