@@ -310,200 +310,248 @@ class CeresSolver final : public opt::Solver {
   }
 
  private:
+  // How the rounds ended (see SolveImpl).
+  struct RoundsOutcome {
+    TerminationStatus status = TerminationStatus::kFailure;
+    int rounds = 0;
+    bool have_initial = false;  // Ceres reported the start point's cost
+    std::string note, error;    // error: the set-up failed, nothing ran
+    ceres::Solver::Summary last;
+  };
+
   void SolveImpl(const opt::Problem& problem, const opt::SolverOptions& options,
                  const opt::EvaluationObserver& observer, const Eigen::VectorXd* x0,
                  std::chrono::steady_clock::time_point start, opt::SolverSummary* summary) const {
     summary->status = TerminationStatus::kFailure;
     ceres::Solver::Options ceres_options;
-    if (summary->algorithm == kLevenbergMarquardt) {
-      ceres_options.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-    } else if (summary->algorithm == kDogleg) {
-      ceres_options.trust_region_strategy_type = ceres::DOGLEG;
-    } else {
-      std::string valid;
-      for (const std::string& a : algorithms()) valid += (valid.empty() ? "" : ", ") + a;
-      summary->message = "unknown ceres algorithm \"" + summary->algorithm + "\"; valid: " + valid;
-      return;
-    }
-    const int n = problem.num_variables();
-    const int m = problem.num_residuals();
-    if (m <= 0) {
-      summary->message = "problem has no least-squares form (num_residuals() == 0)";
-      return;
-    }
-    if (n <= 0) {
-      summary->message = "problem has no variables";
-      return;
-    }
+    summary->message = Configure(summary->algorithm, options, &ceres_options);
+    if (!summary->message.empty()) return;
     SolveState state(problem, options, observer);
-    Eigen::VectorXd x = x0 != nullptr ? *x0 : problem.initial_point();
-    if (x.size() != n || state.lower.size() != n || state.upper.size() != n) {
-      summary->message =
-          "initial point or bounds do not have num_variables() = " + std::to_string(n) + " entries";
-      return;
-    }
-    // Checked here rather than left to Ceres, which would also log them through glog.
-    for (int i = 0; i < n; ++i) {
-      if (!(state.lower[i] <= state.upper[i])) {
-        summary->message = "lower bound > upper bound for variable " + std::to_string(i);
-        return;
-      }
-      if (!std::isfinite(x[i])) {
-        summary->message = "initial point is not finite at variable " + std::to_string(i);
-        return;
-      }
-    }
-    // Ceres refuses a start outside the bounds; projecting it is what every bounded
-    // back-end effectively does at its first step.
-    const Eigen::VectorXd clamped = x.cwiseMax(state.lower).cwiseMin(state.upper);
-    const bool projected = clamped != x;
-    x = clamped;
-
-    ceres_options.linear_solver_type = ceres::DENSE_QR;  // small dense problems
-    ceres_options.function_tolerance = options.ftol_rel;
-    ceres_options.parameter_tolerance = options.xtol_rel;
-    ceres_options.gradient_tolerance = 1e-10;
-    // One thread: the cost function and callback share unsynchronized state, and results
-    // stay bit-identical between runs (and between concurrent solves and serial ones).
-    ceres_options.num_threads = 1;
-    ceres_options.minimizer_progress_to_stdout = false;
-    ceres_options.logging_type = ceres::SILENT;
-    ceres_options.update_state_every_iteration = true;  // the callback reads x
-
+    Eigen::VectorXd x;
+    bool projected = false;
+    summary->message = StartPoint(problem, state, x0, &x, &projected);
+    if (!summary->message.empty()) return;
+    const int n = problem.num_variables(), m = problem.num_residuals();
     ResidualCost cost(&state, n, m);
     RoundCallback callback(&state, x.data(), n);
     ceres_options.callbacks.push_back(&callback);
+    RoundsOutcome outcome = RunRounds(&ceres_options, start, &cost, &state, &x, summary);
+    if (!outcome.error.empty()) {
+      summary->message = outcome.error;
+      return;
+    }
+    if (!outcome.have_initial && state.have_first_objective) {
+      // Ceres failed before reporting a cost (e.g. the start point's Jacobian failed).
+      summary->initial_objective = state.first_objective;
+    }
+    summary->status = FinalStatus(state.stop, outcome.status);
+    summary->evaluations = state.evaluations;
+    summary->gradient_evaluations = state.gradient_evaluations;
+    FillBest(problem, options, state, summary);
+    AppendNotes(problem, options, state, outcome, projected, summary);
+  }
 
-    // Enough for the active set to grow to every variable and shrink again a few times; a
-    // problem that keeps changing it beyond that ends with what it has.
+  // Ceres's options for the algorithm and our tolerances; an error message for an unknown
+  // algorithm.
+  std::string Configure(const std::string& algorithm, const opt::SolverOptions& options,
+                        ceres::Solver::Options* ceres_options) const {
+    if (algorithm == kLevenbergMarquardt) {
+      ceres_options->trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+    } else if (algorithm == kDogleg) {
+      ceres_options->trust_region_strategy_type = ceres::DOGLEG;
+    } else {
+      std::string valid;
+      for (const std::string& a : algorithms()) valid += (valid.empty() ? "" : ", ") + a;
+      return "unknown ceres algorithm \"" + algorithm + "\"; valid: " + valid;
+    }
+    ceres_options->linear_solver_type = ceres::DENSE_QR;  // small dense problems
+    ceres_options->function_tolerance = options.ftol_rel;
+    ceres_options->parameter_tolerance = options.xtol_rel;
+    ceres_options->gradient_tolerance = 1e-10;
+    // One thread: the cost function and callback share unsynchronized state, and results
+    // stay bit-identical between runs (and between concurrent solves and serial ones).
+    ceres_options->num_threads = 1;
+    ceres_options->minimizer_progress_to_stdout = false;
+    ceres_options->logging_type = ceres::SILENT;
+    ceres_options->update_state_every_iteration = true;  // the callback reads x
+    return "";
+  }
+
+  // The start point, checked (here rather than by Ceres, which would also log through glog)
+  // and projected onto the bounds: Ceres refuses a start outside them, and projecting it is
+  // what every bounded back-end effectively does at its first step. An error message when
+  // the problem or the point is unusable.
+  static std::string StartPoint(const opt::Problem& problem, const SolveState& state,
+                                const Eigen::VectorXd* x0, Eigen::VectorXd* x, bool* projected) {
+    const int n = problem.num_variables();
+    if (problem.num_residuals() <= 0) {
+      return "problem has no least-squares form (num_residuals() == 0)";
+    }
+    if (n <= 0) return "problem has no variables";
+    *x = x0 != nullptr ? *x0 : problem.initial_point();
+    if (x->size() != n || state.lower.size() != n || state.upper.size() != n) {
+      return "initial point or bounds do not have num_variables() = " + std::to_string(n) +
+             " entries";
+    }
+    for (int i = 0; i < n; ++i) {
+      if (!(state.lower[i] <= state.upper[i])) {
+        return "lower bound > upper bound for variable " + std::to_string(i);
+      }
+      if (!std::isfinite((*x)[i])) {
+        return "initial point is not finite at variable " + std::to_string(i);
+      }
+    }
+    const Eigen::VectorXd clamped = x->cwiseMax(state.lower).cwiseMin(state.upper);
+    *projected = clamped != *x;
+    *x = clamped;
+    return "";
+  }
+
+  // The active-set rounds: Ceres on the free variables, then the active set recomputed at
+  // its result, until it no longer changes. Enough rounds for the set to grow to every
+  // variable and shrink again a few times; a problem that keeps changing it beyond that
+  // ends with what it has.
+  static RoundsOutcome RunRounds(ceres::Solver::Options* ceres_options,
+                                 std::chrono::steady_clock::time_point start, ResidualCost* cost,
+                                 SolveState* state, Eigen::VectorXd* x,
+                                 opt::SolverSummary* summary) {
+    const opt::SolverOptions& options = state->options;
+    const int n = static_cast<int>(x->size()), m = state->problem.num_residuals();
     const int max_rounds = 2 * n + 4;
-    ceres::Solver::Summary ceres_summary;
-    TerminationStatus status = TerminationStatus::kFailure;
-    std::string note;
-    int rounds = 0;
-    bool have_initial = false;
+    RoundsOutcome out;
     while (true) {
-      ++rounds;
-      state.rehold = false;
-      // Budgets left for this round. Every iteration evaluates at least once, so the
-      // iteration limit never binds before the evaluation limit the callback enforces.
-      ceres_options.max_num_iterations =
-          options.max_evaluations > 0 ? std::max(1, options.max_evaluations - state.evaluations)
-                                      : std::numeric_limits<int>::max();
-      if (options.max_time_s > 0) {
-        const double used =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-        if (used >= options.max_time_s) {
-          status = TerminationStatus::kMaxTime;
-          break;
-        }
-        ceres_options.max_solver_time_in_seconds = options.max_time_s - used;
+      ++out.rounds;
+      state->rehold = false;
+      if (!SetBudgets(options, start, state->evaluations, ceres_options)) {
+        out.status = TerminationStatus::kMaxTime;
+        break;
       }
       std::string invalid;
-      if (!ceres_options.IsValid(&invalid)) {  // Ceres itself would LOG(ERROR) this
-        summary->message = "invalid ceres options: " + invalid;
-        return;
+      if (!ceres_options->IsValid(&invalid)) {  // Ceres itself would LOG(ERROR) this
+        out.error = "invalid ceres options: " + invalid;
+        return out;
       }
-
-      RunRound(ceres_options, &cost, &state, &x, &ceres_summary);
-      summary->iterations +=
-          ceres_summary.num_successful_steps + ceres_summary.num_unsuccessful_steps;
-      if (rounds == 1 && ceres_summary.initial_cost >= 0) {
-        summary->initial_objective = ceres_summary.initial_cost;
-        have_initial = true;
+      RunRound(*ceres_options, cost, state, x, &out.last);
+      summary->iterations += out.last.num_successful_steps + out.last.num_unsuccessful_steps;
+      if (out.rounds == 1 && out.last.initial_cost >= 0) {
+        summary->initial_objective = out.last.initial_cost;
+        out.have_initial = true;
       }
-      if (state.stop != StopReason::kNone) break;  // mapped below
-      status = MapCeresStatus(ceres_summary, options);
-      if (!state.rehold && ceres_summary.termination_type != ceres::CONVERGENCE) break;
+      if (state->stop != StopReason::kNone) break;  // mapped by FinalStatus
+      out.status = MapCeresStatus(out.last, options);
+      if (!state->rehold && out.last.termination_type != ceres::CONVERGENCE) break;
 
       // Converged (or stopped to hold a variable): recompute the active set at x.
-      if (!(state.have_gradient && state.gradient_x == x)) {
+      if (!(state->have_gradient && state->gradient_x == *x)) {
         std::vector<double> r(m), jacobian(static_cast<size_t>(m) * n);
-        const double* parameters[] = {x.data()};
+        const double* parameters[] = {x->data()};
         double* jacobians[] = {jacobian.data()};
-        if (!cost.Evaluate(parameters, r.data(), jacobians)) break;
+        if (!cost->Evaluate(parameters, r.data(), jacobians)) break;
       }
-      const std::vector<bool> active = OutwardAtBounds(state, x, state.gradient);
-      if (active == state.held) {
-        status = TerminationStatus::kConverged;  // KKT for the bounds, to Ceres's tolerance
+      const std::vector<bool> active = OutwardAtBounds(*state, *x, state->gradient);
+      if (active == state->held) {
+        out.status = TerminationStatus::kConverged;  // KKT for the bounds, to Ceres's tolerance
         break;
       }
       if (std::count(active.begin(), active.end(), true) == n) {
         // Every variable at a bound with the gradient pointing out: a vertex minimum.
-        state.held = active;
-        status = TerminationStatus::kConverged;
+        state->held = active;
+        out.status = TerminationStatus::kConverged;
         break;
       }
-      if (rounds >= max_rounds) {
-        note = "active set still changing after " + std::to_string(rounds) + " rounds";
-        if (state.rehold) status = TerminationStatus::kFailure;
+      if (out.rounds >= max_rounds) {
+        out.note = "active set still changing after " + std::to_string(out.rounds) + " rounds";
+        if (state->rehold) out.status = TerminationStatus::kFailure;
         break;
       }
-      state.held = active;
+      state->held = active;
     }
-    if (!have_initial && state.have_first_objective) {
-      // Ceres failed before reporting a cost (e.g. the start point's Jacobian failed).
-      summary->initial_objective = state.first_objective;
-    }
-    switch (state.stop) {
+    return out;
+  }
+
+  // The budgets left for a round; false when the time is up. Every iteration evaluates at
+  // least once, so the iteration limit never binds before the evaluation limit the callback
+  // enforces.
+  static bool SetBudgets(const opt::SolverOptions& options,
+                         std::chrono::steady_clock::time_point start, int evaluations,
+                         ceres::Solver::Options* ceres_options) {
+    ceres_options->max_num_iterations = options.max_evaluations > 0
+                                            ? std::max(1, options.max_evaluations - evaluations)
+                                            : std::numeric_limits<int>::max();
+    if (options.max_time_s <= 0) return true;
+    const double used =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (used >= options.max_time_s) return false;
+    ceres_options->max_solver_time_in_seconds = options.max_time_s - used;
+    return true;
+  }
+
+  // Our own reasons to stop (interrupt, budget, a failed evaluation) override Ceres's.
+  static TerminationStatus FinalStatus(StopReason stop, TerminationStatus status) {
+    switch (stop) {
       case StopReason::kNone:
-        break;
+        return status;
       case StopReason::kInterrupted:
-        status = TerminationStatus::kInterrupted;
-        break;
+        return TerminationStatus::kInterrupted;
       case StopReason::kMaxEvaluations:
-        status = TerminationStatus::kMaxEvaluations;
-        break;
+        return TerminationStatus::kMaxEvaluations;
       case StopReason::kError:
-        status = TerminationStatus::kFailure;
-        break;
+        return TerminationStatus::kFailure;
     }
-    summary->status = status;
-    summary->evaluations = state.evaluations;
-    summary->gradient_evaluations = state.gradient_evaluations;
+    return status;
+  }
 
-    // Every point Ceres accepts was evaluated and offered to the tracker, so the tracker's
-    // best is at least as good as Ceres's final point. It is also the only record after
-    // USER_FAILURE / FAILURE, where Ceres leaves the parameter block untouched.
+  // The best point. Every point Ceres accepts was evaluated and offered to the tracker, so
+  // the tracker's best is at least as good as Ceres's final point. It is also the only
+  // record after USER_FAILURE / FAILURE, where Ceres leaves the parameter block untouched.
+  static void FillBest(const opt::Problem& problem, const opt::SolverOptions& options,
+                       const SolveState& state, opt::SolverSummary* summary) {
     state.tracker.FillSummary(summary);
-    if (problem.num_constraints() > 0 && summary->best_x.size() == n) {
-      const opt::Evaluation g = problem.Evaluate(summary->best_x, false);
-      summary->best_constraints = g.constraints;
-      summary->best_violation =
-          g.ok ? opt::ConstraintViolation(g.constraints, problem.constraint_lower_bounds(),
-                                          problem.constraint_upper_bounds())
-               : opt::kInfinity;
-      summary->feasible = summary->best_violation <= options.constraint_tol;
+    if (problem.num_constraints() == 0 || summary->best_x.size() != problem.num_variables()) {
+      return;
     }
+    const opt::Evaluation g = problem.Evaluate(summary->best_x, false);
+    summary->best_constraints = g.constraints;
+    summary->best_violation =
+        g.ok ? opt::ConstraintViolation(g.constraints, problem.constraint_lower_bounds(),
+                                        problem.constraint_upper_bounds())
+             : opt::kInfinity;
+    summary->feasible = summary->best_violation <= options.constraint_tol;
+  }
 
-    AppendMessage(&summary->message, state.error);
-    if (state.stop == StopReason::kInterrupted) AppendMessage(&summary->message, "stop raised");
+  // The message: our reasons, Ceres's own, the active-set rounds, projection and ignored
+  // constraints.
+  static void AppendNotes(const opt::Problem& problem, const opt::SolverOptions& options,
+                          const SolveState& state, const RoundsOutcome& outcome, bool projected,
+                          opt::SolverSummary* summary) {
+    std::string* message = &summary->message;
+    AppendMessage(message, state.error);
+    if (state.stop == StopReason::kInterrupted) AppendMessage(message, "stop raised");
     if (state.stop == StopReason::kMaxEvaluations) {
-      AppendMessage(&summary->message,
+      AppendMessage(message,
                     "evaluation limit (" + std::to_string(options.max_evaluations) + ") reached");
     }
-    if (status == TerminationStatus::kMaxTime && ceres_summary.message.empty()) {
-      AppendMessage(&summary->message, "time limit reached");
+    if (summary->status == TerminationStatus::kMaxTime && outcome.last.message.empty()) {
+      AppendMessage(message, "time limit reached");
     }
-    AppendMessage(&summary->message, ceres_summary.message);
-    AppendMessage(&summary->message, ceres_summary.BriefReport());
-    if (rounds > 1 || std::count(state.held.begin(), state.held.end(), true) > 0) {
+    AppendMessage(message, outcome.last.message);
+    AppendMessage(message, outcome.last.BriefReport());
+    if (outcome.rounds > 1 || std::count(state.held.begin(), state.held.end(), true) > 0) {
       std::string held;
       const std::vector<std::string> names = problem.variable_names();
-      for (int i = 0; i < n; ++i) {
+      for (int i = 0; i < problem.num_variables(); ++i) {
         if (!state.held[i]) continue;
         held += (held.empty() ? "" : ", ") +
                 (i < static_cast<int>(names.size()) ? names[i] : std::to_string(i));
       }
-      AppendMessage(&summary->message, std::to_string(rounds) + " active-set round(s), held at " +
-                                           "bounds: " + (held.empty() ? "none" : held));
+      AppendMessage(message, std::to_string(outcome.rounds) + " active-set round(s), held at " +
+                                 "bounds: " + (held.empty() ? "none" : held));
     }
-    AppendMessage(&summary->message, note);
-    if (projected) AppendMessage(&summary->message, "initial point projected onto the bounds");
+    AppendMessage(message, outcome.note);
+    if (projected) AppendMessage(message, "initial point projected onto the bounds");
     if (problem.num_constraints() > 0) {
-      AppendMessage(&summary->message, std::to_string(problem.num_constraints()) +
-                                           " constraint(s) ignored (least-squares form, "
-                                           "bounds only)");
+      AppendMessage(message, std::to_string(problem.num_constraints()) +
+                                 " constraint(s) ignored (least-squares form, bounds only)");
     }
   }
 
