@@ -2,7 +2,6 @@
 // [--points N] [--samples N] [--seed S] [--dist KEY=SPEC]... [--jobs N] [--out DIR] [--force]
 // [--no-local] [--no-sweeps] [--no-mc]`: how fragile a design is (see study/sensitivity.h).
 #include <chrono>
-#include <filesystem>
 #include <iostream>
 #include <memory>
 #include <string>
@@ -32,44 +31,39 @@ struct SensitivityCommandOptions {
   bool force = false, no_local = false, no_sweeps = false, no_mc = false;
 };
 
-// With --force, the files of an earlier report (`files`, see below) are removed first: a
-// stale sweep_*.png of a parameter not analysed now would pass for this report's.
-void RemoveStaleFiles(const std::string& dir, const std::vector<std::string>& files) {
-  std::error_code ec;
-  for (const std::string& name : files)
-    std::filesystem::remove(std::filesystem::path(dir) / name, ec);
-}
-
-int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
-  // Everything is validated before the output directory is touched.
-  Config config;
-  if (!LoadConfigOrReport(opts.config, &config, std::cerr)) return kExitBadInput;
-  study::SensitivityOptions o;
-  o.params = opts.params;
-  o.metrics = opts.metrics;
-  o.objective = opts.objective;
-  o.span = opts.span;
-  o.sweep_points = opts.points;
-  o.mc_samples = opts.samples;
-  o.seed = opts.seed;
-  o.jobs = opts.jobs;
+// The analysis options from the command line and the config; false (the message printed)
+// on bad input.
+bool ResolveOptions(const SensitivityCommandOptions& opts, const Config& config,
+                    study::SensitivityOptions* o) {
+  o->params = opts.params;
+  o->metrics = opts.metrics;
+  o->objective = opts.objective;
+  o->span = opts.span;
+  o->sweep_points = opts.points;
+  o->mc_samples = opts.samples;
+  o->seed = opts.seed;
+  o->jobs = opts.jobs;
+  std::string error;
   for (const std::string& text : opts.dists) {
     study::Distribution d;
-    std::string error;
     if (!study::ParseDistribution(text, &d, &error)) {
       PrintError(std::cerr, "--dist: " + error);
-      return kExitBadInput;
+      return false;
     }
-    o.distributions.push_back(d);
+    o->distributions.push_back(d);
   }
-  std::string error;
-  if (!study::ResolveSensitivityOptions(config, &o, &error)) {
+  if (!study::ResolveSensitivityOptions(config, o, &error)) {
     PrintError(std::cerr, error);
-    return kExitBadInput;
+    return false;
   }
-  // Every file a report writes, fixed or per parameter and metric, and those of an earlier
-  // report for other parameters: none is overwritten, or left to pass for ours, without
-  // --force.
+  return true;
+}
+
+// Every file a report writes, fixed or per parameter and metric, and those of an earlier
+// report for other parameters: none is overwritten, or left to pass for ours, without
+// --force. With --force they are removed first: a stale sweep_*.png of a parameter not
+// analysed now would pass for this report's.
+int PrepareOutput(const SensitivityCommandOptions& opts) {
   std::vector<std::string> files = study::SensitivityResultFiles();
   files = WithExistingFiles(opts.out, files, "sweep_", {".csv", ".png"});
   files = WithExistingFiles(opts.out, files, "mc_", {".png"});
@@ -77,33 +71,72 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
       code != kExitOk) {
     return code;
   }
-  if (opts.force && IsRootProcess()) RemoveStaleFiles(opts.out, files);
+  if (opts.force && IsRootProcess()) io::RemoveStaleResults(opts.out, files, {});
+  return kExitOk;
+}
 
-  const auto start = std::chrono::steady_clock::now();
-  const int np = static_cast<int>(o.params.size());
+// The parts of the analysis the options ask for, each with its progress line.
+struct Analyses {
+  Analyses() = default;
+  Analyses(const Analyses&) = delete;  // results points into this object
+  Analyses& operator=(const Analyses&) = delete;
   study::LocalSensitivity local;
   std::vector<study::ParameterSweep> sweeps;
   study::MonteCarloResult mc;
-  study::SensitivityResults results;
+  study::SensitivityResults results;  // points into the three above
+};
+
+void RunAnalyses(const SensitivityCommandOptions& opts, const Config& config,
+                 const study::SensitivityOptions& o, Analyses* a) {
+  const int np = static_cast<int>(o.params.size());
   if (!opts.no_local) {
     ProgressLine progress("local", "runs", 1 + 4 * np);
-    local = study::ComputeLocal(config, o, [&](int d, int f) { progress.Update(d, f); });
+    a->local = study::ComputeLocal(config, o, [&](int d, int f) { progress.Update(d, f); });
     progress.Finish();
-    results.local = &local;
+    a->results.local = &a->local;
   }
   if (!opts.no_sweeps) {
     // Points dropped for positive-only keys make the total an upper bound.
     ProgressLine progress("sweeps", "points", np * o.sweep_points + 2 * np);
-    sweeps = study::ComputeSweeps(config, o, [&](int d, int f) { progress.Update(d, f); });
+    a->sweeps = study::ComputeSweeps(config, o, [&](int d, int f) { progress.Update(d, f); });
     progress.Finish();
-    results.sweeps = &sweeps;
+    a->results.sweeps = &a->sweeps;
   }
   if (!opts.no_mc) {
     ProgressLine progress("monte carlo", "samples", o.mc_samples);
-    mc = study::ComputeMonteCarlo(config, o, [&](int d, int f) { progress.Update(d, f); });
+    a->mc = study::ComputeMonteCarlo(config, o, [&](int d, int f) { progress.Update(d, f); });
     progress.Finish();
-    results.monte_carlo = &mc;
+    a->results.monte_carlo = &a->mc;
   }
+}
+
+void PrintSummaryLine(const std::string& out, int np, double wall, const Analyses& a,
+                      size_t written) {
+  std::cout << "sensitivity of " << np << (np == 1 ? " parameter" : " parameters") << " in "
+            << Fmt(wall, 3) << " s";
+  if (a.results.local) {
+    std::cout << "; local: "
+              << (a.local.ok ? "nominal run ok" : "nominal run " + a.local.status + ", skipped");
+  }
+  if (a.results.monte_carlo) {
+    std::cout << "; monte carlo: " << a.mc.ok << " ok, " << a.mc.diverged << " diverged, "
+              << a.mc.singular << " singular of " << a.mc.samples.size();
+  }
+  std::cout << "; wrote " << out << "/" << study::kSensitivityReport << " and " << written - 1
+            << " more files\n";
+}
+
+int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
+  // Everything is validated before the output directory is touched.
+  Config config;
+  if (!LoadConfigOrReport(opts.config, &config, std::cerr)) return kExitBadInput;
+  study::SensitivityOptions o;
+  if (!ResolveOptions(opts, config, &o)) return kExitBadInput;
+  if (const int code = PrepareOutput(opts); code != kExitOk) return code;
+
+  const auto start = std::chrono::steady_clock::now();
+  Analyses a;
+  RunAnalyses(opts, config, o, &a);
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
@@ -111,22 +144,12 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
   // A signal while the report is written waits until it is (see signals.h).
   InterruptGuard interrupt;
   std::vector<std::string> written, notes;
-  if (!study::WriteSensitivityReport(opts.out, config, o, results, &written, &notes, &error)) {
+  std::string error;
+  if (!study::WriteSensitivityReport(opts.out, config, o, a.results, &written, &notes, &error)) {
     PrintError(std::cerr, error);
     return kExitIoError;
   }
-  std::cout << "sensitivity of " << np << (np == 1 ? " parameter" : " parameters") << " in "
-            << Fmt(wall, 3) << " s";
-  if (results.local) {
-    std::cout << "; local: "
-              << (local.ok ? "nominal run ok" : "nominal run " + local.status + ", skipped");
-  }
-  if (results.monte_carlo) {
-    std::cout << "; monte carlo: " << mc.ok << " ok, " << mc.diverged << " diverged, "
-              << mc.singular << " singular of " << mc.samples.size();
-  }
-  std::cout << "; wrote " << opts.out << "/" << study::kSensitivityReport << " and "
-            << written.size() - 1 << " more files\n";
+  PrintSummaryLine(opts.out, static_cast<int>(o.params.size()), wall, a, written.size());
   for (const std::string& n : notes) std::cout << "plot: " << n << "\n";
   if (InterruptGuard::interrupted()) return InterruptGuard::exit_code();
   return kExitOk;
