@@ -114,6 +114,20 @@ TEST(Integrator, DefaultSettingsAreAccurateToOneMicrometre) {
 // 3e-11 m; its sup_error samples every 0.2 ms, off by |e''| h^2 / 8 < 1e-8 m). Measured:
 // at most 4.4e-7 m final, 2.6e-8 m sup. sup_error with dopri5 is taken on the dense output:
 // with step-end samples only (up to 50 ms apart) it misses the peaks after each switch.
+void ExpectDefaultsMatchAConvergedReference(Config c) {
+  c.output.trajectory = false;
+  const RunSummary s = Simulate(c);
+  Config fine = c;
+  fine.sim.integrator = "rk4";
+  fine.sim.step = 2e-4;
+  const RunSummary reference = Simulate(fine);
+  ASSERT_EQ(s.status, RunStatus::kOk) << s.cause;
+  ASSERT_EQ(reference.status, RunStatus::kOk) << reference.cause;
+  EXPECT_LT((s.final_error - reference.final_error).norm(), 1e-6);
+  EXPECT_NEAR(s.sup_error, reference.sup_error, 1e-6);
+  EXPECT_GT(reference.sup_error, 1e-3);  // a peak worth resolving
+}
+
 TEST(Integrator, DefaultsMatchAConvergedReferenceOnThePaperCatTrots) {
   for (const char* gait : {"cat_trot_instant", "cat_trot_continuous"}) {
     for (const char* decoupler : {"conventional", "modified"}) {
@@ -121,18 +135,8 @@ TEST(Integrator, DefaultsMatchAConvergedReferenceOnThePaperCatTrots) {
       c.gait.type = gait;
       c.controller.decoupler = decoupler;
       c.reference.type = "line";
-      c.output.trajectory = false;
-      const RunSummary s = Simulate(c);
-      Config fine = c;
-      fine.sim.integrator = "rk4";
-      fine.sim.step = 2e-4;
-      const RunSummary reference = Simulate(fine);
       SCOPED_TRACE(std::string(gait) + " " + decoupler);
-      ASSERT_EQ(s.status, RunStatus::kOk) << s.cause;
-      ASSERT_EQ(reference.status, RunStatus::kOk) << reference.cause;
-      EXPECT_LT((s.final_error - reference.final_error).norm(), 1e-6);
-      EXPECT_NEAR(s.sup_error, reference.sup_error, 1e-6);
-      EXPECT_GT(reference.sup_error, 1e-3);  // a peak worth resolving
+      ExpectDefaultsMatchAConvergedReference(c);
     }
   }
 }
@@ -149,17 +153,7 @@ TEST(Integrator, DefaultsMatchAConvergedReferenceOnThePaperCircle) {
   c.initial.position = Eigen::Vector3d(5.0, 0.0, 0.0);
   c.sim.duration = 150.0;
   c.sim.settle_time = 50.0;
-  c.output.trajectory = false;
-  const RunSummary s = Simulate(c);
-  Config fine = c;
-  fine.sim.integrator = "rk4";
-  fine.sim.step = 2e-4;
-  const RunSummary reference = Simulate(fine);
-  ASSERT_EQ(s.status, RunStatus::kOk) << s.cause;
-  ASSERT_EQ(reference.status, RunStatus::kOk) << reference.cause;
-  EXPECT_LT((s.final_error - reference.final_error).norm(), 1e-6);
-  EXPECT_NEAR(s.sup_error, reference.sup_error, 1e-6);
-  EXPECT_GT(reference.sup_error, 1e-3);  // a peak worth resolving
+  ExpectDefaultsMatchAConvergedReference(c);
 }
 
 // DenseSupError walks the reference from sample to sample (the circle turned by one rotation
