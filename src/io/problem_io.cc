@@ -356,6 +356,7 @@ class ProblemLoader {
   void LoadRunHealth(const Field* f, opt::ConstraintSpec* c) const;
   void RefuseConstraintsForCeres(const Fields& top, const OptimizationProblem& out) const;
   void LoadPoles(const Field* f, opt::ConstraintSpec* c) const;
+  void LoadPoleAxes(const Field& f, const std::string& path, opt::ConstraintSpec* c) const;
   void LoadUncertainty(const Field* f, const std::string& name, opt::UncertaintySpec* u) const;
   Config ResolveConfig(const std::vector<ConfigOverride>& overrides) const;
 
@@ -926,7 +927,7 @@ void ProblemLoader::LoadRunHealth(const Field* f, opt::ConstraintSpec* c) const 
 void ProblemLoader::LoadPoles(const Field* f, opt::ConstraintSpec* c) const {
   if (f == nullptr || f->value.IsNull()) return;
   const std::string path = "constraints.poles";
-  const Fields sub = Map(f->value, path, LineOf(f->key), {"max_real_part", "min_damping"});
+  const Fields sub = Map(f->value, path, LineOf(f->key), {"max_real_part", "min_damping", "axes"});
   if (const Field* m = sub.Find("max_real_part")) {
     c->max_real_part = Double(*m, path + ".max_real_part");
   }
@@ -935,6 +936,31 @@ void ProblemLoader::LoadPoles(const Field* f, opt::ConstraintSpec* c) const {
     if (!(*c->min_damping >= 0 && *c->min_damping <= 1)) {
       Fail(path + ".min_damping", LineOf(m->key), "must lie in [0, 1]");
     }
+  }
+  if (const Field* m = sub.Find("axes")) LoadPoleAxes(*m, path + ".axes", c);
+}
+
+// constraints.poles.axes: a non-empty list of distinct axis names (opt::kStabilityAxes),
+// each checked at its own line.
+void ProblemLoader::LoadPoleAxes(const Field& f, const std::string& path,
+                                 opt::ConstraintSpec* c) const {
+  if (!f.value.IsSequence() || f.value.size() == 0) {
+    Fail(path, LineOf(f.key),
+         "expected a non-empty list of axes (roll, pitch, yaw, altitude, x, y), got " +
+             Describe(f.value));
+  }
+  for (size_t k = 0; k < f.value.size(); ++k) {
+    const YAML::Node item = f.value[k];
+    const int line = LineOf(item) > 0 ? LineOf(item) : LineOf(f.key);
+    const std::string axis = item.IsScalar() ? item.Scalar() : "";
+    if (std::find(std::begin(opt::kStabilityAxes), std::end(opt::kStabilityAxes), axis) ==
+        std::end(opt::kStabilityAxes)) {
+      Fail(path, line, "expected one of roll, pitch, yaw, altitude, x, y, got " + Describe(item));
+    }
+    if (std::find(c->pole_axes.begin(), c->pole_axes.end(), axis) != c->pole_axes.end()) {
+      Fail(path, line, "axis '" + axis + "' is listed twice");
+    }
+    c->pole_axes.push_back(axis);
   }
 }
 

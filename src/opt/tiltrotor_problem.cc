@@ -473,6 +473,17 @@ std::vector<std::string> ValidateProblemSpec(const ProblemSpec& spec) {
   if (c.min_damping && !(*c.min_damping >= 0.0 && *c.min_damping <= 1.0)) {
     out.push_back("constraints.poles.min_damping: must lie in [0, 1]");
   }
+  for (size_t i = 0; i < c.pole_axes.size(); ++i) {
+    const std::string& axis = c.pole_axes[i];
+    if (std::find(std::begin(kStabilityAxes), std::end(kStabilityAxes), axis) ==
+        std::end(kStabilityAxes)) {
+      out.push_back("constraints.poles.axes: unknown axis '" + axis +
+                    "' (roll, pitch, yaw, altitude, x, y)");
+    } else if (std::find(c.pole_axes.begin(), c.pole_axes.begin() + i, axis) !=
+               c.pole_axes.begin() + i) {
+      out.push_back("constraints.poles.axes: '" + axis + "' twice");
+    }
+  }
   if (out.empty()) ValidateUncertainty(spec, &out);
   return out;
 }
@@ -481,7 +492,11 @@ std::vector<std::string> ValidateProblemSpec(const ProblemSpec& spec) {
 
 namespace {
 
-const char* const kRouthAxes[] = {"roll", "pitch", "yaw", "altitude", "x", "y"};
+// Whether the pole rows cover axis a (index into kStabilityAxes).
+bool CoversPoleAxis(const ConstraintSpec& c, int a) {
+  return c.pole_axes.empty() ||
+         std::find(c.pole_axes.begin(), c.pole_axes.end(), kStabilityAxes[a]) != c.pole_axes.end();
+}
 
 }  // namespace
 
@@ -515,15 +530,16 @@ TiltrotorProblem::TiltrotorProblem(ProblemSpec spec) : spec_(std::move(spec)) {
       const char* names2[2] = {"(39)", "(40)"};
       for (int i = 0; i < n; ++i) {
         constraint_names_.push_back(std::string("routh") + (a < 4 ? names3[i] : names2[i]) + "[" +
-                                    kRouthAxes[a] + "]");
+                                    kStabilityAxes[a] + "]");
       }
     }
   }
   for (int a = 0; a < 6; ++a) {
+    if (!CoversPoleAxis(c, a)) continue;
     if (c.max_real_part)
-      constraint_names_.push_back(std::string("pole_real[") + kRouthAxes[a] + "]");
+      constraint_names_.push_back(std::string("pole_real[") + kStabilityAxes[a] + "]");
     if (c.min_damping)
-      constraint_names_.push_back(std::string("pole_damping[") + kRouthAxes[a] + "]");
+      constraint_names_.push_back(std::string("pole_damping[") + kStabilityAxes[a] + "]");
   }
   // Common random numbers: the sampled plants are drawn once, here, and every evaluation
   // simulates the same ones.
@@ -688,9 +704,10 @@ void Assemble(const ProblemSpec& spec, const std::vector<std::vector<ScenarioOut
 // -Re p / |p| (1 for a negative real pole).
 void PoleValues(const ConstraintSpec& c, const Config& config, std::vector<double>* g) {
   const std::vector<AxisStability> axes = CheckConditions(config, 2).axes;
-  for (const AxisStability& a : axes) {
+  for (size_t a = 0; a < axes.size(); ++a) {
+    if (!CoversPoleAxis(c, static_cast<int>(a))) continue;
     double max_real = -kInfinity, min_damping = kInfinity;
-    for (const std::complex<double>& p : a.poles) {
+    for (const std::complex<double>& p : axes[a].poles) {
       max_real = std::max(max_real, p.real());
       min_damping = std::min(min_damping, std::abs(p) > 0 ? -p.real() / std::abs(p) : 0.0);
     }

@@ -287,6 +287,31 @@ TEST(ProblemIo, LogScaleNeedsPositiveLowerBound) {
   EXPECT_THAT(e.message, HasSubstr("log scaling needs a positive lower bound"));
 }
 
+// constraints.poles.axes: a list of distinct axis names, each checked at its own line.
+TEST(ProblemIo, PoleAxesAreCheckedAtTheirLines) {
+  const std::string poles = std::string(kMinimal) +
+                            "constraints:\n"          // 7
+                            "  poles:\n"              // 8
+                            "    min_damping: 0.5\n"  // 9
+                            "    axes:\n";            // 10
+  OptimizationProblem p;
+  ConfigError e;
+  ASSERT_TRUE(Load(poles + "      - roll\n      - pitch\n", &p, &e)) << e.ToString();
+  EXPECT_EQ(p.spec.constraints.pole_axes, (std::vector<std::string>{"roll", "pitch"}));
+
+  const ConfigError unknown = LoadError(poles + "      - roll\n      - z\n");
+  EXPECT_EQ(unknown.line, 12);
+  EXPECT_EQ(unknown.key, "constraints.poles.axes");
+  EXPECT_THAT(unknown.message, HasSubstr("expected one of roll, pitch, yaw, altitude, x, y"));
+  const ConfigError twice = LoadError(poles + "      - x\n      - x\n");
+  EXPECT_EQ(twice.line, 12);
+  EXPECT_THAT(twice.message, HasSubstr("axis 'x' is listed twice"));
+  const ConfigError scalar =
+      LoadError(std::string(kMinimal) + "constraints: {poles: {min_damping: 0.5, axes: roll}}\n");
+  EXPECT_EQ(scalar.line, 7);
+  EXPECT_THAT(scalar.message, HasSubstr("expected a non-empty list of axes"));
+}
+
 TEST(ProblemIo, UnknownMetricAlgorithmBackend) {
   const std::string params = "parameters: [{path: gait.period, lower: 0.5, upper: 4}]\n";
   const ConfigError metric = LoadError(params + "objective: [{metric: ise2}]\n");

@@ -265,7 +265,8 @@ TEST(RunHealth, RotorRowCountsFromThePlantsMinimumSpeed) {
   EXPECT_EQ(a.constraints[0], b.constraints[0]);
 }
 
-TEST(PoleConstraints, MatchClosedFormRoots) {
+// Closed-loop polynomials with closed-form roots, and pole bounds -0.5 and 0.3.
+ProblemSpec ClosedFormPoleSpec() {
   ProblemSpec spec = RobustSpec(0);
   spec.constraints.run_ok = false;
   spec.constraints.routh = false;
@@ -283,7 +284,11 @@ TEST(PoleConstraints, MatchClosedFormRoots) {
   spec.parameters[0].lower = 1.0;
   spec.parameters[1].initial = 6.0;
   spec.parameters[1].lower = 1.0;
-  const TiltrotorProblem p(spec);
+  return spec;
+}
+
+TEST(PoleConstraints, MatchClosedFormRoots) {
+  const TiltrotorProblem p(ClosedFormPoleSpec());
   const Evaluation e = p.Evaluate(p.initial_point(), false);
   const std::vector<std::string> names = p.constraint_names();
   auto row = [&](const std::string& name) {
@@ -299,6 +304,34 @@ TEST(PoleConstraints, MatchClosedFormRoots) {
   EXPECT_NEAR(row("pole_damping[altitude]"), 1.0 / std::sqrt(5.0) - 0.3, 1e-9);
   EXPECT_NEAR(row("pole_real[x]"), -0.5 - (-0.5), 1e-9);
   EXPECT_NEAR(row("pole_damping[y]"), 0.5 - 0.3, 1e-9);
+}
+
+// constraints.poles.axes keeps the rows of the axes it names, in the axes' own order
+// (whatever the list's), with the same closed-form values; an unknown or repeated axis is
+// an error of the spec.
+TEST(PoleConstraints, AxesKeepOnlyTheRowsOfTheAxesTheyName) {
+  ProblemSpec spec = ClosedFormPoleSpec();
+  spec.constraints.pole_axes = {"y", "altitude"};
+  ASSERT_TRUE(ValidateProblemSpec(spec).empty());
+  const TiltrotorProblem p(spec);
+  // (The flight itself diverges with these slow poles; the pole rows need no flight.)
+  const Evaluation e = p.Evaluate(p.initial_point(), false);
+  const std::vector<std::string> expected = {"pole_real[altitude]", "pole_damping[altitude]",
+                                             "pole_real[y]", "pole_damping[y]"};
+  const std::vector<std::string> names = p.constraint_names();
+  ASSERT_EQ(names, expected);
+  ASSERT_EQ(e.constraints.size(), 4);
+  EXPECT_NEAR(e.constraints[0], -0.5 - (-1.0), 1e-9);
+  EXPECT_NEAR(e.constraints[1], 1.0 / std::sqrt(5.0) - 0.3, 1e-9);
+  EXPECT_NEAR(e.constraints[2], -0.5 - (-0.5), 1e-9);
+  EXPECT_NEAR(e.constraints[3], 0.5 - 0.3, 1e-9);
+
+  spec.constraints.pole_axes = {"roll", "z"};
+  ASSERT_EQ(ValidateProblemSpec(spec).size(), 1u);
+  EXPECT_NE(ValidateProblemSpec(spec)[0].find("unknown axis 'z'"), std::string::npos);
+  spec.constraints.pole_axes = {"roll", "roll"};
+  ASSERT_EQ(ValidateProblemSpec(spec).size(), 1u);
+  EXPECT_NE(ValidateProblemSpec(spec)[0].find("'roll' twice"), std::string::npos);
 }
 
 TEST(Verification, CountsHeldOutFlightsAndWarnsWhenTheBestIsLessRobust) {

@@ -72,6 +72,9 @@ struct ConstraintSpec {
   // max_real_part [1/s] and damping ratio -Re p / |p| at least min_damping (optional).
   std::optional<double> max_real_part;
   std::optional<double> min_damping;
+  // The axes the pole rows cover (names of kStabilityAxes); empty: all six. A bound the
+  // fixed gains of an untuned axis violate would make the problem infeasible.
+  std::vector<std::string> pole_axes;
   std::optional<double> max_rotor_speed;  // rad/s, largest |varpi_i| along the run
   // rad/s: the continuous gait tilts at 4 A / T; the instant gait's tilt rate is unbounded in
   // the model, so the constraint fails for it whenever set.
@@ -106,6 +109,10 @@ std::vector<std::string> ProblemMetricNames();
 // positive, metrics known, at least one scenario and one parameter). Empty when valid; each
 // message names the offending item.
 std::vector<std::string> ValidateProblemSpec(const ProblemSpec& spec);
+
+// The axes of the Routh conditions (35)-(40), in the order of their constraint rows and of
+// the pole rows.
+inline constexpr const char* kStabilityAxes[] = {"roll", "pitch", "yaw", "altitude", "x", "y"};
 
 // Writes `value` to a config at a parameter path ("gait.period", "controller.attitude.k1"
 // for all three entries, "controller.attitude.k1[0]"). False if the path is not a numeric
