@@ -346,6 +346,9 @@ class ProblemLoader {
   }
 
   void LoadConfigs(const Fields& top, OptimizationProblem* out);
+  void LoadBase(const Field& f);
+  opt::ScenarioSpec LoadScenario(const YAML::Node& node, size_t i, int list_line,
+                                 const std::vector<ConfigOverride>& common) const;
   void LoadParameters(const Field& f, OptimizationProblem* out);
   std::vector<std::string> LoadParameterPaths(const Fields& p, const std::string& path, int line);
   void LoadParameterRange(const Fields& p, const std::string& path, int line,
@@ -559,22 +562,7 @@ void ProblemLoader::Load(const YAML::Node& root, OptimizationProblem* out) {
 }
 
 void ProblemLoader::LoadConfigs(const Fields& top, OptimizationProblem* out) {
-  if (const Field* f = top.Find("base")) {
-    const std::string base = String(*f, "base");
-    fs::path p(base);
-    if (p.is_relative() && OriginOf("base", 0).file != kOverrideSource) p = fs::path(base_dir_) / p;
-    base_path_ = p.lexically_normal().string();
-    std::error_code ec;
-    if (!fs::exists(p, ec)) {
-      Fail("base", LineOf(f->key), "base config '" + internal::Shorten(base_path_) + "' not found");
-    }
-    // A directory, a device or a huge file is this file's error, at its `base:` line.
-    std::string why;
-    if (!internal::CheckInputFile(base_path_, "base config '" + internal::Shorten(base_path_) + "'",
-                                  &why)) {
-      Fail("base", LineOf(f->key), why);
-    }
-  }
+  if (const Field* f = top.Find("base")) LoadBase(*f);
   out->base = base_path_;
 
   std::vector<ConfigOverride> common;
@@ -601,49 +589,74 @@ void ProblemLoader::LoadConfigs(const Fields& top, OptimizationProblem* out) {
          "expected a non-empty list of {name, weight, set}, got " + Describe(scenarios->value));
   }
   for (size_t i = 0; i < scenarios->value.size(); ++i) {
-    const YAML::Node node = scenarios->value[i];
-    const std::string path = "scenarios[" + std::to_string(i) + "]";
-    const Fields s = Map(node, path, LineOf(scenarios->key), {"name", "weight", "set"});
-    opt::ScenarioSpec spec;
-    spec.name = "scenario" + std::to_string(i + 1);
-    if (const Field* f = s.Find("name")) {
-      spec.name = String(*f, path + ".name");
-      // The name becomes a file name (best_NAME.yaml) and a CSV/JSON key.
-      if (spec.name.empty() ||
-          spec.name.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
-                                      "0123456789_-") != std::string::npos) {
-        Fail(path + ".name", LineOf(f->key),
-             "scenario names may only use letters, digits, '_' and '-', got '" + spec.name + "'");
-      }
-      if (std::find(scenario_names_.begin(), scenario_names_.end(), spec.name) !=
-          scenario_names_.end()) {
-        Fail(path + ".name", LineOf(f->key), "duplicate scenario name '" + spec.name + "'");
-      }
-    }
-    if (const Field* f = s.Find("weight")) {
-      spec.weight = Double(*f, path + ".weight");
-      if (spec.weight <= 0) Fail(path + ".weight", LineOf(f->key), "must be positive");
-    }
-    std::vector<ConfigOverride> overrides = common;
-    if (const Field* f = s.Find("set")) {
-      if (!f->value.IsNull() && !f->value.IsMap()) {
-        Fail(path + ".set", LineOf(f->key),
-             "expected a mapping of config dot paths to values (as --set), got " +
-                 Describe(f->value));
-      }
-      for (YAML::const_iterator it = f->value.begin(); f->value.IsMap() && it != f->value.end();
-           ++it) {
-        const std::string key = it->first.Scalar();
-        const std::string set_path = path + ".set." + key;
-        overrides.push_back({key + "=" + EmitFlow(it->second), key,
-                             OriginOf(set_path, LineOf(it->first)),
-                             "scenario '" + spec.name + "' set"});
-      }
-    }
-    spec.config = ResolveConfig(overrides);
+    opt::ScenarioSpec spec = LoadScenario(scenarios->value[i], i, LineOf(scenarios->key), common);
     scenario_names_.push_back(spec.name);
     out->spec.scenarios.push_back(std::move(spec));
   }
+}
+
+// `base:`, relative to the problem file's folder (to the working directory when given by
+// --set): it must exist and be a readable regular file of bounded size. A directory, a
+// device or a huge file is this file's error, at its `base:` line.
+void ProblemLoader::LoadBase(const Field& f) {
+  const std::string base = String(f, "base");
+  fs::path p(base);
+  if (p.is_relative() && OriginOf("base", 0).file != kOverrideSource) p = fs::path(base_dir_) / p;
+  base_path_ = p.lexically_normal().string();
+  std::error_code ec;
+  if (!fs::exists(p, ec)) {
+    Fail("base", LineOf(f.key), "base config '" + internal::Shorten(base_path_) + "' not found");
+  }
+  std::string why;
+  if (!internal::CheckInputFile(base_path_, "base config '" + internal::Shorten(base_path_) + "'",
+                                &why)) {
+    Fail("base", LineOf(f.key), why);
+  }
+}
+
+// Scenario i: its name (a file name and a CSV/JSON key), weight, and config: the base with
+// the common `config:` and then its own `set:` applied.
+opt::ScenarioSpec ProblemLoader::LoadScenario(const YAML::Node& node, size_t i, int list_line,
+                                              const std::vector<ConfigOverride>& common) const {
+  const std::string path = "scenarios[" + std::to_string(i) + "]";
+  const Fields s = Map(node, path, list_line, {"name", "weight", "set"});
+  opt::ScenarioSpec spec;
+  spec.name = "scenario" + std::to_string(i + 1);
+  if (const Field* f = s.Find("name")) {
+    spec.name = String(*f, path + ".name");
+    if (spec.name.empty() ||
+        spec.name.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+                                    "0123456789_-") != std::string::npos) {
+      Fail(path + ".name", LineOf(f->key),
+           "scenario names may only use letters, digits, '_' and '-', got '" + spec.name + "'");
+    }
+    if (std::find(scenario_names_.begin(), scenario_names_.end(), spec.name) !=
+        scenario_names_.end()) {
+      Fail(path + ".name", LineOf(f->key), "duplicate scenario name '" + spec.name + "'");
+    }
+  }
+  if (const Field* f = s.Find("weight")) {
+    spec.weight = Double(*f, path + ".weight");
+    if (spec.weight <= 0) Fail(path + ".weight", LineOf(f->key), "must be positive");
+  }
+  std::vector<ConfigOverride> overrides = common;
+  if (const Field* f = s.Find("set")) {
+    if (!f->value.IsNull() && !f->value.IsMap()) {
+      Fail(
+          path + ".set", LineOf(f->key),
+          "expected a mapping of config dot paths to values (as --set), got " + Describe(f->value));
+    }
+    for (YAML::const_iterator it = f->value.begin(); f->value.IsMap() && it != f->value.end();
+         ++it) {
+      const std::string key = it->first.Scalar();
+      const std::string set_path = path + ".set." + key;
+      overrides.push_back({key + "=" + EmitFlow(it->second), key,
+                           OriginOf(set_path, LineOf(it->first)),
+                           "scenario '" + spec.name + "' set"});
+    }
+  }
+  spec.config = ResolveConfig(overrides);
+  return spec;
 }
 
 // Number of entries of the vector at the config dot path `bare`; 0 when it names none.
