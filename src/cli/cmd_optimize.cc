@@ -121,48 +121,33 @@ void PrintVerification(const opt::Verification& v, bool interrupted) {
   if (!v.warning.empty()) std::cout << "WARNING      " << v.warning << "\n";
 }
 
-int RunOptimize(const OptimizeOptions& opts) {
-  // Nothing touches the disk until the problem and every scenario config are known good.
-  io::OptimizationProblem loaded;
+// The problem and its back-end; false (the message printed) on bad input. Nothing touches
+// the disk until the problem and every scenario config are known good.
+bool LoadProblemAndSolver(const OptimizeOptions& opts, io::OptimizationProblem* loaded,
+                          std::unique_ptr<opt::Solver>* solver) {
   io::ConfigError load_error;
-  if (!io::LoadProblem(opts.problem, opts.overrides, solvers::SolverCatalog(), &loaded,
+  if (!io::LoadProblem(opts.problem, opts.overrides, solvers::SolverCatalog(), loaded,
                        &load_error)) {
     PrintError(std::cerr, load_error.ToString());
-    return kExitBadInput;
+    return false;
   }
   // The loader checks the back-end against Catalog(); a name it let through that no back-end
   // answers to is still refused before anything is written.
-  const std::unique_ptr<opt::Solver> solver = solvers::MakeSolver(loaded.backend);
-  if (!solver) {
-    PrintError(std::cerr, loaded.source + ": solver back-end '" + loaded.backend +
+  *solver = solvers::MakeSolver(loaded->backend);
+  if (!*solver) {
+    PrintError(std::cerr, loaded->source + ": solver back-end '" + loaded->backend +
                               "' is not built into this tiltopt");
-    return kExitBadInput;
+    return false;
   }
-  // With the best_SCENARIO.yaml of an earlier problem's scenarios: refused without --force,
-  // removed with it.
-  const std::vector<std::string> files =
-      WithExistingFiles(opts.out, io::OptimizeResultFiles(loaded.spec), "best_", {".yaml"});
-  // From here on SIGINT/SIGTERM stop the solvers at their next evaluation; the best point
-  // so far is written, and further signals wait until it is. (Installed before the output
-  // directory is touched, so that nothing there can be left by a signal.)
-  InterruptGuard interrupt;
-  std::string error;
-  if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, files, std::cerr);
-      code != kExitOk) {
-    return code;
-  }
+  return true;
+}
 
-  opt::TiltrotorProblem problem(loaded.spec);
-  // Threads: the starts run in parallel, and each evaluation runs its scenarios x sampled
-  // plants in parallel on what the starts leave over.
-  const int threads = EffectiveJobs(opts.jobs, 1 << 20);
-  problem.set_jobs(std::max(1, threads / std::min(loaded.multistart, threads)));
-  opt::SolverOptions options = loaded.solver;
-  options.stop = InterruptGuard::flag();
-
-  // Progress: every evaluation of every start, whatever the thread (the runner serializes
-  // the observer), through one tracker of the best point across starts.
-  StatusLine status;
+// Every start of the multi-start, with a status line over every evaluation of every start,
+// whatever the thread (the runner serializes the observer), through one tracker of the
+// best point across starts.
+opt::MultiStartResult Solve(const opt::TiltrotorProblem& problem, const opt::Solver& solver,
+                            const opt::SolverOptions& options, int starts, int jobs,
+                            StatusLine* status) {
   opt::BestPointTracker tracker(problem, options.constraint_tol);
   int evaluations = 0;
   const auto start = std::chrono::steady_clock::now();
@@ -183,32 +168,92 @@ int RunOptimize(const OptimizeOptions& opts) {
                                                const opt::Evaluation& e) {
     ++evaluations;
     tracker.Offer(x, e);
-    if (status.Due()) status.Update(line(""));
+    if (status->Due()) status->Update(line(""));
   };
-  const opt::MultiStartResult result =
-      opt::RunMultiStart(problem, *solver, options, loaded.multistart, opts.jobs,
-                         status.enabled() ? observer : nullptr);
+  const opt::MultiStartResult result = opt::RunMultiStart(problem, solver, options, starts, jobs,
+                                                          status->enabled() ? observer : nullptr);
   const bool interrupted = InterruptGuard::interrupted() ||
                            result.summary.status == opt::TerminationStatus::kInterrupted;
-  if (status.enabled()) status.Finish(line(interrupted ? "interrupted: " : "done: "));
+  if (status->enabled()) status->Finish(line(interrupted ? "interrupted: " : "done: "));
+  return result;
+}
+
+// The held-out flights of the initial and the best point (none when interrupted, without a
+// point, or with verify.samples: 0).
+opt::Verification Verify(const opt::TiltrotorProblem& problem, const opt::UncertaintySpec& verify,
+                         const Eigen::VectorXd& x, bool interrupted, int jobs, StatusLine* status) {
+  opt::Verification verification;
+  verification.samples = 0;
+  if (interrupted || x.size() == 0 || verify.samples <= 0) return verification;
+  if (status->enabled()) {
+    status->Update("[optimize] verifying on " + std::to_string(verify.samples) +
+                   " held-out plants");
+  }
+  verification = opt::VerifyOnHeldOutPlants(problem, verify, problem.initial_point(), x, jobs);
+  if (status->enabled()) status->Finish("[optimize] verified");
+  return verification;
+}
+
+// The exit code: interrupted (the best point so far written), an output error, no feasible
+// point, a failed solver, or ok.
+int ExitCode(const opt::MultiStartResult& result, bool interrupted, bool io_ok) {
+  if (interrupted || InterruptGuard::interrupted()) {
+    std::cerr << "tiltopt: interrupted; results hold the best point found so far\n";
+    const int code = InterruptGuard::exit_code();
+    return io_ok ? (code != 0 ? code : 128 + SIGINT) : kExitIoError;
+  }
+  if (!io_ok) return kExitIoError;
+  const opt::TerminationStatus st = result.summary.status;
+  const bool finished = st == opt::TerminationStatus::kConverged ||
+                        st == opt::TerminationStatus::kMaxEvaluations ||
+                        st == opt::TerminationStatus::kMaxTime;
+  if (!result.summary.feasible) {
+    std::cerr << "tiltopt: no feasible point found (best violation "
+              << Fmt(result.summary.best_violation, 4) << ")\n";
+  } else if (!finished) {
+    std::cerr << "tiltopt: the solver failed: " << result.summary.message << "\n";
+  }
+  return finished && result.summary.feasible ? kExitOk : kExitFailed;
+}
+
+int RunOptimize(const OptimizeOptions& opts) {
+  io::OptimizationProblem loaded;
+  std::unique_ptr<opt::Solver> solver;
+  if (!LoadProblemAndSolver(opts, &loaded, &solver)) return kExitBadInput;
+  // With the best_SCENARIO.yaml of an earlier problem's scenarios: refused without --force,
+  // removed with it.
+  const std::vector<std::string> files =
+      WithExistingFiles(opts.out, io::OptimizeResultFiles(loaded.spec), "best_", {".yaml"});
+  // From here on SIGINT/SIGTERM stop the solvers at their next evaluation; the best point
+  // so far is written, and further signals wait until it is. (Installed before the output
+  // directory is touched, so that nothing there can be left by a signal.)
+  InterruptGuard interrupt;
+  if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, files, std::cerr);
+      code != kExitOk) {
+    return code;
+  }
+
+  opt::TiltrotorProblem problem(loaded.spec);
+  // Threads: the starts run in parallel, and each evaluation runs its scenarios x sampled
+  // plants in parallel on what the starts leave over.
+  const int threads = EffectiveJobs(opts.jobs, 1 << 20);
+  problem.set_jobs(std::max(1, threads / std::min(loaded.multistart, threads)));
+  opt::SolverOptions options = loaded.solver;
+  options.stop = InterruptGuard::flag();
+  StatusLine status;
+  const opt::MultiStartResult result =
+      Solve(problem, *solver, options, loaded.multistart, opts.jobs, &status);
+  const bool interrupted = InterruptGuard::interrupted() ||
+                           result.summary.status == opt::TerminationStatus::kInterrupted;
   if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
   const Eigen::VectorXd x = io::ReportedPoint(result);
   const std::vector<RunSummary> at_best =
       x.size() > 0 ? problem.SimulateAt(x) : std::vector<RunSummary>();
-  opt::Verification verification;
-  verification.samples = 0;
-  if (!interrupted && x.size() > 0 && loaded.verify.samples > 0) {
-    if (status.enabled()) {
-      status.Update("[optimize] verifying on " + std::to_string(loaded.verify.samples) +
-                    " held-out plants");
-    }
-    verification =
-        opt::VerifyOnHeldOutPlants(problem, loaded.verify, problem.initial_point(), x, opts.jobs);
-    if (status.enabled()) status.Finish("[optimize] verified");
-  }
+  const opt::Verification verification =
+      Verify(problem, loaded.verify, x, interrupted, opts.jobs, &status);
   std::vector<std::string> written;
-  std::string plot_note;
+  std::string plot_note, error;
   const bool io_ok =
       io::WriteOptimizeResults(opts.out, loaded, problem, result, at_best, &written, &plot_note,
                                &error, verification.samples > 0 ? &verification : nullptr);
@@ -221,24 +266,7 @@ int RunOptimize(const OptimizeOptions& opts) {
   PrintSummary(loaded, problem, result, opts.out, file_list, plot_note);
   PrintVerification(verification, interrupted);
   std::cout.flush();
-
-  const opt::TerminationStatus st = result.summary.status;
-  if (interrupted || InterruptGuard::interrupted()) {
-    std::cerr << "tiltopt: interrupted; results hold the best point found so far\n";
-    const int code = InterruptGuard::exit_code();
-    return io_ok ? (code != 0 ? code : 128 + SIGINT) : kExitIoError;
-  }
-  if (!io_ok) return kExitIoError;
-  const bool finished = st == opt::TerminationStatus::kConverged ||
-                        st == opt::TerminationStatus::kMaxEvaluations ||
-                        st == opt::TerminationStatus::kMaxTime;
-  if (!result.summary.feasible) {
-    std::cerr << "tiltopt: no feasible point found (best violation "
-              << Fmt(result.summary.best_violation, 4) << ")\n";
-  } else if (!finished) {
-    std::cerr << "tiltopt: the solver failed: " << result.summary.message << "\n";
-  }
-  return finished && result.summary.feasible ? kExitOk : kExitFailed;
+  return ExitCode(result, interrupted, io_ok);
 }
 
 }  // namespace
