@@ -11,6 +11,13 @@ if(TILTOPT_SANITIZE)
   string(APPEND CMAKE_CXX_FLAGS " ${TILTOPT_SANITIZE_FLAGS}")
   string(APPEND CMAKE_EXE_LINKER_FLAGS " ${TILTOPT_SANITIZE_FLAGS}")
   string(APPEND CMAKE_SHARED_LINKER_FLAGS " ${TILTOPT_SANITIZE_FLAGS}")
+  # The one file that instantiates the ceres::Jet simulation, without use-after-scope
+  # poisoning: GCC leaves the Jet operators out of line under ASan, and marking every Jet
+  # temporary of their frames in and out of scope made a 3-evaluation optimize 3.9 times
+  # slower (84.9 s against 21.6 s CPU, same best.yaml). Redzones, heap and every other check
+  # stay; the rest of the code keeps use-after-scope detection.
+  set_source_files_properties(src/opt/tiltrotor_problem.cc PROPERTIES
+                              COMPILE_OPTIONS -fno-sanitize-address-use-after-scope)
 endif()
 
 # libFuzzer targets (fuzz/, clang only): every library is instrumented for coverage so the
