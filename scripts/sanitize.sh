@@ -12,7 +12,9 @@
 #         the cli/mpi tests, which start the tiltopt binary): what CI runs. The command-level
 #         tests are too slow under ASan for CI's 90 minutes: GCC stops inlining the Jet
 #         arithmetic there (41 % of a profile in an out-of-line ceres::operator*), and the
-#         default optimize job took over 214 s CPU unfinished against 15 s in Release.
+#         default optimize job took 378 s CPU against 20 s in Release (before
+#         src/opt/tiltrotor_problem.cc lost its use-after-scope poisoning, cmake/Sanitizers.cmake,
+#         which cut a 3-evaluation optimize from 84.9 to 21.6 s; the whole part is not yet measured).
 #   fuzz  libFuzzer on the config and problem loaders (clang) in build-fuzz/, seeded with
 #         configs/, problems/ and the checked-in regression inputs under tests/fuzz/, for
 #         FUZZ_RUNS inputs each (default 20000, seed FUZZ_SEED = 1, at most FUZZ_SECONDS =
