@@ -49,6 +49,20 @@ find_package(Ceres 2.1 REQUIRED)
 file(GLOB TILTOPT_OPT_SRC CONFIGURE_DEPENDS src/opt/*.cc)
 add_library(tiltopt_opt STATIC ${TILTOPT_OPT_SRC})
 target_link_libraries(tiltopt_opt PUBLIC tiltopt_core PRIVATE Ceres::ceres tiltopt_warnings)
+# GCC's default inlining limits leave ceres::Jet's arithmetic (Eigen expressions on the
+# derivative vector) as out-of-line calls inside the long templated closed loop: a quarter
+# of a Jet<double, 4> run was one such call. Raised for the files that instantiate the closed
+# loop: on Jets here, on double in core's simulate.cc (callgrind, 100 s line flight,
+# continuous cat trot, dopri5: Jet<4> 788M -> 389M instructions, Jet<16> 3262M -> 1375M;
+# double 79M -> 75M).
+set(TILTOPT_INLINE_OPTIONS "")
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set(TILTOPT_INLINE_OPTIONS --param=max-inline-insns-single=2000
+      --param=max-inline-insns-auto=500 --param=inline-unit-growth=500
+      --param=large-function-growth=2000 --param=large-stack-frame-growth=2000)
+  set_source_files_properties(src/opt/tiltrotor_problem.cc src/core/simulate.cc PROPERTIES
+                              COMPILE_OPTIONS "${TILTOPT_INLINE_OPTIONS}")
+endif()
 
 # ---- io: formats only (YAML config and problem files, result files, CSV, plots); yaml-cpp
 # and json kept out of the public headers. Above opt: it reads and writes opt's problems.
@@ -211,6 +225,8 @@ if(TILTOPT_BUILD_BENCHMARKS)
   endforeach()
   if(TARGET bench_kernel)
     target_link_libraries(bench_kernel PRIVATE Ceres::ceres)  # Jets for the gradient ratios
+    # Its runs are compiled as the library's (see tiltopt_opt).
+    target_compile_options(bench_kernel PRIVATE ${TILTOPT_INLINE_OPTIONS})
     add_dependencies(bench_kernel tiltopt)  # its memory row runs the command
   endif()
 endif()
