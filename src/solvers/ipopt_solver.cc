@@ -428,32 +428,68 @@ class IpoptSolver : public opt::Solver {
   }
 
  private:
+  // The algorithm, gradients and dimensions; the start point clipped into the bounds (Ipopt
+  // pushes it strictly inside them itself, bound_push; clipping first makes a start outside
+  // the box well defined). An error message when the problem cannot be solved here.
+  static std::string CheckProblem(const opt::Problem& problem, const opt::SolverOptions& options,
+                                  const Eigen::VectorXd* x0, Eigen::VectorXd* start) {
+    if (!options.algorithm.empty() && options.algorithm != kAlgorithm) {
+      return "unknown ipopt algorithm '" + options.algorithm +
+             "'; valid: " + std::string(kAlgorithm);
+    }
+    if (!problem.has_gradients()) {
+      return "ipopt needs gradients, but the problem provides none (has_gradients() is false)";
+    }
+    const int n = problem.num_variables(), m = problem.num_constraints();
+    const Eigen::VectorXd lower = problem.lower_bounds(), upper = problem.upper_bounds();
+    *start = x0 != nullptr ? *x0 : problem.initial_point();
+    if (start->size() != n || lower.size() != n || upper.size() != n ||
+        problem.constraint_lower_bounds().size() != m ||
+        problem.constraint_upper_bounds().size() != m) {
+      return "inconsistent problem dimensions (start point, bounds, constraints)";
+    }
+    *start = start->cwiseMax(lower).cwiseMin(upper);
+    return "";
+  }
+
+  // Ipopt's iteration cap: each iteration evaluates at least once, so max_evaluations
+  // iterations never cut a solve shorter than the evaluation limit does. "No limit" gets a
+  // practically unlimited cap instead of Ipopt's default 3000.
+  static int MaxIterations(const opt::SolverOptions& options) {
+    return options.max_evaluations > 0 ? options.max_evaluations : 100000000;
+  }
+
+  // Our options on the application; an error message for a value Ipopt refuses.
+  static std::string SetOptions(const opt::SolverOptions& options,
+                                Ipopt::OptionsList* ipopt_options) {
+    const bool ok = ipopt_options->SetIntegerValue("print_level", 0) &&
+                    ipopt_options->SetStringValue("sb", "yes") &&
+                    ipopt_options->SetStringValue("linear_solver", "mumps") &&
+                    ipopt_options->SetStringValue("hessian_approximation", "limited-memory") &&
+                    ipopt_options->SetNumericValue("tol", options.ftol_rel) &&
+                    ipopt_options->SetNumericValue("constr_viol_tol", options.constraint_tol) &&
+                    ipopt_options->SetIntegerValue("max_iter", MaxIterations(options)) &&
+                    // Ipopt relaxes every bound by bound_relax_factor * max(1, |bound|) (1e-8):
+                    // HS071 then ends 2.5e-7 below its constraint bound 25 (infeasible for
+                    // constraint_tol 1e-8) and is evaluated at x1 = 1 - 1e-8 below its variable
+                    // bound 1. Without relaxation the problem is only evaluated inside its box and
+                    // constraint_tol means what it says.
+                    ipopt_options->SetNumericValue("bound_relax_factor", 0.0);
+    if (ok) return "";
+    std::ostringstream msg;
+    msg << "invalid ipopt option value (tol = ftol_rel = " << options.ftol_rel
+        << " and constr_viol_tol = constraint_tol = " << options.constraint_tol
+        << " must be positive)";
+    return msg.str();
+  }
+
   static void Run(const opt::Problem& problem, const opt::SolverOptions& options,
                   const opt::EvaluationObserver& observer, const Eigen::VectorXd* x0,
                   Clock::time_point start_time, opt::SolverSummary* summary) {
     summary->status = opt::TerminationStatus::kFailure;
-    if (!options.algorithm.empty() && options.algorithm != kAlgorithm) {
-      summary->message =
-          "unknown ipopt algorithm '" + options.algorithm + "'; valid: " + std::string(kAlgorithm);
-      return;
-    }
-    if (!problem.has_gradients()) {
-      summary->message =
-          "ipopt needs gradients, but the problem provides none (has_gradients() is false)";
-      return;
-    }
-    const int n = problem.num_variables(), m = problem.num_constraints();
-    const Eigen::VectorXd lower = problem.lower_bounds(), upper = problem.upper_bounds();
-    Eigen::VectorXd start = x0 != nullptr ? *x0 : problem.initial_point();
-    if (start.size() != n || lower.size() != n || upper.size() != n ||
-        problem.constraint_lower_bounds().size() != m ||
-        problem.constraint_upper_bounds().size() != m) {
-      summary->message = "inconsistent problem dimensions (start point, bounds, constraints)";
-      return;
-    }
-    // Ipopt pushes the start strictly inside the bounds itself (bound_push); clipping
-    // first makes a start outside the box well defined.
-    start = start.cwiseMax(lower).cwiseMin(upper);
+    Eigen::VectorXd start;
+    summary->message = CheckProblem(problem, options, x0, &start);
+    if (!summary->message.empty()) return;
 
     // Taken before the application exists and released after it is gone (declared first,
     // destroyed last): constructing and destroying it runs Ipopt/MUMPS code too.
@@ -462,33 +498,8 @@ class IpoptSolver : public opt::Solver {
     // journal: nothing reaches stdout.
     Ipopt::SmartPtr<Ipopt::IpoptApplication> app =
         new Ipopt::IpoptApplication(/*create_console_out=*/false);
-    Ipopt::OptionsList& ipopt_options = *app->Options();
-    // Ipopt's iteration cap: each iteration evaluates at least once, so max_evaluations
-    // iterations never cut a solve shorter than the evaluation limit does. "No limit" gets
-    // a practically unlimited cap instead of Ipopt's default 3000.
-    const int max_iter = options.max_evaluations > 0 ? options.max_evaluations : 100000000;
-    const bool options_ok =
-        ipopt_options.SetIntegerValue("print_level", 0) &&
-        ipopt_options.SetStringValue("sb", "yes") &&
-        ipopt_options.SetStringValue("linear_solver", "mumps") &&
-        ipopt_options.SetStringValue("hessian_approximation", "limited-memory") &&
-        ipopt_options.SetNumericValue("tol", options.ftol_rel) &&
-        ipopt_options.SetNumericValue("constr_viol_tol", options.constraint_tol) &&
-        ipopt_options.SetIntegerValue("max_iter", max_iter) &&
-        // Ipopt relaxes every bound by bound_relax_factor * max(1, |bound|) (1e-8): HS071
-        // then ends 2.5e-7 below its constraint bound 25 (infeasible for constraint_tol
-        // 1e-8) and is evaluated at x1 = 1 - 1e-8 below its variable bound 1. Without
-        // relaxation the problem is only evaluated inside its box and constraint_tol means
-        // what it says.
-        ipopt_options.SetNumericValue("bound_relax_factor", 0.0);
-    if (!options_ok) {
-      std::ostringstream msg;
-      msg << "invalid ipopt option value (tol = ftol_rel = " << options.ftol_rel
-          << " and constr_viol_tol = constraint_tol = " << options.constraint_tol
-          << " must be positive)";
-      summary->message = msg.str();
-      return;
-    }
+    summary->message = SetOptions(options, &*app->Options());
+    if (!summary->message.empty()) return;
     // An empty file name: never read an ipopt.opt from the working directory, so the same
     // input always gives the same result.
     Ipopt::ApplicationReturnStatus status = app->Initialize("");
@@ -507,11 +518,16 @@ class IpoptSolver : public opt::Solver {
     summary->iterations = tnlp->iterations();
     summary->initial_objective = tnlp->initial_objective();
     tnlp->tracker().FillSummary(summary);
+    SetStatus(status, *tnlp, options, summary);
+  }
 
+  // Ipopt's return status (and our own reasons to stop) as the summary's.
+  static void SetStatus(Ipopt::ApplicationReturnStatus status, const ProblemTnlp& tnlp,
+                        const opt::SolverOptions& options, opt::SolverSummary* summary) {
     const std::string ipopt_status = ApplicationReturnStatusName(status);
-    if (tnlp->failed()) {
+    if (tnlp.failed()) {
       summary->status = opt::TerminationStatus::kFailure;
-      summary->message = tnlp->error() + " (ipopt: " + ipopt_status + ")";
+      summary->message = tnlp.error() + " (ipopt: " + ipopt_status + ")";
       return;
     }
     switch (status) {
@@ -524,7 +540,8 @@ class IpoptSolver : public opt::Solver {
         return;
       case Ipopt::Maximum_Iterations_Exceeded:
         summary->status = opt::TerminationStatus::kMaxEvaluations;
-        summary->message = ipopt_status + " (max_iter = " + std::to_string(max_iter) + ")";
+        summary->message =
+            ipopt_status + " (max_iter = " + std::to_string(MaxIterations(options)) + ")";
         return;
       case Ipopt::Maximum_CpuTime_Exceeded:
         summary->status = opt::TerminationStatus::kMaxTime;
@@ -540,8 +557,8 @@ class IpoptSolver : public opt::Solver {
     // A limit refuses evaluations and stops the next intermediate_callback, so Ipopt may end
     // with User_Requested_Stop or, when a refused evaluation came first, with an evaluation
     // error status; either way the limit is the cause.
-    if (tnlp->stop_reason()) {
-      summary->status = *tnlp->stop_reason();
+    if (tnlp.stop_reason()) {
+      summary->status = *tnlp.stop_reason();
       summary->message = LimitMessage(summary->status, options) + " (ipopt: " + ipopt_status + ")";
       return;
     }
