@@ -54,9 +54,10 @@ target_link_libraries(tiltopt_opt PUBLIC tiltopt_core PRIVATE Ceres::ceres tilto
 # of a Jet<double, 4> run was one such call. Raised for the files that instantiate the closed
 # loop: on Jets here, on double in core's simulate.cc (callgrind, 100 s line flight,
 # continuous cat trot, dopri5: Jet<4> 788M -> 389M instructions, Jet<16> 3262M -> 1375M;
-# double 79M -> 75M).
+# double 79M -> 75M). Not in the sanitizer build: with ASan's instrumentation the same limits
+# make tiltrotor_problem.cc take gigabytes and tens of minutes to compile.
 set(TILTOPT_INLINE_OPTIONS "")
-if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND NOT TILTOPT_SANITIZE)
   set(TILTOPT_INLINE_OPTIONS --param=max-inline-insns-single=2000
       --param=max-inline-insns-auto=500 --param=inline-unit-growth=500
       --param=large-function-growth=2000 --param=large-stack-frame-growth=2000)
