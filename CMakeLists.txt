@@ -54,8 +54,8 @@ target_link_libraries(tiltopt_opt PUBLIC tiltopt_core PRIVATE Ceres::ceres tilto
 # of a Jet<double, 4> run was one such call. Raised for the files that instantiate the closed
 # loop: on Jets here, on double in core's simulate.cc (callgrind, 100 s line flight,
 # continuous cat trot, dopri5: Jet<4> 788M -> 389M instructions, Jet<16> 3262M -> 1375M;
-# double 79M -> 75M). Not in the sanitizer build: with ASan's instrumentation the same limits
-# make tiltrotor_problem.cc take gigabytes and tens of minutes to compile.
+# double 79M -> 75M). Not in the sanitizer build: with ASan's instrumentation, limits like
+# these had tiltrotor_problem.cc's compile past 6 GB and 16 CPU minutes, unfinished.
 set(TILTOPT_INLINE_OPTIONS "")
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND NOT TILTOPT_SANITIZE)
   set(TILTOPT_INLINE_OPTIONS --param=max-inline-insns-single=2000
