@@ -1,8 +1,12 @@
 # One gain set for all three references at once: setpoint (41), line (42) and circle
 # (43)-(44), each with the continuous cat trot (T = 2 s) and the modified decoupler, 60 s
-# with the error window t >= 20 s. The objective sums the integrated squared error of the
-# three flights (equal weights). Free: the attitude gains (roll and pitch tied) and the
-# position gains (x and y tied), from the default gains.
+# with the error window t >= 20 s. The objective sums the mean integrated squared error of
+# the three flights (equal weights) over the nominal plant and 4 plants with 5 % normal
+# uncertainty on the plant's mass, inertia, thrust and drag coefficients and arm length (the
+# controller keeps its nominal model), each of which must keep every rotor 200 rad/s clear
+# of zero, with every closed-loop pole damped at least 0.2, as circle_continuous_gains.yaml.
+# Free: the attitude gains (roll and pitch tied) and the position gains (x and y tied), from
+# the default gains. After the solve, both points fly 200 held-out plants.
 config:
   gait: {type: cat_trot_continuous, amplitude: 0.65, period: 2}
   controller: {decoupler: modified}
@@ -42,6 +46,25 @@ parameters:
     log: true
 objective:
   - {metric: ise, weight: 1}
+constraints:
+  invertibility: {enabled: true, margin: 0.1}
+  routh: {enabled: true, margin: 0.001}
+  run_ok: {enabled: true, min_decoupling_margin: 0.05, rotor_speed_margin: 200}
+  poles: {min_damping: 0.2}
+uncertainty:
+  samples: 4
+  seed: 1
+  aggregate: mean
+  distributions:
+    plant.mass: normal_rel:0.05
+    plant.inertia[0]: normal_rel:0.05
+    plant.inertia[1]: normal_rel:0.05
+    plant.inertia[2]: normal_rel:0.05
+    plant.thrust_coefficient: normal_rel:0.05
+    plant.drag_coefficient: normal_rel:0.05
+    plant.arm_length: normal_rel:0.05
+verify: {samples: 200, seed: 2}
+gradient: ad
 solver:
   backend: nlopt
   algorithm: cobyla

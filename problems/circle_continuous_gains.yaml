@@ -2,6 +2,13 @@
 # continuous cat trot (T = 2 s) and the modified decoupler: the paper's Fig. 12 flight,
 # 150 s with the error window t >= 50 s. Free: the attitude gains of (26) (roll and pitch
 # tied, yaw fixed) and the position gains of (28) (x and y tied), from the default gains.
+# Robust, as default.yaml: the mean ise over the nominal plant and 4 plants with 5 % normal
+# uncertainty on the plant's mass, inertia, thrust and drag coefficients and arm length (the
+# controller keeps its nominal model), each of which must keep every rotor 200 rad/s clear
+# of zero, with every closed-loop pole damped at least 0.2. Without them the optima lose
+# half the held-out plants; with a 150 rad/s rotor margin the optimum sits where a sampled
+# plant's attitude oscillation grows and drives a rotor through zero within a second (see
+# problems/README.md). After the solve, both points fly 200 held-out plants.
 base: ../configs/paper/circle_continuous_T2_modified.yaml
 config:
   sim: {integrator: rk4, step: 0.005}  # fixed steps: see problems/README.md
@@ -38,7 +45,22 @@ objective:
 constraints:
   invertibility: {enabled: true, margin: 0.1}
   routh: {enabled: true, margin: 0.001}
-  run_ok: {enabled: true, min_decoupling_margin: 0.05}
+  run_ok: {enabled: true, min_decoupling_margin: 0.05, rotor_speed_margin: 200}
+  poles: {min_damping: 0.2}
+uncertainty:
+  samples: 4
+  seed: 1
+  aggregate: mean
+  distributions:
+    plant.mass: normal_rel:0.05
+    plant.inertia[0]: normal_rel:0.05
+    plant.inertia[1]: normal_rel:0.05
+    plant.inertia[2]: normal_rel:0.05
+    plant.thrust_coefficient: normal_rel:0.05
+    plant.drag_coefficient: normal_rel:0.05
+    plant.arm_length: normal_rel:0.05
+verify: {samples: 200, seed: 2}
+gradient: ad
 solver:
   backend: nlopt
   algorithm: cobyla

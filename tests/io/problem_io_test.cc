@@ -391,5 +391,43 @@ TEST(ProblemIo, EveryShippedProblemLoads) {
   EXPECT_GE(count, 4);
 }
 
+// Every shipped problem that tunes controller gains is a robust one (README, "Shipped
+// problems, measured": the nominal-plant optima of the gains lost up to 157 of 200 held-out
+// plants): it flies sampled plants whose every distribution moves `plant.*` only (the
+// controller keeps its nominal model, the mismatch the held-out verification tests; a
+// `vehicle.*` draw would be a matched model), held out on `plant.*` too, and it bounds the
+// damping of every closed-loop pole by at least 0.2 (without it the optima are attitude loops
+// damped 0.1-0.16 next to diverging plants). Exact checks on the loaded problems.
+TEST(ProblemIo, ShippedGainProblemsAreRobustOnThePlant) {
+  int gain_problems = 0;
+  for (const auto& entry :
+       std::filesystem::directory_iterator(std::string(TILTOPT_SOURCE_DIR) + "/problems")) {
+    if (entry.path().extension() != ".yaml") continue;
+    OptimizationProblem p;
+    ConfigError e;
+    ASSERT_TRUE(LoadProblem(entry.path().string(), {}, Catalog(), &p, &e)) << e.ToString();
+    bool tunes_gains = false;
+    for (const opt::ParameterSpec& parameter : p.spec.parameters) {
+      for (const std::string& path : parameter.paths) {
+        tunes_gains = tunes_gains || path.rfind("controller.", 0) == 0;
+      }
+    }
+    if (!tunes_gains) continue;
+    ++gain_problems;
+    const std::string name = entry.path().filename().string();
+    EXPECT_GE(p.spec.uncertainty.samples, 4) << name;
+    EXPECT_FALSE(p.spec.uncertainty.distributions.empty()) << name;
+    for (const opt::UncertaintySpec* u : {&p.spec.uncertainty, &p.verify}) {
+      for (const opt::Distribution& d : u->distributions) {
+        EXPECT_EQ(d.key.rfind("plant.", 0), 0u) << name << ": " << d.key;
+      }
+    }
+    EXPECT_GE(p.verify.samples, 200) << name;
+    ASSERT_TRUE(p.spec.constraints.min_damping.has_value()) << name;
+    EXPECT_GE(*p.spec.constraints.min_damping, 0.2) << name;
+  }
+  EXPECT_EQ(gain_problems, 3);  // default, circle_continuous_gains, all_references
+}
+
 }  // namespace
 }  // namespace tiltopt::io
