@@ -63,8 +63,10 @@ verify: {samples: 200, seed: 2}
 gradient: ad
 solver:
   backend: nlopt
-  algorithm: cobyla
+  algorithm: slsqp
+  ftol_rel: 1e-6
   xtol_rel: 1e-6
+  constraint_tol: 1e-5  # as default.yaml: SLSQP ends within a few 1e-6 of its active bounds
   max_evaluations: 150
   seed: 1
   multistart: 1
