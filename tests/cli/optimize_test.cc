@@ -241,12 +241,14 @@ TEST(OptimizeCommand, FromThePrintedGainsTheResultSatisfiesRouthHurwitz) {
   EXPECT_THAT(check.out, HasSubstr("all conditions hold"));
 }
 
-// Multi-start over 1 or 2 threads: byte-identical history.csv and best.yaml.
+// Multi-start over 1 or 2 threads: byte-identical history.csv and best.yaml. The default
+// problem with 4 sampled plants and 40 held-out ones: threads share starts and samples as
+// with 16, at a quarter of the cost (the suite also runs under ASan).
 TEST(OptimizeCommand, JobsDoNotChangeTheResult) {
   TempDir tmp;
   const std::string args =
       "optimize --set solver.multistart=2 --set solver.max_evaluations=25 --set "
-      "config.sim.duration=20 ";
+      "config.sim.duration=20 --set uncertainty.samples=4 --set verify.samples=40 ";
   const CommandResult one = Tiltopt(args + "--jobs 1 --out one", tmp.path());
   ASSERT_EQ(one.exit_code, 0) << Describe(one);
   const CommandResult two = Tiltopt(args + "--jobs 2 --out two", tmp.path());

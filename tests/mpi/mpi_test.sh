@@ -96,7 +96,11 @@ case $case_name in
   sensitivity_same)
     compare "" sensitivity --points 5 --samples 31 --seed 7 ;;
   optimize_same)
-    compare wall_time_s optimize --set solver.multistart=3 --set solver.max_evaluations=20 ;;
+    # The default problem cut to 4 sampled plants, 40 held-out ones and 20 s flights: the
+    # subject is how starts and samples are shared between ranks, which this keeps (3 starts
+    # on 2 ranks), at a size that also runs under ASan within the timeout (33 s -> 4 s).
+    compare wall_time_s optimize --set solver.multistart=3 --set solver.max_evaluations=10 \
+      --set uncertainty.samples=4 --set verify.samples=40 --set config.sim.duration=20 ;;
   reproduce_same)
     compare "simulations in" reproduce --periods 1,2 --reference line --configs "$(dirname "$0")/../../configs/paper" ;;
   bad_input)
