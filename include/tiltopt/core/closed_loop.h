@@ -117,6 +117,8 @@ struct ClosedLoopWorkspace {
   // ClosedLoop::ContinuousTilt): the model, t and the gait's piece.
   const void* tilt_owner = nullptr;
   double tilt_time = 0.0, tilt_piece = 0.0;
+  // plant_scratch is of tilt_scratch's angles: reused while ContinuousTilt reuses those.
+  bool plant_scratch_current = false;
 };
 
 template <class T>
@@ -233,7 +235,7 @@ class ClosedLoop {
     const Vec3<T>* acceleration = &p.acceleration;
     const Vec3<T>* omega_B_dot = &p.omega_B_dot;
     if (plant_.separate_body) {
-      PlantDynamics(t_select, w, ws);
+      PlantDynamics(tilt, t_select, w, ws);
       acceleration = &ws->plant_acceleration;
       omega_B_dot = &ws->plant_omega_B_dot;
     }
@@ -339,6 +341,7 @@ class ClosedLoop {
       ws->tilt_rate = plant_.ServoRate(ws->alpha_command, alpha);
       ws->tilt_scratch = TiltTerms<T>::Compute(vehicle_, alpha);
       ws->tilt_owner = nullptr;  // not ContinuousTilt's
+      ws->plant_scratch_current = false;
       return ws->tilt_scratch;
     }
     ws->tilt_rate.setZero();
@@ -360,6 +363,7 @@ class ClosedLoop {
       case GaitType::kPeriodic:
         ws->tilt_scratch = TiltTerms<T>::Compute(vehicle_, gait_.Tilt(t, t_select));
         ws->tilt_owner = nullptr;  // not ContinuousTilt's
+        ws->plant_scratch_current = false;
         break;
     }
     ws->alpha_command = tilt->alpha;
@@ -379,19 +383,22 @@ class ClosedLoop {
     if (ws->tilt_owner == this && ws->tilt_time == t_value && ws->tilt_piece == piece) return;
     ws->tilt_scratch = TiltTerms<T>::CatTrot(vehicle_, gait_.Rho(t, t_select));
     ws->tilt_owner = this;
+    ws->plant_scratch_current = false;
     ws->tilt_time = t_value;
     ws->tilt_piece = piece;
   }
 
-  // The plant's (1) and (4) at the actual tilt ws->alpha, into the workspace.
-  void PlantDynamics(double t_select, const Vec4<T>& w, ClosedLoopWorkspace<T>* ws) const {
+  // The plant's (1) and (4) at the actual tilt tilt.alpha (= ws->alpha), into the workspace.
+  void PlantDynamics(const TiltTerms<T>& tilt, double t_select, const Vec4<T>& w,
+                     ClosedLoopWorkspace<T>* ws) const {
     const PlantTiltTerms<T>* terms = &ws->plant_scratch;
     if (plant_.ideal_servo && gait_.type == GaitType::kFixed) {
       terms = &cached_plant_[0];
     } else if (plant_.ideal_servo && gait_.type == GaitType::kCatTrotInstant) {
       terms = &cached_plant_[gait_.InFirstHalf(t_select) ? 0 : 1];
-    } else {
-      ws->plant_scratch = PlantTiltTerms<T>::Compute(plant_, ws->alpha);
+    } else if (!ws->plant_scratch_current) {  // tilt is ws->tilt_scratch
+      ws->plant_scratch = PlantTiltTerms<T>::Compute(plant_, tilt.trig);
+      ws->plant_scratch_current = true;
     }
     const Vec3<T> thrust_B = terms->thrust * w;
     ws->plant_omega_B_dot = terms->torque_per_inertia * w;

@@ -72,6 +72,7 @@ struct ControllerParams {
 template <class T>
 struct TiltTerms {
   Vec4<T> alpha;
+  TiltTrig<T> trig;                      // sin and cos of alpha (the plant's (3)-(5) reuse them)
   Mat34<T> thrust;                       // F(alpha), eq. (3)
   Mat34<T> torque_per_inertia;           // M = I_B^-1 tau(alpha), eqs. (4)-(5)
   Eigen::Matrix<T, 4, 3> right_inverse;  // M^T (M M^T)^-1
@@ -90,6 +91,7 @@ struct TiltTerms {
   static TiltTerms Compute(const Vehicle<T>& v, const Vec4<T>& alpha, const TiltTrig<T>& trig) {
     TiltTerms r;
     r.alpha = alpha;
+    r.trig = trig;
     r.thrust = ThrustMatrix(v, trig);
     const Mat34<T> torque = TorqueMatrix(v, trig);
     for (int i = 0; i < 3; ++i) r.torque_per_inertia.row(i) = torque.row(i) / v.inertia[i];

@@ -120,8 +120,12 @@ struct PlantTiltTerms {
   Mat34<T> torque_per_inertia;
 
   static PlantTiltTerms Compute(const Plant<T>& p, const Vec4<T>& alpha) {
+    return Compute(p, TiltTrig<T>::Of(alpha));
+  }
+  // `trig` holds the sines and cosines of the tilt angles (the controller's TiltTerms has
+  // them for the same angles: an ideal servo's plant tilts as commanded).
+  static PlantTiltTerms Compute(const Plant<T>& p, const TiltTrig<T>& trig) {
     PlantTiltTerms r;
-    const TiltTrig<T> trig = TiltTrig<T>::Of(alpha);
     r.thrust = ThrustMatrix(p.body, trig);
     const Mat34<T> torque = TorqueMatrix(p.body, trig) - Hat(p.center_of_mass) * r.thrust;
     for (int i = 0; i < 3; ++i) r.torque_per_inertia.row(i) = torque.row(i) / p.body.inertia[i];
