@@ -2,19 +2,17 @@
 # The standing memory-safety checks CI runs after the test suite (.ci/run):
 #   asan  the whole suite (but the `timing` label, as in CI) built with GCC and
 #         -fsanitize=address,undefined -fno-sanitize-recover=all at -O2 -g1 (assertions on,
-#         frame pointers kept), no benchmarks, in build-asan/. Not -O1: the Eigen and Jet code
-#         of the optimizer tests barely inlines there and ran over 25 min under ASan. Every sanitizer finding aborts the process (abort_on_error: a signal,
-#         never the exit code 1 a test may expect from a diverged run), so it fails the test.
-#         The checked-in fuzz inputs (tests/fuzz/) are replayed here too (io.FuzzRegression.*
-#         in-process, fuzz.cli_replay through the command).
+#         frame pointers kept), no benchmarks, in build-asan/: what CI runs. Not -O1: the
+#         Eigen and Jet code of the optimizer tests barely inlines there and ran over 25 min
+#         under ASan. src/opt/tiltrotor_problem.cc is built without use-after-scope
+#         poisoning (cmake/Sanitizers.cmake: its Jet temporaries' shadow stores made the
+#         optimize commands 4x slower). Every sanitizer finding aborts the process
+#         (abort_on_error: a signal, never the exit code 1 a test may expect from a diverged
+#         run), so it fails the test. The checked-in fuzz inputs (tests/fuzz/) are replayed
+#         here too (io.FuzzRegression.* in-process, fuzz.cli_replay through the command).
 #   asan-library  the same build, but only the in-process suites of the library layers
 #         (core, io, opt, solvers, study, bench: the test binaries that link the library, not
-#         the cli/mpi tests, which start the tiltopt binary): what CI runs. The command-level
-#         tests are too slow under ASan for CI's 90 minutes: GCC stops inlining the Jet
-#         arithmetic there (41 % of a profile in an out-of-line ceres::operator*), and the
-#         default optimize job took 378 s CPU against 20 s in Release (before
-#         src/opt/tiltrotor_problem.cc lost its use-after-scope poisoning, cmake/Sanitizers.cmake,
-#         which cut a 3-evaluation optimize from 84.9 to 21.6 s; the whole part is not yet measured).
+#         the cli/mpi tests, which start the tiltopt binary): a quicker check by hand.
 #   fuzz  libFuzzer on the config and problem loaders (clang) in build-fuzz/, seeded with
 #         configs/, problems/ and the checked-in regression inputs under tests/fuzz/, for
 #         FUZZ_RUNS inputs each (default 20000, seed FUZZ_SEED = 1, at most FUZZ_SECONDS =
@@ -22,7 +20,7 @@
 #         input) or out-of-memory fails, and the input is left in build-fuzz/ as
 #         crash-*/timeout-*/oom-* (check it in under tests/fuzz/ once fixed).
 # Usage: scripts/sanitize.sh [asan | asan-library] [fuzz]   (asan and fuzz when none is
-# named; CI: asan-library fuzz). Run scripts/setup.sh
+# named, as CI runs them). Run scripts/setup.sh
 # first (it installs clang and the sanitizer runtimes).
 #
 # Left out of the sanitizer build, each for a reason outside our code:
