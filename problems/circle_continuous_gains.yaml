@@ -5,9 +5,11 @@
 # Robust, as default.yaml: the mean ise over the nominal plant and 4 plants with 5 % normal
 # uncertainty on the plant's mass, inertia, thrust and drag coefficients and arm length (the
 # controller keeps its nominal model), each of which must keep every rotor 200 rad/s clear
-# of zero, with every closed-loop pole damped at least 0.2. Without them the optima lose
-# half the held-out plants; with a 150 rad/s rotor margin the optimum sits where a sampled
-# plant's attitude oscillation grows and drives a rotor through zero within a second (see
+# of zero, with the roll and pitch poles damped at least 0.5. Without these the optima lose
+# half the held-out plants; with the roll/pitch damping at 0.2 the optimum has a pair damped
+# 0.2 at 13 rad/s that the gait's roll/pitch swing excites, and the held-out plants with
+# 15-28 % less roll/pitch authority (shorter arm, larger inertia, smaller K_f) than the
+# controller's model drive a rotor through zero within 2 s (15 of 200; see
 # problems/README.md). After the solve, both points fly 200 held-out plants.
 base: ../configs/paper/circle_continuous_T2_modified.yaml
 config:
@@ -46,7 +48,7 @@ constraints:
   invertibility: {enabled: true, margin: 0.1}
   routh: {enabled: true, margin: 0.001}
   run_ok: {enabled: true, min_decoupling_margin: 0.05, rotor_speed_margin: 200}
-  poles: {min_damping: 0.2}
+  poles: {min_damping: 0.5, axes: [roll, pitch]}  # the tuned attitude loops; see the header
 uncertainty:
   samples: 4
   seed: 1

@@ -203,6 +203,41 @@ TEST(OptimizeCommand, IpoptConvergesOnTheDefaultProblem) {
   EXPECT_LT(s["best_objective"].get<double>(), 0.95 * s["initial_objective"].get<double>());
 }
 
+// The shipped robust gain problems besides the default one, each as shipped (its own solver,
+// budget and 200 held-out plants): it converges (exit 0) to a feasible point at least 20 %
+// below the initial objective (measured: circle 37.4 %, all references PERCENT), and the
+// result ends ok on at least as many held-out plants as the initial point, and on at least
+// 99 % of them. With the circle's attitude damping bound at 0.2 instead of 0.5 the result
+// ends ok on 185 of 200 against the initial 200 (a lightly damped pair at 13 rad/s that the
+// plants with 15-28 % less roll/pitch authority cannot hold), and this test fails.
+class ShippedGainProblem : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(ShippedGainProblem, ConvergesAndIsAsRobustAsItsStart) {
+  TempDir tmp;
+  const std::string file =
+      (fs::path(TILTOPT_SOURCE_DIR) / "problems" / (GetParam() + ".yaml")).string();
+  const CommandResult r = Tiltopt("optimize " + ShellQuote(file) + " --out out", tmp.path());
+  ASSERT_EQ(r.exit_code, 0) << Describe(r);
+  const Json s = ReadJson(tmp.Path("out/summary.json"));
+  ASSERT_TRUE(s.is_object());
+  EXPECT_EQ(s["status"], "converged") << s["message"];
+  EXPECT_TRUE(s["feasible"].get<bool>());
+  EXPECT_LE(s["best_objective"].get<double>(), 0.8 * s["initial_objective"].get<double>());
+  const Json& v = s["verification"];
+  ASSERT_EQ(v["samples"], 200);
+  const double initial_ok = v["initial"]["ok_fraction"].get<double>();
+  const double best_ok = v["best"]["ok_fraction"].get<double>();
+  EXPECT_GE(best_ok, initial_ok) << v.dump();
+  EXPECT_GE(best_ok, 0.99) << v.dump();
+  EXPECT_TRUE(v["warning"].is_null()) << v.dump();
+}
+
+INSTANTIATE_TEST_SUITE_P(Problems, ShippedGainProblem,
+                         ::testing::Values("circle_continuous_gains", "all_references"),
+                         [](const ::testing::TestParamInfo<std::string>& info) {
+                           return info.param;
+                         });
+
 // From the paper's printed attitude gains (which violate (38)), with the Routh constraint
 // on, the result satisfies (35)-(40) (and (20)): `tiltopt check best.yaml` exits 0.
 TEST(OptimizeCommand, FromThePrintedGainsTheResultSatisfiesRouthHurwitz) {
