@@ -205,7 +205,7 @@ TEST(OptimizeCommand, IpoptConvergesOnTheDefaultProblem) {
 
 // The shipped robust gain problems besides the default one, each as shipped (its own solver,
 // budget and 200 held-out plants): it converges (exit 0) to a feasible point at least 20 %
-// below the initial objective (measured: circle 37.4 %, all references PERCENT), and the
+// below the initial objective (measured: circle 37.4 %, all references 29.0 %), and the
 // result ends ok on at least as many held-out plants as the initial point, and on at least
 // 99 % of them. With the circle's attitude damping bound at 0.2 instead of 0.5 the result
 // ends ok on 185 of 200 against the initial 200 (a lightly damped pair at 13 rad/s that the
