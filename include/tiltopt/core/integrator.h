@@ -48,7 +48,6 @@ template <class System, class State, class Workspace, class Time>
 double Dopri5Step(const System& sys, const Time& t, const Time& h, const State& x,
                   Dopri5Stages<State>* stages, State* x_next, Workspace* ws, double rtol,
                   double atol) {
-  using S = typename State::Scalar;
   const double ts = Value(t) + 0.5 * Value(h);
   // Butcher tableau of Dormand & Prince (1980).
   constexpr double a21 = 1.0 / 5.0;
@@ -66,26 +65,29 @@ double Dopri5Step(const System& sys, const Time& t, const Time& h, const State& 
   const State& k1 = stages->k1;
   State &k2 = stages->k2, &k3 = stages->k3, &k4 = stages->k4, &k5 = stages->k5, &k6 = stages->k6,
         &k7 = stages->k7;
-  const S hh(h);
-  sys.Derivative(WithValue(t + h / 5.0, Value(t) + Value(h) / 5.0), ts, x + hh * (S(a21) * k1), &k2,
+  // The tableau's coefficients stay doubles: a ceres::Jet times a double costs one
+  // multiplication per direction, a Jet times a Jet(double) three, for the same values.
+  sys.Derivative(WithValue(t + h / 5.0, Value(t) + Value(h) / 5.0), ts, x + h * (a21 * k1), &k2,
                  ws);
-  sys.Derivative(t + 0.3 * h, ts, x + hh * (S(a31) * k1 + S(a32) * k2), &k3, ws);
-  sys.Derivative(t + 0.8 * h, ts, x + hh * (S(a41) * k1 + S(a42) * k2 + S(a43) * k3), &k4, ws);
-  sys.Derivative(t + 8.0 / 9.0 * h, ts,
-                 x + hh * (S(a51) * k1 + S(a52) * k2 + S(a53) * k3 + S(a54) * k4), &k5, ws);
-  sys.Derivative(t + h, ts,
-                 x + hh * (S(a61) * k1 + S(a62) * k2 + S(a63) * k3 + S(a64) * k4 + S(a65) * k5),
-                 &k6, ws);
-  *x_next = x + hh * (S(b1) * k1 + S(b3) * k3 + S(b4) * k4 + S(b5) * k5 + S(b6) * k6);
+  sys.Derivative(t + 0.3 * h, ts, x + h * (a31 * k1 + a32 * k2), &k3, ws);
+  sys.Derivative(t + 0.8 * h, ts, x + h * (a41 * k1 + a42 * k2 + a43 * k3), &k4, ws);
+  sys.Derivative(t + 8.0 / 9.0 * h, ts, x + h * (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4),
+                 &k5, ws);
+  sys.Derivative(t + h, ts, x + h * (a61 * k1 + a62 * k2 + a63 * k3 + a64 * k4 + a65 * k5), &k6,
+                 ws);
+  *x_next = x + h * (b1 * k1 + b3 * k3 + b4 * k4 + b5 * k5 + b6 * k6);
   sys.Derivative(t + h, ts, *x_next, &k7, ws);
-  const State err =
-      hh * (S(e1) * k1 + S(e3) * k3 + S(e4) * k4 + S(e5) * k5 + S(e6) * k6 + S(e7) * k7);
+  // The error estimate only decides acceptance and the next step: on the double values (the
+  // same arithmetic as a Jet's value part, so the same bits), no derivative work.
+  const double hv = Value(h);
   double sum = 0.0;
   const int n = sys.ErrorNormSize();
   for (int i = 0; i < n; ++i) {
+    const double err = hv * (e1 * Value(k1[i]) + e3 * Value(k3[i]) + e4 * Value(k4[i]) +
+                             e5 * Value(k5[i]) + e6 * Value(k6[i]) + e7 * Value(k7[i]));
     const double scale =
         atol + rtol * std::max(std::abs(Value(x[i])), std::abs(Value((*x_next)[i])));
-    const double r = Value(err[i]) / scale;
+    const double r = err / scale;
     sum += r * r;
   }
   const double norm = std::sqrt(sum / static_cast<double>(n));

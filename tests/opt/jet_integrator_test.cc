@@ -1,0 +1,100 @@
+// The Dormand-Prince step on ceres::Jet states, as the optimizer's gradient runs take it: its
+// values are the double step's bit for bit, its derivatives those of the step's own
+// linearization, and its error norm (taken on the double values only) the embedded
+// estimate computed independently from the fourth-order weights.
+#include <ceres/jet.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "tiltopt/core/integrator.h"
+
+namespace tiltopt {
+namespace {
+
+using Jet = ceres::Jet<double, 4>;  // directions 0-2: the initial state; 3: the step size
+
+// x' = A(t) x, linear in x, with a time-varying entry so that t (and through it h) matters.
+struct LinearOde {
+  template <class Time, class S>
+  void Derivative(const Time& t, double, const Eigen::Matrix<S, 3, 1>& x,
+                  Eigen::Matrix<S, 3, 1>* xdot, int* evaluations) const {
+    using std::cos;
+    const S c = cos(S(t));
+    (*xdot)[0] = x[1];
+    (*xdot)[1] = S(-4.0) * x[0] - S(0.3) * x[1] + c * x[2];
+    (*xdot)[2] = x[2] * S(-0.5);
+    ++*evaluations;
+  }
+  int ErrorNormSize() const { return 3; }
+};
+
+constexpr double kRtol = 1e-6, kAtol = 1e-6;
+
+// One double step of size h from (0.3, x); returns the error norm.
+double DoubleStep(double h, const Eigen::Vector3d& x, Dopri5Stages<Eigen::Vector3d>* k,
+                  Eigen::Vector3d* x_next) {
+  const LinearOde ode;
+  int n = 0;
+  ode.Derivative(0.3, 0.3 + 0.5 * h, x, &k->k1, &n);
+  return Dopri5Step(ode, 0.3, h, x, k, x_next, &n, kRtol, kAtol);
+}
+
+TEST(JetIntegrator, Dopri5StepOnJetsMatchesTheDoubleStepAndItsLinearization) {
+  const double h = 0.1;  // an error norm near 1 at rtol = atol = 1e-6
+  const Eigen::Vector3d x0(1.0, -0.5, 2.0);
+  using JetState = Eigen::Matrix<Jet, 3, 1>;
+  JetState x;
+  for (int i = 0; i < 3; ++i) x[i] = Jet(x0[i], i);
+  const Jet t(0.3), h_jet(h, 3);
+  const LinearOde ode;
+  int n = 0;
+  Dopri5Stages<JetState> k;
+  JetState x_next;
+  ode.Derivative(t, 0.3 + 0.5 * h, x, &k.k1, &n);
+  const double norm = Dopri5Step(ode, t, h_jet, x, &k, &x_next, &n, kRtol, kAtol);
+
+  Dopri5Stages<Eigen::Vector3d> kd;
+  Eigen::Vector3d xd_next;
+  const double norm_d = DoubleStep(h, x0, &kd, &xd_next);
+  // Values: the double step's, bit for bit (a Jet's value part is the same arithmetic).
+  EXPECT_EQ(norm, norm_d);
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(x_next[i].a, xd_next[i]) << i;
+
+  // The error norm against the embedded estimate x5 - x4 with the fourth-order weights b*
+  // of Dormand & Prince (1980), written here independently of the code's b - b*: equal up
+  // to the cancellation in x5 - x4 (1e-16 of |x| against an error of 1e-6: 1e-8 relative).
+  constexpr double s1 = 5179.0 / 57600.0, s3 = 7571.0 / 16695.0, s4 = 393.0 / 640.0,
+                   s5 = -92097.0 / 339200.0, s6 = 187.0 / 2100.0, s7 = 1.0 / 40.0;
+  const Eigen::Vector3d x4 =
+      x0 + h * (s1 * kd.k1 + s3 * kd.k3 + s4 * kd.k4 + s5 * kd.k5 + s6 * kd.k6 + s7 * kd.k7);
+  double sum = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    const double scale = kAtol + kRtol * std::max(std::abs(x0[i]), std::abs(xd_next[i]));
+    sum += std::pow((xd_next[i] - x4[i]) / scale, 2);
+  }
+  const double norm_independent = std::sqrt(sum / 3.0);
+  ASSERT_GT(norm_independent, 0.1);  // an estimate well above roundoff
+  EXPECT_NEAR(norm, norm_independent, 1e-7 * norm_independent);
+
+  // Derivatives with respect to x0: the step is linear in x, so column j is the double step
+  // of the unit vector e_j (the same operations; 1e-14 allows rounding only).
+  for (int j = 0; j < 3; ++j) {
+    Dopri5Stages<Eigen::Vector3d> kj;
+    Eigen::Vector3d column;
+    DoubleStep(h, Eigen::Vector3d::Unit(j), &kj, &column);
+    for (int i = 0; i < 3; ++i) EXPECT_NEAR(x_next[i].v[j], column[i], 1e-14) << i << " " << j;
+  }
+  // With respect to h: central differences of the double step (truncation 1e-12 at
+  // delta = 1e-6, roundoff 1e-10), 1e-8.
+  const double delta = 1e-6;
+  Eigen::Vector3d ahead, behind;
+  DoubleStep(h + delta, x0, &kd, &ahead);
+  DoubleStep(h - delta, x0, &kd, &behind);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(x_next[i].v[3], (ahead[i] - behind[i]) / (2.0 * delta), 1e-8) << i;
+  }
+}
+
+}  // namespace
+}  // namespace tiltopt
