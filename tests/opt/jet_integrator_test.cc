@@ -15,10 +15,11 @@ namespace {
 using Jet = ceres::Jet<double, 4>;  // directions 0-2: the initial state; 3: the step size
 
 // x' = A(t) x, linear in x, with a time-varying entry so that t (and through it h) matters.
+template <class S>
 struct LinearOde {
-  template <class Time, class S>
-  void Derivative(const Time& t, double, const Eigen::Matrix<S, 3, 1>& x,
-                  Eigen::Matrix<S, 3, 1>* xdot, int* evaluations) const {
+  using State = Eigen::Matrix<S, 3, 1>;
+  template <class Time>
+  void Derivative(const Time& t, double, const State& x, State* xdot, int* evaluations) const {
     using std::cos;
     const S c = cos(S(t));
     (*xdot)[0] = x[1];
@@ -34,7 +35,7 @@ constexpr double kRtol = 1e-6, kAtol = 1e-6;
 // One double step of size h from (0.3, x); returns the error norm.
 double DoubleStep(double h, const Eigen::Vector3d& x, Dopri5Stages<Eigen::Vector3d>* k,
                   Eigen::Vector3d* x_next) {
-  const LinearOde ode;
+  const LinearOde<double> ode;
   int n = 0;
   ode.Derivative(0.3, 0.3 + 0.5 * h, x, &k->k1, &n);
   return Dopri5Step(ode, 0.3, h, x, k, x_next, &n, kRtol, kAtol);
@@ -47,7 +48,7 @@ TEST(JetIntegrator, Dopri5StepOnJetsMatchesTheDoubleStepAndItsLinearization) {
   JetState x;
   for (int i = 0; i < 3; ++i) x[i] = Jet(x0[i], i);
   const Jet t(0.3), h_jet(h, 3);
-  const LinearOde ode;
+  const LinearOde<Jet> ode;
   int n = 0;
   Dopri5Stages<JetState> k;
   JetState x_next;

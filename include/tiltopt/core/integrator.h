@@ -71,8 +71,8 @@ double Dopri5Step(const System& sys, const Time& t, const Time& h, const State& 
                  ws);
   sys.Derivative(t + 0.3 * h, ts, x + h * (a31 * k1 + a32 * k2), &k3, ws);
   sys.Derivative(t + 0.8 * h, ts, x + h * (a41 * k1 + a42 * k2 + a43 * k3), &k4, ws);
-  sys.Derivative(t + 8.0 / 9.0 * h, ts, x + h * (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4),
-                 &k5, ws);
+  sys.Derivative(t + 8.0 / 9.0 * h, ts, x + h * (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4), &k5,
+                 ws);
   sys.Derivative(t + h, ts, x + h * (a61 * k1 + a62 * k2 + a63 * k3 + a64 * k4 + a65 * k5), &k6,
                  ws);
   *x_next = x + h * (b1 * k1 + b3 * k3 + b4 * k4 + b5 * k5 + b6 * k6);
