@@ -42,7 +42,7 @@ double DoubleStep(double h, const Eigen::Vector3d& x, Dopri5Stages<Eigen::Vector
 }
 
 TEST(JetIntegrator, Dopri5StepOnJetsMatchesTheDoubleStepAndItsLinearization) {
-  const double h = 0.1;  // an error norm of 0.085 at rtol = atol = 1e-6
+  const double h = 0.15;  // an error norm of 0.6 at rtol = atol = 1e-6
   const Eigen::Vector3d x0(1.0, -0.5, 2.0);
   using JetState = Eigen::Matrix<Jet, 3, 1>;
   JetState x;
@@ -75,7 +75,7 @@ TEST(JetIntegrator, Dopri5StepOnJetsMatchesTheDoubleStepAndItsLinearization) {
     sum += std::pow((xd_next[i] - x4[i]) / scale, 2);
   }
   const double norm_independent = std::sqrt(sum / 3.0);
-  ASSERT_GT(norm_independent, 0.01);  // an estimate far above roundoff (1e-10)
+  ASSERT_GT(norm_independent, 0.1);  // an estimate well above roundoff
   EXPECT_NEAR(norm, norm_independent, 1e-7 * norm_independent);
 
   // Derivatives with respect to x0: the step is linear in x, so column j is the double step
