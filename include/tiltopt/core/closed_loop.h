@@ -103,15 +103,16 @@ struct ClosedLoopWorkspace {
   Vec3<T> plant_acceleration, plant_omega_B_dot;  // the plant's (1) and (4)
   T decoupling_margin = T(0);                     // |det Delta| / |det Delta_nominal|
   // Over all evaluations since the last reset (the min/max select one evaluation, whose
-  // derivative the T copy keeps):
+  // derivative the T copy keeps); ValueType<T> is double, or one per lane in a batch:
+  using Real = ValueType<T>;
   long evaluations = 0;
-  double min_margin = std::numeric_limits<double>::infinity();
+  Real min_margin = Real(std::numeric_limits<double>::infinity());
   T min_margin_value = T(std::numeric_limits<double>::infinity());  // the same, as a T
-  double max_tilt_rate = 0.0;                                       // rad/s, max_i |alpha_i'|
+  Real max_tilt_rate = Real(0.0);                                   // rad/s, max_i |alpha_i'|
   T max_tilt_rate_value = T(0);
-  double max_rotor_acceleration = 0.0;  // rad/s^2, max_i |U_i| applied
+  Real max_rotor_acceleration = Real(0.0);  // rad/s^2, max_i |U_i| applied
   T max_rotor_acceleration_value = T(0);
-  double min_decoupler_slack = std::numeric_limits<double>::infinity();  // exact decoupler
+  Real min_decoupler_slack = Real(std::numeric_limits<double>::infinity());  // exact decoupler
 
   // What tilt_scratch was computed for, with an ideal servo on the continuous cat trot (see
   // ClosedLoop::ContinuousTilt): the model, t and the gait's piece.
@@ -120,6 +121,20 @@ struct ClosedLoopWorkspace {
   // plant_scratch is of tilt_scratch's angles: reused while ContinuousTilt reuses those.
   bool plant_scratch_current = false;
 };
+
+// f(a.m, b.m) for each monitor m of two workspaces (the list above, once): copies them, or
+// takes one lane of a batch's (lanes.h).
+template <class A, class B, class F>
+void VisitMonitors(A& a, B& b, F&& f) {
+  f(a.evaluations, b.evaluations);
+  f(a.min_margin, b.min_margin);
+  f(a.min_margin_value, b.min_margin_value);
+  f(a.max_tilt_rate, b.max_tilt_rate);
+  f(a.max_tilt_rate_value, b.max_tilt_rate_value);
+  f(a.max_rotor_acceleration, b.max_rotor_acceleration);
+  f(a.max_rotor_acceleration_value, b.max_rotor_acceleration_value);
+  f(a.min_decoupler_slack, b.min_decoupler_slack);
+}
 
 template <class T>
 class ClosedLoop {
@@ -223,13 +238,14 @@ class ClosedLoop {
     ws->reference = reference_.At(t);
     ws->control = ComputeControl(vehicle_, control_, tilt, p, ws->reference);
     ws->decoupling_margin = abs(ws->control.determinant) / nominal_determinant_;
-    ws->min_decoupler_slack = std::min(ws->min_decoupler_slack, Value(ws->control.decoupler_slack));
+    const ValueType<T> slack = Value(ws->control.decoupler_slack);  // std::min's choice:
+    ws->min_decoupler_slack =
+        Select(slack < ws->min_decoupler_slack, slack, ws->min_decoupler_slack);
     ++ws->evaluations;
-    if (Value(ws->decoupling_margin) < ws->min_margin) {
-      // Selecting the smallest evaluation keeps its derivative (the min of smooth values).
-      ws->min_margin = Value(ws->decoupling_margin);
-      ws->min_margin_value = ws->decoupling_margin;
-    }
+    // Selecting the smallest evaluation keeps its derivative (the min of smooth values).
+    KeepSmaller(
+        Value(ws->decoupling_margin), [&] { return ws->decoupling_margin; }, &ws->min_margin,
+        &ws->min_margin_value);
 
     // What the plant does: its own (1) and (4) where it is not the model, its rotor limits.
     const Vec3<T>* acceleration = &p.acceleration;
@@ -240,7 +256,7 @@ class ClosedLoop {
       omega_B_dot = &ws->plant_omega_B_dot;
     }
     const Vec4<T>* rotor_acceleration = &ws->control.rotor_acceleration;
-    bool rotor_limited = false;
+    MaskType<T> rotor_limited(false);
     if (plant_.rotor_limits) {
       ws->rotor_acceleration = ws->control.rotor_acceleration;
       rotor_limited = plant_.ClipRotorAcceleration(p.rotor_speed, &ws->rotor_acceleration);
@@ -259,7 +275,7 @@ class ClosedLoop {
     xdot->template segment<3>(StateIndex::kOmega) = *omega_B_dot;
     xdot->template segment<4>(StateIndex::kRotorSpeed) = *rotor_acceleration;
     xdot->template segment<4>(StateIndex::kTilt) = ws->tilt_rate;
-    (*xdot)[StateIndex::kSaturationTime] = T(rotor_limited ? 1.0 : 0.0);
+    (*xdot)[StateIndex::kSaturationTime] = Select(rotor_limited, T(1.0), T(0.0));
 
     // Cost integrands, switched on by the piece selector so that settle_time (a breakpoint
     // of the integration) starts the window exactly.
@@ -345,10 +361,9 @@ class ClosedLoop {
       return ws->tilt_scratch;
     }
     ws->tilt_rate.setZero();
-    if (Value(ideal_tilt_rate_) > ws->max_tilt_rate) {
-      ws->max_tilt_rate = Value(ideal_tilt_rate_);
-      ws->max_tilt_rate_value = ideal_tilt_rate_;
-    }
+    KeepLarger(
+        Value(ideal_tilt_rate_), [&] { return ideal_tilt_rate_; }, &ws->max_tilt_rate,
+        &ws->max_tilt_rate_value);
     const TiltTerms<T>* tilt = &ws->tilt_scratch;
     switch (gait_.type) {
       case GaitType::kFixed:
@@ -376,7 +391,7 @@ class ClosedLoop {
   // t, floor(t_select / T) and the half only), so reusing them changes no result.
   template <class Time>
   void ContinuousTilt(const Time& t, double t_select, ClosedLoopWorkspace<T>* ws) const {
-    const double period = Value(gait_.period);
+    const double period = Shared(gait_.period);
     const double piece =
         2.0 * std::floor(t_select / period) + (gait_.InFirstHalf(t_select) ? 0 : 1);
     const double t_value = Value(t);
@@ -408,19 +423,15 @@ class ClosedLoop {
 
   // The largest servo rate and applied rotor acceleration over all evaluations.
   void TrackActuators(const Vec4<T>& rotor_acceleration, ClosedLoopWorkspace<T>* ws) const {
+    using std::abs;
     for (int i = 0; i < 4; ++i) {
-      const double u = std::abs(Value(rotor_acceleration[i]));
-      if (u > ws->max_rotor_acceleration) {
-        using std::abs;
-        ws->max_rotor_acceleration = u;
-        ws->max_rotor_acceleration_value = abs(rotor_acceleration[i]);
-      }
-      const double rate = std::abs(Value(ws->tilt_rate[i]));
-      if (!plant_.ideal_servo && rate > ws->max_tilt_rate) {
-        using std::abs;
-        ws->max_tilt_rate = rate;
-        ws->max_tilt_rate_value = abs(ws->tilt_rate[i]);
-      }
+      KeepLarger(
+          abs(Value(rotor_acceleration[i])), [&] { return abs(rotor_acceleration[i]); },
+          &ws->max_rotor_acceleration, &ws->max_rotor_acceleration_value);
+      if (plant_.ideal_servo) continue;
+      KeepLarger(
+          abs(Value(ws->tilt_rate[i])), [&] { return abs(ws->tilt_rate[i]); }, &ws->max_tilt_rate,
+          &ws->max_tilt_rate_value);
     }
   }
 

@@ -73,7 +73,7 @@ struct Gait {
   // True in the first half of a period, [nT, nT + T/2] (closed on both ends, as (33)-(34)
   // write it), where rho starts at +amplitude.
   bool InFirstHalf(double t_select) const {
-    const double period_value = Value(period);
+    const double period_value = Shared(period);
     const double n = std::floor(t_select / period_value);
     return t_select - n * period_value <= 0.5 * period_value;
   }
@@ -85,7 +85,7 @@ struct Gait {
     if (type == GaitType::kCatTrotInstant) return first_half ? amplitude : T(-amplitude);
     // Continuous: a triangle wave, +A at nT, -A at nT + T/2. `phase` is computed in T so
     // that the derivative with respect to the period flows through it.
-    const double n = std::floor(t_select / Value(period));
+    const double n = std::floor(t_select / Shared(period));
     const T phase = T(t) - T(n) * period;
     if (first_half) return amplitude - T(4) * amplitude * phase / period;
     return -amplitude + T(4) * amplitude * (phase - T(0.5) * period) / period;
@@ -94,11 +94,11 @@ struct Gait {
   // alpha_i = bias_i + A amplitudes_i w(t / T + phases_i), each rotor on its own piece.
   template <class Time>
   Vec4<T> PeriodicTilt(const Time& t, double t_select) const {
-    const double period_value = Value(period);
+    const double period_value = Shared(period);
     Vec4<T> alpha;
     for (int i = 0; i < 4; ++i) {
       const T x = T(t) / period + phases[i];
-      const double x_select = t_select / period_value + Value(phases[i]);
+      const double x_select = t_select / period_value + Shared(phases[i]);
       alpha[i] = bias[i] + amplitude * amplitudes[i] *
                                WaveformValue(waveform, switch_fraction, harmonics, x, x_select);
     }
@@ -109,11 +109,11 @@ struct Gait {
   // plateaus).
   template <class Time>
   Vec4<T> PeriodicTiltRate(const Time& t, double t_select) const {
-    const double period_value = Value(period);
+    const double period_value = Shared(period);
     Vec4<T> rate;
     for (int i = 0; i < 4; ++i) {
       const T x = T(t) / period + phases[i];
-      const double x_select = t_select / period_value + Value(phases[i]);
+      const double x_select = t_select / period_value + Shared(phases[i]);
       rate[i] = amplitude * amplitudes[i] / period *
                 WaveformSlope(waveform, switch_fraction, harmonics, x, x_select);
     }
@@ -149,9 +149,9 @@ struct Gait {
     T largest = T(0);
     for (int i = 0; i < 4; ++i) {
       const T a = abs(amplitude * amplitudes[i]);
-      if (Value(a) > Value(largest)) largest = a;  // the max keeps its derivative
+      if (Shared(a) > Shared(largest)) largest = a;  // the max keeps its derivative
     }
-    if (Value(largest) == 0.0) return T(0);  // a constant schedule, whatever the waveform
+    if (Shared(largest) == 0.0) return T(0);  // a constant schedule, whatever the waveform
     return largest * WaveformMaxAbsSlope(waveform, switch_fraction, harmonics) / period;
   }
 
@@ -176,7 +176,7 @@ struct Gait {
       *value = T(next);
       return next;
     }
-    const double half = 0.5 * Value(period);
+    const double half = 0.5 * Shared(period);
     double k = std::floor(t / half) + 1.0;
     // Guard against t sitting a rounding error below a multiple of T/2.
     if (k * half - t <= 1e-12 * std::max(1.0, std::abs(t))) k += 1.0;
@@ -189,13 +189,13 @@ struct Gait {
   // a rotor that does not move has none.
   double NextPeriodicBreakpoint(double t) const {
     double b[4];
-    const int nb = WaveformBreakpoints(waveform, Value(switch_fraction), b);
-    const double p = Value(period);
+    const int nb = WaveformBreakpoints(waveform, Shared(switch_fraction), b);
+    const double p = Shared(period);
     const double guard = 1e-12 * std::max(1.0, std::abs(t));
     double next = std::numeric_limits<double>::infinity();
     for (int i = 0; i < 4; ++i) {
-      if (Value(amplitude * amplitudes[i]) == 0.0) continue;
-      const double phase = Value(phases[i]);
+      if (Shared(amplitude * amplitudes[i]) == 0.0) continue;
+      const double phase = Shared(phases[i]);
       for (int j = 0; j < nb; ++j) {
         double k = std::floor(t / p + phase - b[j]) + 1.0;
         if ((k + b[j] - phase) * p - t <= guard) k += 1.0;

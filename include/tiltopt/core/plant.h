@@ -32,11 +32,10 @@ namespace tiltopt {
 
 // x limited to [lo, hi], chosen on the double values: the derivative is that of the
 // selected argument (a min/max of smooth functions), and no scalar needs a min/max of its own.
+// (Select: lane by lane in a batch.)
 template <class T>
 T Clamp(const T& x, const T& lo, const T& hi) {
-  if (Value(x) < Value(lo)) return lo;
-  if (Value(x) > Value(hi)) return hi;
-  return x;
+  return Select(Value(x) < Value(lo), lo, Select(Value(x) > Value(hi), hi, x));
 }
 
 template <class T>
@@ -47,7 +46,7 @@ struct Plant {
   T servo_rate_limit = T(std::numeric_limits<double>::infinity());        // rad/s
   T rotor_max_speed = T(std::numeric_limits<double>::infinity());         // rad/s
   T rotor_max_acceleration = T(std::numeric_limits<double>::infinity());  // rad/s^2
-  double rotor_min_speed = 0.0;  // rad/s, a fault threshold (no derivative)
+  ValueType<T> rotor_min_speed = ValueType<T>(0.0);  // rad/s, a fault threshold (no derivative)
   // Fixed at construction from the config, never from values of T:
   bool separate_body = false;  // PlantConfig::OverridesVehicle(): (1)-(6) use `body`
   bool ideal_servo = true;     // time constant 0: alpha = alpha_cmd, no servo states
@@ -68,7 +67,7 @@ struct Plant {
     p.servo_rate_limit = T(c.servo.rate_limit);
     p.rotor_max_speed = T(c.rotor.max_speed);
     p.rotor_max_acceleration = T(c.rotor.max_acceleration);
-    p.rotor_min_speed = c.rotor.min_speed;
+    p.rotor_min_speed = ValueType<T>(c.rotor.min_speed);
     p.separate_body = c.OverridesVehicle();
     p.ideal_servo = c.servo.time_constant == 0.0;  // Validate() then requires no rate limit
     p.rotor_limits = std::isfinite(c.rotor.max_speed) || std::isfinite(c.rotor.max_acceleration);
@@ -86,29 +85,29 @@ struct Plant {
   }
 
   // The rotor acceleration the plant applies for the command *u (clipped in place). True
-  // when any limit is active.
-  bool ClipRotorAcceleration(const Vec4<T>& speed, Vec4<T>* u) const {
-    bool active = false;
+  // (per lane in a batch) when any limit is active.
+  MaskType<T> ClipRotorAcceleration(const Vec4<T>& speed, Vec4<T>* u) const {
+    using std::abs;
+    MaskType<T> active(false);
     for (int i = 0; i < 4; ++i) {
       const T clipped = Clamp((*u)[i], T(-rotor_max_acceleration), rotor_max_acceleration);
-      active = active || Value(clipped) != Value((*u)[i]);
-      (*u)[i] = clipped;
+      active = active | (Value(clipped) != Value((*u)[i]));
       // At the speed limit, only what lowers |varpi_i| gets through.
-      const bool at_limit = std::abs(Value(speed[i])) >= Value(rotor_max_speed);
-      if (at_limit && Value((*u)[i]) * Value(speed[i]) > 0.0) {
-        (*u)[i] = T(0);
-        active = true;
-      }
+      const MaskType<T> blocked = (abs(Value(speed[i])) >= Value(rotor_max_speed)) &
+                                  (Value(clipped) * Value(speed[i]) > 0.0);
+      (*u)[i] = Select(blocked, T(0), clipped);
+      active = active | blocked;
     }
     return active;
   }
 
   // |varpi_i| <= max_speed after a step.
   void ProjectRotorSpeed(Vec4<T>* speed) const {
+    using std::abs;
     for (int i = 0; i < 4; ++i) {
-      if (std::abs(Value((*speed)[i])) > Value(rotor_max_speed)) {
-        (*speed)[i] = Value((*speed)[i]) < 0.0 ? T(-rotor_max_speed) : rotor_max_speed;
-      }
+      const T& s = (*speed)[i];
+      (*speed)[i] = Select(abs(Value(s)) > Value(rotor_max_speed),
+                           Select(Value(s) < 0.0, T(-rotor_max_speed), rotor_max_speed), s);
     }
   }
 };

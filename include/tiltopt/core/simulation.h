@@ -225,6 +225,26 @@ void DenseObserve(const ClosedLoop<T>& model, const AcceptedStep<T>& s, double i
   }
 }
 
+// RK4's grid from t0 to a breakpoint: equal steps that end exactly at it, as many as make
+// them closest to `step`. Rounding (rather than ceil) puts the jump of the step count at
+// half-integer span / step, away from the round values a schedule usually has: a gait
+// period of exactly 2 s with 5 ms steps sits at 200, where ceil would jump to 201 steps
+// under a perturbation of 1e-6 s and turn finite-difference derivatives into noise.
+struct Rk4Grid {
+  double t0, t_break, h;
+  long n;
+
+  static Rk4Grid Of(double t0, double t_break, double step) {
+    const double span = t_break - t0;
+    // (Clamped before the conversion to long; the step cap ends such a run long before.)
+    const double wanted = std::min(std::round(span / step), 1e18);
+    const long n = std::max(1L, static_cast<long>(wanted));
+    return {t0, t_break, span / static_cast<double>(n), n};
+  }
+  // The end of step i = 1..n.
+  double At(long i) const { return i == n ? t_break : t0 + static_cast<double>(i) * h; }
+};
+
 namespace internal {
 
 // One run of RunClosedLoop (below): the state it carries from step to step, and one member
@@ -248,25 +268,50 @@ class ClosedLoopRun {
         reference_values_(ReferenceValues(model.reference())) {}
 
   RunResult<T> Run() {
-    Observe();
-    running_ = AfterStep(0.0, t_value_, x_);
+    Start();
     while (running_ && t_ < opt_.duration) {
-      double t_break = opt_.duration;
-      T t_break_value = T(opt_.duration);
-      if (opt_.align_breakpoints) {
-        T b_value;
-        const double b = model_.NextBreakpoint(t_, merge_, &b_value);
-        if (b < t_break - merge_) {  // one within `merge` of the end is merged into it
-          t_break = b;
-          t_break_value = b_value;
-        }
-      }
+      T t_break_value;
+      const double t_break = NextStop(t_, &t_break_value);
       if (opt_.integrator == IntegratorType::kRk4) {
         Rk4Piece(t_break, t_break_value);
       } else {
         Dopri5Piece(t_break, t_break_value);
       }
     }
+    return Result();
+  }
+
+  // Where the piece of steps from t ends (also as a T): the next breakpoint, or the end.
+  double NextStop(double t, T* value) const {
+    *value = T(opt_.duration);
+    if (!opt_.align_breakpoints) return opt_.duration;
+    T b_value;
+    const double b = model_.NextBreakpoint(t, merge_, &b_value);
+    if (!(b < opt_.duration - merge_)) return opt_.duration;  // merged into the end
+    *value = b_value;
+    return b;
+  }
+
+  // A lockstep batch (batched.h) takes rk4 steps itself, for all its runs at once, and hands
+  // each run its lane of each step: Start(), then TakeStep() while running(), then Result().
+  // A step goes through the checks and bookkeeping of a step of Rk4Piece, with the monitors
+  // the lane's evaluations left in `lane` (VisitMonitors).
+  void Start() {
+    Observe();
+    running_ = AfterStep(0.0, t_value_, x_);
+  }
+  bool running() const { return running_; }
+  const State& state() const { return x_; }
+  void TakeStep(double t_next, const State& x_next, const ClosedLoopWorkspace<T>& lane) {
+    static_assert(std::is_same_v<T, double>, "a batch's lanes are double runs");
+    if (!(running_ = MayContinue())) return;
+    VisitMonitors(lane, ws_, [](const auto& from, auto& to) { to = from; });
+    x_new_ = x_next;
+    ++r_.steps;
+    running_ = AfterStep(t_next, t_next, x_new_);
+    if (running_) Advance(t_next, t_next);
+  }
+  RunResult<T> Result() {
     Finish();
     return std::move(r_);
   }
@@ -398,24 +443,16 @@ class ClosedLoopRun {
     return true;
   }
 
-  // rk4 from t to the breakpoint: equal steps that end exactly at it, as many as make them
-  // closest to opt.step. Rounding (rather than ceil) puts the jump of the step count at
-  // half-integer span / step, away from the round values a schedule usually has: a gait
-  // period of exactly 2 s with 5 ms steps sits at 200, where ceil would jump to 201 steps
-  // under a perturbation of 1e-6 s and turn finite-difference derivatives into noise.
+  // rk4 from t to the breakpoint on the steps of Rk4Grid.
   void Rk4Piece(double t_break, const T& t_break_value) {
-    const double t0 = t_;
     const T t0_value = t_value_;
-    const double span = t_break - t0;
-    // (Clamped before the conversion to long; the step cap ends such a run long before.)
-    const double wanted = std::min(std::round(span / opt_.step), 1e18);
-    const long n = std::max(1L, static_cast<long>(wanted));
-    const double h = span / static_cast<double>(n);
+    const Rk4Grid grid = Rk4Grid::Of(t_, t_break, opt_.step);
+    const long n = grid.n;
     // (As the double h bit for bit: a Jet quotient rounds differently.)
-    const T h_value = WithValue((t_break_value - t0_value) / T(static_cast<double>(n)), h);
+    const T h_value = WithValue((t_break_value - t0_value) / T(static_cast<double>(n)), grid.h);
     for (long i = 1; i <= n && running_; ++i) {
       if (!(running_ = MayContinue())) break;
-      const double t_next = (i == n) ? t_break : t0 + static_cast<double>(i) * h;
+      const double t_next = grid.At(i);
       const T t_next_value =
           (i == n) ? t_break_value : t0_value + T(static_cast<double>(i)) * h_value;
       Rk4Step(model_, t_value_, T(t_next_value - t_value_), x_, &x_new_, &ws_);

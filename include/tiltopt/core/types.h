@@ -9,6 +9,8 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>  // cross()
 #include <cmath>
+#include <type_traits>
+#include <utility>
 
 namespace tiltopt {
 
@@ -26,22 +28,71 @@ template <class T>
 using Mat34 = Eigen::Matrix<T, 3, 4>;
 
 // The double value of a scalar. The generic case reads member `a`, the value part of
-// ceres::Jet, so core needs no Ceres header; double is the identity.
+// ceres::Jet, so core needs no Ceres header; double is the identity. A batch of lanes
+// (Lanes<N>, lanes.h) has one value per lane: its Value is itself, and Shared() reads a
+// quantity all its lanes share (a gait parameter), for decisions taken once for the batch.
 template <class T>
 struct ScalarTraits {
   static double Value(const T& x) { return x.a; }
+  static double Shared(const T& x) { return x.a; }
 };
 template <>
 struct ScalarTraits<double> {
   static double Value(double x) { return x; }
+  static double Shared(double x) { return x; }
 };
 template <class T>
-inline double Value(const T& x) {
+inline auto Value(const T& x) {
   return ScalarTraits<T>::Value(x);
+}
+template <class T>
+inline double Shared(const T& x) {
+  return ScalarTraits<T>::Shared(x);
+}
+// What Value returns (double; Lanes<N> for a batch) and what comparing two of them gives
+// (bool; a LaneMask<N>): decisions on values are taken per lane with Select.
+template <class T>
+using ValueType = decltype(Value(std::declval<const T&>()));
+template <class T>
+using MaskType = decltype(std::declval<ValueType<T>>() < std::declval<ValueType<T>>());
+
+// c ? a : b. For a batch's LaneMask the choice is made lane by lane (lanes.h).
+template <class T>
+inline T Select(bool c, const T& a, const T& b) {
+  return c ? a : b;
+}
+
+// A running minimum of the monitors: where v < *value, (*value, *copy) = (v, make()), the T
+// copy that of the selected evaluation (its derivative). One branch for double and Jet
+// (make() runs only when taken), a blend per lane for a batch.
+template <class V, class T, class Make>
+inline void KeepSmaller(const V& v, Make&& make, V* value, T* copy) {
+  const auto smaller = v < *value;
+  if constexpr (std::is_same_v<std::decay_t<decltype(smaller)>, bool>) {
+    if (smaller) *value = v, *copy = make();
+  } else {
+    *copy = Select(smaller, T(make()), *copy);
+    *value = Select(smaller, v, *value);
+  }
+}
+// The running maximum, likewise.
+template <class V, class T, class Make>
+inline void KeepLarger(const V& v, Make&& make, V* value, T* copy) {
+  const auto larger = *value < v;
+  if constexpr (std::is_same_v<std::decay_t<decltype(larger)>, bool>) {
+    if (larger) *value = v, *copy = make();
+  } else {
+    *copy = Select(larger, T(make()), *copy);
+    *value = Select(larger, v, *value);
+  }
 }
 template <class T, int R, int C>
 inline Eigen::Matrix<double, R, C> Values(const Eigen::Matrix<T, R, C>& m) {
   return m.unaryExpr([](const T& x) { return Value(x); });
+}
+template <class T, int R, int C>
+inline Eigen::Matrix<double, R, C> SharedValues(const Eigen::Matrix<T, R, C>& m) {
+  return m.unaryExpr([](const T& x) { return Shared(x); });
 }
 
 // x with its value replaced by v and its derivative kept: x - Value(x) is exactly zero in

@@ -97,7 +97,7 @@ T WaveformValue(WaveformType type, const T& switch_fraction, const Harmonics<T>&
       return cos(T(waveform_detail::kTwoPi) * x);
     case WaveformType::kSmoothSquare: {
       const T h = switch_fraction * T(0.5);  // ramp length [periods]
-      const double h_value = Value(h);
+      const double h_value = Shared(h);
       if (f < 0.5 - h_value) return T(1);
       if (f <= 0.5) return T(1) - T(2) * Smoothstep((u - (T(0.5) - h)) / h);
       if (f < 1.0 - h_value) return T(-1);
@@ -133,7 +133,7 @@ T WaveformSlope(WaveformType type, const T& switch_fraction, const Harmonics<T>&
       return -T(waveform_detail::kTwoPi) * sin(T(waveform_detail::kTwoPi) * x);
     case WaveformType::kSmoothSquare: {
       const T h = switch_fraction * T(0.5);
-      const double h_value = Value(h);
+      const double h_value = Shared(h);
       if (f < 0.5 - h_value || (f > 0.5 && f < 1.0 - h_value)) return T(0);
       const T start = f <= 0.5 ? T(0.5) - h : T(1) - h;
       const T slope = T(2) * waveform_detail::SmoothstepSlope((u - start) / h) / h;
@@ -194,7 +194,7 @@ T WaveformMaxAbsSlope(WaveformType type, const T& switch_fraction, const Harmoni
     case WaveformType::kSmoothSquare:
       return T(6) / switch_fraction;
     case WaveformType::kFourier: {
-      const double x = waveform_detail::FourierArgMaxAbs(Values(harmonics), 1);
+      const double x = waveform_detail::FourierArgMaxAbs(SharedValues(harmonics), 1);
       return abs(WaveformSlope(type, switch_fraction, harmonics, T(x), x));
     }
   }

@@ -1,0 +1,359 @@
+// Lanes<N>: N doubles that the templated model carries through one evaluation as one scalar,
+// so that N runs sharing gait, controller and reference (sampled plants) run in lockstep
+// (batched.h). Every operation is the double operation lane by lane, in the same order as
+// the scalar code writes it, so each lane computes bit for bit what a double run computes:
+// + - * / and sqrt are IEEE operations (correctly rounded, the same under SIMD), and the
+// transcendental functions call the same libm functions, one lane at a time (a vector libm
+// would round differently). The loops are written for GCC to vectorize.
+//
+// Decisions: Value(x) of a Lanes is the Lanes itself, and comparing two gives a LaneMask, so
+// a decision on a value (Clamp, rotor limits, the monitors' minima) is taken lane by lane
+// with Select and cannot be taken once for all by mistake (an `if` on a LaneMask does not
+// compile). Shared(x) reads a quantity all lanes share (gait parameters) from lane 0.
+#pragma once
+
+#include <Eigen/Core>
+#include <cassert>
+#include <cmath>
+#include <cstring>
+
+#include "tiltopt/core/types.h"
+
+namespace tiltopt {
+
+template <int N>
+struct LaneMask {
+  bool m[N];
+  LaneMask() = default;
+  explicit LaneMask(bool b) {
+    for (int i = 0; i < N; ++i) m[i] = b;
+  }
+  bool operator[](int i) const { return m[i]; }
+  friend LaneMask operator|(const LaneMask& a, const LaneMask& b) {
+    LaneMask r;
+    for (int i = 0; i < N; ++i) r.m[i] = a.m[i] | b.m[i];
+    return r;
+  }
+  friend LaneMask operator&(const LaneMask& a, const LaneMask& b) {
+    LaneMask r;
+    for (int i = 0; i < N; ++i) r.m[i] = a.m[i] & b.m[i];
+    return r;
+  }
+};
+
+template <int N>
+struct Lanes {
+  double v[N];
+
+  Lanes() = default;
+  explicit Lanes(double x) {
+    for (int i = 0; i < N; ++i) v[i] = x;
+  }
+  double& operator[](int i) { return v[i]; }
+  double operator[](int i) const { return v[i]; }
+
+  // True when every lane holds the same bits (then a libm call is made once for all).
+  bool Uniform() const {
+    for (int i = 1; i < N; ++i) {
+      if (std::memcmp(&v[i], &v[0], sizeof(double)) != 0) return false;
+    }
+    return true;
+  }
+
+  template <class F>
+  static Lanes Map(const Lanes& a, F&& f) {
+    Lanes r;
+    for (int i = 0; i < N; ++i) r.v[i] = f(a.v[i]);
+    return r;
+  }
+  template <class F>
+  static Lanes Map(const Lanes& a, const Lanes& b, F&& f) {
+    Lanes r;
+    for (int i = 0; i < N; ++i) r.v[i] = f(a.v[i], b.v[i]);
+    return r;
+  }
+  // A libm function of one argument: once when the lanes agree (the shared tilt angle and
+  // reference time of a batch), else per lane.
+  template <class F>
+  static Lanes Call(const Lanes& a, F&& f) {
+    if (a.Uniform()) return Lanes(f(a.v[0]));
+    Lanes r;
+    for (int i = 0; i < N; ++i) r.v[i] = f(a.v[i]);
+    return r;
+  }
+
+  Lanes& operator+=(const Lanes& b) { return *this = *this + b; }
+  Lanes& operator-=(const Lanes& b) { return *this = *this - b; }
+  Lanes& operator*=(const Lanes& b) { return *this = *this * b; }
+  Lanes& operator/=(const Lanes& b) { return *this = *this / b; }
+
+  friend Lanes operator-(const Lanes& a) {
+    return Map(a, [](double x) { return -x; });
+  }
+  friend Lanes operator+(const Lanes& a, const Lanes& b) {
+    return Map(a, b, [](double x, double y) { return x + y; });
+  }
+  friend Lanes operator-(const Lanes& a, const Lanes& b) {
+    return Map(a, b, [](double x, double y) { return x - y; });
+  }
+  friend Lanes operator*(const Lanes& a, const Lanes& b) {
+    return Map(a, b, [](double x, double y) { return x * y; });
+  }
+  friend Lanes operator/(const Lanes& a, const Lanes& b) {
+    return Map(a, b, [](double x, double y) { return x / y; });
+  }
+  // With a double on either side: the double broadcast (the same IEEE operation).
+  friend Lanes operator+(const Lanes& a, double b) { return a + Lanes(b); }
+  friend Lanes operator+(double a, const Lanes& b) { return Lanes(a) + b; }
+  friend Lanes operator-(const Lanes& a, double b) { return a - Lanes(b); }
+  friend Lanes operator-(double a, const Lanes& b) { return Lanes(a) - b; }
+  friend Lanes operator*(const Lanes& a, double b) { return a * Lanes(b); }
+  friend Lanes operator*(double a, const Lanes& b) { return Lanes(a) * b; }
+  friend Lanes operator/(const Lanes& a, double b) { return a / Lanes(b); }
+  friend Lanes operator/(double a, const Lanes& b) { return Lanes(a) / b; }
+
+#define TILTOPT_LANES_COMPARE(op)                                  \
+  friend LaneMask<N> operator op(const Lanes& a, const Lanes& b) { \
+    LaneMask<N> r;                                                 \
+    for (int i = 0; i < N; ++i) r.m[i] = a.v[i] op b.v[i];         \
+    return r;                                                      \
+  }                                                                \
+  friend LaneMask<N> operator op(const Lanes& a, double b) { return a op Lanes(b); }
+  TILTOPT_LANES_COMPARE(<)
+  TILTOPT_LANES_COMPARE(<=)
+  TILTOPT_LANES_COMPARE(>)
+  TILTOPT_LANES_COMPARE(>=)
+  TILTOPT_LANES_COMPARE(==)
+  TILTOPT_LANES_COMPARE(!=)
+#undef TILTOPT_LANES_COMPARE
+};
+
+template <int N>
+inline Lanes<N> Select(const LaneMask<N>& c, const Lanes<N>& a, const Lanes<N>& b) {
+  Lanes<N> r;
+  for (int i = 0; i < N; ++i) r.v[i] = c.m[i] ? a.v[i] : b.v[i];
+  return r;
+}
+
+template <int N>
+inline Lanes<N> sqrt(const Lanes<N>& a) {
+  return Lanes<N>::Map(a, [](double x) { return std::sqrt(x); });
+}
+template <int N>
+inline Lanes<N> abs(const Lanes<N>& a) {
+  return Lanes<N>::Map(a, [](double x) { return std::abs(x); });
+}
+template <int N>
+inline Lanes<N> sin(const Lanes<N>& a) {
+  return Lanes<N>::Call(a, [](double x) { return std::sin(x); });
+}
+template <int N>
+inline Lanes<N> cos(const Lanes<N>& a) {
+  return Lanes<N>::Call(a, [](double x) { return std::cos(x); });
+}
+template <int N>
+inline Lanes<N> atan(const Lanes<N>& a) {
+  return Lanes<N>::Call(a, [](double x) { return std::atan(x); });
+}
+template <int N>
+inline Lanes<N> asin(const Lanes<N>& a) {
+  return Lanes<N>::Call(a, [](double x) { return std::asin(x); });
+}
+template <int N>
+inline Lanes<N> atan2(const Lanes<N>& y, const Lanes<N>& x) {
+  return Lanes<N>::Map(y, x, [](double a, double b) { return std::atan2(a, b); });
+}
+// The model's Atan2 (types.h), with its double shortcut, lane by lane.
+template <int N>
+inline Lanes<N> Atan2(const Lanes<N>& y, const Lanes<N>& x) {
+  return Lanes<N>::Map(y, x, [](double a, double b) { return Atan2(a, b); });
+}
+
+template <int N>
+struct ScalarTraits<Lanes<N>> {
+  static const Lanes<N>& Value(const Lanes<N>& x) { return x; }
+  static double Shared(const Lanes<N>& x) {
+    assert(x.Uniform());
+    return x[0];
+  }
+};
+
+}  // namespace tiltopt
+
+namespace Eigen {
+
+// Lanes as an Eigen scalar (as ceres::Jet is).
+template <int N>
+struct NumTraits<tiltopt::Lanes<N>> : GenericNumTraits<double> {
+  using Real = tiltopt::Lanes<N>;
+  using NonInteger = tiltopt::Lanes<N>;
+  using Nested = tiltopt::Lanes<N>;
+  using Literal = tiltopt::Lanes<N>;
+  enum {
+    IsComplex = 0,
+    IsInteger = 0,
+    IsSigned = 1,
+    RequireInitialization = 0,
+    // double's costs, so that Eigen unrolls as it does for double (see below).
+    ReadCost = 1,
+    AddCost = 1,
+    MulCost = 1,
+  };
+  static Real dummy_precision() { return Real(1e-12); }
+  static Real epsilon() { return Real(std::numeric_limits<double>::epsilon()); }
+};
+
+template <int N, typename BinaryOp>
+struct ScalarBinaryOpTraits<tiltopt::Lanes<N>, double, BinaryOp> {
+  using ReturnType = tiltopt::Lanes<N>;
+};
+template <int N, typename BinaryOp>
+struct ScalarBinaryOpTraits<double, tiltopt::Lanes<N>, BinaryOp> {
+  using ReturnType = tiltopt::Lanes<N>;
+};
+
+// Eigen's packets of Lanes: the same packet size, costs and capabilities as double's, so
+// that Eigen takes the same decisions for a Lanes expression as for its double one (which
+// traversal, which part of a small product goes through packets and which through scalar
+// sums) and so sums in the same order: a Vector4d dot product adds (x0 y0 + x2 y2) + (x1 y1
+// + x3 y3) in packets, a 3x3 times 3 product sums rows 0-1 left to right and row 2 as x0 +
+// (x1 + x2). Any other order would round differently from the double run. A packet is
+// kPacket consecutive Lanes; its operations are the Lanes operations element by element.
+namespace internal {
+
+constexpr int kLanesPacket = packet_traits<double>::size;
+
+template <int N>
+struct LanesPacket {
+  tiltopt::Lanes<N> p[kLanesPacket];
+
+  template <class F>
+  static LanesPacket Map(const LanesPacket& a, const LanesPacket& b, F&& f) {
+    LanesPacket r;
+    for (int k = 0; k < kLanesPacket; ++k) r.p[k] = f(a.p[k], b.p[k]);
+    return r;
+  }
+  friend LanesPacket operator+(const LanesPacket& a, const LanesPacket& b) {
+    return Map(a, b, [](const auto& x, const auto& y) { return x + y; });
+  }
+  friend LanesPacket operator-(const LanesPacket& a, const LanesPacket& b) {
+    return Map(a, b, [](const auto& x, const auto& y) { return x - y; });
+  }
+  friend LanesPacket operator*(const LanesPacket& a, const LanesPacket& b) {
+    return Map(a, b, [](const auto& x, const auto& y) { return x * y; });
+  }
+  friend LanesPacket operator/(const LanesPacket& a, const LanesPacket& b) {
+    return Map(a, b, [](const auto& x, const auto& y) { return x / y; });
+  }
+  friend LanesPacket operator-(const LanesPacket& a) {
+    LanesPacket r;
+    for (int k = 0; k < kLanesPacket; ++k) r.p[k] = -a.p[k];
+    return r;
+  }
+};
+
+template <int N>
+struct packet_traits<tiltopt::Lanes<N>> : default_packet_traits {
+  using type = LanesPacket<N>;
+  using half = LanesPacket<N>;
+  enum {
+    Vectorizable = packet_traits<double>::Vectorizable,
+    AlignedOnScalar = 1,
+    size = kLanesPacket,
+    HasHalfPacket = 0,
+    HasAdd = packet_traits<double>::HasAdd,
+    HasSub = packet_traits<double>::HasSub,
+    HasMul = packet_traits<double>::HasMul,
+    HasNegate = packet_traits<double>::HasNegate,
+    HasAbs = packet_traits<double>::HasAbs,
+    HasAbs2 = packet_traits<double>::HasAbs2,
+    HasDiv = packet_traits<double>::HasDiv,
+    HasSqrt = packet_traits<double>::HasSqrt,
+    HasConj = packet_traits<double>::HasConj,
+    // Not provided (a model expression using them would not compile):
+    HasMin = 0,
+    HasMax = 0,
+    HasSetLinear = 0,
+    HasBlend = 0,
+    HasCmp = 0,
+    HasRsqrt = 0,
+    HasExp = 0,
+    HasLog = 0,
+    HasFloor = 0,
+    HasCeil = 0,
+    HasRound = 0,
+    HasRint = 0,
+  };
+};
+template <int N>
+struct unpacket_traits<LanesPacket<N>> {
+  using type = tiltopt::Lanes<N>;
+  using half = LanesPacket<N>;
+  using integer_packet = void;
+  enum {
+    size = kLanesPacket,
+    alignment = Aligned16,  // pload and ploadu are the same: only load modes depend on it
+    vectorizable = true,
+    masked_load_available = false,
+    masked_store_available = false,
+  };
+};
+
+template <int N>
+void pstore(tiltopt::Lanes<N>* to, const LanesPacket<N>& from) {
+  for (int k = 0; k < kLanesPacket; ++k) to[k] = from.p[k];
+}
+template <int N>
+void pstoreu(tiltopt::Lanes<N>* to, const LanesPacket<N>& from) {
+  pstore(to, from);
+}
+template <int N>
+LanesPacket<N> pabs(const LanesPacket<N>& a) {
+  LanesPacket<N> r;
+  for (int k = 0; k < kLanesPacket; ++k) r.p[k] = tiltopt::abs(a.p[k]);
+  return r;
+}
+template <int N>
+LanesPacket<N> psqrt(const LanesPacket<N>& a) {
+  LanesPacket<N> r;
+  for (int k = 0; k < kLanesPacket; ++k) r.p[k] = tiltopt::sqrt(a.p[k]);
+  return r;
+}
+
+// The functions Eigen calls with the packet type named (pload<Packet>(...)): full
+// specializations per lane count.
+#define TILTOPT_LANES_PACKET(N)                                                 \
+  template <>                                                                   \
+  inline LanesPacket<N> pload<LanesPacket<N>>(const tiltopt::Lanes<N>* from) {  \
+    LanesPacket<N> r;                                                           \
+    for (int k = 0; k < kLanesPacket; ++k) r.p[k] = from[k];                    \
+    return r;                                                                   \
+  }                                                                             \
+  template <>                                                                   \
+  inline LanesPacket<N> ploadu<LanesPacket<N>>(const tiltopt::Lanes<N>* from) { \
+    return pload<LanesPacket<N>>(from);                                         \
+  }                                                                             \
+  template <>                                                                   \
+  inline LanesPacket<N> pset1<LanesPacket<N>>(const tiltopt::Lanes<N>& a) {     \
+    LanesPacket<N> r;                                                           \
+    for (int k = 0; k < kLanesPacket; ++k) r.p[k] = a;                          \
+    return r;                                                                   \
+  }                                                                             \
+  template <>                                                                   \
+  inline tiltopt::Lanes<N> pfirst<LanesPacket<N>>(const LanesPacket<N>& a) {    \
+    return a.p[0];                                                              \
+  }                                                                             \
+  /* As SSE2's predux(Packet2d): a0 + a1. */                                    \
+  template <>                                                                   \
+  inline tiltopt::Lanes<N> predux<LanesPacket<N>>(const LanesPacket<N>& a) {    \
+    static_assert(kLanesPacket == 2, "predux mirrors SSE2's Packet2d");         \
+    return a.p[0] + a.p[1];                                                     \
+  }
+TILTOPT_LANES_PACKET(2)
+TILTOPT_LANES_PACKET(4)
+TILTOPT_LANES_PACKET(8)
+TILTOPT_LANES_PACKET(16)
+#undef TILTOPT_LANES_PACKET
+
+}  // namespace internal
+}  // namespace Eigen
