@@ -125,11 +125,15 @@ case $case_name in
     no_results "$dir/out"
     ls "$dir"/out/.* 2>/dev/null | grep -q tmp && fail "temporary files left" ;;
   optimize_interrupted)
-    # mpirun turns Ctrl-C into SIGTERM to every rank: optimize stops its starts at their next
-    # evaluation, and rank 0 writes the best point so far (status interrupted). Evaluations
-    # are kept cheap (one 2 s flight): mpirun sends SIGKILL a few seconds after SIGTERM, and
-    # the evaluation in progress must end well within that even on a loaded machine.
-    TILTOPT_MPI_TEST=$dir "${mpirun[@]}" -x TILTOPT_MPI_TEST -np 2 "$tiltopt" optimize \
+    # mpirun turns Ctrl-C into SIGCONT, then (odls_base_sigkill_timeout seconds later)
+    # SIGTERM to every rank, then as long again SIGKILL: optimize stops its starts at their
+    # next evaluation, and rank 0 writes the best point so far (status interrupted) in
+    # between. With the default timeout of 1 s that write (0.5 s on an idle machine: the
+    # check flight and the plot) lost the race at nice 19 beside two builds, 4 times in 4;
+    # 5 s is what the README tells users to pass. Evaluations are kept cheap (one 2 s flight)
+    # so that the one in progress ends well within it.
+    TILTOPT_MPI_TEST=$dir "${mpirun[@]}" --mca odls_base_sigkill_timeout 5 -x TILTOPT_MPI_TEST \
+      -np 2 "$tiltopt" optimize \
       --set solver.algorithm=isres --set solver.max_evaluations=1000000 \
       --set solver.multistart=2 --set config.sim.duration=2 --set config.sim.settle_time=1 \
       --set uncertainty.samples=0 --set verify.samples=0 --jobs 1 --out "$dir/out" >"$dir/log" 2>&1 &
