@@ -1,7 +1,10 @@
 # The gait's shape (docs/gaits.md): a periodic smooth_square cat trot whose switch fraction
 # s, the phase of the second arm pair (rotors 3 and 4, tied), the amplitude A and the period
 # T are free, on the line reference with the modified decoupler, minimizing the mean sup
-# error after settling (the metric of Figs. 8-9) over the nominal plant and 8 plants with 5 %
+# error after settling (the metric of Figs. 8-9) as its smooth maximum `soft_sup_error` (width
+# sim.soft_sup_width = 0.1 mm; within 0.6 mm above it here: at its optimum the largest error
+# is reached at two instants that tie, a kink that Ipopt cannot converge at, README) over the
+# nominal plant and 8 plants with 5 %
 # normal uncertainty on the plant's mass, inertia, thrust and drag coefficients and arm
 # length (the controller keeps its nominal model), with the servos' tilt rate 6 A / (s T)
 # limited to 1.5 rad/s, as in gait_tilt_rate.yaml (whose continuous cat trot is this
@@ -38,7 +41,7 @@ parameters:
     initial: 3
     log: true
 objective:
-  - {metric: sup_error, weight: 1}
+  - {metric: soft_sup_error, weight: 1}
 constraints:
   max_tilt_rate: 1.5
 uncertainty:

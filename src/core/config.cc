@@ -409,6 +409,7 @@ std::vector<ConfigIssue> Validate(const Config& c) {
   RequirePositive("sim.rtol", c.sim.rtol, &out);
   RequirePositive("sim.atol", c.sim.atol, &out);
   RequirePositive("sim.max_step", c.sim.max_step, &out);
+  RequirePositive("sim.soft_sup_width", c.sim.soft_sup_width, &out);
   if (!(c.sim.max_attitude > 0.0 && c.sim.max_attitude < kHalfPi)) {
     // The run checks |roll| and |pitch| through R's last row, which needs a bound < pi/2
     // (and no vehicle flies level control beyond it).

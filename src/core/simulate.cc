@@ -87,6 +87,7 @@ RunOptions RunOptions::FromConfig(const SimConfig& c) {
   o.max_position_error = c.max_position_error;
   o.min_decoupling_margin = c.min_decoupling_margin;
   o.max_steps = c.max_steps;
+  o.soft_sup_width = c.soft_sup_width;
   return o;
 }
 
@@ -156,6 +157,7 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink,
   s.t_end = r.t_end;
   s.final_error = r.final_error;
   s.sup_error = r.sup_error;
+  s.soft_sup_error = r.soft_sup_error;
   s.ise = r.ise;
   s.iae = r.iae;
   s.effort = r.effort;
@@ -176,7 +178,8 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink,
 template class ClosedLoop<double>;
 
 void Transfer(Wire& w, RunSummary& s) {
-  w(s.status)(s.cause)(s.t_end)(s.final_error)(s.sup_error)(s.ise)(s.iae)(s.effort);
+  w(s.status)(s.cause)(s.t_end)(s.final_error)(s.sup_error)(s.soft_sup_error)(s.ise)(s.iae)(
+      s.effort);
   w(s.min_decoupling_margin)(s.max_rotor_speed)(s.max_attitude)(s.max_tilt_rate);
   w(s.rotor_saturation_time)(s.max_rotor_acceleration)(s.wall_time_s);
   w(s.rhs_evaluations)(s.steps)(s.rejected_steps);

@@ -238,6 +238,7 @@ std::string OptimizeSummaryJson(const OptimizationProblem& loaded,
     m["status"] = RunStatusName(r.status);
     m["t_end"] = Num(r.t_end);
     m["sup_error"] = Num(r.sup_error);
+    m["soft_sup_error"] = Num(r.soft_sup_error);
     m["ise"] = Num(r.ise);
     m["iae"] = Num(r.iae);
     m["effort"] = Num(r.effort);

@@ -527,7 +527,7 @@ void ProblemLoader::Load(const YAML::Node& root, OptimizationProblem* out) {
   // The problem layer's own checks (paths differentiable, metrics, ...): anything the
   // checks above let through is still reported against the problem file.
   const std::vector<std::string> issues = opt::ValidateProblemSpec(out->spec);
-  for (const char* block : {"uncertainty", "constraints"}) {
+  for (const char* block : {"uncertainty", "constraints", "objective"}) {
     const Field* f = top.Find(block);
     if (!issues.empty() && StartsWith(issues.front(), block)) {
       Fail(block, f != nullptr ? LineOf(f->key) : 0, issues.front());

@@ -215,6 +215,7 @@ std::string SummaryToJson(const RunSummary& s) {
   j["t_end"] = Num(s.t_end);
   j["final_error"] = NumArray(s.final_error);
   j["sup_error"] = Num(s.sup_error);
+  j["soft_sup_error"] = Num(s.soft_sup_error);
   j["ise"] = Num(s.ise);
   j["iae"] = Num(s.iae);
   j["effort"] = Num(s.effort);
@@ -241,6 +242,7 @@ constexpr std::pair<const char*, const char*> kMetricUnits[] = {
     {"t_end", "s"},
     {"final_error", "m"},
     {"sup_error", "m"},
+    {"soft_sup_error", "m"},
     {"ise", "m^2 s"},
     {"iae", "m s"},
     {"effort", "rad^2/s^3"},

@@ -203,6 +203,7 @@ std::vector<std::pair<T*, double>> ModelFields(Vehicle<T>* v, Plant<T>* plant, G
 // ---- Metrics ----------------------------------------------------------------------------
 
 const char* const kMetrics[] = {"sup_error",
+                                "soft_sup_error",
                                 "ise",
                                 "iae",
                                 "effort",
@@ -218,6 +219,7 @@ template <class T>
 T MetricOf(const RunResult<T>& r, const std::string& m) {
   using std::sqrt;
   if (m == "sup_error") return r.sup_error;
+  if (m == "soft_sup_error") return r.soft_sup_error;
   if (m == "ise") return r.ise;
   if (m == "iae") return r.iae;
   if (m == "effort") return r.effort;
@@ -417,6 +419,27 @@ void ValidateUncertainty(const ProblemSpec& spec, std::vector<std::string>* out)
   }
 }
 
+// soft_sup_error is a smooth function of the parameters on rk4's fixed grid only: dopri5's
+// step ends move with the parameters in jumps (its error control's choices).
+void ValidateSoftSup(const ProblemSpec& spec, std::vector<std::string>* out) {
+  const bool in_objective =
+      std::any_of(spec.objective.begin(), spec.objective.end(),
+                  [](const ObjectiveTerm& t) { return t.metric == "soft_sup_error"; });
+  const bool in_bounds =
+      std::any_of(spec.constraints.metric_bounds.begin(), spec.constraints.metric_bounds.end(),
+                  [](const MetricBound& b) { return b.metric == "soft_sup_error"; });
+  if (!in_objective && !in_bounds) return;
+  for (const ScenarioSpec& s : spec.scenarios) {
+    if (s.config.sim.integrator != "rk4") {
+      out->push_back(std::string(in_objective ? "objective" : "constraints.metric_bounds") +
+                     ": soft_sup_error needs sim.integrator: rk4, scenario '" + s.name + "' has " +
+                     s.config.sim.integrator +
+                     " (a smooth maximum over a fixed grid of step ends; dopri5's move with "
+                     "the parameters)");
+    }
+  }
+}
+
 }  // namespace
 
 std::vector<std::string> ValidateProblemSpec(const ProblemSpec& spec) {
@@ -468,6 +491,7 @@ std::vector<std::string> ValidateProblemSpec(const ProblemSpec& spec) {
     std::string why;
     if (!IsValid(s.config, &why)) out.push_back("scenario '" + s.name + "': " + why);
   }
+  ValidateSoftSup(spec, &out);
   const ConstraintSpec& c = spec.constraints;
   if (!(c.smoothing > 0.0)) out.push_back("constraints.run_ok.smoothing: must be positive");
   if (c.min_damping && !(*c.min_damping >= 0.0 && *c.min_damping <= 1.0)) {
@@ -928,23 +952,13 @@ void EvaluateWithJets(const TiltrotorProblem& problem, const Eigen::VectorXd& x,
   }
 }
 
-// Parameter j's dependences a Jet run cannot see: the period, phases and switch fraction of
-// a periodic gait with breakpoints (square, triangle, smooth_square) move its jumps and kinks,
-// whose times the run does not carry as T (the cat trots' breakpoints are: their period's
-// derivative is exact, see RunClosedLoop), and the yaw reference enters through sin/cos
-// outside the seeded fields. Those columns come from central differences of the simulations.
-bool BlindToJets(const ProblemSpec& spec, const std::vector<Config>& configs, int j) {
-  for (const std::string& path : spec.parameters[static_cast<size_t>(j)].paths) {
-    if (path == "controller.yaw_reference") return true;
-    const bool moves_breakpoints = path == "gait.period" || path == "gait.switch_fraction" ||
-                                   path.rfind("gait.phases", 0) == 0;
-    for (const Config& c : configs) {
-      const bool breakpoints =
-          c.gait.type == "periodic" && c.gait.waveform != "sine" && c.gait.waveform != "fourier";
-      if (moves_breakpoints && breakpoints) return true;
-    }
-  }
-  return false;
+// Parameter j's dependences a Jet run cannot see: the yaw reference enters through sin/cos
+// outside the seeded fields. That column comes from central differences of the simulations.
+// (The gaits' breakpoints, which the period, phases and switch fraction move, are carried
+// as T: Gait::NextBreakpoint, RunClosedLoop.)
+bool BlindToJets(const ProblemSpec& spec, int j) {
+  const std::vector<std::string>& paths = spec.parameters[static_cast<size_t>(j)].paths;
+  return std::find(paths.begin(), paths.end(), "controller.yaw_reference") != paths.end();
 }
 
 }  // namespace
@@ -1006,7 +1020,7 @@ Evaluation TiltrotorProblem::Evaluate(const Eigen::VectorXd& x, bool gradients) 
       e.constraint_jacobian(static_cast<Eigen::Index>(g_sim.size() + i), j) =
           (gp[i] - gm[i]) / (2 * h);
     }
-    if (BlindToJets(spec_, configs, j)) {
+    if (BlindToJets(spec_, j)) {
       const Evaluation ep = Evaluate(xp, false), em = Evaluate(xm, false);
       e.objective_gradient[j] = (ep.objective - em.objective) / (2 * h);
       for (size_t i = 0; i < g_sim.size(); ++i) {
@@ -1121,9 +1135,8 @@ bool TiltrotorProblem::EvaluateResiduals(const Eigen::VectorXd& x, Eigen::Vector
     ResidualsWithJets<decltype(slots)::value>(*this, x, block, r, jacobian);
   });
   // The columns no Jet run sees, by central differences of the residuals.
-  const std::vector<Config> configs = ConfigsAt(x);
   for (int j = 0; j < n; ++j) {
-    if (!BlindToJets(spec_, configs, j)) continue;
+    if (!BlindToJets(spec_, j)) continue;
     const double h = spec_.finite_difference_step * std::max(1.0, std::abs(x[j]));
     Eigen::VectorXd xp = x, xm = x, rp, rm;
     xp[j] += h;

@@ -312,6 +312,8 @@ bool SweepMetricValue(const RunSummary& s, const std::string& column, double* va
     *value = s.final_error[2];
   } else if (column == "sup_error") {
     *value = s.sup_error;
+  } else if (column == "soft_sup_error") {
+    *value = s.soft_sup_error;
   } else if (column == "ise") {
     *value = s.ise;
   } else if (column == "iae") {

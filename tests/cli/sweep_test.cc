@@ -48,7 +48,7 @@ TEST(SweepCommand, WritesCsvConfigAndPlots) {
   const std::vector<std::string> csv = Lines(ReadFile(tmp.Path("results/sweep/sweep.csv")));
   ASSERT_EQ(csv.size(), 5u);
   EXPECT_THAT(csv[0], StartsWith("gait.type,gait.period,status,t_end,final_error_x,"));
-  EXPECT_THAT(csv[0], HasSubstr(",sup_error,ise,"));
+  EXPECT_THAT(csv[0], HasSubstr(",sup_error,soft_sup_error,ise,"));
   EXPECT_THAT(csv[1], StartsWith("cat_trot_continuous,1,ok,2,"));
   EXPECT_THAT(csv[4], StartsWith("cat_trot_instant,2,ok,2,"));
 

@@ -9,6 +9,7 @@
 #include <limits>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "tiltopt/core/simulation.h"
 
@@ -43,6 +44,8 @@ struct Dual {
     return {s, x.v / (2 * s)};
   }
   friend Dual abs(const Dual& x) { return x.a < 0 ? -x : x; }  // as ceres::abs(Jet)
+  friend Dual exp(const Dual& x) { return {std::exp(x.a), std::exp(x.a) * x.v}; }
+  friend Dual log(const Dual& x) { return {std::log(x.a), x.v / x.a}; }
 };
 
 }  // namespace tiltopt_test
@@ -267,6 +270,100 @@ TEST(AutoDiff, TiltCacheChangesNeitherValuesNorDerivatives) {
   }
   ASSERT_TRUE(std::isfinite(x[StateIndex::kPosition].a));
   EXPECT_NE(x[StateIndex::kPosition].v, 0.0);  // the period's derivative did flow
+}
+
+// soft_sup_error (simulation.h) against its definition, width ln(sum_k exp(v_k / width)),
+// computed here in one pass from the step-end errors the observer sees (t >= settle_time),
+// shifted by their maximum: the run's running sum rescales as the maximum grows, so the two
+// differ by rounding only (~1e3 terms <= 1: 1e-13 m leaves a factor 100). The bounds are
+// the smooth maximum's: above the largest term, by at most width ln(number of terms).
+TEST(SoftSupError, IsTheSmoothMaximumOfTheStepEndErrors) {
+  Config c = LineRun("cat_trot_continuous");
+  c.sim.soft_sup_width = 1e-3;
+  const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
+  std::vector<double> planar;
+  const RunResult<double> r =
+      RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim),
+                    [&](double t, const ClosedLoopState<double>& x) {
+                      if (t < c.sim.settle_time) return;
+                      const Vec3<double> e =
+                          model.reference().At(t).position - x.segment<3>(StateIndex::kPosition);
+                      planar.push_back(std::hypot(e[0], e[1]));
+                    });
+  ASSERT_EQ(r.status, RunStatus::kOk) << r.cause;
+  ASSERT_EQ(planar.size(), 1601u);  // (10 - 2) s / 5 ms + 1 step ends
+  double largest = 0.0, sum = 0.0;
+  for (double v : planar) largest = std::max(largest, v);
+  for (double v : planar) sum += std::exp((v - largest) / c.sim.soft_sup_width);
+  EXPECT_NEAR(r.soft_sup_error, largest + c.sim.soft_sup_width * std::log(sum), 1e-13);
+  EXPECT_EQ(r.sup_error, largest);
+  EXPECT_GT(r.soft_sup_error, r.sup_error);
+  EXPECT_LE(r.soft_sup_error, r.sup_error + c.sim.soft_sup_width * std::log(planar.size()));
+}
+
+// The gait of problems/gait_shape.yaml's optimum (periodic smooth_square cat trot, s = 1,
+// A = 0.3 rad, T = 1.2 s, modified decoupler, 60 s of the line): over the phase of rotors 3
+// and 4, sup_error has a kink near 1e-4 (two instants' errors tie), where Ipopt stalled
+// (150 evaluations without converging, README); soft_sup_error is smooth there. Measured:
+// sup_error's difference quotients over [0, 1e-4] and [1e-4, 2e-4] are -0.032 and +0.022
+// (a jump of 0.054 in slope over 2e-4); soft_sup_error's differ by 1.7e-4. The Dual
+// derivative of soft_sup_error against central differences with h = 1e-6: truncation
+// ~ f''' h^2 (f''' <= 1e4 at this width: 1e-8) and rounding 1e-16 * 0.06 / 1e-6 = 6e-12;
+// measured 2.2e-10, and 1e-8 absolute (of a derivative of 5.2e-4) leaves a factor 40. The
+// phase moves rotors 3 and 4's breakpoints and with them the step ends where the error is
+// sampled: with the breakpoints as plain doubles (Gait::NextBreakpoint) the Dual derivative
+// is 5.198e-4 against 5.234e-4.
+Config GaitShapeOptimum(double phase_34) {
+  Config c;
+  c.gait.type = "periodic";
+  c.gait.waveform = "smooth_square";
+  c.gait.pattern = "cat_trot";
+  c.gait.switch_fraction = 1.0;
+  c.gait.amplitude = 0.3;
+  c.gait.period = 1.2;
+  c.gait.phases = Eigen::Vector4d(0.0, 0.0, phase_34, phase_34);
+  c.controller.decoupler = "modified";
+  c.reference.type = "line";
+  c.sim.duration = 60.0;
+  c.sim.settle_time = 20.0;
+  c.sim.integrator = "rk4";
+  return c;
+}
+
+std::pair<double, double> SupAndSoftSup(double phase_34) {
+  const Config c = GaitShapeOptimum(phase_34);
+  const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
+  const RunResult<double> r =
+      RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim),
+                    [](double, const auto&) {});
+  EXPECT_EQ(r.status, RunStatus::kOk) << r.cause;
+  return {r.sup_error, r.soft_sup_error};
+}
+
+TEST(SoftSupError, IsSmoothWhereSupErrorHasAKinkAndItsDerivativeMatches) {
+  const double phi = 1e-4, d = 1e-4;
+  const auto [sup_left, soft_left] = SupAndSoftSup(phi - d);
+  const auto [sup_mid, soft_mid] = SupAndSoftSup(phi);
+  const auto [sup_right, soft_right] = SupAndSoftSup(phi + d);
+  const double sup_slope_jump = (sup_right - sup_mid) / d - (sup_mid - sup_left) / d;
+  const double soft_slope_jump = (soft_right - soft_mid) / d - (soft_mid - soft_left) / d;
+  EXPECT_GT(sup_slope_jump, 0.03) << "no kink of sup_error to smooth";
+  EXPECT_LT(std::abs(soft_slope_jump), 2e-3);
+
+  const Config c = GaitShapeOptimum(phi);
+  Gait<Dual> gait = Gait<Dual>::FromConfig(c.gait);
+  gait.phases[2].v = gait.phases[3].v = 1.0;
+  const ClosedLoop<Dual> model(Vehicle<Dual>::FromConfig(c.vehicle), gait,
+                               ControllerParams<Dual>::FromConfig(c.controller, c.reference),
+                               Reference<Dual>::FromConfig(c.reference), c.sim.settle_time);
+  const RunResult<Dual> r =
+      RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim),
+                    [](double, const auto&) {});
+  ASSERT_EQ(r.status, RunStatus::kOk) << r.cause;
+  EXPECT_NEAR(r.soft_sup_error.a, soft_mid, 1e-12);  // the Dual run rounds apart (1e-15)
+  const double h = 1e-6;
+  const double fd = (SupAndSoftSup(phi + h).second - SupAndSoftSup(phi - h).second) / (2 * h);
+  EXPECT_NEAR(r.soft_sup_error.v, fd, 1e-8);
 }
 
 }  // namespace

@@ -312,6 +312,22 @@ TEST(ProblemIo, PoleAxesAreCheckedAtTheirLines) {
   EXPECT_THAT(scalar.message, HasSubstr("expected a non-empty list of axes"));
 }
 
+// soft_sup_error is smooth in the parameters on rk4's fixed grid only; with the default
+// dopri5 the problem is refused at the objective's line.
+TEST(ProblemIo, SoftSupErrorNeedsTheFixedStepIntegrator) {
+  const std::string params = "parameters: [{path: gait.period, lower: 0.5, upper: 4}]\n";
+  const ConfigError e = LoadError(params + "objective: [{metric: soft_sup_error}]\n");
+  EXPECT_EQ(e.key, "objective");
+  EXPECT_EQ(e.line, 2);
+  EXPECT_THAT(e.message, HasSubstr("soft_sup_error needs sim.integrator: rk4"));
+  OptimizationProblem p;
+  ConfigError none;
+  EXPECT_TRUE(
+      Load(params + "config: {sim: {integrator: rk4}}\nobjective: [{metric: soft_sup_error}]\n", &p,
+           &none))
+      << none.ToString();
+}
+
 TEST(ProblemIo, UnknownMetricAlgorithmBackend) {
   const std::string params = "parameters: [{path: gait.period, lower: 0.5, upper: 4}]\n";
   const ConfigError metric = LoadError(params + "objective: [{metric: ise2}]\n");

@@ -209,10 +209,10 @@ TEST(SetConfigParameter, PeriodicGaitKeys) {
 
 // AD through the smooth waveforms and the exact decoupler, against central differences
 // (tolerances as in AutomaticGradientsMatchCentralDifferences): for fourier (no breakpoints)
-// a phase, a harmonic, a bias and the amplitude; for smooth_square the keys that do not move
-// its breakpoints (amplitude, a bias). Its switch fraction, phases and period move the step
-// grid, which one AD run does not see: the problem takes those columns by central differences
-// (BlindToJets in tiltrotor_problem.cc; docs/gaits.md).
+// a phase, a harmonic, a bias and the amplitude; for smooth_square also the keys that move
+// its breakpoints and with them the step grid (switch fraction, a phase, the period), which
+// the run carries as T (Gait::NextBreakpoint): with the breakpoints as plain doubles their
+// columns are off by more than the tolerance.
 // A phase of rotor 2 of 0.1 period breaks the pattern's symmetry enough that both
 // decouplers lose the flight (a rotor speed crosses zero at 1.44 s); 0.02 flies.
 TEST(TiltrotorProblem, GradientsThroughSmoothWaveformsAndTheExactDecoupler) {
@@ -227,9 +227,13 @@ TEST(TiltrotorProblem, GradientsThroughSmoothWaveformsAndTheExactDecoupler) {
     c.controller.decoupler = "exact";
     spec.parameters = {{"amplitude", {"gait.amplitude"}, 0.1, 1.0, 0.65, false},
                        {"bias_1", {"gait.bias[0]"}, -0.2, 0.2, 0.05, false}};
+    spec.parameters.push_back({"phase_2", {"gait.phases[1]"}, -0.5, 0.5, 0.02, false});
     if (std::string(waveform) == "fourier") {
-      spec.parameters.push_back({"phase_2", {"gait.phases[1]"}, -0.5, 0.5, 0.02, false});
       spec.parameters.push_back({"a3", {"gait.harmonics[4]"}, -0.3, 0.3, 0.1, false});
+    } else {
+      spec.parameters.push_back(
+          {"switch_fraction", {"gait.switch_fraction"}, 0.1, 1.0, 0.6, false});
+      spec.parameters.push_back({"period", {"gait.period"}, 0.5, 6.0, 2.0, false});
     }
     spec.constraints.max_tilt_rate = 10.0;
     const TiltrotorProblem p(spec);

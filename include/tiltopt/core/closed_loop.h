@@ -307,10 +307,20 @@ class ClosedLoop {
   // breakpoint within `merge` of settle_time is merged into it (the cost window starts at a
   // fixed instant), and one within `merge` after t was merged into t: no sliver steps, and a
   // grid whose structure does not change when the period moves a breakpoint across
-  // settle_time by less than `merge` (see RunClosedLoop).
+  // settle_time by less than `merge` (see RunClosedLoop). Two gait breakpoints within `merge`
+  // of each other (rotors whose phases nearly agree) are merged into their midpoint, which
+  // moves smoothly as the phases cross (Gait's coincident breakpoints give the same mean).
   double NextBreakpoint(double t, double merge, T* value) const {
     double b = gait_.NextBreakpoint(t, value);
     while (b - t <= merge) b = gait_.NextBreakpoint(b, value);
+    if (merge > 0.0) {
+      T after_value;
+      const double after = gait_.NextBreakpoint(b, &after_value);
+      if (after - b <= merge) {
+        b = b + 0.5 * (after - b);
+        *value = *value + T(0.5) * (after_value - *value);
+      }
+    }
     if (settle_time_ > t && settle_time_ <= b + merge) {
       b = settle_time_;
       *value = T(settle_time_);

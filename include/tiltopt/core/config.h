@@ -335,6 +335,9 @@ struct InitialConfig {
 struct SimConfig {
   double duration = 100.0;    // s
   double settle_time = 50.0;  // s; sup_error, ise, iae and effort are taken over t >= this
+  // m; soft_sup_error's smoothing: the Kreisselmeier-Steinhauser maximum of the planar error
+  // over the step ends after settle_time, at most sup_error + width ln(steps) (README).
+  double soft_sup_width = 1e-4;
   // dopri5 (adaptive, error control) | rk4 (fixed step). The default tolerances put every
   // paper config within 5e-7 m of a converged reference (README, "Integration and accuracy").
   std::string integrator = "dopri5";
@@ -359,6 +362,8 @@ struct SimConfig {
     a->Visit("duration", &duration, "simulated time [s]");
     a->Visit("settle_time", &settle_time,
              "start of the window for sup_error, ise, iae, effort [s]");
+    a->Visit("soft_sup_width", &soft_sup_width,
+             "smoothing width of soft_sup_error, a smooth maximum of the planar error [m]");
     a->VisitChoice("integrator", &integrator, {"rk4", "dopri5"},
                    "dopri5 (adaptive Dormand-Prince 5(4)) or rk4 (fixed step)");
     a->Visit("step", &step, "rk4 step, dopri5 initial step [s]");

@@ -162,19 +162,16 @@ struct Gait {
     T unused;
     return NextBreakpoint(t, &unused);
   }
-  // The same, with the breakpoint k T/2 also as a T in *value: its derivative with respect
-  // to the period is k/2 (the grid of a run moves with T). A periodic gait's breakpoints
-  // are plain values here: the problem sends its period and phases to finite differences
-  // (BlindToJets in tiltrotor_problem.cc).
+  // The same, with the breakpoint also as a T in *value: k T/2 moves with the period (the
+  // grid of a run moves with T), a periodic gait's (k + b - phases_i) T also with the phase
+  // and, through b, the switch fraction.
   double NextBreakpoint(double t, T* value) const {
     if (type == GaitType::kFixed) {
       *value = T(std::numeric_limits<double>::infinity());
       return std::numeric_limits<double>::infinity();
     }
     if (type == GaitType::kPeriodic) {
-      const double next = NextPeriodicBreakpoint(t);
-      *value = T(next);
-      return next;
+      return NextPeriodicBreakpoint(t, value);
     }
     const double half = 0.5 * Value(period);
     double k = std::floor(t / half) + 1.0;
@@ -187,21 +184,45 @@ struct Gait {
  private:
   // Rotor i's breakpoints sit at t = (k + b - phases_i) T for each waveform breakpoint b;
   // a rotor that does not move has none.
-  double NextPeriodicBreakpoint(double t) const {
-    double b[4];
-    const int nb = WaveformBreakpoints(waveform, Value(switch_fraction), b);
+  // The first one after t, as a double and as the T (k + b - phases_i) T of rotor i's
+  // breakpoint b (linear in the switch fraction s: its derivative through s is carried).
+  // Rotors whose breakpoints coincide (the same phase: a pattern's pairs, or all four at
+  // phase_34 = 0) give the mean of their T values, whose value is the double's bit for bit
+  // (the differences are exact zeros): the derivative is then that of the midpoint which
+  // ClosedLoop::NextBreakpoint steps to when the phases part by less than a merge distance,
+  // so the grid moves smoothly through the crossing.
+  double NextPeriodicBreakpoint(double t, T* value) const {
+    double b[4], db_ds[4];
+    const int nb = WaveformBreakpoints(waveform, Value(switch_fraction), b, db_ds);
     const double p = Value(period);
     const double guard = 1e-12 * std::max(1.0, std::abs(t));
     double next = std::numeric_limits<double>::infinity();
+    double k_of[4][4];
     for (int i = 0; i < 4; ++i) {
-      if (Value(amplitude * amplitudes[i]) == 0.0) continue;
-      const double phase = Value(phases[i]);
       for (int j = 0; j < nb; ++j) {
-        double k = std::floor(t / p + phase - b[j]) + 1.0;
-        if ((k + b[j] - phase) * p - t <= guard) k += 1.0;
-        next = std::min(next, (k + b[j] - phase) * p);
+        const double phase = Value(phases[i]);
+        k_of[i][j] = std::floor(t / p + phase - b[j]) + 1.0;
+        if ((k_of[i][j] + b[j] - phase) * p - t <= guard) k_of[i][j] += 1.0;
+        if (Value(amplitude * amplitudes[i]) == 0.0) continue;
+        next = std::min(next, (k_of[i][j] + b[j] - phase) * p);
       }
     }
+    *value = T(next);
+    T first, offsets = T(0);
+    int tied = 0;
+    for (int i = 0; i < 4; ++i) {
+      for (int j = 0; j < nb; ++j) {
+        if (Value(amplitude * amplitudes[i]) == 0.0 ||
+            (k_of[i][j] + b[j] - Value(phases[i])) * p != next) {
+          continue;
+        }
+        const T b_j = T(b[j]) + db_ds[j] * (switch_fraction - T(Value(switch_fraction)));
+        const T at = (T(k_of[i][j]) + b_j - phases[i]) * period;
+        if (tied++ == 0) first = at;
+        offsets = offsets + (at - first);
+      }
+    }
+    if (tied > 0) *value = first + offsets / T(tied);
     return next;
   }
 };

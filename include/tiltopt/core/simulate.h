@@ -35,10 +35,11 @@ struct RunSummary {
   double t_end = 0.0;  // s, where the run stopped
   Eigen::Vector3d final_error = Eigen::Vector3d::Zero();  // m, [e_X, e_Y, e_Z] at t_end
   // Over t >= sim.settle_time (empty window: zeros):
-  double sup_error = 0.0;  // m, max planar error norm sqrt(e_X^2 + e_Y^2) (Figs. 8-9, 13-14)
-  double ise = 0.0;        // m^2 s, integral of |e|^2 (3-D position error)
-  double iae = 0.0;        // m s, integral of |e|
-  double effort = 0.0;     // rad^2/s^3, integral of |U|^2 = |d varpi/dt|^2
+  double sup_error = 0.0;       // m, max planar error norm sqrt(e_X^2 + e_Y^2) (Figs. 8-9, 13-14)
+  double soft_sup_error = 0.0;  // m, its smooth maximum over the step ends (RunResult)
+  double ise = 0.0;             // m^2 s, integral of |e|^2 (3-D position error)
+  double iae = 0.0;             // m s, integral of |e|
+  double effort = 0.0;          // rad^2/s^3, integral of |U|^2 = |d varpi/dt|^2
   // Over the whole run:
   double min_decoupling_margin = 0.0;  // smallest normalized |det| of the decoupling matrix
   double max_rotor_speed = 0.0;        // rad/s, largest |varpi_i|

@@ -39,6 +39,7 @@ struct RunOptions {
   bool align_breakpoints = true;
   // dopri5: largest spacing of the dense-output samples that find sup_error inside a step.
   double sup_spacing = 0.002;
+  double soft_sup_width = 1e-4;  // m, see SimConfig
   // dopri5: when > 0, the observer also sees the dense output at the multiples of this
   // interval inside each step (trajectory rows on a grid despite long steps).
   double sample_interval = 0.0;
@@ -70,6 +71,11 @@ struct RunResult {
   Vec3<T> final_error;
   // Planar, over t >= settle_time: at step ends (rk4), on the dense output (dopri5).
   T sup_error = T(0);
+  // The Kreisselmeier-Steinhauser maximum width ln(sum_k exp(|e_xy(t_k)| / width)) over the
+  // step ends t_k >= settle_time (a smooth function of the parameters on rk4's fixed grid,
+  // where sup_error has a kink wherever two instants tie): between the largest step-end
+  // error and that plus width ln(number of step ends).
+  T soft_sup_error = T(0);
   T ise = T(0), iae = T(0), effort = T(0);
   double min_decoupling_margin = std::numeric_limits<double>::infinity();
   double max_rotor_speed = 0.0;
@@ -378,8 +384,21 @@ class ClosedLoopRun {
       using std::sqrt;
       const T planar = sqrt(e[0] * e[0] + e[1] * e[1]);
       if (Value(planar) > Value(r_.sup_error)) r_.sup_error = planar;
+      AddToSoftSup(planar);
     }
     return true;
+  }
+
+  // soft_sup_error as shift + width ln(soft_sup_sum_) with the shift the largest value so far
+  // (a double: any constant gives the same function, and this one keeps exp() <= 1).
+  void AddToSoftSup(const T& planar) {
+    using std::exp;
+    const double rho = 1.0 / opt_.soft_sup_width, v = Value(planar);
+    if (v > soft_sup_shift_) {
+      soft_sup_sum_ = soft_sup_sum_ * std::exp(rho * (soft_sup_shift_ - v));
+      soft_sup_shift_ = v;
+    }
+    soft_sup_sum_ = soft_sup_sum_ + exp(rho * (planar - T(soft_sup_shift_)));
   }
 
   // Every run is bounded: at most opt.max_steps steps (accepted and rejected), and it stops
@@ -521,6 +540,10 @@ class ClosedLoopRun {
     if (r_.min_decoupling_margin == std::numeric_limits<double>::infinity()) {
       r_.min_decoupling_margin = ws_.min_margin;
     }
+    if (Value(soft_sup_sum_) > 0.0) {
+      using std::log;
+      r_.soft_sup_error = T(soft_sup_shift_) + opt_.soft_sup_width * log(soft_sup_sum_);
+    }
     r_.ise = r_.final_state[StateIndex::kIse];
     r_.iae = r_.final_state[StateIndex::kIae];
     r_.effort = r_.final_state[StateIndex::kEffort];
@@ -549,7 +572,9 @@ class ClosedLoopRun {
   Dopri5StepControl step_control_;
   bool have_k1_ = false;  // stages_.k1 = f(t, x) on the coming step's piece (FSAL)
   const Reference<double> reference_values_;
-  std::vector<double> sup_samples_;  // DenseSupError's buffer
+  std::vector<double> sup_samples_;                                   // DenseSupError's buffer
+  double soft_sup_shift_ = -std::numeric_limits<double>::infinity();  // see AddToSoftSup
+  T soft_sup_sum_ = T(0);
 };
 
 }  // namespace internal

@@ -155,7 +155,10 @@ T WaveformSlope(WaveformType type, const T& switch_fraction, const Harmonics<T>&
 // The phases in [0, 1) where w is not infinitely smooth, into out[0..3]; returns how many:
 // the square wave's jumps and the triangle's kinks at 0 and 1/2, smooth_square's ramp ends
 // (where its curvature jumps) at 1/2 - s/2, 1/2, 1 - s/2 and 0; none for sine and fourier.
-inline int WaveformBreakpoints(WaveformType type, double switch_fraction, double out[4]) {
+// d_ds[j] is d out[j] / d switch_fraction.
+inline int WaveformBreakpoints(WaveformType type, double switch_fraction, double out[4],
+                               double d_ds[4]) {
+  d_ds[0] = d_ds[1] = d_ds[2] = d_ds[3] = 0.0;
   switch (type) {
     case WaveformType::kSquare:
     case WaveformType::kTriangle:
@@ -165,9 +168,12 @@ inline int WaveformBreakpoints(WaveformType type, double switch_fraction, double
     case WaveformType::kSmoothSquare: {
       out[0] = 0.0;
       out[1] = 0.5;
-      if (switch_fraction >= 1.0) return 2;  // no plateaus: the ramp ends coincide
+      // At s = 1 (no plateaus) the ramp ends coincide with 0 and 1/2: listed all the same,
+      // so that the coincident breakpoints' mean T (Gait::NextBreakpoint) moves with s as
+      // the merged pair does below s = 1.
       out[2] = 0.5 - 0.5 * switch_fraction;
       out[3] = 1.0 - 0.5 * switch_fraction;
+      d_ds[2] = d_ds[3] = -0.5;
       return 4;
     }
     case WaveformType::kSine:
