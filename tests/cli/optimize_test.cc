@@ -203,6 +203,28 @@ TEST(OptimizeCommand, IpoptConvergesOnTheDefaultProblem) {
   EXPECT_LT(s["best_objective"].get<double>(), 0.95 * s["initial_objective"].get<double>());
 }
 
+// Ipopt on gait_shape.yaml from its initial point (start 0; the held-out run off): it
+// converges (measured: Solve_Succeeded in 25 evaluations) to the best known 0.0617676 m
+// (every converged start of Ipopt, SLSQP and COBYLA, README), within 1e-5 relative of it
+// (Ipopt's tol 1e-8 on a flat optimum; the starts agree to 3e-8). With the objective back
+// at sup_error (its tie at the optimum is a kink) Ipopt reaches 0.061275 after 21
+// evaluations and never converges: it stops at this test's 60-evaluation budget.
+TEST(OptimizeCommand, IpoptConvergesOnTheGaitShapeProblem) {
+  TempDir tmp;
+  const std::string file = (fs::path(TILTOPT_SOURCE_DIR) / "problems" / "gait_shape.yaml").string();
+  const CommandResult r = Tiltopt("optimize " + ShellQuote(file) +
+                                      " --set solver.backend=ipopt --set solver.multistart=1"
+                                      " --set solver.max_evaluations=60 --set verify.samples=0"
+                                      " --out out",
+                                  tmp.path());
+  ASSERT_EQ(r.exit_code, 0) << Describe(r);
+  const Json s = ReadJson(tmp.Path("out/summary.json"));
+  EXPECT_EQ(s["status"], "converged") << s["message"];
+  EXPECT_EQ(s["message"], "Solve_Succeeded");
+  EXPECT_TRUE(s["feasible"].get<bool>());
+  EXPECT_NEAR(s["best_objective"].get<double>(), 0.0617676, 1e-5 * 0.0617676);
+}
+
 // The shipped robust gain problems besides the default one, each as shipped (its own solver,
 // budget and 200 held-out plants): it converges (exit 0) to a feasible point at least 20 %
 // below the initial objective (measured: circle 37.4 %, all references 29.0 %), and the
@@ -346,7 +368,10 @@ TEST(GradientCheckCommand, DefaultProblemPasses) {
 // relative times |f| / |p df/dp| (at most ~10 for these metrics and parameters): 1e-5, and
 // 1e-4 leaves a factor 10. This includes gait_tilt_rate.yaml, whose period places the
 // breakpoints the steps end at: a derivative that ignores their motion misses it by more
-// than 1e-2 relative on sup_error (the check is then `FAIL`).
+// than 1e-2 relative on sup_error (the check is then `FAIL`), and gait_shape.yaml, whose
+// start (phase_34 = 0, s = 1) has breakpoints of different rotors, and ramp ends, coinciding:
+// with the first of them as the grid's T instead of their mean the phase column is one-sided
+// (0.099 relative, `FAIL`).
 std::vector<std::string> ShippedProblems() {
   std::vector<std::string> out;
   for (const auto& e : fs::directory_iterator(fs::path(TILTOPT_SOURCE_DIR) / "problems")) {
