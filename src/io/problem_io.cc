@@ -920,8 +920,9 @@ void ProblemLoader::LoadRunHealth(const Field* f, opt::ConstraintSpec* c) const 
     c->run_ok = flag;
     return;
   }
-  const Fields sub = Map(f->value, path, LineOf(f->key),
-                         {"enabled", "min_decoupling_margin", "rotor_speed_margin", "smoothing"});
+  const Fields sub =
+      Map(f->value, path, LineOf(f->key),
+          {"enabled", "min_decoupling_margin", "rotor_speed_margin", "smoothing", "max_attitude"});
   if (const Field* e = sub.Find("enabled")) c->run_ok = Bool(*e, path + ".enabled");
   const auto number = [&](const char* name, double* value, bool positive) {
     const Field* m = sub.Find(name);
@@ -935,6 +936,12 @@ void ProblemLoader::LoadRunHealth(const Field* f, opt::ConstraintSpec* c) const 
   number("min_decoupling_margin", &c->min_decoupling_margin, false);
   number("rotor_speed_margin", &c->rotor_speed_margin, false);
   number("smoothing", &c->smoothing, true);
+  if (const Field* m = sub.Find("max_attitude")) {
+    c->max_attitude = Double(*m, JoinPath(path, "max_attitude"));
+    if (!(*c->max_attitude > 0 && *c->max_attitude < opt::ConstraintSpec::kMaxAttitudeLimit)) {
+      Fail(JoinPath(path, "max_attitude"), LineOf(m->key), "must satisfy 0 < value < pi/2 [rad]");
+    }
+  }
 }
 
 void ProblemLoader::LoadPoles(const Field* f, opt::ConstraintSpec* c) const {

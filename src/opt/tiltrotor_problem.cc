@@ -236,7 +236,8 @@ struct HealthSettings {
   double min_decoupling_margin = 0.05;
   double rotor_speed_floor = 0.0;  // |varpi| at which the run fails [rad/s]
   double rotor_speed_margin = 30.0;
-  double rotor_speed_scale = 1.0;  // normalization [rad/s]: the nominal hover speed
+  double rotor_speed_scale = 1.0;      // normalization [rad/s]: the nominal hover speed
+  std::optional<double> max_attitude;  // bound on |roll|, |pitch| [rad]: the swing row
   double smoothing = 2e-3;
 };
 
@@ -249,6 +250,7 @@ struct ScenarioOutcome {
   T min_margin = T(0);
   T max_rotor_speed = T(0);
   T decoupling_health = T(0), rotor_health = T(0);  // the smooth rows (>= 0: healthy)
+  T attitude_health = T(0);                         // with HealthSettings::max_attitude
   std::string status;
 };
 
@@ -256,11 +258,17 @@ struct ScenarioOutcome {
 // and of each rotor's speed above the floor, normalized; a failed run adds its last state
 // (the rotor through the floor) and its smallest margin (a singular matrix) to the soft
 // minimum, and an offset 1 + (1 - t_end / duration) that grows with how early it failed.
+// With a max_attitude bound, a third row: the soft minimum of max_attitude - |roll| and
+// max_attitude - |pitch| over the step ends (both signs of each angle enter, so no |.| kink),
+// in radians, the failed run's last attitude included.
 template <class T>
 class HealthTracker {
  public:
   explicit HealthTracker(const HealthSettings& h)
-      : h_(h), decoupling_(1.0 / h.smoothing), rotor_(1.0 / (h.smoothing * h.rotor_speed_scale)) {}
+      : h_(h),
+        decoupling_(1.0 / h.smoothing),
+        rotor_(1.0 / (h.smoothing * h.rotor_speed_scale)),
+        attitude_(1.0 / h.smoothing) {}
 
   // t as a T: the step end moves with the gait period, and the margin with it.
   void Observe(const ClosedLoop<T>& model, const T& t, const ClosedLoopState<T>& x) {
@@ -268,12 +276,14 @@ class HealthTracker {
     model.Derivative(t, Value(t), x, &xdot_, &ws_);
     decoupling_.Add(ws_.decoupling_margin);
     AddRotors(x);
+    AddAttitude(x);
   }
 
   void Finish(const RunResult<T>& r, double duration, ScenarioOutcome<T>* out) {
     const bool ok = r.status == RunStatus::kOk;
     if (!ok) {
       AddRotors(r.final_state);
+      AddAttitude(r.final_state);
       if (std::isfinite(Value(r.min_decoupling_margin_value))) {
         decoupling_.Add(r.min_decoupling_margin_value);
       }
@@ -283,6 +293,7 @@ class HealthTracker {
     out->rotor_health =
         (rotor_.Result() - T(h_.rotor_speed_floor + h_.rotor_speed_margin)) / h_.rotor_speed_scale -
         T(offset);
+    if (h_.max_attitude) out->attitude_health = attitude_.Result() - T(offset);
   }
 
  private:
@@ -294,8 +305,19 @@ class HealthTracker {
     }
   }
 
+  // Roll and pitch by the atan2 forms: a failed run's last state may lie past pi/2 - 0.1.
+  void AddAttitude(const ClosedLoopState<T>& x) {
+    if (!h_.max_attitude) return;
+    const Vec4<T> q = x.template segment<4>(StateIndex::kQuaternion);
+    const Vec3<T> rpy = EulerFromRotation(RotationFromQuaternion<T>(q));
+    for (int k = 0; k < 2; ++k) {
+      attitude_.Add(T(*h_.max_attitude) - rpy[k]);
+      attitude_.Add(T(*h_.max_attitude) + rpy[k]);
+    }
+  }
+
   HealthSettings h_;
-  SoftMin<T> decoupling_, rotor_;
+  SoftMin<T> decoupling_, rotor_, attitude_;
   ClosedLoopWorkspace<T> ws_;
   ClosedLoopState<T> xdot_;
 };
@@ -470,6 +492,10 @@ std::vector<std::string> ValidateProblemSpec(const ProblemSpec& spec) {
   }
   const ConstraintSpec& c = spec.constraints;
   if (!(c.smoothing > 0.0)) out.push_back("constraints.run_ok.smoothing: must be positive");
+  if (c.max_attitude &&
+      !(*c.max_attitude > 0.0 && *c.max_attitude < ConstraintSpec::kMaxAttitudeLimit)) {
+    out.push_back("constraints.run_ok.max_attitude: must satisfy 0 < value < pi/2");
+  }
   if (c.min_damping && !(*c.min_damping >= 0.0 && *c.min_damping <= 1.0)) {
     out.push_back("constraints.poles.min_damping: must lie in [0, 1]");
   }
@@ -511,6 +537,7 @@ TiltrotorProblem::TiltrotorProblem(ProblemSpec spec) : spec_(std::move(spec)) {
     if (c.run_ok) {
       constraint_names_.push_back("decoupling_margin[" + s.name + "]");
       constraint_names_.push_back("rotor_speed_margin[" + s.name + "]");
+      if (c.max_attitude) constraint_names_.push_back("attitude_margin[" + s.name + "]");
     }
     if (c.max_rotor_speed) constraint_names_.push_back("max_rotor_speed[" + s.name + "]");
     for (const MetricBound& b : c.metric_bounds) {
@@ -685,6 +712,11 @@ void Assemble(const ProblemSpec& spec, const std::vector<std::vector<ScenarioOut
       g->push_back(
           SoftWorst(per_sample([](const ScenarioOutcome<T>& o, double) { return o.rotor_health; }),
                     c.smoothing));
+      if (c.max_attitude) {
+        g->push_back(SoftWorst(
+            per_sample([](const ScenarioOutcome<T>& o, double) { return o.attitude_health; }),
+            c.smoothing));
+      }
     }
     if (c.max_rotor_speed) {
       g->push_back(Worst(per_sample([&](const ScenarioOutcome<T>& o, double early) {
@@ -814,6 +846,7 @@ HealthSettings HealthOf(const ProblemSpec& spec, int scenario, const Config& c) 
   h.min_decoupling_margin = k.min_decoupling_margin;
   h.rotor_speed_floor = RotorSpeedFloor(c);
   h.rotor_speed_margin = k.rotor_speed_margin;
+  h.max_attitude = k.max_attitude;
   // The nominal scenario's hover speed, the same for every sample (a fixed normalization).
   h.rotor_speed_scale =
       Vehicle<double>::FromConfig(spec.scenarios[scenario].config.vehicle).HoverRotorSpeed();

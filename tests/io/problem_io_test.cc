@@ -80,7 +80,7 @@ TEST(ProblemIo, HappyPath) {
       "constraints:\n"
       "  invertibility: {enabled: false, margin: 0.2}\n"
       "  routh: {margin: 0.01}\n"
-      "  run_ok: {enabled: true, min_decoupling_margin: 0.1}\n"
+      "  run_ok: {enabled: true, min_decoupling_margin: 0.1, max_attitude: 0.6}\n"
       "  max_rotor_speed: 800\n"
       "  max_tilt_rate: 2.0\n"
       "  metric_bounds: [{metric: sup_error, scenario: circle, upper: 0.5}]\n"
@@ -141,6 +141,7 @@ TEST(ProblemIo, HappyPath) {
   EXPECT_TRUE(c.routh);
   EXPECT_EQ(c.routh_margin, 0.01);
   EXPECT_EQ(c.min_decoupling_margin, 0.1);
+  EXPECT_EQ(c.max_attitude, 0.6);
   EXPECT_EQ(c.max_rotor_speed, 800);
   EXPECT_EQ(c.max_tilt_rate, 2.0);
   ASSERT_EQ(c.metric_bounds.size(), 1u);
@@ -227,6 +228,15 @@ TEST(ProblemIo, UnknownKeyNamesLineAndSuggests) {
       LoadError(std::string(kMinimal) + "constraints:\n  routh: {margn: 1}\n");
   EXPECT_EQ(nested.line, 8);
   EXPECT_THAT(nested.message, HasSubstr("did you mean 'constraints.routh.margin'?"));
+}
+
+// The attitude bound lies in (0, pi/2): a swing past pi/2 is beyond any run's attitude limit.
+TEST(ProblemIo, AttitudeBoundOutsideItsRangeNamesLineAndKey) {
+  const ConfigError e =
+      LoadError(std::string(kMinimal) + "constraints:\n  run_ok: {max_attitude: 1.6}\n");
+  EXPECT_EQ(e.line, 8);
+  EXPECT_EQ(e.key, "constraints.run_ok.max_attitude");
+  EXPECT_THAT(e.message, HasSubstr("0 < value < pi/2"));
 }
 
 TEST(ProblemIo, UnknownParameterPath) {

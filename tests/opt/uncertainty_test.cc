@@ -265,6 +265,51 @@ TEST(RunHealth, RotorRowCountsFromThePlantsMinimumSpeed) {
   EXPECT_EQ(a.constraints[0], b.constraints[0]);
 }
 
+// The attitude-swing row (constraints.run_ok.max_attitude) is differentiated like the other
+// run-health rows: AD against central differences where a sampled plant fails.
+TEST(RunHealth, AttitudeRowAdMatchesCentralDifferencesAcrossAFailingSample) {
+  ProblemSpec spec = FragileSpec(6);
+  spec.constraints.invertibility = spec.constraints.routh = false;
+  spec.constraints.max_attitude = 0.5;
+  const TiltrotorProblem p(spec);
+  const Eigen::VectorXd x = p.initial_point();
+  const std::vector<std::vector<TiltrotorProblem::SampleRun>> runs = p.SampleRunsAt(x);
+  int failed = 0;
+  for (const TiltrotorProblem::SampleRun& r : runs[0]) failed += r.status != "ok";
+  ASSERT_GE(failed, 1) << "the test needs a failing sample";
+  ASSERT_LT(failed, 7);
+  ASSERT_EQ(p.constraint_names()[2], "attitude_margin[line]");
+  const Evaluation e = p.Evaluate(x, true);
+  EXPECT_LE(e.constraints[2], -1.0);  // a failed run's offset
+  const Eigen::MatrixXd fd = DifferencedRows(p, x, 3, 1e-6);
+  // As the other rows: exact up to the difference's truncation and rounding (~1e-8), the
+  // row O(1) in radians, so 1e-5 of the row's gradient scale separates a wrong derivative.
+  const double scale = std::max(1e-3, fd.row(2).cwiseAbs().maxCoeff());
+  for (int j = 0; j < x.size(); ++j) {
+    EXPECT_NEAR(e.constraint_jacobian(2, j), fd(2, j), 1e-5 * scale) << p.variable_names()[j];
+  }
+  EXPECT_GT(fd.row(2).cwiseAbs().maxCoeff(), 0.0);  // a direction back, not a flat penalty
+}
+
+// On an ok run the row is the bound minus the largest |roll|, |pitch| (the run loop's own
+// max_attitude, measured from the rotation matrix at every step end), lowered by at most the
+// soft maximum's bias s ln(4 K) over the 4 K values of K step ends (s = smoothing).
+TEST(RunHealth, AttitudeRowIsTheBoundMinusTheLargestSwing) {
+  ProblemSpec spec = RobustSpec(0);
+  spec.constraints.max_attitude = 0.5;
+  const TiltrotorProblem p(spec);
+  const Evaluation e = p.Evaluate(p.initial_point(), false);
+  ASSERT_TRUE(e.ok) << e.status;
+  const Config& c = spec.scenarios[0].config;
+  const double swing = p.SimulateAt(p.initial_point())[0].max_attitude;
+  ASSERT_GT(swing, 0.05);  // the gait swings the body: a row that means something
+  const double steps = std::round(c.sim.duration / c.sim.step) + 1;
+  const double bias = spec.constraints.smoothing * std::log(4 * steps);
+  // 1e-12: rounding of the angle computations (atan2 vs the run loop's asin/atan).
+  EXPECT_LE(e.constraints[2], 0.5 - swing + 1e-12);
+  EXPECT_GE(e.constraints[2], 0.5 - swing - bias - 1e-12);
+}
+
 // Closed-loop polynomials with closed-form roots, and pole bounds -0.5 and 0.3.
 ProblemSpec ClosedFormPoleSpec() {
   ProblemSpec spec = RobustSpec(0);

@@ -68,6 +68,12 @@ struct ConstraintSpec {
   double min_decoupling_margin = 0.05;
   double rotor_speed_margin = 30.0;
   double smoothing = 2e-3;
+  // Optional third run-health row: the largest |roll| and |pitch| along the trajectory
+  // (a soft maximum with the same smoothing, in radians, the failed run's offset and last
+  // state as above) at most max_attitude [rad], 0 < max_attitude < pi/2. It sees a growing
+  // attitude swing before a run fails (problems/README.md, "The attitude swing").
+  std::optional<double> max_attitude;
+  static constexpr double kMaxAttitudeLimit = 1.5707963267948966;  // pi/2, exclusive
   // Closed-loop poles of every axis' (35)-(40) polynomial: largest real part at most
   // max_real_part [1/s] and damping ratio -Re p / |p| at least min_damping (optional).
   std::optional<double> max_real_part;
