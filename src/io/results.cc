@@ -208,56 +208,57 @@ bool WriteFileAtomic(const std::string& path, const std::string& contents, std::
   return ok;
 }
 
+namespace {
+// Every numeric metric of summary.json: its name, unit and value, in the file's order (the
+// one list that the file, the sweep's columns and the sensitivity report read).
+struct SummaryField {
+  const char* name;
+  const char* unit;
+  double (*get)(const RunSummary&);
+};
+constexpr SummaryField kSummaryFields[] = {
+    {"t_end", "s", [](const RunSummary& s) { return s.t_end; }},
+    {"final_error", "m", [](const RunSummary& s) { return s.final_error.norm(); }},
+    {"sup_error", "m", [](const RunSummary& s) { return s.sup_error; }},
+    {"soft_sup_error", "m", [](const RunSummary& s) { return s.soft_sup_error; }},
+    {"ise", "m^2 s", [](const RunSummary& s) { return s.ise; }},
+    {"iae", "m s", [](const RunSummary& s) { return s.iae; }},
+    {"effort", "rad^2/s^3", [](const RunSummary& s) { return s.effort; }},
+    {"min_decoupling_margin", "-", [](const RunSummary& s) { return s.min_decoupling_margin; }},
+    {"max_rotor_speed", "rad/s", [](const RunSummary& s) { return s.max_rotor_speed; }},
+    {"max_attitude", "rad", [](const RunSummary& s) { return s.max_attitude; }},
+    {"max_tilt_rate", "rad/s", [](const RunSummary& s) { return s.max_tilt_rate; }},
+    {"rotor_saturation_time", "s", [](const RunSummary& s) { return s.rotor_saturation_time; }},
+    {"max_rotor_acceleration", "rad/s^2",
+     [](const RunSummary& s) { return s.max_rotor_acceleration; }},
+    {"wall_time_s", "s", [](const RunSummary& s) { return s.wall_time_s; }},
+    {"rhs_evaluations", "count",
+     [](const RunSummary& s) { return static_cast<double>(s.rhs_evaluations); }},
+    {"steps", "count", [](const RunSummary& s) { return static_cast<double>(s.steps); }},
+    {"rejected_steps", "count",
+     [](const RunSummary& s) { return static_cast<double>(s.rejected_steps); }},
+};
+}  // namespace
+
 std::string SummaryToJson(const RunSummary& s) {
   Json j;
   j["status"] = RunStatusName(s.status);
   j["cause"] = s.cause;
-  j["t_end"] = Num(s.t_end);
-  j["final_error"] = NumArray(s.final_error);
-  j["sup_error"] = Num(s.sup_error);
-  j["soft_sup_error"] = Num(s.soft_sup_error);
-  j["ise"] = Num(s.ise);
-  j["iae"] = Num(s.iae);
-  j["effort"] = Num(s.effort);
-  j["min_decoupling_margin"] = Num(s.min_decoupling_margin);
-  j["max_rotor_speed"] = Num(s.max_rotor_speed);
-  j["max_attitude"] = Num(s.max_attitude);
-  j["max_tilt_rate"] = Num(s.max_tilt_rate);
-  j["rotor_saturation_time"] = Num(s.rotor_saturation_time);
-  j["max_rotor_acceleration"] = Num(s.max_rotor_acceleration);
-  j["wall_time_s"] = Num(s.wall_time_s);
-  j["rhs_evaluations"] = s.rhs_evaluations;
-  j["steps"] = s.steps;
-  j["rejected_steps"] = s.rejected_steps;
+  for (const SummaryField& f : kSummaryFields) {
+    if (std::string(f.unit) == "count") {
+      j[f.name] = static_cast<long>(f.get(s));
+    } else if (std::string(f.name) == "final_error") {
+      j[f.name] = NumArray(s.final_error);
+    } else {
+      j[f.name] = Num(f.get(s));
+    }
+  }
   Json units = Json::object();
   for (const std::string& key : SummaryMetricNames()) units[key] = MetricUnit(key);
   j["units"] = units;
   j["tiltopt_version"] = TiltoptVersion();
   return j.dump(2, ' ', false, Json::error_handler_t::replace) + "\n";
 }
-
-namespace {
-// Every numeric metric of summary.json with its unit, in the file's order.
-constexpr std::pair<const char*, const char*> kMetricUnits[] = {
-    {"t_end", "s"},
-    {"final_error", "m"},
-    {"sup_error", "m"},
-    {"soft_sup_error", "m"},
-    {"ise", "m^2 s"},
-    {"iae", "m s"},
-    {"effort", "rad^2/s^3"},
-    {"min_decoupling_margin", "-"},
-    {"max_rotor_speed", "rad/s"},
-    {"max_attitude", "rad"},
-    {"max_tilt_rate", "rad/s"},
-    {"rotor_saturation_time", "s"},
-    {"max_rotor_acceleration", "rad/s^2"},
-    {"wall_time_s", "s"},
-    {"rhs_evaluations", "count"},
-    {"steps", "count"},
-    {"rejected_steps", "count"},
-};
-}  // namespace
 
 std::string CsvField(const std::string& s) {
   if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
@@ -272,7 +273,7 @@ std::string CsvField(const std::string& s) {
 const std::vector<std::string>& SummaryMetricNames() {
   static const std::vector<std::string> names = [] {
     std::vector<std::string> n;
-    for (const auto& [name, unit] : kMetricUnits) n.push_back(name);
+    for (const SummaryField& f : kSummaryFields) n.push_back(f.name);
     return n;
   }();
   return names;
@@ -281,10 +282,26 @@ const std::vector<std::string>& SummaryMetricNames() {
 std::string MetricUnit(const std::string& metric) {
   // final_error_x etc. are columns of final_error.
   const std::string base = metric.rfind("final_error", 0) == 0 ? "final_error" : metric;
-  for (const auto& [name, unit] : kMetricUnits) {
-    if (base == name) return unit;
+  for (const SummaryField& f : kSummaryFields) {
+    if (base == f.name) return f.unit;
   }
   return "";
+}
+
+bool SummaryMetricValue(const RunSummary& s, const std::string& metric, double* value) {
+  for (int axis = 0; axis < 3; ++axis) {
+    if (metric == std::string("final_error_") + "xyz"[axis]) {
+      *value = s.final_error[axis];
+      return true;
+    }
+  }
+  for (const SummaryField& f : kSummaryFields) {
+    if (metric == f.name) {
+      *value = f.get(s);
+      return true;
+    }
+  }
+  return false;
 }
 
 bool WriteSummary(const std::string& dir, const RunSummary& summary, std::string* error) {

@@ -307,7 +307,9 @@ class HealthTracker {
     }
   }
 
-  // Roll and pitch by the atan2 forms: a failed run's last state may lie past pi/2 - 0.1.
+  // Roll and pitch by EulerFromRotation's atan2 forms, not the hot path's
+  // RollPitchFromRotation: a failed run's last state may lie past sim.max_attitude, even
+  // past pi/2, where that function's atan and asin forms no longer equal them.
   void AddAttitude(const ClosedLoopState<T>& x) {
     if (!h_.max_attitude) return;
     const Vec4<T> q = x.template segment<4>(StateIndex::kQuaternion);

@@ -269,18 +269,8 @@ bool ResolveSensitivityOptions(const Config& config, SensitivityOptions* o, std:
 }
 
 double SummaryMetric(const RunSummary& s, const std::string& m) {
-  if (m == "sup_error") return s.sup_error;
-  if (m == "ise") return s.ise;
-  if (m == "iae") return s.iae;
-  if (m == "effort") return s.effort;
-  if (m == "final_error") return s.final_error.norm();
-  if (m == "max_rotor_speed") return s.max_rotor_speed;
-  if (m == "max_attitude") return s.max_attitude;
-  if (m == "max_tilt_rate") return s.max_tilt_rate;
-  if (m == "rotor_saturation_time") return s.rotor_saturation_time;
-  if (m == "max_rotor_acceleration") return s.max_rotor_acceleration;
-  if (m == "min_decoupling_margin") return s.min_decoupling_margin;
-  return kNaN;
+  double value = kNaN;
+  return io::SummaryMetricValue(s, m, &value) ? value : kNaN;
 }
 
 // ---- Local ------------------------------------------------------------------------------

@@ -302,48 +302,8 @@ std::vector<std::string> DefaultSweepMetrics() {
 }
 
 bool SweepMetricValue(const RunSummary& s, const std::string& column, double* value) {
-  if (column == "t_end") {
-    *value = s.t_end;
-  } else if (column == "final_error_x") {
-    *value = s.final_error[0];
-  } else if (column == "final_error_y") {
-    *value = s.final_error[1];
-  } else if (column == "final_error_z") {
-    *value = s.final_error[2];
-  } else if (column == "sup_error") {
-    *value = s.sup_error;
-  } else if (column == "soft_sup_error") {
-    *value = s.soft_sup_error;
-  } else if (column == "ise") {
-    *value = s.ise;
-  } else if (column == "iae") {
-    *value = s.iae;
-  } else if (column == "effort") {
-    *value = s.effort;
-  } else if (column == "min_decoupling_margin") {
-    *value = s.min_decoupling_margin;
-  } else if (column == "max_rotor_speed") {
-    *value = s.max_rotor_speed;
-  } else if (column == "max_attitude") {
-    *value = s.max_attitude;
-  } else if (column == "max_tilt_rate") {
-    *value = s.max_tilt_rate;
-  } else if (column == "rotor_saturation_time") {
-    *value = s.rotor_saturation_time;
-  } else if (column == "max_rotor_acceleration") {
-    *value = s.max_rotor_acceleration;
-  } else if (column == "wall_time_s") {
-    *value = s.wall_time_s;
-  } else if (column == "rhs_evaluations") {
-    *value = static_cast<double>(s.rhs_evaluations);
-  } else if (column == "steps") {
-    *value = static_cast<double>(s.steps);
-  } else if (column == "rejected_steps") {
-    *value = static_cast<double>(s.rejected_steps);
-  } else {
-    return false;
-  }
-  return true;
+  // final_error is a name of three columns, not one.
+  return column != "final_error" && io::SummaryMetricValue(s, column, value);
 }
 
 std::vector<std::string> SweepMetricColumns(const std::vector<std::string>& metrics) {

@@ -36,6 +36,54 @@ TEST(Results, NonFiniteSummaryValuesAreNull) {
   EXPECT_EQ(j["units"]["ise"], "m^2 s");
 }
 
+// Every field of RunSummary set to its own value: summary.json and SummaryMetricValue (the
+// sweep's columns and the sensitivity report's metrics) give each back by its name, the
+// counts as integers, final_error as the vector in the file and its norm by name.
+TEST(Results, EveryMetricByNameInTheFileAndByValue) {
+  RunSummary s;
+  s.t_end = 1.5;
+  s.final_error = Eigen::Vector3d(3.0, -4.0, 12.0);  // norm 13
+  s.sup_error = 2.5, s.soft_sup_error = 2.75, s.ise = 3.5, s.iae = 4.5, s.effort = 5.5;
+  s.min_decoupling_margin = 0.25, s.max_rotor_speed = 600.5, s.max_attitude = 0.125;
+  s.max_tilt_rate = 1.75, s.rotor_saturation_time = 0.375, s.max_rotor_acceleration = 9.5;
+  s.wall_time_s = 0.0625, s.rhs_evaluations = 80001, s.steps = 20000, s.rejected_steps = 7;
+  const std::pair<const char*, double> expected[] = {{"t_end", 1.5},
+                                                     {"final_error", 13.0},
+                                                     {"final_error_x", 3.0},
+                                                     {"final_error_y", -4.0},
+                                                     {"final_error_z", 12.0},
+                                                     {"sup_error", 2.5},
+                                                     {"soft_sup_error", 2.75},
+                                                     {"ise", 3.5},
+                                                     {"iae", 4.5},
+                                                     {"effort", 5.5},
+                                                     {"min_decoupling_margin", 0.25},
+                                                     {"max_rotor_speed", 600.5},
+                                                     {"max_attitude", 0.125},
+                                                     {"max_tilt_rate", 1.75},
+                                                     {"rotor_saturation_time", 0.375},
+                                                     {"max_rotor_acceleration", 9.5},
+                                                     {"wall_time_s", 0.0625},
+                                                     {"rhs_evaluations", 80001},
+                                                     {"steps", 20000},
+                                                     {"rejected_steps", 7}};
+  const nlohmann::json j = nlohmann::json::parse(SummaryToJson(s));
+  for (const auto& [name, value] : expected) {
+    double got = -1.0;
+    EXPECT_TRUE(SummaryMetricValue(s, name, &got)) << name;
+    EXPECT_EQ(got, value) << name;
+    if (std::string(name).rfind("final_error", 0) != 0) EXPECT_EQ(j[name], value) << name;
+  }
+  EXPECT_EQ(j["final_error"], nlohmann::json::array({3.0, -4.0, 12.0}));
+  for (const char* count : {"rhs_evaluations", "steps", "rejected_steps"}) {
+    EXPECT_TRUE(j[count].is_number_integer()) << count;
+  }
+  EXPECT_EQ(SummaryMetricNames().size(), 17u);  // the 20 names above less final_error's 3
+  double unused;
+  EXPECT_FALSE(SummaryMetricValue(s, "sup_err", &unused));
+  EXPECT_FALSE(SummaryMetricValue(s, "final_error_w", &unused));
+}
+
 TEST(Results, PrepareOutputDirPolicy) {
   TempDir tmp;
   std::string error;

@@ -272,14 +272,58 @@ TEST(AutoDiff, TiltCacheChangesNeitherValuesNorDerivatives) {
   EXPECT_NE(x[StateIndex::kPosition].v, 0.0);  // the period's derivative did flow
 }
 
+// Coincident breakpoints (Gait::NextBreakpoint): rotors 1-3 at phase 0, rotor 4 at the
+// phase p, the parameter, here at p = 0 where all four tie. For p != 0 rotor 4's breakpoint
+// and the others' part, and the grid steps to the midpoint of the two (ClosedLoop::
+// NextBreakpoint merges them within its merge distance), so the derivative at the tie is
+// the midpoint's slope: computed here from the double gait at p = +-h, where nothing ties
+// (closed form -T/2: the three rotors sharing a breakpoint count once, not three times,
+// which would give -T/4). h = 1e-6 s: the midpoint is linear in p, so only rounding,
+// 1e-16 * 3 s / 1e-6 = 3e-10, which 1e-9 bounds.
+double MidpointOfTheNextTwo(double p, double t) {
+  GaitConfig c;
+  c.type = "periodic";
+  c.waveform = "smooth_square";
+  c.amplitude = 0.3;
+  c.period = 1.2;
+  c.phases = Eigen::Vector4d(0.0, 0.0, 0.0, p);
+  const Gait<double> g = Gait<double>::FromConfig(c);
+  const double first = g.NextBreakpoint(t);
+  return 0.5 * (first + g.NextBreakpoint(first));
+}
+
+TEST(AutoDiff, CoincidentBreakpointsMoveAsTheMidpointOfTheDistinctOnes) {
+  GaitConfig c;
+  c.type = "periodic";
+  c.waveform = "smooth_square";
+  c.amplitude = 0.3;
+  c.period = 1.2;
+  c.phases = Eigen::Vector4d::Zero();
+  Gait<Dual> gait = Gait<Dual>::FromConfig(c);
+  gait.phases[3].v = 1.0;
+  const double t = 1.0;
+  Dual at;
+  const double next = gait.NextBreakpoint(t, &at);
+  EXPECT_EQ(at.a, next);
+  EXPECT_EQ(next, Gait<double>::FromConfig(c).NextBreakpoint(t));
+  const double h = 1e-6;
+  const double slope = (MidpointOfTheNextTwo(h, t) - MidpointOfTheNextTwo(-h, t)) / (2 * h);
+  EXPECT_NEAR(slope, -0.5 * c.period, 1e-9);  // the closed form, checking the check
+  EXPECT_NEAR(at.v, slope, 1e-9);
+}
+
 // soft_sup_error (simulation.h) against its definition, width ln(sum_k exp(v_k / width)),
 // computed here in one pass from the step-end errors the observer sees (t >= settle_time),
 // shifted by their maximum: the run's running sum rescales as the maximum grows, so the two
 // differ by rounding only (~1e3 terms <= 1: 1e-13 m leaves a factor 100). The bounds are
-// the smooth maximum's: above the largest term, by at most width ln(number of terms).
+// the smooth maximum's: above the largest term, by at most width ln(number of terms). The
+// window starts at t = 0, where the error is zero and then grows, so the running maximum
+// rises many times and the rescaling of the sum is exercised (without it the early terms
+// keep weights near 1 instead of exp(-100)).
 TEST(SoftSupError, IsTheSmoothMaximumOfTheStepEndErrors) {
   Config c = LineRun("cat_trot_continuous");
   c.sim.soft_sup_width = 1e-3;
+  c.sim.settle_time = 0.0;
   const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
   std::vector<double> planar;
   const RunResult<double> r =
@@ -291,9 +335,10 @@ TEST(SoftSupError, IsTheSmoothMaximumOfTheStepEndErrors) {
                       planar.push_back(std::hypot(e[0], e[1]));
                     });
   ASSERT_EQ(r.status, RunStatus::kOk) << r.cause;
-  ASSERT_EQ(planar.size(), 1601u);  // (10 - 2) s / 5 ms + 1 step ends
+  ASSERT_EQ(planar.size(), 2001u);  // 10 s / 5 ms + 1 step ends
   double largest = 0.0, sum = 0.0;
   for (double v : planar) largest = std::max(largest, v);
+  ASSERT_GT(largest - planar.front(), 100 * c.sim.soft_sup_width);
   for (double v : planar) sum += std::exp((v - largest) / c.sim.soft_sup_width);
   EXPECT_NEAR(r.soft_sup_error, largest + c.sim.soft_sup_width * std::log(sum), 1e-13);
   EXPECT_EQ(r.sup_error, largest);

@@ -182,15 +182,15 @@ struct Gait {
   }
 
  private:
-  // Rotor i's breakpoints sit at t = (k + b - phases_i) T for each waveform breakpoint b;
-  // a rotor that does not move has none.
-  // The first one after t, as a double and as the T (k + b - phases_i) T of rotor i's
-  // breakpoint b (linear in the switch fraction s: its derivative through s is carried).
-  // Rotors whose breakpoints coincide (the same phase: a pattern's pairs, or all four at
-  // phase_34 = 0) give the mean of their T values, whose value is the double's bit for bit
-  // (the differences are exact zeros): the derivative is then that of the midpoint which
-  // ClosedLoop::NextBreakpoint steps to when the phases part by less than a merge distance,
-  // so the grid moves smoothly through the crossing.
+  // The first breakpoint after t of any moving rotor: rotor i's waveform breakpoint b sits at
+  // t = (k + b - phases_i) T. Returned as a double and, in *value, as the T (k + b - phases_i)
+  // T (b linear in the switch fraction s: its derivative through s is carried). Where
+  // candidates coincide (rotors with the same phase: a pattern's pairs, or all four at
+  // phase_34 = 0), *value is the mean of the distinct ones, each counted once however many
+  // rotors share it: when the parameters part them by less than a merge distance,
+  // ClosedLoop::NextBreakpoint steps to the midpoint of the two, so for two distinct ones the
+  // grid moves smoothly through the crossing. The mean's value is the double's bit for bit
+  // (the differences are exact zeros).
   double NextPeriodicBreakpoint(double t, T* value) const {
     double b[4], db_ds[4];
     const int nb = WaveformBreakpoints(waveform, Shared(switch_fraction), b, db_ds);
@@ -208,21 +208,25 @@ struct Gait {
       }
     }
     *value = T(next);
-    T first, offsets = T(0);
-    int tied = 0;
+    T distinct[16];
+    int groups = 0;
     for (int i = 0; i < 4; ++i) {
       for (int j = 0; j < nb; ++j) {
-        if (Value(amplitude * amplitudes[i]) == 0.0 ||
+        if (Shared(amplitude * amplitudes[i]) == 0.0 ||
             (k_of[i][j] + b[j] - Shared(phases[i])) * p != next) {
           continue;
         }
         const T b_j = T(b[j]) + db_ds[j] * (switch_fraction - T(Shared(switch_fraction)));
         const T at = (T(k_of[i][j]) + b_j - phases[i]) * period;
-        if (tied++ == 0) first = at;
-        offsets = offsets + (at - first);
+        bool seen = false;
+        for (int g = 0; g < groups; ++g) seen = seen || Identical(distinct[g], at);
+        if (!seen) distinct[groups++] = at;
       }
     }
-    if (tied > 0) *value = first + offsets / T(tied);
+    if (groups == 0) return next;
+    T offsets = T(0);
+    for (int g = 1; g < groups; ++g) offsets = offsets + (distinct[g] - distinct[0]);
+    *value = distinct[0] + offsets / T(groups);
     return next;
   }
 };

@@ -176,6 +176,12 @@ struct ScalarTraits<Lanes<N>> {
     assert(x.Uniform());
     return x[0];
   }
+  static bool Identical(const Lanes<N>& x, const Lanes<N>& y) {
+    for (int i = 0; i < N; ++i) {
+      if (x[i] != y[i]) return false;
+    }
+    return true;
+  }
 };
 
 }  // namespace tiltopt

@@ -31,15 +31,19 @@ using Mat34 = Eigen::Matrix<T, 3, 4>;
 // ceres::Jet, so core needs no Ceres header; double is the identity. A batch of lanes
 // (Lanes<N>, lanes.h) has one value per lane: its Value is itself, and Shared() reads a
 // quantity all its lanes share (a gait parameter), for decisions taken once for the batch.
+// Identical(x, y): the same value and the same derivatives (member `v`), so the same
+// function of the parameters to first order.
 template <class T>
 struct ScalarTraits {
   static double Value(const T& x) { return x.a; }
   static double Shared(const T& x) { return x.a; }
+  static bool Identical(const T& x, const T& y) { return x.a == y.a && x.v == y.v; }
 };
 template <>
 struct ScalarTraits<double> {
   static double Value(double x) { return x; }
   static double Shared(double x) { return x; }
+  static bool Identical(double x, double y) { return x == y; }
 };
 template <class T>
 inline auto Value(const T& x) {
@@ -48,6 +52,10 @@ inline auto Value(const T& x) {
 template <class T>
 inline double Shared(const T& x) {
   return ScalarTraits<T>::Shared(x);
+}
+template <class T>
+inline bool Identical(const T& x, const T& y) {
+  return ScalarTraits<T>::Identical(x, y);
 }
 // What Value returns (double; Lanes<N> for a batch) and what comparing two of them gives
 // (bool; a LaneMask<N>): decisions on values are taken per lane with Select.

@@ -94,6 +94,10 @@ const std::vector<std::string>& SummaryMetricNames();
 // "m"); empty when unknown.
 std::string MetricUnit(const std::string& metric);
 
+// The value of a summary.json metric (final_error: the norm of the vector) or of one of
+// final_error's components (final_error_x, _y, _z); false if the name is unknown.
+bool SummaryMetricValue(const RunSummary& s, const std::string& metric, double* value);
+
 // summary.json text (2-space indent, non-finite numbers as null, with a `units` object).
 std::string SummaryToJson(const RunSummary& summary);
 bool WriteSummary(const std::string& dir, const RunSummary& summary, std::string* error);
