@@ -204,9 +204,9 @@ int ExitCode(const opt::MultiStartResult& result, bool interrupted, bool io_ok) 
   }
   if (!io_ok) return kExitIoError;
   const opt::TerminationStatus st = result.summary.status;
-  const bool finished = st == opt::TerminationStatus::kConverged ||
-                        st == opt::TerminationStatus::kMaxEvaluations ||
-                        st == opt::TerminationStatus::kMaxTime;
+  const bool finished =
+      st == opt::TerminationStatus::kConverged || st == opt::TerminationStatus::kAcceptable ||
+      st == opt::TerminationStatus::kMaxEvaluations || st == opt::TerminationStatus::kMaxTime;
   if (!result.summary.feasible) {
     std::cerr << "tiltopt: no feasible point found (best violation "
               << Fmt(result.summary.best_violation, 4) << ")\n";

@@ -1049,7 +1049,9 @@ void ProblemLoader::LoadSolver(const Field* f, OptimizationProblem* out) {
   const Fields s =
       Map(f->value, "solver", LineOf(f->key),
           {"backend", "algorithm", "local_algorithm", "ftol_rel", "xtol_rel", "constraint_tol",
-           "max_evaluations", "max_time_s", "seed", "population", "multistart"});
+           "max_evaluations", "max_time_s", "seed", "population", "multistart", "acceptable_tol",
+           "acceptable_iter", "acceptable_dual_inf_tol", "acceptable_constr_viol_tol",
+           "acceptable_obj_change_tol"});
   if (const Field* b = s.Find("backend")) {
     out->backend = Choice(*b, "solver.backend", backends, "solver back-end");
   } else if (std::find(backends.begin(), backends.end(), out->backend) == backends.end()) {
@@ -1086,6 +1088,18 @@ void ProblemLoader::LoadSolver(const Field* f, OptimizationProblem* out) {
       }
     }
   };
+  // Ipopt's acceptable-level options (used by Ipopt only), with Ipopt's own ranges.
+  const auto positive = [&](const char* name, double* value) {
+    if (const Field* v = s.Find(name)) {
+      *value = Double(*v, std::string("solver.") + name);
+      if (!(*value > 0)) Fail(std::string("solver.") + name, LineOf(v->key), "must be positive");
+    }
+  };
+  positive("acceptable_tol", &o.acceptable_tol);
+  positive("acceptable_dual_inf_tol", &o.acceptable_dual_inf_tol);
+  positive("acceptable_constr_viol_tol", &o.acceptable_constr_viol_tol);
+  non_negative("acceptable_obj_change_tol", &o.acceptable_obj_change_tol);
+  count("acceptable_iter", 0, &o.acceptable_iter);
   count("max_evaluations", 0, &o.max_evaluations);
   count("population", 0, &o.population);
   count("multistart", 1, &out->multistart);

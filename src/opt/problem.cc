@@ -11,6 +11,8 @@ const char* TerminationStatusName(TerminationStatus s) {
   switch (s) {
     case TerminationStatus::kConverged:
       return "converged";
+    case TerminationStatus::kAcceptable:
+      return "converged_acceptable";
     case TerminationStatus::kMaxEvaluations:
       return "max_evaluations";
     case TerminationStatus::kMaxTime:

@@ -28,7 +28,9 @@
 //    intermediate_callback (returning false ends the solve with User_Requested_Stop, which
 //    is mapped back to the limit that fired).
 //  - Options: tol = ftol_rel, constr_viol_tol = constraint_tol, max_iter = max_evaluations
-//    (a large cap when 0), bound_relax_factor = 0 (see Run()), no ipopt.opt is read.
+//    (a large cap when 0), bound_relax_factor = 0 (see Run()), the acceptable_* options
+//    from SolverOptions (Ipopt's defaults unless set), no ipopt.opt is read. An end at the
+//    acceptable level is kAcceptable ("converged_acceptable"), not kConverged.
 //  - Time: the limit is our own wall clock. Ipopt 3.11's max_cpu_time is deliberately NOT
 //    set: its CpuTime() is getrusage(RUSAGE_SELF) (checked in the Debian libipopt.so.1), i.e.
 //    CPU time of the whole process, so under multi-start (several solves in threads) it
@@ -475,11 +477,37 @@ class IpoptSolver : public opt::Solver {
                     // bound 1. Without relaxation the problem is only evaluated inside its box and
                     // constraint_tol means what it says.
                     ipopt_options->SetNumericValue("bound_relax_factor", 0.0);
+    if (!ok) {
+      std::ostringstream msg;
+      msg << "invalid ipopt option value (tol = ftol_rel = " << options.ftol_rel
+          << " and constr_viol_tol = constraint_tol = " << options.constraint_tol
+          << " must be positive)";
+      return msg.str();
+    }
+    return SetAcceptableOptions(options, ipopt_options);
+  }
+
+  // The acceptable-level termination (SolverOptions, with Ipopt's defaults). The robust
+  // problems need it: their sampled plants make the objective cliffy (a plant that swings
+  // past sim.max_attitude next to ok points 4e-4 relative away), so the limited-memory
+  // Ipopt never meets tol = 1e-6: on the circle its scaled optimality error fell to
+  // 3.4e-4..3.8e-3 for four iterations at 16.5327, then rose to O(1) again along the cliff.
+  static std::string SetAcceptableOptions(const opt::SolverOptions& o,
+                                          Ipopt::OptionsList* ipopt_options) {
+    const bool ok =
+        ipopt_options->SetNumericValue("acceptable_tol", o.acceptable_tol) &&
+        ipopt_options->SetIntegerValue("acceptable_iter", o.acceptable_iter) &&
+        ipopt_options->SetNumericValue("acceptable_dual_inf_tol", o.acceptable_dual_inf_tol) &&
+        ipopt_options->SetNumericValue("acceptable_constr_viol_tol",
+                                       o.acceptable_constr_viol_tol) &&
+        ipopt_options->SetNumericValue("acceptable_obj_change_tol", o.acceptable_obj_change_tol);
     if (ok) return "";
     std::ostringstream msg;
-    msg << "invalid ipopt option value (tol = ftol_rel = " << options.ftol_rel
-        << " and constr_viol_tol = constraint_tol = " << options.constraint_tol
-        << " must be positive)";
+    msg << "invalid ipopt acceptable-level option (acceptable_tol = " << o.acceptable_tol
+        << ", acceptable_dual_inf_tol = " << o.acceptable_dual_inf_tol
+        << " and acceptable_constr_viol_tol = " << o.acceptable_constr_viol_tol
+        << " must be positive; acceptable_iter = " << o.acceptable_iter
+        << " and acceptable_obj_change_tol = " << o.acceptable_obj_change_tol << " not negative)";
     return msg.str();
   }
 
@@ -531,8 +559,11 @@ class IpoptSolver : public opt::Solver {
       return;
     }
     switch (status) {
-      case Ipopt::Solve_Succeeded:
       case Ipopt::Solved_To_Acceptable_Level:
+        summary->status = opt::TerminationStatus::kAcceptable;
+        summary->message = ipopt_status;
+        return;
+      case Ipopt::Solve_Succeeded:
       // Square problems (as many equality constraints as free variables) end so on success.
       case Ipopt::Feasible_Point_Found:
         summary->status = opt::TerminationStatus::kConverged;

@@ -364,6 +364,56 @@ TEST(ProblemIo, UnknownMetricAlgorithmBackend) {
               HasSubstr("must be at least 1"));
 }
 
+// Ipopt's acceptable-level options: read from the file, Ipopt's documented defaults
+// (IpOptErrorConvCheck.cpp) when absent, and rejected with file, line and key outside
+// Ipopt's documented ranges (tolerances > 0, the change tolerance and the count >= 0).
+TEST(ProblemIo, IpoptAcceptableOptions) {
+  OptimizationProblem p;
+  ConfigError e;
+  ASSERT_TRUE(Load(std::string(kMinimal) + "solver:\n"
+                                           "  acceptable_tol: 1e-3\n"
+                                           "  acceptable_iter: 4\n"
+                                           "  acceptable_dual_inf_tol: 0.5\n"
+                                           "  acceptable_constr_viol_tol: 1e-5\n"
+                                           "  acceptable_obj_change_tol: 0\n",
+                   &p, &e))
+      << e.message;
+  EXPECT_EQ(p.solver.acceptable_tol, 1e-3);
+  EXPECT_EQ(p.solver.acceptable_iter, 4);
+  EXPECT_EQ(p.solver.acceptable_dual_inf_tol, 0.5);
+  EXPECT_EQ(p.solver.acceptable_constr_viol_tol, 1e-5);
+  EXPECT_EQ(p.solver.acceptable_obj_change_tol, 0.0);
+
+  ASSERT_TRUE(Load(kMinimal, &p, &e)) << e.message;
+  EXPECT_EQ(p.solver.acceptable_tol, 1e-6);
+  EXPECT_EQ(p.solver.acceptable_iter, 15);
+  EXPECT_EQ(p.solver.acceptable_dual_inf_tol, 1e10);
+  EXPECT_EQ(p.solver.acceptable_constr_viol_tol, 1e-2);
+  EXPECT_EQ(p.solver.acceptable_obj_change_tol, 1e20);
+
+  const struct {
+    const char* key;
+    const char* value;
+    const char* message;
+  } bad[] = {{"acceptable_tol", "0", "must be positive"},
+             {"acceptable_dual_inf_tol", "-1", "must be positive"},
+             {"acceptable_constr_viol_tol", "0", "must be positive"},
+             {"acceptable_obj_change_tol", "-1e-3", "must not be negative"},
+             {"acceptable_iter", "-1", "must be at least 0"},
+             {"acceptable_iter", "2.5", ""},
+             {"acceptable_tol", "tight", ""}};
+  for (const auto& b : bad) {
+    const ConfigError error = LoadError(std::string(kMinimal) + "solver:\n  backend: ipopt\n  " +
+                                        b.key + ": " + b.value + "\n");
+    EXPECT_EQ(error.file, "p.yaml") << b.key << "=" << b.value;
+    EXPECT_EQ(error.line, 9) << b.key << "=" << b.value;
+    EXPECT_EQ(error.key, std::string("solver.") + b.key) << b.value;
+    EXPECT_THAT(error.message, HasSubstr(b.message)) << b.key << "=" << b.value;
+  }
+  // The same through --set.
+  EXPECT_EQ(LoadError(kMinimal, {"solver.acceptable_tol=-1"}).key, "solver.acceptable_tol");
+}
+
 TEST(ProblemIo, ConfigErrorsPointAtTheProblemFile) {
   const ConfigError e = LoadError(std::string(kMinimal) +
                                   "scenarios:\n"

@@ -135,6 +135,65 @@ TEST(IpoptSolverTest, EvaluationLimit) {
   EXPECT_LE(s.best_objective, s.initial_objective);
 }
 
+// Ipopt's acceptable-level termination (the acceptable_* options). With tol = ftol_rel =
+// 1e-30, far below double rounding, Rosenbrock's "desired" test never passes, so Ipopt can
+// only end through the acceptable heuristic (or give up). Ipopt's documented rule
+// (IpOptErrorConvCheck.cpp): it stops after acceptable_iter successive iterates that meet
+// every acceptable tolerance, and the check does not change the iterates. So a stricter
+// acceptable tolerance never stops earlier, and with acceptable_iter = 0 (the heuristic
+// off) it cannot end at the acceptable level at all. The objective bounds follow from
+// f - f* ~ |grad f|^2 / (2 lambda_min) near (1, 1), lambda_min = 0.4 the smallest
+// eigenvalue of Rosenbrock's Hessian there.
+TEST(IpoptSolverTest, AcceptableLevelIsItsOwnStatusAndFollowsTheOptions) {
+  opt::SolverOptions options = TightOptions();
+  options.ftol_rel = 1e-30;
+  options.max_evaluations = 300;
+  options.acceptable_tol = 1e-2;
+  options.acceptable_iter = 2;
+  const auto solve = [](const opt::SolverOptions& o) {
+    Rosenbrock problem;
+    return MakeIpoptSolver()->Solve(problem, o);
+  };
+  const opt::SolverSummary loose = solve(options);
+  ASSERT_EQ(loose.status, TerminationStatus::kAcceptable) << loose.message;
+  EXPECT_EQ(loose.message, "Solved_To_Acceptable_Level");
+  EXPECT_STREQ(opt::TerminationStatusName(loose.status), "converged_acceptable");
+  // A scaled optimality error of 1e-2 (the objective is scaled by Ipopt's gradient-based
+  // scaling, 100 / 215.6 at the start): |grad f| <= 2.2e-2, f <= 6e-4; 1e-3 allowed.
+  EXPECT_LE(loose.best_objective, 1e-3);
+
+  // The unscaled dual infeasibility below 1e-8 as well: f <= 1.3e-16; 1e-12 allowed.
+  opt::SolverOptions dual = options;
+  dual.acceptable_dual_inf_tol = 1e-8;
+  const opt::SolverSummary tight_dual = solve(dual);
+  ASSERT_EQ(tight_dual.status, TerminationStatus::kAcceptable) << tight_dual.message;
+  EXPECT_GT(tight_dual.evaluations, loose.evaluations);
+  EXPECT_LE(tight_dual.best_objective, 1e-12);
+
+  // The relative objective change below 1e-12 too: a later stop.
+  opt::SolverOptions change = options;
+  change.acceptable_obj_change_tol = 1e-12;
+  const opt::SolverSummary tight_change = solve(change);
+  ASSERT_EQ(tight_change.status, TerminationStatus::kAcceptable) << tight_change.message;
+  EXPECT_GT(tight_change.evaluations, loose.evaluations);
+
+  opt::SolverOptions off = options;
+  off.acceptable_iter = 0;
+  const opt::SolverSummary never = solve(off);
+  EXPECT_NE(never.status, TerminationStatus::kAcceptable) << never.message;
+  EXPECT_GT(never.evaluations, loose.evaluations);
+}
+
+TEST(IpoptSolverTest, InvalidAcceptableOptionFails) {
+  Rosenbrock problem;
+  opt::SolverOptions options = TightOptions();
+  options.acceptable_tol = -1;
+  const opt::SolverSummary s = MakeIpoptSolver()->Solve(problem, options);
+  EXPECT_EQ(s.status, TerminationStatus::kFailure);
+  EXPECT_NE(s.message.find("acceptable_tol = -1"), std::string::npos) << s.message;
+  EXPECT_EQ(problem.evaluations.load(), 0);
+}
+
 TEST(IpoptSolverTest, TimeLimit) {
   // A slow problem: every evaluation takes 20 ms, the limit is 0.1 s.
   class SlowRosenbrock : public Rosenbrock {

@@ -78,6 +78,17 @@ struct SolverOptions {
   double max_time_s = 0.0;       // wall time (0: no limit)
   uint64_t seed = 1;             // for stochastic algorithms
   int population = 0;            // NLopt CRS2/ISRES/MLSL population (0: the library default)
+  // Ipopt only: its "acceptable" termination, with Ipopt's own defaults (the option
+  // documentation, IpOptErrorConvCheck.cpp). Ipopt ends with Solved_To_Acceptable_Level
+  // once acceptable_iter successive iterates each have all of: scaled overall optimality
+  // error <= acceptable_tol, unscaled dual infeasibility <= acceptable_dual_inf_tol,
+  // unscaled constraint violation <= acceptable_constr_viol_tol, and relative objective
+  // change |f_k - f_k-1| / max(1, |f_k|) <= acceptable_obj_change_tol (0 iterates: off).
+  double acceptable_tol = 1e-6;
+  int acceptable_iter = 15;
+  double acceptable_dual_inf_tol = 1e10;
+  double acceptable_constr_viol_tol = 1e-2;
+  double acceptable_obj_change_tol = 1e20;
   // Set to true (e.g. by a SIGINT handler) to stop at the next evaluation; the best point
   // found so far is still returned.
   const std::atomic<bool>* stop = nullptr;
@@ -85,6 +96,8 @@ struct SolverOptions {
 
 enum class TerminationStatus {
   kConverged,       // a tolerance was met
+  kAcceptable,      // Ipopt: only its looser "acceptable" tolerances were met (counts as
+                    // converged)
   kMaxEvaluations,  // evaluation limit reached
   kMaxTime,         // time limit reached
   kInterrupted,     // options.stop was raised
