@@ -71,4 +71,9 @@ solver:
   constraint_tol: 1e-5  # as default.yaml: SLSQP ends within a few 1e-6 of its active bounds
   max_evaluations: 150
   seed: 1
+  # Ipopt only (SLSQP ignores these): its acceptable-level stop; see problems/README.md.
+  acceptable_tol: 1e-2
+  acceptable_iter: 4
+  acceptable_obj_change_tol: 1e-6
+  acceptable_constr_viol_tol: 1e-5
   multistart: 1
