@@ -203,6 +203,32 @@ TEST(OptimizeCommand, IpoptConvergesOnTheDefaultProblem) {
   EXPECT_LT(s["best_objective"].get<double>(), 0.95 * s["initial_objective"].get<double>());
 }
 
+// Ipopt's acceptable-level stop reaches the command's status and exit code. On
+// gait_tilt_rate.yaml (where Ipopt converges, Solve_Succeeded in 31 evaluations) with
+// tol = ftol_rel = 1e-30, which no iterate can meet in double precision, only Ipopt's
+// acceptable heuristic (here: 3 successive iterations with a scaled optimality error
+// below 1e-2) can end the solve before the 80-evaluation limit; it is reported as
+// converged_acceptable, exit 0, with the feasible best point.
+TEST(OptimizeCommand, IpoptAcceptableLevelIsReportedAndExitsZero) {
+  TempDir tmp;
+  const std::string file =
+      (fs::path(TILTOPT_SOURCE_DIR) / "problems" / "gait_tilt_rate.yaml").string();
+  const CommandResult r =
+      Tiltopt("optimize " + ShellQuote(file) +
+                  " --set solver.backend=ipopt --set solver.multistart=1"
+                  " --set solver.ftol_rel=1e-30 --set solver.acceptable_tol=1e-2"
+                  " --set solver.acceptable_iter=3 --set verify.samples=0"
+                  " --out out",
+              tmp.path());
+  ASSERT_EQ(r.exit_code, 0) << Describe(r);
+  EXPECT_THAT(r.out, HasSubstr("converged_acceptable"));
+  const Json s = ReadJson(tmp.Path("out/summary.json"));
+  EXPECT_EQ(s["status"], "converged_acceptable") << s["message"];
+  EXPECT_EQ(s["message"], "Solved_To_Acceptable_Level");
+  EXPECT_TRUE(s["feasible"].get<bool>());
+  EXPECT_LT(s["evaluations"].get<int>(), 80);
+}
+
 // Ipopt on gait_shape.yaml from its initial point (start 0; the held-out run off): it
 // converges (measured: Solve_Succeeded in 25 evaluations) to the best known 0.0617676 m
 // (every converged start of Ipopt, SLSQP and COBYLA, README), within 1e-5 relative of it
