@@ -364,8 +364,10 @@ OptimizeResult Optimize(const py::object& problem, const py::object& set, int jo
 void BindOptimize(py::module_& m) {
   py::class_<OptimizeResult>(m, "OptimizeResult",
                              "What tiltopt.optimize returns; unpacks as (summary, best_config).")
-      .def_readonly("status", &OptimizeResult::status,
-                    "'converged', 'max_evaluations', 'max_time', 'interrupted', ...")
+      .def_readonly(
+          "status", &OptimizeResult::status,
+          "'converged', 'converged_acceptable' (Ipopt's acceptable level), 'max_evaluations', "
+          "'max_time', 'interrupted', ...")
       .def_readonly("feasible", &OptimizeResult::feasible, "The best point meets every constraint.")
       .def_readonly("summary", &OptimizeResult::summary, "The optimize summary.json as a dict.")
       .def_readonly("best_config", &OptimizeResult::best_config,
