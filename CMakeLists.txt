@@ -9,6 +9,23 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
+# Opt-in native SIMD (README "Speed", "The native-SIMD build"): -march for tiltopt's own
+# targets, e.g. -DTILTOPT_ARCH=x86-64-v3 (AVX2 + FMA). Empty (the default): plain x86-64
+# (SSE2), as Debian builds libceres and Ipopt. Two consequences, both handled here:
+# - Eigen's ABI. With AVX Eigen aligns fixed-size objects (Vector4d, a Jet's derivative
+#   vector) to 32 bytes and heap blocks by its own allocator, libceres is built for 16:
+#   pinned to 16, every Eigen object has the portable build's layout and allocation, whatever
+#   crosses into a library built without AVX (Eigen still uses AVX, by unaligned loads).
+# - Bit-for-bit batches (core.Batched.*): a batched lane must round as the double run does,
+#   so no contraction of a * b + c into an FMA, which GCC decides differently for the two
+#   paths (Eigen's own explicit FMAs, in small products, lanes.h mirrors).
+set(TILTOPT_ARCH "" CACHE STRING "-march value for tiltopt's targets (empty: the compiler's default)")
+if(TILTOPT_ARCH)
+  add_compile_options(-march=${TILTOPT_ARCH} -ffp-contract=off)
+  add_compile_definitions(EIGEN_MAX_ALIGN_BYTES=16)
+  message(STATUS "tiltopt: -march=${TILTOPT_ARCH}, EIGEN_MAX_ALIGN_BYTES=16, -ffp-contract=off")
+endif()
+
 option(TILTOPT_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(TILTOPT_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
 include(cmake/Sanitizers.cmake)  # TILTOPT_SANITIZE, TILTOPT_BUILD_FUZZERS
