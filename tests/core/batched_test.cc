@@ -6,8 +6,8 @@
 // the transcendental functions are the same libm calls), so any difference in any bit is a
 // lane that computed something else (a wrong lane in a blend, a decision taken for the whole
 // batch). The issue allows "the last few ulps"; we need none. (A build that contracts a * b
-// + c into FMAs differently in the two paths would break this: the project builds for
-// x86-64 without -mfma, see README "Speed".)
+// + c into FMAs differently in the two paths would break this: the portable build targets
+// x86-64, and the native one, TILTOPT_ARCH, adds -mno-fma; see README "Speed".)
 #include "tiltopt/core/batched.h"
 
 #include <gtest/gtest.h>

@@ -212,25 +212,39 @@ struct ScalarBinaryOpTraits<double, tiltopt::Lanes<N>, BinaryOp> {
   using ReturnType = tiltopt::Lanes<N>;
 };
 
-// Eigen's packets of Lanes: the same packet size, costs and capabilities as double's, so
-// that Eigen takes the same decisions for a Lanes expression as for its double one (which
-// traversal, which part of a small product goes through packets and which through scalar
-// sums) and so sums in the same order: a Vector4d dot product adds (x0 y0 + x2 y2) + (x1 y1
-// + x3 y3) in packets, a 3x3 times 3 product sums rows 0-1 left to right and row 2 as x0 +
-// (x1 + x2). Any other order would round differently from the double run. A packet is
-// kPacket consecutive Lanes; its operations are the Lanes operations element by element.
+// Eigen's packets of Lanes: the same packet sizes, half packets, costs and capabilities as
+// double's, so that Eigen takes the same decisions for a Lanes expression as for its double
+// one (which traversal, which part of a small product goes through which packet and which
+// through scalar sums) and so sums in the same order: a Vector4d dot product adds (x0 y0 +
+// x2 y2) + (x1 y1 + x3 y3) in packets, a 3x3 times 3 product sums rows 0-1 left to right
+// and row 2 as x0 + (x1 + x2). Any other order would round differently from the double run.
+// A LanesPacket<N, K> is K consecutive Lanes, mirroring double's packet of K doubles: K = 2
+// (SSE2's Packet2d) in the portable build; with AVX (TILTOPT_ARCH, README "Speed") double's
+// packet is Packet4d with Packet2d as its half, so Lanes has LanesPacket<N, 4> with
+// LanesPacket<N, 2> as its half. Its operations are the Lanes operations element by element,
+// its reductions sum as the double packet's (predux below). (Not mirrored: Eigen's fused
+// pmadd with FMA; TILTOPT_ARCH builds without FMA.)
 namespace internal {
 
 constexpr int kLanesPacket = packet_traits<double>::size;
+// AVX-512's Packet8d (-march with AVX-512F) sums in another order and is not mirrored here.
+static_assert(kLanesPacket == 2 || kLanesPacket == 4,
+              "Lanes mirrors double's Packet2d (SSE2) and Packet4d (AVX); with AVX-512 use "
+              "TILTOPT_ARCH=x86-64-v3 (or add -mno-avx512f)");
 
-template <int N>
+// The size of double's half packet (Packet2d's half is itself). (From packet_traits, not
+// unpacket_traits: a vector type as a template argument loses its attributes, a warning.)
+constexpr int kLanesHalfPacket =
+    packet_traits<double>::HasHalfPacket ? kLanesPacket / 2 : kLanesPacket;
+
+template <int N, int K>
 struct LanesPacket {
-  tiltopt::Lanes<N> p[kLanesPacket];
+  tiltopt::Lanes<N> p[K];
 
   template <class F>
   static LanesPacket Map(const LanesPacket& a, const LanesPacket& b, F&& f) {
     LanesPacket r;
-    for (int k = 0; k < kLanesPacket; ++k) r.p[k] = f(a.p[k], b.p[k]);
+    for (int k = 0; k < K; ++k) r.p[k] = f(a.p[k], b.p[k]);
     return r;
   }
   friend LanesPacket operator+(const LanesPacket& a, const LanesPacket& b) {
@@ -247,20 +261,20 @@ struct LanesPacket {
   }
   friend LanesPacket operator-(const LanesPacket& a) {
     LanesPacket r;
-    for (int k = 0; k < kLanesPacket; ++k) r.p[k] = -a.p[k];
+    for (int k = 0; k < K; ++k) r.p[k] = -a.p[k];
     return r;
   }
 };
 
 template <int N>
 struct packet_traits<tiltopt::Lanes<N>> : default_packet_traits {
-  using type = LanesPacket<N>;
-  using half = LanesPacket<N>;
+  using type = LanesPacket<N, kLanesPacket>;
+  using half = LanesPacket<N, kLanesHalfPacket>;
   enum {
     Vectorizable = packet_traits<double>::Vectorizable,
     AlignedOnScalar = 1,
     size = kLanesPacket,
-    HasHalfPacket = 0,
+    HasHalfPacket = packet_traits<double>::HasHalfPacket,
     HasAdd = packet_traits<double>::HasAdd,
     HasSub = packet_traits<double>::HasSub,
     HasMul = packet_traits<double>::HasMul,
@@ -285,74 +299,94 @@ struct packet_traits<tiltopt::Lanes<N>> : default_packet_traits {
     HasRint = 0,
   };
 };
-template <int N>
-struct unpacket_traits<LanesPacket<N>> {
+template <int N, int K>
+struct unpacket_traits<LanesPacket<N, K>> {
+  static_assert(K == kLanesPacket || K == kLanesHalfPacket, "not one of double's packets");
   using type = tiltopt::Lanes<N>;
-  using half = LanesPacket<N>;
+  using half = LanesPacket<N, kLanesHalfPacket>;  // also the half's half, as for Packet2d
   using integer_packet = void;
   enum {
-    size = kLanesPacket,
-    alignment = Aligned16,  // pload and ploadu are the same: only load modes depend on it
+    size = K,
+    // double's (Packet2d Aligned16, Packet4d Aligned32), for the same decisions; pload and
+    // ploadu are the same here.
+    alignment = K * sizeof(double),
     vectorizable = true,
     masked_load_available = false,
     masked_store_available = false,
   };
 };
 
-template <int N>
-void pstore(tiltopt::Lanes<N>* to, const LanesPacket<N>& from) {
-  for (int k = 0; k < kLanesPacket; ++k) to[k] = from.p[k];
+template <int N, int K>
+void pstore(tiltopt::Lanes<N>* to, const LanesPacket<N, K>& from) {
+  for (int k = 0; k < K; ++k) to[k] = from.p[k];
 }
-template <int N>
-void pstoreu(tiltopt::Lanes<N>* to, const LanesPacket<N>& from) {
+template <int N, int K>
+void pstoreu(tiltopt::Lanes<N>* to, const LanesPacket<N, K>& from) {
   pstore(to, from);
 }
-template <int N>
-LanesPacket<N> pabs(const LanesPacket<N>& a) {
-  LanesPacket<N> r;
-  for (int k = 0; k < kLanesPacket; ++k) r.p[k] = tiltopt::abs(a.p[k]);
+template <int N, int K>
+LanesPacket<N, K> pabs(const LanesPacket<N, K>& a) {
+  LanesPacket<N, K> r;
+  for (int k = 0; k < K; ++k) r.p[k] = tiltopt::abs(a.p[k]);
   return r;
 }
-template <int N>
-LanesPacket<N> psqrt(const LanesPacket<N>& a) {
-  LanesPacket<N> r;
-  for (int k = 0; k < kLanesPacket; ++k) r.p[k] = tiltopt::sqrt(a.p[k]);
+template <int N, int K>
+LanesPacket<N, K> psqrt(const LanesPacket<N, K>& a) {
+  LanesPacket<N, K> r;
+  for (int k = 0; k < K; ++k) r.p[k] = tiltopt::sqrt(a.p[k]);
   return r;
+}
+// The horizontal sum in the order of double's predux: SSE2's Packet2d adds a0 + a1, AVX's
+// Packet4d adds its halves first, (a0 + a2) + (a1 + a3).
+template <int N, int K>
+tiltopt::Lanes<N> LanesPredux(const LanesPacket<N, K>& a) {
+  static_assert(K == 2 || K == 4, "predux mirrors Packet2d and Packet4d");
+  if constexpr (K == 2) {
+    return a.p[0] + a.p[1];
+  } else {
+    return (a.p[0] + a.p[2]) + (a.p[1] + a.p[3]);
+  }
 }
 
 // The functions Eigen calls with the packet type named (pload<Packet>(...)): full
-// specializations per lane count.
-#define TILTOPT_LANES_PACKET(N)                                                 \
-  template <>                                                                   \
-  inline LanesPacket<N> pload<LanesPacket<N>>(const tiltopt::Lanes<N>* from) {  \
-    LanesPacket<N> r;                                                           \
-    for (int k = 0; k < kLanesPacket; ++k) r.p[k] = from[k];                    \
-    return r;                                                                   \
-  }                                                                             \
-  template <>                                                                   \
-  inline LanesPacket<N> ploadu<LanesPacket<N>>(const tiltopt::Lanes<N>* from) { \
-    return pload<LanesPacket<N>>(from);                                         \
-  }                                                                             \
-  template <>                                                                   \
-  inline LanesPacket<N> pset1<LanesPacket<N>>(const tiltopt::Lanes<N>& a) {     \
-    LanesPacket<N> r;                                                           \
-    for (int k = 0; k < kLanesPacket; ++k) r.p[k] = a;                          \
-    return r;                                                                   \
-  }                                                                             \
-  template <>                                                                   \
-  inline tiltopt::Lanes<N> pfirst<LanesPacket<N>>(const LanesPacket<N>& a) {    \
-    return a.p[0];                                                              \
-  }                                                                             \
-  /* As SSE2's predux(Packet2d): a0 + a1. */                                    \
-  template <>                                                                   \
-  inline tiltopt::Lanes<N> predux<LanesPacket<N>>(const LanesPacket<N>& a) {    \
-    static_assert(kLanesPacket == 2, "predux mirrors SSE2's Packet2d");         \
-    return a.p[0] + a.p[1];                                                     \
+// specializations per lane count and packet size.
+#define TILTOPT_LANES_PACKET(N, K)                                                    \
+  template <>                                                                         \
+  inline LanesPacket<N, K> pload<LanesPacket<N, K>>(const tiltopt::Lanes<N>* from) {  \
+    LanesPacket<N, K> r;                                                              \
+    for (int k = 0; k < K; ++k) r.p[k] = from[k];                                     \
+    return r;                                                                         \
+  }                                                                                   \
+  template <>                                                                         \
+  inline LanesPacket<N, K> ploadu<LanesPacket<N, K>>(const tiltopt::Lanes<N>* from) { \
+    return pload<LanesPacket<N, K>>(from);                                            \
+  }                                                                                   \
+  template <>                                                                         \
+  inline LanesPacket<N, K> pset1<LanesPacket<N, K>>(const tiltopt::Lanes<N>& a) {     \
+    LanesPacket<N, K> r;                                                              \
+    for (int k = 0; k < K; ++k) r.p[k] = a;                                           \
+    return r;                                                                         \
+  }                                                                                   \
+  template <>                                                                         \
+  inline tiltopt::Lanes<N> pfirst<LanesPacket<N, K>>(const LanesPacket<N, K>& a) {    \
+    return a.p[0];                                                                    \
+  }                                                                                   \
+  template <>                                                                         \
+  inline tiltopt::Lanes<N> predux<LanesPacket<N, K>>(const LanesPacket<N, K>& a) {    \
+    return LanesPredux(a);                                                            \
   }
-TILTOPT_LANES_PACKET(2)
-TILTOPT_LANES_PACKET(4)
-TILTOPT_LANES_PACKET(8)
-TILTOPT_LANES_PACKET(16)
+#ifdef EIGEN_VECTORIZE_AVX
+#define TILTOPT_LANES_PACKETS(N) \
+  TILTOPT_LANES_PACKET(N, 2)     \
+  TILTOPT_LANES_PACKET(N, 4)
+#else
+#define TILTOPT_LANES_PACKETS(N) TILTOPT_LANES_PACKET(N, 2)
+#endif
+TILTOPT_LANES_PACKETS(2)
+TILTOPT_LANES_PACKETS(4)
+TILTOPT_LANES_PACKETS(8)
+TILTOPT_LANES_PACKETS(16)
+#undef TILTOPT_LANES_PACKETS
 #undef TILTOPT_LANES_PACKET
 
 }  // namespace internal
