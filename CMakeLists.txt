@@ -10,20 +10,22 @@ endif()
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 # Opt-in native SIMD (README "Speed", "The native-SIMD build"): -march for tiltopt's own
-# targets, e.g. -DTILTOPT_ARCH=x86-64-v3 (AVX2 + FMA). Empty (the default): plain x86-64
-# (SSE2), as Debian builds libceres and Ipopt. Two consequences, both handled here:
+# targets, e.g. -DTILTOPT_ARCH=x86-64-v3 (AVX2). Empty (the default): plain x86-64 (SSE2),
+# as Debian builds libceres and Ipopt. Two consequences, both handled here:
 # - Eigen's ABI. With AVX Eigen aligns fixed-size objects (Vector4d, a Jet's derivative
 #   vector) to 32 bytes and heap blocks by its own allocator, libceres is built for 16:
 #   pinned to 16, every Eigen object has the portable build's layout and allocation, whatever
 #   crosses into a library built without AVX (Eigen still uses AVX, by unaligned loads).
-# - Bit-for-bit batches (core.Batched.*): a batched lane must round as the double run does,
-#   so no contraction of a * b + c into an FMA, which GCC decides differently for the two
-#   paths (Eigen's own explicit FMAs, in small products, lanes.h mirrors).
+# - Bit-for-bit batches (core.Batched.*): a batched lane must round as the double run does.
+#   With FMA it does not: -ffp-contract=off stops GCC's own contractions, but Eigen fuses
+#   some of its double operations itself (pmadd under EIGEN_VECTORIZE_FMA) where the Lanes
+#   path does not follow (lanes.h); measured: core.Batched.* off by a few ulps with the
+#   modified decoupler, exact without FMA. So no FMA (and then nothing to contract).
 set(TILTOPT_ARCH "" CACHE STRING "-march value for tiltopt's targets (empty: the compiler's default)")
 if(TILTOPT_ARCH)
-  add_compile_options(-march=${TILTOPT_ARCH} -ffp-contract=off)
+  add_compile_options(-march=${TILTOPT_ARCH} -mno-fma)
   add_compile_definitions(EIGEN_MAX_ALIGN_BYTES=16)
-  message(STATUS "tiltopt: -march=${TILTOPT_ARCH}, EIGEN_MAX_ALIGN_BYTES=16, -ffp-contract=off")
+  message(STATUS "tiltopt: -march=${TILTOPT_ARCH} -mno-fma, EIGEN_MAX_ALIGN_BYTES=16")
 endif()
 
 option(TILTOPT_BUILD_TESTS "Build the GoogleTest suite" ON)
