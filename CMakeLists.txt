@@ -17,10 +17,9 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 #   pinned to 16, every Eigen object has the portable build's layout and allocation, whatever
 #   crosses into a library built without AVX (Eigen still uses AVX, by unaligned loads).
 # - Bit-for-bit batches (core.Batched.*): a batched lane must round as the double run does.
-#   With FMA it does not: -ffp-contract=off stops GCC's own contractions, but Eigen fuses
-#   some of its double operations itself (pmadd under EIGEN_VECTORIZE_FMA) where the Lanes
-#   path does not follow (lanes.h); measured: core.Batched.* off by a few ulps with the
-#   modified decoupler, exact without FMA. So no FMA (and then nothing to contract).
+#   With FMA it did not: with -ffp-contract=off (no contraction by GCC) and lanes.h also
+#   fusing where Eigen's pmadd fuses, the modified decoupler's batches still differed from
+#   their unbatched runs by a few ulps (cause not located). Without FMA they are exact.
 set(TILTOPT_ARCH "" CACHE STRING "-march value for tiltopt's targets (empty: the compiler's default)")
 if(TILTOPT_ARCH)
   add_compile_options(-march=${TILTOPT_ARCH} -mno-fma)
