@@ -162,20 +162,19 @@ TEST(IpoptSolverTest, AcceptableLevelIsItsOwnStatusAndFollowsTheOptions) {
   // scaling, 100 / 215.6 at the start): |grad f| <= 2.2e-2, f <= 6e-4; 1e-3 allowed.
   EXPECT_LE(loose.best_objective, 1e-3);
 
-  // The unscaled dual infeasibility below 1e-8 as well: f <= 1.3e-16; 1e-12 allowed.
-  opt::SolverOptions dual = options;
-  dual.acceptable_dual_inf_tol = 1e-8;
-  const opt::SolverSummary tight_dual = solve(dual);
-  ASSERT_EQ(tight_dual.status, TerminationStatus::kAcceptable) << tight_dual.message;
-  EXPECT_GT(tight_dual.evaluations, loose.evaluations);
-  EXPECT_LE(tight_dual.best_objective, 1e-12);
-
-  // The relative objective change below 1e-12 too: a later stop.
-  opt::SolverOptions change = options;
-  change.acceptable_obj_change_tol = 1e-12;
-  const opt::SolverSummary tight_change = solve(change);
-  ASSERT_EQ(tight_change.status, TerminationStatus::kAcceptable) << tight_change.message;
-  EXPECT_GT(tight_change.evaluations, loose.evaluations);
+  // A stricter acceptable tolerance stops later, still at the acceptable level: the unscaled
+  // dual infeasibility below 1e-8 as well (f <= 1.3e-16; 1e-12 allowed), or the relative
+  // objective change below 1e-12.
+  const auto stricter = [&](double opt::SolverOptions::*tolerance, double value) {
+    opt::SolverOptions o = options;
+    o.*tolerance = value;
+    const opt::SolverSummary s = solve(o);
+    EXPECT_EQ(s.status, TerminationStatus::kAcceptable) << s.message;
+    EXPECT_GT(s.evaluations, loose.evaluations);
+    return s;
+  };
+  EXPECT_LE(stricter(&opt::SolverOptions::acceptable_dual_inf_tol, 1e-8).best_objective, 1e-12);
+  stricter(&opt::SolverOptions::acceptable_obj_change_tol, 1e-12);
 
   opt::SolverOptions off = options;
   off.acceptable_iter = 0;
