@@ -10,6 +10,7 @@
 #include <fstream>
 #include <optional>
 #include <sstream>
+#include <type_traits>
 #include <utility>
 
 #include "yaml_archive.h"
@@ -356,6 +357,24 @@ class ProblemLoader {
   void LoadObjective(const Field& f, OptimizationProblem* out);
   void LoadConstraints(const Field& f, OptimizationProblem* out);
   void LoadSolver(const Field* f, OptimizationProblem* out);
+  // solver.NAME's value, as a V, refused below `minimum` (or at it, `strict`).
+  template <class V>
+  V SolverNumber(const Field& v, const char* name, int minimum, bool strict) const {
+    const std::string key = std::string("solver.") + name;
+    if constexpr (std::is_floating_point_v<V>) {
+      const double x = Double(v, key);
+      if (strict && !(x > minimum)) Fail(key, LineOf(v.key), "must be positive");
+      if (!strict && !(x >= minimum)) Fail(key, LineOf(v.key), "must not be negative");
+      return x;
+    } else {
+      const int x = Int(v, key);
+      if (x < minimum) {
+        Fail(key, LineOf(v.key),
+             "must be at least " + std::to_string(minimum) + ", got " + std::to_string(x));
+      }
+      return static_cast<V>(x);
+    }
+  }
   void LoadRunHealth(const Field* f, opt::ConstraintSpec* c) const;
   void RefuseConstraintsForCeres(const Fields& top, const OptimizationProblem& out) const;
   void LoadPoles(const Field* f, opt::ConstraintSpec* c) const;
@@ -1046,12 +1065,11 @@ void ProblemLoader::LoadSolver(const Field* f, OptimizationProblem* out) {
     out->solver.algorithm = DefaultAlgorithm(out->backend, catalog_);
     return;
   }
-  const Fields s =
-      Map(f->value, "solver", LineOf(f->key),
-          {"backend", "algorithm", "local_algorithm", "ftol_rel", "xtol_rel", "constraint_tol",
-           "max_evaluations", "max_time_s", "seed", "population", "multistart", "acceptable_tol",
-           "acceptable_iter", "acceptable_dual_inf_tol", "acceptable_constr_viol_tol",
-           "acceptable_obj_change_tol"});
+  opt::SolverOptions& o = out->solver;
+  std::vector<std::string> keys = {"backend", "algorithm", "local_algorithm", "multistart"};
+  opt::VisitNumericSolverOptions(&o,
+                                 [&](const char* name, auto*, int, bool) { keys.push_back(name); });
+  const Fields s = Map(f->value, "solver", LineOf(f->key), keys);
   if (const Field* b = s.Find("backend")) {
     out->backend = Choice(*b, "solver.backend", backends, "solver back-end");
   } else if (std::find(backends.begin(), backends.end(), out->backend) == backends.end()) {
@@ -1061,7 +1079,6 @@ void ProblemLoader::LoadSolver(const Field* f, OptimizationProblem* out) {
   for (const auto& [name, list] : catalog_) {
     if (name == out->backend) algorithms = list;
   }
-  opt::SolverOptions& o = out->solver;
   o.algorithm = DefaultAlgorithm(out->backend, catalog_);
   const std::string what = out->backend + " algorithm";
   if (const Field* a = s.Find("algorithm"))
@@ -1069,43 +1086,12 @@ void ProblemLoader::LoadSolver(const Field* f, OptimizationProblem* out) {
   if (const Field* a = s.Find("local_algorithm")) {
     o.local_algorithm = Choice(*a, "solver.local_algorithm", algorithms, what);
   }
-  const auto non_negative = [&](const char* name, double* value) {
-    if (const Field* v = s.Find(name)) {
-      *value = Double(*v, std::string("solver.") + name);
-      if (*value < 0) Fail(std::string("solver.") + name, LineOf(v->key), "must not be negative");
-    }
-  };
-  non_negative("ftol_rel", &o.ftol_rel);
-  non_negative("xtol_rel", &o.xtol_rel);
-  non_negative("constraint_tol", &o.constraint_tol);
-  non_negative("max_time_s", &o.max_time_s);
-  const auto count = [&](const char* name, int minimum, int* value) {
-    if (const Field* v = s.Find(name)) {
-      *value = Int(*v, std::string("solver.") + name);
-      if (*value < minimum) {
-        Fail(std::string("solver.") + name, LineOf(v->key),
-             "must be at least " + std::to_string(minimum) + ", got " + std::to_string(*value));
-      }
-    }
-  };
-  // Ipopt's acceptable-level options (used by Ipopt only), with Ipopt's own ranges.
-  const auto positive = [&](const char* name, double* value) {
-    if (const Field* v = s.Find(name)) {
-      *value = Double(*v, std::string("solver.") + name);
-      if (!(*value > 0)) Fail(std::string("solver.") + name, LineOf(v->key), "must be positive");
-    }
-  };
-  positive("acceptable_tol", &o.acceptable_tol);
-  positive("acceptable_dual_inf_tol", &o.acceptable_dual_inf_tol);
-  positive("acceptable_constr_viol_tol", &o.acceptable_constr_viol_tol);
-  non_negative("acceptable_obj_change_tol", &o.acceptable_obj_change_tol);
-  count("acceptable_iter", 0, &o.acceptable_iter);
-  count("max_evaluations", 0, &o.max_evaluations);
-  count("population", 0, &o.population);
-  count("multistart", 1, &out->multistart);
-  int seed = static_cast<int>(o.seed);
-  count("seed", 0, &seed);
-  o.seed = static_cast<uint64_t>(seed);
+  opt::VisitNumericSolverOptions(&o, [&](const char* name, auto* value, int minimum, bool strict) {
+    if (const Field* v = s.Find(name))
+      *value = SolverNumber<std::remove_pointer_t<decltype(value)>>(*v, name, minimum, strict);
+  });
+  if (const Field* v = s.Find("multistart"))
+    out->multistart = SolverNumber<int>(*v, "multistart", 1, false);
 }
 
 std::optional<ConfigError> Load(const std::string& yaml, const std::string& source_name,

@@ -72,7 +72,9 @@ TEST(Results, EveryMetricByNameInTheFileAndByValue) {
     double got = -1.0;
     EXPECT_TRUE(SummaryMetricValue(s, name, &got)) << name;
     EXPECT_EQ(got, value) << name;
-    if (std::string(name).rfind("final_error", 0) != 0) EXPECT_EQ(j[name], value) << name;
+    if (std::string(name).rfind("final_error", 0) != 0) {
+      EXPECT_EQ(j[name], value) << name;
+    }
   }
   EXPECT_EQ(j["final_error"], nlohmann::json::array({3.0, -4.0, 12.0}));
   for (const char* count : {"rhs_evaluations", "steps", "rejected_steps"}) {

@@ -94,6 +94,27 @@ struct SolverOptions {
   const std::atomic<bool>* stop = nullptr;
 };
 
+// The numeric options of SolverOptions, each listed once: its key (solver.KEY in a problem
+// file), the field, and the least value it may take, `strict` when the value must exceed it
+// (Ipopt's tolerances are > 0). The problem loader's key list and range checks walk this one
+// list (io/problem_io.cc). `f(name, &field, minimum, strict)`; fields are double, int or
+// uint64_t.
+template <class F>
+void VisitNumericSolverOptions(SolverOptions* o, F&& f) {
+  f("ftol_rel", &o->ftol_rel, 0, false);
+  f("xtol_rel", &o->xtol_rel, 0, false);
+  f("constraint_tol", &o->constraint_tol, 0, false);
+  f("max_evaluations", &o->max_evaluations, 0, false);
+  f("max_time_s", &o->max_time_s, 0, false);
+  f("seed", &o->seed, 0, false);
+  f("population", &o->population, 0, false);
+  f("acceptable_tol", &o->acceptable_tol, 0, true);
+  f("acceptable_iter", &o->acceptable_iter, 0, false);
+  f("acceptable_dual_inf_tol", &o->acceptable_dual_inf_tol, 0, true);
+  f("acceptable_constr_viol_tol", &o->acceptable_constr_viol_tol, 0, true);
+  f("acceptable_obj_change_tol", &o->acceptable_obj_change_tol, 0, false);
+}
+
 enum class TerminationStatus {
   kConverged,       // a tolerance was met
   kAcceptable,      // Ipopt: only its looser "acceptable" tolerances were met (counts as
