@@ -112,7 +112,8 @@ TEST(Integrator, DefaultSettingsAreAccurateToOneMicrometre) {
 // continuous one), line reference, both decouplers: the defaults' final error and sup_error
 // within 1e-6 m of RK4 at h = 0.2 ms computed here (its own error: (0.2 / 5)^4 x 1.3e-5 m =
 // 3e-11 m; its sup_error samples every 0.2 ms, off by |e''| h^2 / 8 < 1e-8 m). Measured:
-// at most 4.4e-7 m final, 2.6e-8 m sup. sup_error with dopri5 is taken on the dense output:
+// at most 4.4e-7 m final, 2.4e-8 m sup (2.6e-8 m before the first step after a breakpoint
+// took the previous piece's, Dopri5Piece). sup_error with dopri5 is taken on the dense output:
 // with step-end samples only (up to 50 ms apart) it misses the peaks after each switch.
 void ExpectDefaultsMatchAConvergedReference(Config c) {
   c.output.trajectory = false;
@@ -143,7 +144,7 @@ TEST(Integrator, DefaultsMatchAConvergedReferenceOnThePaperCatTrots) {
 
 // The same on the paper's circle (configs/paper/circle_instant_T2_modified.yaml: section
 // 6.3, starting on the circle at rest, 150 s, settled after 50 s), the cat-trot flight whose
-// defaults were least accurate in bench_kernel (4.5e-7 m final, 2.1e-8 m sup): its sup_error
+// defaults were least accurate in bench_kernel (4.4e-7 m final, 2.1e-8 m sup): its sup_error
 // is found on the dense output with the reference walked from sample to sample (below).
 TEST(Integrator, DefaultsMatchAConvergedReferenceOnThePaperCircle) {
   Config c;
@@ -242,6 +243,31 @@ TEST(Integrator, AStepCutByABreakpointDoesNotShrinkTheNext) {
   const double next = NextAdaptiveStep(0.04, 0.04, 0.05, 0.5, &uncut);
   EXPECT_LT(next, 0.04);  // an error norm of 0.5 with no history asks for a smaller step
   EXPECT_GT(next, 0.2 * 0.04);
+}
+
+// The elementary controller's size for the first trial after a breakpoint: h at its fixed
+// point err = 0.9^5, the clamps beyond it.
+TEST(Integrator, ElementaryStepHasItsFixedPointAndClamps) {
+  EXPECT_NEAR(Dopri5StepControl::Elementary(0.01, std::pow(0.9, 5)), 0.01, 1e-15);
+  EXPECT_EQ(Dopri5StepControl::Elementary(0.01, 0.0), 0.1);
+  EXPECT_EQ(Dopri5StepControl::Elementary(0.01, 1e9), 0.2 * 0.01);
+}
+
+// Each switch of the instant cat trot (every T/2 = 1 s) starts the same transient: a piece
+// after a breakpoint starts with the previous piece's first step, so that only the first
+// switch rejects trials. Without it the step of the smooth flight before the switch was
+// rejected 2-3 times per switch (299 rejected trials here, 40300 evaluations; now 6, 38542).
+TEST(Integrator, Dopri5StartsAfterABreakpointWithThePreviousPiecesFirstStep) {
+  Config c;
+  c.gait.type = "cat_trot_instant";
+  c.controller.decoupler = "modified";
+  c.reference.type = "line";
+  const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
+  const RunResult<double> r =
+      RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim),
+                    [](double, const auto&) {});
+  ASSERT_EQ(r.status, RunStatus::kOk) << r.cause;
+  EXPECT_LT(r.rejected_steps, 20);
 }
 
 }  // namespace

@@ -150,6 +150,14 @@ Eigen::Matrix<typename State::Scalar, N, 1> Dopri5DenseOutput(const State& x, co
 // proportional part damps that oscillation.
 class Dopri5StepControl {
  public:
+  // The step an accepted trial of size h with error norm err asks for on its own, without
+  // the controller's memory: h * 0.9 * err^(-1/5), clamped to [0.2, 10] x h (the elementary
+  // controller of sec. II.4). Its fixed point is err = 0.9^5 = 0.59: a size that a trial
+  // repeated on the same solution accepts with margin, and that grows back after a small err.
+  static double Elementary(double h, double err) {
+    return h * std::clamp(0.9 * std::pow(std::max(err, 1e-10), -0.2), 0.2, 10.0);
+  }
+
   explicit Dopri5StepControl(double beta = 0.04) : beta_(beta) {}
 
   // The next step after a trial of size h with error norm err (accepted when err <= 1).

@@ -483,7 +483,13 @@ class ClosedLoopRun {
   }
 
   // dopri5 from t to the breakpoint: adaptive steps, the last one ending exactly at it.
+  // A piece after a breakpoint starts with at most the first step of the previous such piece
+  // (resized by its error norm, Dopri5StepControl::Elementary): the gait's switches repeat
+  // the same transient every half period, and the step the smooth flight before the switch
+  // wanted was rejected there 1-3 times (six evaluations each) on every switch.
   void Dopri5Piece(double t_break, const T& t_break_value) {
+    bool first_of_piece = t_ > 0.0;
+    if (first_of_piece && h_after_break_ > 0.0) h_adaptive_ = std::min(h_adaptive_, h_after_break_);
     while (running_ && t_ < t_break) {
       if (!(running_ = MayContinue())) break;
       double h = std::min({h_adaptive_, opt_.max_step, t_break - t_});
@@ -501,6 +507,8 @@ class ClosedLoopRun {
       if (err <= 1.0) {
         const double t_next = to_break ? t_break : t_ + h;
         AcceptDopri5(h, h_value, t_next, to_break ? t_break_value : T(t_value_ + h_value), err);
+        if (first_of_piece) h_after_break_ = Dopri5StepControl::Elementary(h, err);
+        first_of_piece = false;
         // The next step starts from f(t, x) = k7 unless the piece changes at a breakpoint
         // (or the projection may have clamped a rotor speed).
         have_k1_ = t_next != t_break && !model_.plant().rotor_limits;
@@ -604,7 +612,8 @@ class ClosedLoopRun {
   const double sin_max_attitude_, tan_max_attitude_;
   double max_abs_r20_ = 0.0, max_roll_ratio_ = 0.0;  // see AttitudeHolds
   double h_adaptive_;
-  const double merge_;  // see RunClosedLoop
+  double h_after_break_ = 0.0;  // the first trial after a breakpoint (0: none yet), see Dopri5Piece
+  const double merge_;          // see RunClosedLoop
   Dopri5Stages<State> stages_;
   Dopri5StepControl step_control_;
   bool have_k1_ = false;  // stages_.k1 = f(t, x) on the coming step's piece (FSAL)
