@@ -20,9 +20,17 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 #   With FMA it did not: with -ffp-contract=off (no contraction by GCC) and lanes.h also
 #   fusing where Eigen's pmadd fuses, the modified decoupler's batches still differed from
 #   their unbatched runs by a few ulps (cause not located). Without FMA they are exact.
+# And with GCC, whole 32-byte loads and stores: its generic tuning splits an unaligned one
+# into two 16-byte halves (the Lanes vectors are 16-aligned, as the pin above keeps every
+# Eigen object), and a 32-byte load of a value just stored in halves stalls on store
+# forwarding (bench_batched, README "Speed": Lanes<16> 1.12 of one by one with the split,
+# 0.79 without, the same minutes).
 set(TILTOPT_ARCH "" CACHE STRING "-march value for tiltopt's targets (empty: the compiler's default)")
 if(TILTOPT_ARCH)
   add_compile_options(-march=${TILTOPT_ARCH} -mno-fma)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    add_compile_options(-mno-avx256-split-unaligned-load -mno-avx256-split-unaligned-store)
+  endif()
   add_compile_definitions(EIGEN_MAX_ALIGN_BYTES=16)
   message(STATUS "tiltopt: -march=${TILTOPT_ARCH} -mno-fma, EIGEN_MAX_ALIGN_BYTES=16")
 endif()

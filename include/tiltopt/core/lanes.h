@@ -4,7 +4,9 @@
 // the scalar code writes it, so each lane computes bit for bit what a double run computes:
 // + - * / and sqrt are IEEE operations (correctly rounded, the same under SIMD), and the
 // transcendental functions call the same libm functions, one lane at a time (a vector libm
-// would round differently). The loops are written for GCC to vectorize.
+// would round differently). The lanes are a GCC vector, so + - * / are one SIMD instruction per
+// register's worth of lanes on values kept in registers (as loops over a double array they
+// went through memory: 21 % more instructions per batch, bench_batched under callgrind).
 //
 // Decisions: Value(x) of a Lanes is the Lanes itself, and comparing two gives a LaneMask, so
 // a decision on a value (Clamp, rotor limits, the monitors' minima) is taken lane by lane
@@ -41,21 +43,38 @@ struct LaneMask {
   }
 };
 
+// A GCC vector of N doubles: one value in registers, whose + - * / are one instruction
+// per register's worth of lanes (each lane's IEEE operation); aligned as a double pair so
+// that Eigen's fixed-size matrices of Lanes need no over-aligned storage. (The attribute
+// does not apply to a typedef that depends on a template parameter, hence one per N.)
+template <int N>
+struct LanesVector;
+#define TILTOPT_LANES_VECTOR(N)                                                        \
+  template <>                                                                          \
+  struct LanesVector<N> {                                                              \
+    typedef double type __attribute__((vector_size(N * sizeof(double)), aligned(16))); \
+  };
+TILTOPT_LANES_VECTOR(2)
+TILTOPT_LANES_VECTOR(4)
+TILTOPT_LANES_VECTOR(8)
+TILTOPT_LANES_VECTOR(16)
+#undef TILTOPT_LANES_VECTOR
+
 template <int N>
 struct Lanes {
-  double v[N];
+  using Vector = typename LanesVector<N>::type;
+  Vector v;
 
   Lanes() = default;
-  explicit Lanes(double x) {
-    for (int i = 0; i < N; ++i) v[i] = x;
-  }
-  double& operator[](int i) { return v[i]; }
+  explicit Lanes(double x) : v(x - Vector{}) {}
+  double& operator[](int i) { return reinterpret_cast<double*>(&v)[i]; }
   double operator[](int i) const { return v[i]; }
 
   // True when every lane holds the same bits (then a libm call is made once for all).
   bool Uniform() const {
     for (int i = 1; i < N; ++i) {
-      if (std::memcmp(&v[i], &v[0], sizeof(double)) != 0) return false;
+      const double a = v[i], b = v[0];  // their bits: -0 and 0 differ, NaNs may agree
+      if (std::memcmp(&a, &b, sizeof(double)) != 0) return false;
     }
     return true;
   }
@@ -63,13 +82,13 @@ struct Lanes {
   template <class F>
   static Lanes Map(const Lanes& a, F&& f) {
     Lanes r;
-    for (int i = 0; i < N; ++i) r.v[i] = f(a.v[i]);
+    for (int i = 0; i < N; ++i) r[i] = f(a.v[i]);
     return r;
   }
   template <class F>
   static Lanes Map(const Lanes& a, const Lanes& b, F&& f) {
     Lanes r;
-    for (int i = 0; i < N; ++i) r.v[i] = f(a.v[i], b.v[i]);
+    for (int i = 0; i < N; ++i) r[i] = f(a.v[i], b.v[i]);
     return r;
   }
   // A libm function of one argument: once when the lanes agree (the shared tilt angle and
@@ -77,31 +96,24 @@ struct Lanes {
   template <class F>
   static Lanes Call(const Lanes& a, F&& f) {
     if (a.Uniform()) return Lanes(f(a.v[0]));
-    Lanes r;
-    for (int i = 0; i < N; ++i) r.v[i] = f(a.v[i]);
-    return r;
+    return Map(a, f);
   }
 
+  static Lanes Of(const Vector& x) {
+    Lanes r;
+    r.v = x;
+    return r;
+  }
   Lanes& operator+=(const Lanes& b) { return *this = *this + b; }
   Lanes& operator-=(const Lanes& b) { return *this = *this - b; }
   Lanes& operator*=(const Lanes& b) { return *this = *this * b; }
   Lanes& operator/=(const Lanes& b) { return *this = *this / b; }
 
-  friend Lanes operator-(const Lanes& a) {
-    return Map(a, [](double x) { return -x; });
-  }
-  friend Lanes operator+(const Lanes& a, const Lanes& b) {
-    return Map(a, b, [](double x, double y) { return x + y; });
-  }
-  friend Lanes operator-(const Lanes& a, const Lanes& b) {
-    return Map(a, b, [](double x, double y) { return x - y; });
-  }
-  friend Lanes operator*(const Lanes& a, const Lanes& b) {
-    return Map(a, b, [](double x, double y) { return x * y; });
-  }
-  friend Lanes operator/(const Lanes& a, const Lanes& b) {
-    return Map(a, b, [](double x, double y) { return x / y; });
-  }
+  friend Lanes operator-(const Lanes& a) { return Of(-a.v); }
+  friend Lanes operator+(const Lanes& a, const Lanes& b) { return Of(a.v + b.v); }
+  friend Lanes operator-(const Lanes& a, const Lanes& b) { return Of(a.v - b.v); }
+  friend Lanes operator*(const Lanes& a, const Lanes& b) { return Of(a.v * b.v); }
+  friend Lanes operator/(const Lanes& a, const Lanes& b) { return Of(a.v / b.v); }
   // With a double on either side: the double broadcast (the same IEEE operation).
   friend Lanes operator+(const Lanes& a, double b) { return a + Lanes(b); }
   friend Lanes operator+(double a, const Lanes& b) { return Lanes(a) + b; }
@@ -131,7 +143,7 @@ struct Lanes {
 template <int N>
 inline Lanes<N> Select(const LaneMask<N>& c, const Lanes<N>& a, const Lanes<N>& b) {
   Lanes<N> r;
-  for (int i = 0; i < N; ++i) r.v[i] = c.m[i] ? a.v[i] : b.v[i];
+  for (int i = 0; i < N; ++i) r[i] = c.m[i] ? a.v[i] : b.v[i];
   return r;
 }
 
