@@ -220,16 +220,20 @@ TEST(Integrator, Dopri5DenseOutputIsFourthOrderInsideTheStep) {
   }
 }
 
+// c's flight from its initial state with its own sim settings, no observer.
+RunResult<double> RunOf(const Config& c) {
+  const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
+  return RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim),
+                       [](double, const auto&) {});
+}
+
 // First same as last: an accepted step's k7 is the next step's k1, so a dopri5 run costs six
 // evaluations per trial step, plus one k1 at the start of each smooth piece (the fixed gait
 // has two: before and after settle_time). Recomputing k1 would cost seven per trial.
 TEST(Integrator, Dopri5ReusesTheLastStageAsTheNextFirst) {
   Config c;
   c.reference.type = "line";
-  const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
-  const RunResult<double> r =
-      RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim),
-                    [](double, const auto&) {});
+  const RunResult<double> r = RunOf(c);
   ASSERT_EQ(r.status, RunStatus::kOk) << r.cause;
   EXPECT_EQ(r.rhs_evaluations, 6 * (r.steps + r.rejected_steps) + 2);
 }
@@ -262,10 +266,7 @@ TEST(Integrator, Dopri5StartsAfterABreakpointWithThePreviousPiecesFirstStep) {
   c.gait.type = "cat_trot_instant";
   c.controller.decoupler = "modified";
   c.reference.type = "line";
-  const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
-  const RunResult<double> r =
-      RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim),
-                    [](double, const auto&) {});
+  const RunResult<double> r = RunOf(c);
   ASSERT_EQ(r.status, RunStatus::kOk) << r.cause;
   EXPECT_LT(r.rejected_steps, 20);
 }

@@ -155,19 +155,20 @@ class Dopri5StepControl {
   // controller of sec. II.4). Its fixed point is err = 0.9^5 = 0.59: a size that a trial
   // repeated on the same solution accepts with margin, and that grows back after a small err.
   static double Elementary(double h, double err) {
-    return h * std::clamp(0.9 * std::pow(std::max(err, 1e-10), -0.2), 0.2, 10.0);
+    return h * std::clamp(kSafety * std::pow(std::max(err, kMinErr), -0.2), kMinFactor, kMaxFactor);
   }
 
   explicit Dopri5StepControl(double beta = 0.04) : beta_(beta) {}
 
   // The next step after a trial of size h with error norm err (accepted when err <= 1).
   double Next(double h, double err, bool accepted) {
-    const double fac = std::pow(std::max(err, 1e-10), -(0.2 - 0.75 * beta_));
+    const double fac = std::pow(std::max(err, kMinErr), -(0.2 - 0.75 * beta_));
     if (!accepted) {
       last_rejected_ = true;
-      return h * std::max(0.2, 0.9 * fac);
+      return h * std::max(kMinFactor, kSafety * fac);
     }
-    double grow = std::clamp(0.9 * fac * std::pow(err_previous_, beta_), 0.2, 10.0);
+    double grow =
+        std::clamp(kSafety * fac * std::pow(err_previous_, beta_), kMinFactor, kMaxFactor);
     if (last_rejected_) grow = std::min(grow, 1.0);
     err_previous_ = std::max(err, 1e-4);
     last_rejected_ = false;
@@ -175,6 +176,9 @@ class Dopri5StepControl {
   }
 
  private:
+  // Hairer & Wanner's safety factor and bounds on h_new / h, shared by both controllers; an
+  // error norm below kMinErr counts as kMinErr (no division by zero after an exact step).
+  static constexpr double kSafety = 0.9, kMinFactor = 0.2, kMaxFactor = 10.0, kMinErr = 1e-10;
   double beta_;
   double err_previous_ = 1e-4;
   bool last_rejected_ = false;

@@ -97,8 +97,8 @@ struct SolverOptions {
 // The numeric options of SolverOptions, each listed once: its key (solver.KEY in a problem
 // file), the field, and the least value it may take, `strict` when the value must exceed it
 // (Ipopt's tolerances are > 0). The problem loader's key list and range checks walk this one
-// list (io/problem_io.cc). `f(name, &field, minimum, strict)`; fields are double, int or
-// uint64_t.
+// list (io/problem_io.cc). `f(name, &field, minimum, strict)`; fields are double (least
+// value 0: "must not be negative", or with `strict` "must be positive"), int or uint64_t.
 template <class F>
 void VisitNumericSolverOptions(SolverOptions* o, F&& f) {
   f("ftol_rel", &o->ftol_rel, 0, false);
