@@ -80,7 +80,8 @@ AxisStability ThirdOrderStability(const std::string& axis, double k1, double k2,
   // array of s^3 + k1 s^2 + k2 s + k3 has first column 1, k1, (k1 k2 - k3)/k1, k3.
   AxisStability a;
   a.axis = axis;
-  a.coefficients = Eigen::Vector4d(1.0, k1, k2, k3);
+  a.coefficients.resize(4);
+  a.coefficients << 1.0, k1, k2, k3;
   a.inequalities = {Inequality("(35) k1 > 0", k1), Inequality("(36) k2 > 0", k2),
                     Inequality("(37) k3 > 0", k3), Inequality("(38) k1*k2 - k3 > 0", k1 * k2 - k3)};
   Finish(&a);
@@ -91,7 +92,10 @@ AxisStability SecondOrderStability(const std::string& axis, double k1, double k2
   // (28) with perfect attitude tracking: e'' + k1 e' + k2 e = 0.
   AxisStability a;
   a.axis = axis;
-  a.coefficients = Eigen::Vector3d(1.0, k1, k2);
+  // Filled in place: GCC 12 with AVX warned (-Warray-bounds, a false positive) on the copy
+  // of a Vector3d temporary into the dynamic vector.
+  a.coefficients.resize(3);
+  a.coefficients << 1.0, k1, k2;
   a.inequalities = {Inequality("(39) k1 > 0", k1), Inequality("(40) k2 > 0", k2)};
   Finish(&a);
   return a;
