@@ -165,8 +165,10 @@ void DefaultsTable(int reps, const std::vector<std::string>& overrides, const st
   std::printf("worst: time ratio %.2f, difference %.1e m\n", worst_ratio, worst_error);
 }
 
-// A model whose k Jet directions are seeded on controller gains and the gait amplitude (the
-// cost of a Jet does not depend on which inputs carry its directions).
+// A model whose k Jet directions are seeded on the controller's 16 gains, as a gain problem
+// seeds them (the list's last field, the gait amplitude, is reached only for k > 16): the
+// gait carries no derivative, so the tilt terms come from the double model
+// (ClosedLoop::GaitTiltTerms).
 template <int K>
 tiltopt::ClosedLoop<ceres::Jet<double, K>> SeededModel(const tiltopt::Config& c) {
   using J = ceres::Jet<double, K>;

@@ -272,6 +272,58 @@ TEST(AutoDiff, TiltCacheChangesNeitherValuesNorDerivatives) {
   EXPECT_NE(x[StateIndex::kPosition].v, 0.0);  // the period's derivative did flow
 }
 
+// The continuous gait's tilt terms depend on t, the gait and the controller's model. A run
+// seeded on a gain takes them from the double model (ClosedLoop::GaitTiltTerms): the double
+// run's terms bit for bit (Dual arithmetic rounds as double does, so the Dual path would give
+// them too: this pins the promotion, each field) with zero derivatives; a run seeded on the
+// amplitude computes them in Dual, with d alpha / dA = alpha / A (rho is linear in A, (34)),
+// to 1e-15 relative (one rounding of the Dual product). t = 2.3 s: inside a piece, past a kink.
+TEST(AutoDiff, TiltTermsOfAPlainGaitAreTheDoubleModelsAndASeededOneCarriesItsDerivative) {
+  const Config c = LineRun("cat_trot_continuous");
+  const double t = 2.3;
+  auto dual_terms = [&](bool seed_amplitude) {
+    Gait<Dual> gait = Gait<Dual>::FromConfig(c.gait);
+    ControllerParams<Dual> control = ControllerParams<Dual>::FromConfig(c.controller, c.reference);
+    (seed_amplitude ? gait.amplitude : control.attitude_k1[0]).v = 1.0;
+    const ClosedLoop<Dual> model(Vehicle<Dual>::FromConfig(c.vehicle), gait, control,
+                                 Reference<Dual>::FromConfig(c.reference), c.sim.settle_time);
+    ClosedLoopState<Dual> dx;
+    ClosedLoopWorkspace<Dual> ws;
+    model.Derivative(t, t, model.InitialState(c.initial), &dx, &ws);
+    return ws.tilt_scratch;
+  };
+  const ClosedLoop<double> plain = ClosedLoop<double>::FromConfig(c);
+  ClosedLoopState<double> dx;
+  ClosedLoopWorkspace<double> ws;
+  plain.Derivative(t, t, plain.InitialState(c.initial), &dx, &ws);
+  const TiltTerms<double>& expected = ws.tilt_scratch;
+
+  const TiltTerms<Dual> gain_seeded = dual_terms(false);
+  auto expect_plain = [](const auto& actual, const auto& want, const char* what) {
+    for (int k = 0; k < want.size(); ++k) {
+      EXPECT_EQ(actual(k).a, want(k)) << what << " entry " << k;
+      EXPECT_EQ(actual(k).v, 0.0) << what << " entry " << k;
+    }
+  };
+  expect_plain(gain_seeded.alpha, expected.alpha, "alpha");
+  expect_plain(gain_seeded.trig.s, expected.trig.s, "sin alpha");
+  expect_plain(gain_seeded.trig.c, expected.trig.c, "cos alpha");
+  expect_plain(gain_seeded.thrust, expected.thrust, "F(alpha)");
+  expect_plain(gain_seeded.torque_per_inertia, expected.torque_per_inertia, "M");
+  expect_plain(gain_seeded.right_inverse, expected.right_inverse, "M^+");
+  expect_plain(gain_seeded.last_row_cofactors, expected.last_row_cofactors, "c");
+  expect_plain(gain_seeded.hover_lateral_force, expected.hover_lateral_force, "(F_X, F_Y)");
+
+  const TiltTerms<Dual> amplitude_seeded = dual_terms(true);
+  for (int i = 0; i < 4; ++i) {
+    const double alpha = expected.alpha[i];
+    ASSERT_NE(alpha, 0.0);
+    EXPECT_NEAR(amplitude_seeded.alpha[i].v, alpha / c.gait.amplitude,
+                1e-15 * std::abs(alpha / c.gait.amplitude))
+        << "rotor " << i;
+  }
+}
+
 // Coincident breakpoints (Gait::NextBreakpoint): rotors 1-3 at phase 0, rotor 4 at the
 // phase p, the parameter, here at p = 0 where all four tie. For p != 0 rotor 4's breakpoint
 // and the others' part, and the grid steps to the midpoint of the two (ClosedLoop::

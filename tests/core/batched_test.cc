@@ -1,5 +1,6 @@
 // Batched runs (batched.h): sampled plants in lockstep, ClosedLoop<Lanes<N>>, each lane
-// against an unbatched RunClosedLoop of the same config.
+// against an unbatched RunClosedLoop of the same config; and plant_batch.h, which runs
+// sampled plants batched where it can, one by one where not.
 //
 // Tolerance: none, bit for bit. Every lane performs the double run's IEEE operations in the
 // same order (lanes.h: + - * / and sqrt are correctly rounded in SIMD as in scalar code, and
@@ -17,6 +18,7 @@
 #include <vector>
 
 #include "tiltopt/core/closed_loop.h"
+#include "tiltopt/core/plant_batch.h"
 #include "tiltopt/core/simulation.h"
 
 namespace tiltopt {
@@ -34,6 +36,7 @@ Config LineConfig(const char* gait, const char* decoupler) {
   Config c;
   c.reference.type = "line";
   c.gait.type = gait;
+  c.gait.waveform = "smooth_square";  // for "periodic": a tilt that moves on every step
   c.controller.decoupler = decoupler;
   c.sim.integrator = "rk4";
   c.sim.duration = 12.0;
@@ -94,11 +97,25 @@ std::vector<PlantConfig> SampledPlants(const Config& c) {
   return p;
 }
 
+// A batch's controller model is plain (ClosedLoop::GaitTiltTerms computes its tilt terms
+// once) only while every lane holds the same vehicle; a differing lane makes it not plain,
+// and the check reads each lane before Shared() would assert that they agree.
+TEST(Batched, AVehicleIsPlainOnlyWhileItsLanesAgree) {
+  const VehicleConfig config;
+  Vehicle<Lanes<4>> v = Vehicle<Lanes<4>>::FromConfig(config);
+  Vehicle<double> out;
+  ASSERT_TRUE(PlainVehicle(v, &out));
+  EXPECT_EQ(out.mass, config.mass);
+  EXPECT_EQ(out.inertia, config.inertia);
+  v.inertia[1][2] *= 1.1;
+  EXPECT_FALSE(PlainVehicle(v, &out));
+}
+
 // 9 plants in batches of 4 (the last one padded), every gait and the three decouplers: each
 // lane's result is its unbatched run's, and some lanes fail while the others go on.
 TEST(Batched, EachLaneIsItsUnbatchedRunBitForBit) {
   int failed = 0, ok = 0;
-  for (const char* gait : {"fixed", "cat_trot_instant", "cat_trot_continuous"}) {
+  for (const char* gait : {"fixed", "cat_trot_instant", "cat_trot_continuous", "periodic"}) {
     for (const char* decoupler : {"conventional", "modified", "exact"}) {
       const Config c = LineConfig(gait, decoupler);
       const std::vector<PlantConfig> plants = SampledPlants(c);
@@ -143,6 +160,44 @@ TEST(Batched, RejectsWhatItCannotBatch) {
   c.sim.integrator = "dopri5";
   plants[1] = PlantConfig();
   EXPECT_THROW(RunBatchedRk4<2>(c, plants, RunOptions::FromConfig(c.sim)), std::invalid_argument);
+}
+
+// Which runs of sampled plants may go in lockstep (plant_batch.h).
+TEST(PlantBatch, OnlyPlantKeysWithRk4MayBatch) {
+  const Config rk4 = LineConfig("fixed", "modified");
+  Config dopri5 = rk4;
+  dopri5.sim.integrator = "dopri5";
+  EXPECT_TRUE(CanBatchPlants(rk4, {"plant.mass", "plant.inertia[1]", "plant.servo.rate_limit"}));
+  EXPECT_TRUE(CanBatchPlants(rk4, {}));
+  EXPECT_FALSE(CanBatchPlants(rk4, {"plant.mass", "vehicle.mass"}));
+  EXPECT_FALSE(CanBatchPlants(rk4, {"controller.attitude.k1[0]"}));
+  EXPECT_FALSE(CanBatchPlants(dopri5, {"plant.mass"}));
+}
+
+// RunSampledPlants: 11 plants (a batch of 8 and one of 3), some of them failing at different
+// instants while the others fly on, each its own unbatched run; then the same with a lagging
+// servo in one plant, which a batch cannot hold next to ideal ones, and with dopri5, which
+// a batch cannot take: those run one by one, with the same results.
+TEST(PlantBatch, EachPlantGetsItsOwnRunBatchedOrNot) {
+  Config c = LineConfig("cat_trot_continuous", "modified");
+  std::vector<PlantConfig> plants = SampledPlants(c);
+  plants.resize(11);
+  plants[9].mass = c.vehicle.mass * 0.95;
+  plants[10].inertia = c.vehicle.inertia * 1.05;
+  int failed_mid_run = 0;
+  for (const std::string how : {"batched", "one servo", "dopri5"}) {
+    if (how == "one servo") plants[4].servo.time_constant = 0.02;
+    if (how == "dopri5") c.sim.integrator = "dopri5";
+    const std::vector<RunResult<double>> runs = RunSampledPlants(c, plants);
+    ASSERT_EQ(runs.size(), plants.size());
+    for (size_t i = 0; i < plants.size(); ++i) {
+      SCOPED_TRACE("plant " + std::to_string(i) + ", " + how);
+      const RunResult<double> alone = Unbatched(c, plants[i]);
+      ExpectSameResult(runs[i], alone);
+      if (alone.status != RunStatus::kOk && alone.t_end > 0.0) ++failed_mid_run;
+    }
+  }
+  EXPECT_EQ(failed_mid_run, 3);  // plant 4 (rotor limits that engage), each time
 }
 
 }  // namespace

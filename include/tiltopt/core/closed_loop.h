@@ -6,8 +6,10 @@
 #pragma once
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 
 #include "tiltopt/core/config.h"
 #include "tiltopt/core/controller.h"
@@ -164,6 +166,8 @@ class ClosedLoop {
       CacheTilt(1, -gait_.Tilt(0.0, 0.0));
     }
     ideal_tilt_rate_ = gait_.MaxTiltRate();
+    plain_tilt_ = !std::is_same_v<T, double> && PlainVehicle(vehicle_, &plain_vehicle_) &&
+                  PlainGait(gait_, &plain_gait_);
     // Normalization of the decoupling margin: |det Delta| of an untilted, level vehicle at
     // its hover rotor speed, so the margin reads 1 there.
     const TiltTerms<T> untilted = TiltTerms<T>::Compute(vehicle_, Vec4<T>::Zero());
@@ -386,7 +390,10 @@ class ClosedLoop {
         ContinuousTilt(t, t_select, ws);
         break;
       case GaitType::kPeriodic:
-        ws->tilt_scratch = TiltTerms<T>::Compute(vehicle_, gait_.Tilt(t, t_select));
+        ws->tilt_scratch = GaitTiltTerms(t, [t_select](const auto& v, const auto& g, auto time) {
+          using S = std::decay_t<decltype(v.mass)>;
+          return TiltTerms<S>::Compute(v, g.Tilt(time, t_select));
+        });
         ws->tilt_owner = nullptr;  // not ContinuousTilt's
         ws->plant_scratch_current = false;
         break;
@@ -406,11 +413,32 @@ class ClosedLoop {
         2.0 * std::floor(t_select / period) + (gait_.InFirstHalf(t_select) ? 0 : 1);
     const double t_value = Value(t);
     if (ws->tilt_owner == this && ws->tilt_time == t_value && ws->tilt_piece == piece) return;
-    ws->tilt_scratch = TiltTerms<T>::CatTrot(vehicle_, gait_.Rho(t, t_select));
+    ws->tilt_scratch = GaitTiltTerms(t, [t_select](const auto& v, const auto& g, auto time) {
+      using S = std::decay_t<decltype(v.mass)>;
+      return TiltTerms<S>::CatTrot(v, g.Rho(time, t_select));
+    });
     ws->tilt_owner = this;
     ws->plant_scratch_current = false;
     ws->tilt_time = t_value;
     ws->tilt_piece = piece;
+  }
+
+  // terms(vehicle, gait, t): the tilt terms of the gait's own tilt at t (ideal servos), which
+  // depend on t, the gait and the controller's model only. When these are plain (no
+  // derivative: a Jet run seeded on gains; in a batch, the same in every lane, as the
+  // controller's model and gait are) the terms are computed once in double and promoted:
+  // one double evaluation instead of one in Jet arithmetic or one per lane, the same numbers
+  // (a batch's lanes bit for bit; a Jet's derivatives zero as before, its values those of
+  // the double run). A run's times carry only the gait's derivatives, so t is plain then.
+  template <class Time, class Terms>
+  TiltTerms<T> GaitTiltTerms(const Time& t, Terms&& terms) const {
+    if constexpr (!std::is_same_v<T, double>) {
+      if (plain_tilt_) {
+        assert(IsPlain(t));
+        return terms(plain_vehicle_, plain_gait_, Shared(t)).template Cast<T>();
+      }
+    }
+    return terms(vehicle_, gait_, t);
   }
 
   // The plant's (1) and (4) at the actual tilt tilt.alpha (= ws->alpha), into the workspace.
@@ -460,6 +488,10 @@ class ClosedLoop {
   PlantTiltTerms<T> cached_plant_[2];
   T ideal_tilt_rate_ = T(0);  // |alpha'| of the gait itself (reported for ideal servos)
   T nominal_determinant_;
+  // The controller's model and the gait as doubles, when they are plain (GaitTiltTerms).
+  bool plain_tilt_ = false;
+  Vehicle<double> plain_vehicle_;
+  Gait<double> plain_gait_;
 };
 
 }  // namespace tiltopt

@@ -137,6 +137,21 @@ struct TiltTerms {
   T HoverDeterminant(const T& mass) const {
     return (thrust.row(2).transpose() / mass).dot(last_row_cofactors);
   }
+
+  // The same terms in scalar U (for terms computed in double: U's promotion of each).
+  template <class U>
+  TiltTerms<U> Cast() const {
+    TiltTerms<U> r;
+    r.alpha = alpha.template cast<U>();
+    r.trig.s = trig.s.template cast<U>();
+    r.trig.c = trig.c.template cast<U>();
+    r.thrust = thrust.template cast<U>();
+    r.torque_per_inertia = torque_per_inertia.template cast<U>();
+    r.right_inverse = right_inverse.template cast<U>();
+    r.last_row_cofactors = last_row_cofactors.template cast<U>();
+    r.hover_lateral_force = hover_lateral_force.template cast<U>();
+    return r;
+  }
 };
 
 // The plant quantities the controller reads.

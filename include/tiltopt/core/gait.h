@@ -231,4 +231,29 @@ struct Gait {
   }
 };
 
+// f(a.p, b.p) for each numeric parameter p of two gaits (type and waveform are not).
+template <class A, class B, class F>
+void VisitGaitParameters(A& a, B& b, F&& f) {
+  f(a.fixed_angles, b.fixed_angles);
+  f(a.amplitude, b.amplitude);
+  f(a.period, b.period);
+  f(a.switch_fraction, b.switch_fraction);
+  f(a.harmonics, b.harmonics);
+  f(a.bias, b.bias);
+  f(a.amplitudes, b.amplitudes);
+  f(a.phases, b.phases);
+}
+
+// The gait as doubles (Shared) in *out; true when that is the same gait (every parameter
+// IsPlain).
+template <class T>
+bool PlainGait(const Gait<T>& g, Gait<double>* out) {
+  out->type = g.type;
+  out->waveform = g.waveform;
+  bool plain = true;
+  VisitGaitParameters(g, *out,
+                      [&](const auto& from, auto& to) { plain = PlainCopy(from, &to) && plain; });
+  return plain;
+}
+
 }  // namespace tiltopt

@@ -194,6 +194,7 @@ struct ScalarTraits<Lanes<N>> {
     }
     return true;
   }
+  static bool IsPlain(const Lanes<N>& x) { return x.Uniform(); }
 };
 
 }  // namespace tiltopt

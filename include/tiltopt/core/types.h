@@ -32,18 +32,27 @@ using Mat34 = Eigen::Matrix<T, 3, 4>;
 // (Lanes<N>, lanes.h) has one value per lane: its Value is itself, and Shared() reads a
 // quantity all its lanes share (a gait parameter), for decisions taken once for the batch.
 // Identical(x, y): the same value and the same derivatives (member `v`), so the same
-// function of the parameters to first order.
+// function of the parameters to first order. IsPlain(x): x is T(Shared(x)), a double
+// promoted (no derivative; in a batch, the same in every lane).
 template <class T>
 struct ScalarTraits {
   static double Value(const T& x) { return x.a; }
   static double Shared(const T& x) { return x.a; }
   static bool Identical(const T& x, const T& y) { return x.a == y.a && x.v == y.v; }
+  static bool IsPlain(const T& x) {
+    if constexpr (std::is_arithmetic_v<decltype(x.v)>) {
+      return x.v == 0.0;  // one direction held as a number (a test's dual number)
+    } else {
+      return (x.v.array() == 0.0).all();
+    }
+  }
 };
 template <>
 struct ScalarTraits<double> {
   static double Value(double x) { return x; }
   static double Shared(double x) { return x; }
   static bool Identical(double x, double y) { return x == y; }
+  static bool IsPlain(double) { return true; }
 };
 template <class T>
 inline auto Value(const T& x) {
@@ -56,6 +65,24 @@ inline double Shared(const T& x) {
 template <class T>
 inline bool Identical(const T& x, const T& y) {
   return ScalarTraits<T>::Identical(x, y);
+}
+template <class T>
+inline bool IsPlain(const T& x) {
+  return ScalarTraits<T>::IsPlain(x);
+}
+// *to = Shared(from), entry by entry for a matrix; false when that loses something (an
+// entry that is not IsPlain). For the parameter visitors of Vehicle and Gait.
+template <class T>
+inline bool PlainCopy(const T& from, double* to) {
+  if (!IsPlain(from)) return false;  // first: a batch's Shared() asserts its lanes agree
+  *to = Shared(from);
+  return true;
+}
+template <class T, int R, int C>
+inline bool PlainCopy(const Eigen::Matrix<T, R, C>& from, Eigen::Matrix<double, R, C>* to) {
+  bool plain = true;
+  for (int k = 0; k < R * C; ++k) plain = PlainCopy(from(k), &(*to)(k)) && plain;
+  return plain;
 }
 // What Value returns (double; Lanes<N> for a batch) and what comparing two of them gives
 // (bool; a LaneMask<N>): decisions on values are taken per lane with Select.

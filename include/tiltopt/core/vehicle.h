@@ -34,6 +34,27 @@ struct Vehicle {
   }
 };
 
+// f(a.p, b.p) for each parameter p of two vehicles (the fields above, listed once here).
+template <class A, class B, class F>
+void VisitVehicleParameters(A& a, B& b, F&& f) {
+  f(a.mass, b.mass);
+  f(a.arm_length, b.arm_length);
+  f(a.gravity, b.gravity);
+  f(a.thrust_coefficient, b.thrust_coefficient);
+  f(a.drag_coefficient, b.drag_coefficient);
+  f(a.inertia, b.inertia);
+}
+
+// The vehicle as doubles (Shared) in *out; true when that is the same vehicle (every
+// parameter IsPlain).
+template <class T>
+bool PlainVehicle(const Vehicle<T>& v, Vehicle<double>* out) {
+  bool plain = true;
+  VisitVehicleParameters(
+      v, *out, [&](const auto& from, auto& to) { plain = PlainCopy(from, &to) && plain; });
+  return plain;
+}
+
 // Sines and cosines of the four tilt angles, computed once per evaluation.
 template <class T>
 struct TiltTrig {
