@@ -151,6 +151,12 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink,
     sink(MakeSample(model, r.t_end, r.final_state, &sample_ws));
   }
 
+  RunSummary s = SummaryOf(r);
+  s.wall_time_s = std::chrono::duration<double>(finish - start - sink_time).count();
+  return s;
+}
+
+RunSummary SummaryOf(const RunResult<double>& r) {
   RunSummary s;
   s.status = r.status;
   s.cause = r.cause;
@@ -167,7 +173,6 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink,
   s.max_tilt_rate = r.max_tilt_rate;
   s.rotor_saturation_time = r.rotor_saturation_time;
   s.max_rotor_acceleration = r.max_rotor_acceleration;
-  s.wall_time_s = std::chrono::duration<double>(finish - start - sink_time).count();
   s.rhs_evaluations = r.rhs_evaluations;
   s.steps = r.steps;
   s.rejected_steps = r.rejected_steps;

@@ -13,6 +13,7 @@
 
 #include "tiltopt/core/batch.h"
 #include "tiltopt/core/conditions.h"
+#include "tiltopt/core/plant_batch.h"
 #include "tiltopt/core/simulation.h"
 
 namespace tiltopt::opt {
@@ -326,6 +327,21 @@ class HealthTracker {
   ClosedLoopState<T> xdot_;
 };
 
+// The outcome of a scenario's run r, but the health rows (HealthTracker::Finish).
+template <class T>
+ScenarioOutcome<T> OutcomeOf(const RunResult<T>& r, const Config& c,
+                             const std::vector<std::string>& metric_names) {
+  ScenarioOutcome<T> out;
+  out.ok = r.status == RunStatus::kOk;
+  out.status = RunStatusName(r.status);
+  out.t_end = r.t_end;
+  out.duration = c.sim.duration;
+  for (const std::string& m : metric_names) out.metrics[m] = MetricOf(r, m);
+  out.min_margin = r.min_decoupling_margin_value;
+  out.max_rotor_speed = r.max_rotor_speed_value;
+  return out;
+}
+
 template <class T>
 ScenarioOutcome<T> RunScenario(const ClosedLoop<T>& model, const Config& c,
                                const std::vector<std::string>& metric_names,
@@ -336,14 +352,7 @@ ScenarioOutcome<T> RunScenario(const ClosedLoop<T>& model, const Config& c,
   };
   const RunResult<T> r =
       RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim), observer);
-  ScenarioOutcome<T> out;
-  out.ok = r.status == RunStatus::kOk;
-  out.status = RunStatusName(r.status);
-  out.t_end = r.t_end;
-  out.duration = c.sim.duration;
-  for (const std::string& m : metric_names) out.metrics[m] = MetricOf(r, m);
-  out.min_margin = r.min_decoupling_margin_value;
-  out.max_rotor_speed = r.max_rotor_speed_value;
+  ScenarioOutcome<T> out = OutcomeOf(r, c, metric_names);
   if (health.enabled) tracker.Finish(r, c.sim.duration, &out);
   return out;
 }
@@ -880,6 +889,49 @@ HealthSettings HealthOf(const ProblemSpec& spec, int scenario, const Config& c) 
   return h;
 }
 
+// Whether the double runs of an evaluation may go in lockstep batches of sampled plants:
+// no observer (the health rows observe every step end), the samples differ in plant.* keys
+// alone, rk4 in every scenario, and every draw has a value (a NaN plant value is no plant a
+// batch was tested on: then all run sample by sample, as before).
+bool BatchesPlants(const TiltrotorProblem& problem, const std::vector<Config>& configs) {
+  const ProblemSpec& spec = problem.spec();
+  if (spec.constraints.run_ok || spec.uncertainty.samples == 0) return false;
+  std::vector<std::string> keys;
+  for (const Distribution& d : spec.uncertainty.distributions) keys.push_back(d.key);
+  for (size_t s = 0; s < configs.size(); ++s) {
+    if (!CanBatchPlants(configs[s], keys)) return false;
+    for (const std::vector<double>& draw : problem.sample_values()[s]) {
+      for (double v : draw) {
+        if (std::isnan(v)) return false;
+      }
+    }
+  }
+  return true;
+}
+
+// RunAllSamples' double runs in lockstep (BatchesPlants): the nominal and sampled plants of
+// each scenario in groups of kPlantLanes, a group one job of the threads.
+std::vector<std::vector<ScenarioOutcome<double>>> RunPlantGroups(
+    const TiltrotorProblem& problem, const std::vector<Config>& configs,
+    const std::vector<std::string>& metrics) {
+  const ProblemSpec& spec = problem.spec();
+  const int per_scenario = spec.uncertainty.samples + 1;
+  const int groups = (per_scenario + kPlantLanes - 1) / kPlantLanes;
+  std::vector<std::vector<ScenarioOutcome<double>>> out(
+      configs.size(), std::vector<ScenarioOutcome<double>>(per_scenario));
+  ForEachRun(static_cast<int>(configs.size()) * groups, problem.jobs(), [&](int k) {
+    const int s = k / groups, first = k % groups * kPlantLanes;
+    const int last = std::min(per_scenario, first + kPlantLanes);
+    std::vector<PlantConfig> plants;
+    for (int i = first; i < last; ++i) {
+      plants.push_back(SampleConfig(spec, configs[s], problem.sample_values()[s], i).plant);
+    }
+    const std::vector<RunResult<double>> runs = RunSampledPlants(configs[s], plants);
+    for (int i = first; i < last; ++i) out[s][i] = OutcomeOf(runs[i - first], configs[s], metrics);
+  });
+  return out;
+}
+
 // Runs every scenario on the nominal and the sampled plants, in parallel: [scenario][sample].
 template <class T>
 std::vector<std::vector<ScenarioOutcome<T>>> RunAllSamples(const TiltrotorProblem& problem,
@@ -887,6 +939,9 @@ std::vector<std::vector<ScenarioOutcome<T>>> RunAllSamples(const TiltrotorProble
                                                            const std::vector<Config>& configs,
                                                            const std::vector<std::string>& metrics,
                                                            JetBlock block = {}) {
+  if constexpr (std::is_same_v<T, double>) {
+    if (BatchesPlants(problem, configs)) return RunPlantGroups(problem, configs, metrics);
+  }
   const ProblemSpec& spec = problem.spec();
   const Eigen::VectorXd values = problem.ParameterValues(x);
   const int per_scenario = spec.uncertainty.samples + 1;

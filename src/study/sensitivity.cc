@@ -16,6 +16,7 @@
 
 #include "tiltopt/core/batch.h"
 #include "tiltopt/core/conditions.h"
+#include "tiltopt/core/plant_batch.h"
 #include "tiltopt/io/config_io.h"
 #include "tiltopt/io/results.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
@@ -735,28 +736,60 @@ std::string DrawnModel(const std::vector<std::string>& keys) {
 
 namespace {
 
-// Monte Carlo sample i: its drawn values, and the run of the config with them.
-MonteCarloSample RunSample(const Config& config, const SensitivityOptions& o,
-                           const std::vector<double>& nominal, int i) {
+// Monte Carlo sample i's drawn values, written into *c (config with them); the sample is
+// `invalid` (and not to be run) when a draw found no valid value or the loader rejects *c.
+MonteCarloSample DrawnSample(const Config& config, const SensitivityOptions& o,
+                             const std::vector<double>& nominal, int i, Config* c) {
   MonteCarloSample sample;
   sample.values = opt::DrawSample(o.distributions, nominal, o.seed, i);
   sample.metrics.assign(o.metrics.size(), kNaN);
-  Config c = config;
+  *c = config;
   for (size_t k = 0; k < o.distributions.size(); ++k) {
     if (std::isnan(sample.values[k])) {  // no valid value within DrawSample's attempts
       sample.status = sample.cause = "invalid";
       return sample;
     }
-    opt::SetConfigParameter(&c, o.distributions[k].key, sample.values[k]);
+    opt::SetConfigParameter(c, o.distributions[k].key, sample.values[k]);
   }
-  const RunSummary s = SimulateChecked(c, &sample.status);
-  sample.cause = sample.status == "invalid" ? "invalid" : FailureCause(s.status, s.cause);
-  if (sample.status == "ok") {
-    for (size_t k = 0; k < o.metrics.size(); ++k) {
-      sample.metrics[k] = SummaryMetric(s, o.metrics[k]);
-    }
-  }
+  if (!IsValid(*c)) sample.status = sample.cause = "invalid";
   return sample;
+}
+
+// The outcome of a sample's run.
+void RecordRun(const RunSummary& s, const SensitivityOptions& o, MonteCarloSample* sample) {
+  sample->status = RunStatusName(s.status);
+  sample->cause = FailureCause(s.status, s.cause);
+  if (sample->status != "ok") return;
+  for (size_t k = 0; k < o.metrics.size(); ++k) sample->metrics[k] = SummaryMetric(s, o.metrics[k]);
+}
+
+// Monte Carlo sample i: its drawn values, and the run of the config with them.
+MonteCarloSample RunSample(const Config& config, const SensitivityOptions& o,
+                           const std::vector<double>& nominal, int i) {
+  Config c;
+  MonteCarloSample sample = DrawnSample(config, o, nominal, i, &c);
+  if (sample.status.empty()) RecordRun(Simulate(c), o, &sample);
+  return sample;
+}
+
+// Samples [first, last) of a Monte Carlo whose samples differ in the plant alone
+// (CanBatchPlants): the valid ones run in lockstep, each with its own plant.
+std::vector<MonteCarloSample> RunSampleGroup(const Config& config, const SensitivityOptions& o,
+                                             const std::vector<double>& nominal, int first,
+                                             int last) {
+  std::vector<MonteCarloSample> samples;
+  std::vector<PlantConfig> plants;
+  std::vector<size_t> run;  // the samples behind plants
+  for (int i = first; i < last; ++i) {
+    Config c;
+    samples.push_back(DrawnSample(config, o, nominal, i, &c));
+    if (!samples.back().status.empty()) continue;
+    plants.push_back(c.plant);
+    run.push_back(samples.size() - 1);
+  }
+  const std::vector<RunResult<double>> results = RunSampledPlants(config, plants);
+  for (size_t j = 0; j < run.size(); ++j) RecordRun(SummaryOf(results[j]), o, &samples[run[j]]);
+  return samples;
 }
 
 // The counts per status, and the failed samples per cause, most frequent first.
@@ -818,10 +851,17 @@ MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOption
     r.keys.push_back(o.distributions[k].key);
     GetConfigParameter(config, o.distributions[k].key, &nominal[k]);
   }
-  r.samples = RunBatch<MonteCarloSample>(
-      o.mc_samples, o.jobs, [&](int i) { return RunSample(config, o, nominal, i); },
-      CountingFailures<MonteCarloSample>(
-          progress, [](const MonteCarloSample& s) { return s.status != "ok"; }));
+  const auto on_done = CountingFailures<MonteCarloSample>(
+      progress, [](const MonteCarloSample& s) { return s.status != "ok"; });
+  if (o.batch_plants && CanBatchPlants(config, r.keys)) {
+    r.samples = RunBatchInGroups<MonteCarloSample>(
+        o.mc_samples, kPlantLanes, o.jobs,
+        [&](int first, int last) { return RunSampleGroup(config, o, nominal, first, last); },
+        on_done);
+  } else {
+    r.samples = RunBatch<MonteCarloSample>(
+        o.mc_samples, o.jobs, [&](int i) { return RunSample(config, o, nominal, i); }, on_done);
+  }
   CountOutcomes(&r);
   for (size_t k = 0; k < o.metrics.size(); ++k) r.stats.push_back(StatsOfMetric(r.samples, k));
   return r;

@@ -8,6 +8,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <limits>
 
 #include "tiltopt/core/simulate.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
@@ -416,6 +418,76 @@ TEST(Verification, CountsHeldOutFlightsAndWarnsWhenTheBestIsLessRobust) {
   EXPECT_NEAR(v.best.metrics[0].max, ise.back(), 1e-12 * ise.back());
   // Same point twice: no warning.
   EXPECT_TRUE(VerifyOnHeldOutPlants(p, verify, x0, x0, 1).warning.empty());
+}
+
+// A metric of SampleRunsAt from Simulate()'s summary, by its definition (ProblemMetricNames).
+double SummaryValue(const RunSummary& s, const std::string& m) {
+  if (m == "sup_error") return s.sup_error;
+  if (m == "soft_sup_error") return s.soft_sup_error;
+  if (m == "ise") return s.ise;
+  if (m == "iae") return s.iae;
+  if (m == "effort") return s.effort;
+  if (m == "final_error") return std::sqrt(s.final_error.squaredNorm() + 1e-300);
+  if (m == "max_rotor_speed") return s.max_rotor_speed;
+  if (m == "max_attitude") return s.max_attitude;
+  if (m == "max_tilt_rate") return s.max_tilt_rate;
+  if (m == "max_rotor_acceleration") return s.max_rotor_acceleration;
+  EXPECT_EQ(m, "rotor_saturation_time");
+  return s.rotor_saturation_time;
+}
+
+bool SameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+// Held-out plants of plant.* keys with rk4 run in lockstep batches of sampled plants: the
+// nominal and 13 held-out plants (a batch of 8 and one of 6) at the fragile point, some of
+// which lose a rotor mid-run. Each run's status and every metric is Simulate()'s of its
+// config, computed here, bit for bit (tolerance zero: a lockstep lane performs its unbatched
+// run's IEEE operations in the same order); the same for 1 and 2 threads.
+TEST(Verification, HeldOutPlantsInLockstepAreEachPlantsOwnRun) {
+  ProblemSpec spec = FragileSpec(0);
+  spec.constraints.run_ok = false;  // as VerifyOnHeldOutPlants: no health rows to observe
+  spec.uncertainty.samples = 13;
+  spec.uncertainty.seed = 99;
+  spec.uncertainty.distributions.clear();
+  std::string why;
+  for (const char* text : {"plant.mass=normal_rel:0.05", "plant.thrust_coefficient=normal_rel:0.05",
+                           "plant.inertia[0]=normal_rel:0.05"}) {
+    Distribution d;
+    ASSERT_TRUE(ParseDistribution(text, &d, &why)) << why;
+    spec.uncertainty.distributions.push_back(d);
+  }
+  TiltrotorProblem p(spec);
+  const Eigen::VectorXd x = p.initial_point();
+  const Config nominal = p.ConfigsAt(x)[0];
+  const std::vector<std::string> metrics = ProblemMetricNames();
+  std::vector<std::vector<std::vector<TiltrotorProblem::SampleRun>>> by_jobs;
+  for (int jobs : {1, 2}) {
+    p.set_jobs(jobs);
+    by_jobs.push_back(p.SampleRunsAt(x));
+  }
+  int failed_mid_run = 0;
+  for (int i = 0; i <= 13; ++i) {
+    Config c = nominal;
+    for (size_t k = 0; i > 0 && k < spec.uncertainty.distributions.size(); ++k) {
+      SetConfigParameter(&c, spec.uncertainty.distributions[k].key, p.sample_values()[0][i - 1][k]);
+    }
+    const RunSummary s = Simulate(c);
+    if (s.status != RunStatus::kOk && s.t_end > 0.0) ++failed_mid_run;
+    for (const auto& runs : by_jobs) {
+      const TiltrotorProblem::SampleRun& r = runs[0][i];
+      EXPECT_EQ(r.status, RunStatusName(s.status)) << i;
+      ASSERT_EQ(r.metric_values.size(), metrics.size());
+      for (size_t m = 0; m < metrics.size(); ++m) {
+        const double expected = s.status == RunStatus::kOk
+                                    ? SummaryValue(s, metrics[m])
+                                    : std::numeric_limits<double>::quiet_NaN();
+        EXPECT_TRUE(SameBits(r.metric_values[m], expected))
+            << i << " " << metrics[m] << ": " << r.metric_values[m] << " vs " << expected;
+      }
+    }
+  }
+  EXPECT_GT(failed_mid_run, 0) << "the fragile point must lose some plants mid-run";
+  EXPECT_LT(failed_mid_run, 13);
 }
 
 }  // namespace

@@ -8,9 +8,11 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <string>
 #include <vector>
 
+#include "tiltopt/core/plant_batch.h"
 #include "tiltopt/core/simulate.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
 
@@ -290,6 +292,8 @@ TEST(Sensitivity, SweepMarginOfK3MatchesRouthBoundary) {
 
 bool SameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
 TEST(Sensitivity, MonteCarloIsIdenticalForAnyThreadCountAndDependsOnTheSeed) {
   Config c = LineContinuous();
   c.sim.duration = 3.0;
@@ -390,6 +394,95 @@ TEST(Sensitivity, MonteCarloDrawsThePlantAndCountsFailureCauses) {
   EXPECT_EQ(counted, failed);
   EXPECT_GT(failed, 0) << "the wide mass range should make some plants fail";
   EXPECT_LT(failed, 16);
+}
+
+// Every sample of a Monte Carlo against Simulate() of its config, computed here: status,
+// cause and each metric bit for bit (tolerance zero: a lockstep lane performs its unbatched
+// run's IEEE operations in the same order, and a fallback sample is that run). Returns how
+// many samples failed after t = 0.
+int ExpectSamplesAreTheirSimulations(const Config& c, const MonteCarloResult& r) {
+  int failed_mid_run = 0;
+  for (size_t i = 0; i < r.samples.size(); ++i) {
+    const MonteCarloSample& sample = r.samples[i];
+    Config again = c;
+    for (size_t k = 0; k < r.keys.size(); ++k) {
+      opt::SetConfigParameter(&again, r.keys[k], sample.values[k]);
+    }
+    const RunSummary s = Simulate(again);
+    EXPECT_EQ(sample.status, RunStatusName(s.status)) << i;
+    EXPECT_EQ(sample.cause, FailureCause(s.status, s.cause)) << i;
+    for (size_t m = 0; m < r.metrics.size(); ++m) {
+      const double expected = s.status == RunStatus::kOk ? SummaryMetric(s, r.metrics[m]) : kNaN;
+      EXPECT_TRUE(SameBits(sample.metrics[m], expected))
+          << i << " " << r.metrics[m] << ": " << sample.metrics[m] << " vs " << expected;
+    }
+    if (s.status != RunStatus::kOk && s.t_end > 0.0 && s.t_end < c.sim.duration) {
+      ++failed_mid_run;
+    }
+  }
+  return failed_mid_run;
+}
+
+// The plant keys' Monte Carlo with rk4 runs in lockstep batches (CanBatchPlants): 13
+// samples (a batch of 8 and one of 5), a wide plant mass so that some fail mid-run inside a
+// batch whose other lanes fly on; the same samples for 1 and 2 threads.
+TEST(Sensitivity, MonteCarloOfSampledPlantsInLockstepIsEachSamplesOwnRun) {
+  Config c = LineContinuous();
+  c.sim.integrator = "rk4";
+  SensitivityOptions o;
+  o.mc_samples = 13;
+  o.seed = 3;
+  for (const std::string& m : opt::ProblemMetricNames()) {
+    // Every metric --metrics takes (not these two, which AD does not see).
+    if (m != "max_attitude" && m != "rotor_saturation_time") o.metrics.push_back(m);
+  }
+  std::string error;
+  ASSERT_TRUE(ResolveSensitivityOptions(c, &o, &error)) << error;
+  ASSERT_TRUE(ParseDistribution("plant.mass=uniform:0.1:0.6", &o.distributions[0], &error));
+  ASSERT_TRUE(CanBatchPlants(c, [&] {
+    std::vector<std::string> keys;
+    for (const Distribution& d : o.distributions) keys.push_back(d.key);
+    return keys;
+  }()));
+  std::vector<MonteCarloResult> runs;
+  for (int jobs : {1, 2}) {
+    o.jobs = jobs;
+    runs.push_back(ComputeMonteCarlo(c, o));
+    ASSERT_EQ(runs.back().samples.size(), 13u);
+    SCOPED_TRACE("jobs " + std::to_string(jobs));
+    const int failed = ExpectSamplesAreTheirSimulations(c, runs.back());
+    EXPECT_GT(failed, 0) << "some plants must fail mid-run";
+    EXPECT_LT(failed + runs.back().invalid, 13);
+  }
+  for (size_t i = 0; i < runs[0].samples.size(); ++i) {
+    EXPECT_EQ(runs[0].samples[i].status, runs[1].samples[i].status) << i;
+    for (size_t m = 0; m < runs[0].metrics.size(); ++m) {
+      EXPECT_TRUE(SameBits(runs[0].samples[i].metrics[m], runs[1].samples[i].metrics[m])) << i;
+    }
+  }
+}
+
+// What cannot run in lockstep runs sample by sample, with the same meaning: a key outside
+// plant.* (the controller's model changes too) and dopri5 (adaptive steps per sample).
+TEST(Sensitivity, MonteCarloFallsBackToOneRunPerSample) {
+  std::string error;
+  for (const char* how : {"vehicle key", "dopri5"}) {
+    SCOPED_TRACE(how);
+    Config c = LineContinuous();
+    c.sim.integrator = how == std::string("dopri5") ? "dopri5" : "rk4";
+    SensitivityOptions o;
+    o.mc_samples = 10;
+    o.jobs = 2;
+    ASSERT_TRUE(ResolveSensitivityOptions(c, &o, &error)) << error;
+    if (how == std::string("vehicle key")) {
+      ASSERT_TRUE(ParseDistribution("vehicle.mass=uniform:0.2:0.9", &o.distributions[0], &error));
+    } else {
+      ASSERT_TRUE(ParseDistribution("plant.mass=uniform:0.1:0.6", &o.distributions[0], &error));
+    }
+    const MonteCarloResult r = ComputeMonteCarlo(c, o);
+    ASSERT_EQ(r.samples.size(), 10u);
+    ExpectSamplesAreTheirSimulations(c, r);
+  }
 }
 
 TEST(Sensitivity, DefaultsAndValidation) {

@@ -20,6 +20,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cstring>
 #include <functional>
 #include <string>
@@ -189,6 +190,37 @@ std::vector<R> RunBatch(int n, int jobs, const Job& job,
     if (!reader.AtEnd()) internal::WireUnderrun();
   }
   return results;
+}
+
+// RunBatch over groups of consecutive indices, a group one job of the engine: job(first,
+// last) returns the results of [first, last), at most `group` (>= 1) of them (e.g. sampled
+// plants run in lockstep, plant_batch.h). Returns the n results in index order, the same for
+// any threads and ranks when each result depends on its index alone. on_done as RunBatch's,
+// once per result: `done` counts this process's results, scaled across ranks as RunBatch
+// scales its groups (exact in one process).
+template <typename R, typename GroupJob>
+std::vector<R> RunBatchInGroups(
+    int n, int group, int jobs, const GroupJob& job,
+    const std::function<void(int done, const R& result)>& on_done = nullptr) {
+  const int groups = n > 0 ? (n + group - 1) / group : 0;
+  std::function<void(int, const std::vector<R>&)> group_done;
+  if (on_done) {
+    group_done = [&on_done, n, groups_here = 0LL, done_here = 0LL](
+                     int groups_done, const std::vector<R>& results) mutable {
+      ++groups_here;
+      for (const R& r : results) {
+        ++done_here;
+        on_done(static_cast<int>(std::min<long long>(n, done_here * groups_done / groups_here)), r);
+      }
+    };
+  }
+  const std::vector<std::vector<R>> parts = RunBatch<std::vector<R>>(
+      groups, jobs, [&](int g) { return job(g * group, std::min(n, (g + 1) * group)); },
+      group_done);
+  std::vector<R> out;
+  out.reserve(n > 0 ? n : 0);
+  for (const std::vector<R>& part : parts) out.insert(out.end(), part.begin(), part.end());
+  return out;
 }
 
 }  // namespace tiltopt

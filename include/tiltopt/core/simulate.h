@@ -84,6 +84,12 @@ using TrajectorySink = std::function<void(const TrajectorySample&)>;
 RunSummary Simulate(const Config& config, const TrajectorySink& sink = nullptr,
                     const std::atomic<bool>* stop = nullptr);
 
+// What Simulate() reports of its run's result r, but wall_time_s (zero here: Simulate times
+// its own run, and a lane of a lockstep batch, plant_batch.h, has no time of its own).
+template <class T>
+struct RunResult;
+RunSummary SummaryOf(const RunResult<double>& r);
+
 // Every field of a RunSummary, for batch results crossing between processes (batch.h): a
 // field added to RunSummary goes here too.
 class Wire;

@@ -50,6 +50,9 @@ struct SensitivityOptions {
   int jobs = 0;  // threads (0: one per hardware thread)
   // Empty: DefaultDistributions() (normal_rel:0.05 on the plant's vehicle parameters).
   std::vector<Distribution> distributions;
+  // The Monte Carlo's samples in lockstep batches where they can be (ComputeMonteCarlo);
+  // false: one run per sample. The same results either way (for timing both paths).
+  bool batch_plants = true;
 };
 
 // controller.attitude.k1[0], k2[0], k3[0], controller.altitude.k1..k3,
@@ -185,7 +188,9 @@ std::string DrawnModel(const std::vector<std::string>& keys);
 // Sample i draws every distribution in order from std::mt19937_64 seeded by seed_seq{seed
 // (two 32-bit halves), i}; a value <= 0 of a key that must be positive is drawn again (up
 // to 1000 times, then the sample is `invalid`). Percentiles interpolate linearly between
-// order statistics. Identical for any jobs.
+// order statistics. Identical for any jobs. When every key is a plant.* key and the
+// integrator rk4 (CanBatchPlants), the samples run kPlantLanes at a time in lockstep
+// (RunSampledPlants, plant_batch.h), bit for bit the runs of the per-sample path.
 MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOptions& options,
                                    const SensitivityProgress& progress = nullptr);
 

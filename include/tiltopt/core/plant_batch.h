@@ -1,0 +1,32 @@
+// Runs of one config on many sampled plants (the Monte Carlo of `tiltopt sensitivity`, a
+// problem's sampled and held-out plants of plant.* keys): in lockstep batches (batched.h)
+// where they can be, else one by one, with the same results bit for bit either way.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "tiltopt/core/config.h"
+#include "tiltopt/core/simulation.h"
+
+namespace tiltopt {
+
+// The lanes of one lockstep batch, and so the consecutive samples one job of a batch of
+// sampled plants runs together. bench_batched's widths 4 and 8 are within its noise of each
+// other on the Monte Carlo's plants, and 2 x Lanes<8> was the portable build's fastest on
+// 16 line plants (README, "Batched runs of sampled plants").
+inline constexpr int kPlantLanes = 8;
+
+// True when runs of `config` that differ only in the values of `keys` may run in lockstep:
+// every key is a plant.* key (so only config.plant differs between the runs) and
+// sim.integrator is rk4 (a batch takes the same fixed steps in every lane).
+bool CanBatchPlants(const Config& config, const std::vector<std::string>& keys);
+
+// For each i, RunClosedLoop of `config` with config.plant = plants[i] (that config's model,
+// initial state and RunOptions::FromConfig(config.sim), no observer). In lockstep batches of
+// kPlantLanes (RunBatchedRk4) when the integrator is rk4 and the plants' servos are all
+// ideal or all not (a batch's servo states are the same for every lane), else one by one.
+std::vector<RunResult<double>> RunSampledPlants(const Config& config,
+                                                const std::vector<PlantConfig>& plants);
+
+}  // namespace tiltopt
