@@ -4,9 +4,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <filesystem>
 #include <nlohmann/json.hpp>
-#include <regex>
 #include <string>
 
 #include "support/test_util.h"
@@ -23,6 +23,20 @@ using tiltopt::testing::TempDir;
 using tiltopt::testing::Tiltopt;
 using tiltopt::testing::WriteFile;
 using Json = nlohmann::json;
+
+// Whether `out` has `label`, one or more spaces, one or more digits and then `rest` (the
+// console's "initial   7/10 ok"; written out, as GCC 12 warns inside <regex> in the ASan build).
+bool HasOkCount(const std::string& out, const std::string& label, const std::string& rest) {
+  for (size_t at = out.find(label); at != std::string::npos; at = out.find(label, at + 1)) {
+    size_t i = at + label.size();
+    const size_t spaces = i;
+    while (i < out.size() && out[i] == ' ') ++i;
+    const size_t digits = i;
+    while (i < out.size() && std::isdigit(static_cast<unsigned char>(out[i]))) ++i;
+    if (digits > spaces && i > digits && out.compare(i, rest.size(), rest) == 0) return true;
+  }
+  return false;
+}
 
 // A 4 s line flight, two tied attitude gains, four sampled plants, 12 evaluations.
 constexpr char kSmallRobust[] = R"yaml(
@@ -72,8 +86,8 @@ TEST(RobustOptimize, SameHistoryAndVerificationForAnyJobs) {
     }
   }
   EXPECT_THAT(one.out, HasSubstr("held-out     10 plants (seed 11)"));
-  EXPECT_TRUE(std::regex_search(one.out, std::regex(R"(initial +\d+/10 ok)"))) << one.out;
-  EXPECT_TRUE(std::regex_search(one.out, std::regex(R"(best +\d+/10 ok)"))) << one.out;
+  EXPECT_TRUE(HasOkCount(one.out, "initial", "/10 ok")) << one.out;
+  EXPECT_TRUE(HasOkCount(one.out, "best", "/10 ok")) << one.out;
 }
 
 // The nominal problem's optimum without the damping bound sits on the run-health bounds of

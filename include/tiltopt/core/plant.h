@@ -91,10 +91,14 @@ struct Plant {
     MaskType<T> active(false);
     for (int i = 0; i < 4; ++i) {
       const T clipped = Clamp((*u)[i], T(-rotor_max_acceleration), rotor_max_acceleration);
-      active = active | (Value(clipped) != Value((*u)[i]));
+      // Each mask named before it is combined: | and & (not || and &&, which a LaneMask
+      // has not) on bool operands that are calls draw Clang's -Wbitwise-instead-of-logical.
+      const MaskType<T> clipped_here = Value(clipped) != Value((*u)[i]);
+      active = active | clipped_here;
       // At the speed limit, only what lowers |varpi_i| gets through.
-      const MaskType<T> blocked = (abs(Value(speed[i])) >= Value(rotor_max_speed)) &
-                                  (Value(clipped) * Value(speed[i]) > 0.0);
+      const MaskType<T> at_speed_limit = abs(Value(speed[i])) >= Value(rotor_max_speed);
+      const MaskType<T> speeding_up = Value(clipped) * Value(speed[i]) > 0.0;
+      const MaskType<T> blocked = at_speed_limit & speeding_up;
       (*u)[i] = Select(blocked, T(0), clipped);
       active = active | blocked;
     }
