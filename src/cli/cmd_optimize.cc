@@ -109,6 +109,20 @@ std::string HeldOutLine(const opt::HeldOutPoint& p, int samples) {
   return text;
 }
 
+// "ok, ise 0.1210 (as posed 0.1210)" or "diverged (line); as posed ok, ise 0.0716".
+std::string IntegrationLine(const opt::IntegrationPoint& p) {
+  std::string text = p.status_refined;
+  if (p.status_refined != "ok") text += "; as posed " + p.status_as_posed;
+  for (const opt::IntegrationMetric& m : p.metrics) {
+    if (p.status_refined == "ok") {
+      text += ", " + m.metric + " " + Fmt(m.refined, 4) + " (as posed " + Fmt(m.as_posed, 4) + ")";
+    } else if (p.status_as_posed == "ok") {
+      text += ", " + m.metric + " " + Fmt(m.as_posed, 4);
+    }
+  }
+  return text;
+}
+
 void PrintVerification(const opt::Verification& v, bool interrupted) {
   if (v.samples <= 0) {
     std::cout << "held-out     "
@@ -118,6 +132,11 @@ void PrintVerification(const opt::Verification& v, bool interrupted) {
   std::cout << "held-out     " << v.samples << " plants (seed " << v.seed << ")\n"
             << "  initial    " << HeldOutLine(v.initial, v.samples) << "\n"
             << "  best       " << HeldOutLine(v.best, v.samples) << "\n";
+  const opt::IntegrationCheck& c = v.integration;
+  std::cout << "integration  nominal plant under " << c.integrator << " (rtol " << Fmt(c.rtol, 2)
+            << ", atol " << Fmt(c.atol, 2) << ") against the problem's own\n"
+            << "  initial    " << IntegrationLine(c.initial) << "\n"
+            << "  best       " << IntegrationLine(c.best) << "\n";
   if (!v.warning.empty()) std::cout << "WARNING      " << v.warning << "\n";
 }
 

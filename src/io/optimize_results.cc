@@ -170,6 +170,17 @@ Json HeldOutJson(const opt::HeldOutPoint& p) {
   return j;
 }
 
+Json IntegrationJson(const opt::IntegrationPoint& p) {
+  Json j;
+  j["status_as_posed"] = p.status_as_posed;
+  j["status"] = p.status_refined;
+  for (const opt::IntegrationMetric& m : p.metrics) {
+    j[m.metric] = {{"as_posed", Num(m.as_posed)}, {"refined", Num(m.refined)}};
+  }
+  j["worst_relative_difference"] = Num(p.worst_relative_difference);
+  return j;
+}
+
 Json VerificationJson(const opt::Verification& v) {
   opt::UncertaintySpec u;
   u.samples = v.samples;
@@ -179,6 +190,12 @@ Json VerificationJson(const opt::Verification& v) {
   if (v.samples > 0) {
     j["initial"] = HeldOutJson(v.initial);
     j["best"] = HeldOutJson(v.best);
+    const opt::IntegrationCheck& c = v.integration;
+    j["integration"] = {{"integrator", c.integrator},
+                        {"rtol", Num(c.rtol)},
+                        {"atol", Num(c.atol)},
+                        {"initial", IntegrationJson(c.initial)},
+                        {"best", IntegrationJson(c.best)}};
   }
   j["warning"] = v.warning.empty() ? Json(nullptr) : Json(v.warning);
   return j;

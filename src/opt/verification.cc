@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 namespace tiltopt::opt {
@@ -15,10 +16,28 @@ std::vector<std::string> ObjectiveMetrics(const ProblemSpec& spec) {
   return out;
 }
 
-HeldOutPoint Summarize(const TiltrotorProblem& held_out, const Eigen::VectorXd& x) {
-  const ProblemSpec& spec = held_out.spec();
-  const std::vector<std::vector<TiltrotorProblem::SampleRun>> runs = held_out.SampleRunsAt(x);
+using Runs = std::vector<std::vector<TiltrotorProblem::SampleRun>>;  // [scenario][sample]
+
+// Sum over the scenarios of scenario weight * metric, for sample i.
+double WeightedMetric(const ProblemSpec& spec, const Runs& runs, int i, const std::string& metric) {
   const std::vector<std::string> all = ProblemMetricNames();
+  const size_t column = std::find(all.begin(), all.end(), metric) - all.begin();
+  double v = 0.0;
+  for (size_t s = 0; s < runs.size(); ++s) {
+    v += spec.scenarios[s].weight * runs[s][i].metric_values[column];
+  }
+  return v;
+}
+
+// "ok", or the first failing scenario's status and name, for sample i.
+std::string StatusOf(const ProblemSpec& spec, const Runs& runs, int i) {
+  for (size_t s = 0; s < runs.size(); ++s) {
+    if (runs[s][i].status != "ok") return runs[s][i].status + " (" + spec.scenarios[s].name + ")";
+  }
+  return "ok";
+}
+
+HeldOutPoint Summarize(const ProblemSpec& spec, const Runs& runs) {
   const std::vector<std::string> metrics = ObjectiveMetrics(spec);
   const int samples = spec.uncertainty.samples;
   HeldOutPoint p;
@@ -42,12 +61,7 @@ HeldOutPoint Summarize(const TiltrotorProblem& held_out, const Eigen::VectorXd& 
     if (!ok) continue;
     ++p.ok;
     for (size_t m = 0; m < metrics.size(); ++m) {
-      const size_t column = std::find(all.begin(), all.end(), metrics[m]) - all.begin();
-      double v = 0.0;
-      for (size_t s = 0; s < runs.size(); ++s) {
-        v += spec.scenarios[s].weight * runs[s][i].metric_values[column];
-      }
-      values[m].push_back(v);
+      values[m].push_back(WeightedMetric(spec, runs, i, metrics[m]));
     }
   }
   p.ok_fraction = samples > 0 ? static_cast<double>(p.ok) / samples : 0.0;
@@ -68,6 +82,75 @@ HeldOutPoint Summarize(const TiltrotorProblem& held_out, const Eigen::VectorXd& 
     p.metrics.push_back(h);
   }
   return p;
+}
+
+// The nominal flights (sample 0) of one point as posed and refined.
+IntegrationPoint CompareIntegration(const ProblemSpec& spec, const Runs& as_posed,
+                                    const Runs& refined) {
+  IntegrationPoint p;
+  p.status_as_posed = StatusOf(spec, as_posed, 0);
+  p.status_refined = StatusOf(spec, refined, 0);
+  for (const std::string& metric : ObjectiveMetrics(spec)) {
+    IntegrationMetric m;
+    m.metric = metric;
+    m.as_posed = WeightedMetric(spec, as_posed, 0, metric);
+    m.refined = WeightedMetric(spec, refined, 0, metric);
+    if (p.status_as_posed == "ok" && p.status_refined == "ok" && m.as_posed != 0.0) {
+      p.worst_relative_difference =
+          std::max(p.worst_relative_difference, std::abs(m.refined / m.as_posed - 1.0));
+    }
+    p.metrics.push_back(m);
+  }
+  return p;
+}
+
+// The problem's scenarios on the nominal plant alone, under the reference integrator.
+TiltrotorProblem RefinedNominal(const ProblemSpec& posed, const IntegrationCheck& check, int jobs) {
+  ProblemSpec spec = posed;
+  spec.uncertainty.samples = 0;
+  spec.constraints.run_ok = false;
+  for (ScenarioSpec& s : spec.scenarios) {
+    s.config.sim.integrator = check.integrator;
+    s.config.sim.rtol = check.rtol;
+    s.config.sim.atol = check.atol;
+  }
+  TiltrotorProblem refined(spec);
+  refined.set_jobs(jobs);
+  return refined;
+}
+
+std::string Count(int n, int of) { return std::to_string(n) + " of " + std::to_string(of); }
+
+std::string Percent(double fraction) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3g %%", 100.0 * fraction);
+  return text;
+}
+
+// The reasons for Verification::warning, joined by "; " (empty: none).
+std::string Warning(const Verification& v) {
+  std::vector<std::string> reasons;
+  if (v.best.ok_fraction < v.initial.ok_fraction) {
+    reasons.push_back("the best point ends ok on fewer held-out plants (" +
+                      Count(v.best.ok, v.samples) + ") than the initial point (" +
+                      Count(v.initial.ok, v.samples) +
+                      "): it is less robust than the design it replaces");
+  }
+  const IntegrationPoint& b = v.integration.best;
+  if (b.status_as_posed == "ok" && b.status_refined != "ok") {
+    reasons.push_back("the best point's nominal flight ends " + b.status_refined + " under " +
+                      v.integration.integrator +
+                      ": its result lives on the problem's integration error (refine sim.step, "
+                      "or use sim.integrator dopri5)");
+  } else if (b.worst_relative_difference > kIntegrationWarnRelative) {
+    reasons.push_back("the best point's objective metrics move by " +
+                      Percent(b.worst_relative_difference) + " under " + v.integration.integrator +
+                      ": the problem's integration error is part of "
+                      "its result (refine sim.step, or use sim.integrator dopri5)");
+  }
+  std::string out;
+  for (const std::string& r : reasons) out += (out.empty() ? "" : "; ") + r;
+  return out;
 }
 
 }  // namespace
@@ -92,14 +175,18 @@ Verification VerifyOnHeldOutPlants(const TiltrotorProblem& problem, const Uncert
   spec.constraints.run_ok = false;  // the smooth health rows are not needed, only statuses
   TiltrotorProblem held_out(spec);
   held_out.set_jobs(jobs);
-  v.initial = Summarize(held_out, x_initial);
-  v.best = Summarize(held_out, x_best);
-  if (v.best.ok_fraction < v.initial.ok_fraction) {
-    v.warning = "the best point ends ok on fewer held-out plants (" + std::to_string(v.best.ok) +
-                " of " + std::to_string(v.samples) + ") than the initial point (" +
-                std::to_string(v.initial.ok) + " of " + std::to_string(v.samples) +
-                "): it is less robust than the design it replaces";
-  }
+  const Runs initial_runs = held_out.SampleRunsAt(x_initial);
+  const Runs best_runs = held_out.SampleRunsAt(x_best);
+  v.initial = Summarize(spec, initial_runs);
+  v.best = Summarize(spec, best_runs);
+
+  const SimConfig defaults;
+  v.integration.rtol = defaults.rtol;
+  v.integration.atol = defaults.atol;
+  const TiltrotorProblem refined = RefinedNominal(spec, v.integration, jobs);
+  v.integration.initial = CompareIntegration(spec, initial_runs, refined.SampleRunsAt(x_initial));
+  v.integration.best = CompareIntegration(spec, best_runs, refined.SampleRunsAt(x_best));
+  v.warning = Warning(v);
   return v;
 }
 

@@ -116,8 +116,8 @@ TEST(OptimizeCommand, BadSetAndMissingFileExitTwo) {
 // (SLSQP):
 // it converges (exit 0) to a point whose nominal objective, computed independently by
 // `tiltopt simulate` of best.yaml, is at least 30 % below the default gains'; every
-// constraint holds; and on the 200 held-out plants the result ends ok on at least 99 % and
-// on at least as many as the default gains.
+// constraint holds; on the 200 held-out plants the result ends ok on at least 99 % and on
+// at least as many as the default gains; and its nominal flight passes the integration check.
 TEST(OptimizeCommand, DefaultProblemIsThirtyPercentBetterAndAsRobust) {
   TempDir tmp;
   const CommandResult r = Tiltopt("optimize --out out", tmp.path());
@@ -177,6 +177,12 @@ TEST(OptimizeCommand, DefaultProblemIsThirtyPercentBetterAndAsRobust) {
   EXPECT_GE(best_ok, 0.99);
   EXPECT_GE(best_ok, initial_ok);
   EXPECT_TRUE(v["warning"].is_null());
+  // And the result's nominal flight, integrated again by dopri5 at its default tolerances,
+  // ends ok with its ise within 1 % (the warning's threshold) of the problem's rk4 value.
+  const Json& refined = v["integration"]["best"];
+  EXPECT_EQ(refined["status"], "ok") << v["integration"].dump();
+  EXPECT_NEAR(refined["ise"]["refined"].get<double>(), nominal, 0.01 * nominal);
+  EXPECT_THAT(r.out, HasSubstr("integration  nominal plant under dopri5"));
 
   // Existing results are refused without --force.
   const CommandResult refused = Tiltopt("optimize --out out", tmp.path());

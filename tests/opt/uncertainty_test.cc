@@ -420,6 +420,68 @@ TEST(Verification, CountsHeldOutFlightsAndWarnsWhenTheBestIsLessRobust) {
   EXPECT_TRUE(VerifyOnHeldOutPlants(p, verify, x0, x0, 1).warning.empty());
 }
 
+// The default problem's flight (line, continuous cat trot A = 0.65 rad, T = 2 s, modified
+// decoupler, rk4 at 5 ms), 4 s long, with the three roll/pitch attitude gains as parameters.
+ProblemSpec StepSensitiveSpec(double k1, double k2, double k3) {
+  ProblemSpec spec = RobustSpec(0);
+  Config& c = spec.scenarios[0].config;
+  c.gait.amplitude = 0.65;
+  c.gait.period = 2.0;
+  c.controller.decoupler = "modified";
+  spec.parameters[0].initial = k2;
+  spec.parameters[1].initial = k3;
+  spec.parameters.push_back(
+      {"k1", {"controller.attitude.k1[0]", "controller.attitude.k1[1]"}, 10.0, 300.0, k1, true});
+  return spec;
+}
+
+// The integration check: the nominal flights of both points again under dopri5 at the
+// library's default tolerances. The fast gains are Ipopt's optimum of the default problem
+// (README "Shipped problems"): as posed (rk4, 5 ms) their flight ends ok, but its first
+// milliseconds take a rotor through zero, which a 5 ms rk4 step jumps over; independently of
+// dopri5, rk4 at 1 ms ends that flight early. The check must report the failure with the
+// status Simulate() gives under dopri5 and warn; for the default gains, whose flight is
+// resolved by both, it reports Simulate()'s ise under each integrator (1e-12 relative: the
+// same double computation) and no warning.
+TEST(Verification, ChecksTheNominalFlightsUnderTheReferenceIntegrator) {
+  const ProblemSpec spec = StepSensitiveSpec(60.0, 1200.0, 8000.0);
+  const TiltrotorProblem p(spec);
+  const Eigen::VectorXd x0 = p.initial_point();
+  const Eigen::VectorXd fast =
+      TiltrotorProblem(StepSensitiveSpec(215.37335627799865, 1219.894201947276, 33443.97655344486))
+          .initial_point();
+  UncertaintySpec verify = RobustSpec(2).uncertainty;
+  const Verification v = VerifyOnHeldOutPlants(p, verify, x0, fast, 2);
+
+  Config posed = p.ConfigsAt(fast)[0];
+  ASSERT_EQ(Simulate(posed).status, RunStatus::kOk);
+  Config fine = posed;
+  fine.sim.step = 0.001;
+  EXPECT_NE(Simulate(fine).status, RunStatus::kOk) << "rk4 at 1 ms resolves the rotor's dip";
+  Config refined = posed;
+  refined.sim.integrator = "dopri5";
+  refined.sim.rtol = refined.sim.atol = SimConfig().rtol;
+  const RunSummary refined_run = Simulate(refined);
+  ASSERT_NE(refined_run.status, RunStatus::kOk);
+  EXPECT_EQ(v.integration.integrator, "dopri5");
+  EXPECT_EQ(v.integration.best.status_as_posed, "ok");
+  EXPECT_EQ(v.integration.best.status_refined,
+            std::string(RunStatusName(refined_run.status)) + " (line)");
+  EXPECT_NE(v.warning.find("integration error"), std::string::npos) << v.warning;
+
+  const IntegrationPoint& initial = v.integration.initial;
+  ASSERT_EQ(initial.status_refined, "ok");
+  ASSERT_EQ(initial.metrics.size(), 1u);
+  Config initial_refined = p.ConfigsAt(x0)[0];
+  const double as_posed = Simulate(initial_refined).ise;
+  initial_refined.sim.integrator = "dopri5";
+  const double dopri5 = Simulate(initial_refined).ise;
+  EXPECT_NEAR(initial.metrics[0].as_posed, as_posed, 1e-12 * as_posed);
+  EXPECT_NEAR(initial.metrics[0].refined, dopri5, 1e-12 * dopri5);
+  EXPECT_NEAR(initial.worst_relative_difference, std::abs(dopri5 / as_posed - 1.0), 1e-12);
+  EXPECT_TRUE(VerifyOnHeldOutPlants(p, verify, x0, x0, 1).warning.empty());
+}
+
 // A metric of SampleRunsAt from Simulate()'s summary, by its definition (ProblemMetricNames).
 double SummaryValue(const RunSummary& s, const std::string& m) {
   if (m == "sup_error") return s.sup_error;

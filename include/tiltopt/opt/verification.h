@@ -1,7 +1,9 @@
 // Verification on held-out plants: after a solve, the initial and the best point of a
 // problem flown on plants the optimization never saw (a problem's `verify:` block: its own
 // distributions and seed), so that a user sees whether the "optimized" design is as safe
-// as the one it replaces.
+// as the one it replaces; and both points' nominal flights again under the reference
+// integrator, so that a design that only works through the problem's discretization error
+// (e.g. a fixed rk4 step too long for its fast initial transient) is not handed out.
 #pragma once
 
 #include <Eigen/Core>
@@ -27,17 +29,49 @@ struct HeldOutPoint {
   std::vector<std::pair<std::string, int>> failures;  // status (diverged, singular) -> plants
 };
 
+// One objective metric of a point's nominal flights: sum over the scenarios of scenario
+// weight * metric, as the problem integrates them and under the reference integrator (NaN
+// where a run did not end ok).
+struct IntegrationMetric {
+  std::string metric;
+  double as_posed = 0.0, refined = 0.0;
+};
+
+struct IntegrationPoint {
+  // "ok", or the first failing scenario's status and name ("diverged (line)").
+  std::string status_as_posed, status_refined;
+  std::vector<IntegrationMetric> metrics;  // per distinct objective metric, in objective order
+  double worst_relative_difference = 0.0;  // max over metrics of |refined / as_posed - 1|
+};
+
+// The reference integrator: dopri5 at the library's default tolerances (SimConfig's rtol
+// and atol, 5e-7 m on the paper configs, README "Integration and accuracy").
+struct IntegrationCheck {
+  std::string integrator = "dopri5";
+  double rtol = 0.0, atol = 0.0;
+  IntegrationPoint initial, best;
+};
+
+// A refined metric further than this from the problem's own (relative) makes a warning:
+// the problem's integration error is then part of its result.
+constexpr double kIntegrationWarnRelative = 0.01;
+
 struct Verification {
   int samples = 0;
   uint64_t seed = 0;
   std::vector<Distribution> distributions;
   HeldOutPoint initial, best;
-  std::string warning;  // set when best.ok_fraction < initial.ok_fraction
+  IntegrationCheck integration;
+  // Set when best.ok_fraction < initial.ok_fraction, when the best point's nominal flights
+  // end ok as posed but not under the reference integrator, or when one of its metrics
+  // moves by more than kIntegrationWarnRelative there (the reasons joined by "; ").
+  std::string warning;
 };
 
 // Flies every scenario of `problem` at x_initial and at x_best (solver points) on
 // verify.samples plants drawn from verify.distributions with verify.seed (sample i = 1..N as
-// DrawSample), the nominal plant excluded. `jobs` threads; the result does not depend on it.
+// DrawSample), the nominal plant excluded; then the nominal flights of both points under the
+// reference integrator (IntegrationCheck). `jobs` threads; the result does not depend on it.
 Verification VerifyOnHeldOutPlants(const TiltrotorProblem& problem, const UncertaintySpec& verify,
                                    const Eigen::VectorXd& x_initial, const Eigen::VectorXd& x_best,
                                    int jobs);
