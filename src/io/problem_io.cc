@@ -38,9 +38,11 @@ constexpr char kDefaultProblem[] =
 # coefficients and arm length (the controller keeps its nominal model: a real mismatch),
 # each of which must keep every rotor 150 rad/s clear of zero, with every closed-loop pole
 # damped at least 0.2 (without it the optima are attitude loops damped 0.1 that lose
-# held-out plants). It starts from the default gains (a triple attitude pole at -20);
-# SLSQP with AD gradients. After the solve, both points fly 200 held-out plants. See
-# problems/README.md.
+# held-out plants) and no rotor asked for more than 5e4 rad/s^2 (without it Ipopt's optimum
+# asks 2.1e5 in a start-up transient the 5 ms step does not resolve, and crashes under
+# dopri5). It starts from the default gains (a triple attitude pole at -20); SLSQP with AD
+# gradients. After the solve, both points fly 200 held-out plants and the integration
+# check. See problems/README.md.
 config:
   gait: {type: cat_trot_continuous, amplitude: 0.65, period: 2}
   controller: {decoupler: modified}
@@ -74,6 +76,8 @@ constraints:
   # Damping ratio of every axis' closed-loop poles; 0.2 is what the fixed axes allow (the
   # default altitude loop's pair is damped 0.202).
   poles: {min_damping: 0.2}
+  # rad/s^2, on every plant: the default gains ask at most 1.7e4, SLSQP's optimum 1.4e4.
+  metric_bounds: [{metric: max_rotor_acceleration, upper: 50000}]
 uncertainty:
   samples: 16
   seed: 1

@@ -143,9 +143,9 @@ TEST(OptimizeCommand, DefaultProblemIsThirtyPercentBetterAndAsRobust) {
       EXPECT_LE(value.get<double>(), bounds[1].get<double>()) << name;
     }
   }
-  // Two run-health rows, (20), 20 Routh rows ((35)-(38) on four axes, (39)-(40) on two) and
-  // 6 pole damping rows.
-  EXPECT_EQ(s["constraints"].size(), 29u);
+  // Two run-health rows, the rotor-acceleration bound, (20), 20 Routh rows ((35)-(38) on
+  // four axes, (39)-(40) on two) and 6 pole damping rows.
+  EXPECT_EQ(s["constraints"].size(), 30u);
   // The samples move the plant only: the controller keeps its nominal model.
   EXPECT_EQ(s["uncertainty"]["samples"], 16);
   for (const auto& [key, spec] : s["uncertainty"]["distributions"].items()) {
@@ -191,13 +191,17 @@ TEST(OptimizeCommand, DefaultProblemIsThirtyPercentBetterAndAsRobust) {
 }
 
 // Ipopt on the default problem converges (Solve_Succeeded, exit 0) to a feasible point
-// within the problem's own budget of 100 evaluations (it takes 77). When failed runs reached
-// Ipopt as penalty values instead of evaluation errors, it wandered among failing points and
-// needed 256 on the problem of that day.
+// within the problem's own budget of 100 evaluations (it takes 24), and that point flies:
+// its nominal flight passes the integration check (dopri5). Without the problem's bound on
+// the rotor acceleration Ipopt converged to a point (10.3461, README) whose start-up
+// transient the 5 ms rk4 step does not resolve: it ends singular under dopri5. (When failed
+// runs reached Ipopt as penalty values instead of evaluation errors, it wandered among
+// failing points and needed 256 evaluations on the problem of that day.) One held-out
+// plant: the verification, and with it the integration check, at its least cost.
 TEST(OptimizeCommand, IpoptConvergesOnTheDefaultProblem) {
   TempDir tmp;
   const CommandResult r =
-      Tiltopt("optimize --set solver.backend=ipopt --set verify.samples=0 --out out", tmp.path());
+      Tiltopt("optimize --set solver.backend=ipopt --set verify.samples=1 --out out", tmp.path());
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
   const Json s = ReadJson(tmp.Path("out/summary.json"));
   EXPECT_EQ(s["status"], "converged") << s["message"];
@@ -205,8 +209,12 @@ TEST(OptimizeCommand, IpoptConvergesOnTheDefaultProblem) {
   EXPECT_TRUE(s["feasible"].get<bool>());
   EXPECT_LE(s["evaluations"].get<int>(), 100);
   // The mean over 17 plants is dominated by the mismatched plants' offsets, which the
-  // attitude gains cannot remove: at least 5 % lower (SLSQP: 10.3 %, Ipopt: 11.0 %).
+  // attitude gains cannot remove: at least 5 % lower (SLSQP: 10.3 %, Ipopt: 10.1 %).
   EXPECT_LT(s["best_objective"].get<double>(), 0.95 * s["initial_objective"].get<double>());
+  const Json& refined = s["verification"]["integration"]["best"];
+  EXPECT_EQ(refined["status_as_posed"], "ok");
+  EXPECT_EQ(refined["status"], "ok") << s["verification"].dump();
+  EXPECT_LT(refined["worst_relative_difference"].get<double>(), 0.01);
 }
 
 // Ipopt's acceptable-level stop reaches the command's status and exit code. On
@@ -335,9 +343,13 @@ TEST(OptimizeCommand, FromThePrintedGainsTheResultSatisfiesRouthHurwitz) {
 // with 16, at a quarter of the cost (the suite also runs under ASan).
 TEST(OptimizeCommand, JobsDoNotChangeTheResult) {
   TempDir tmp;
+  // Without the default problem's rotor-acceleration bound: at the second start's first
+  // point the flight diverges, and that row (a failed run's value, no derivative) makes
+  // SLSQP stop there at once; the health rows alone lead it back.
   const std::string args =
       "optimize --set solver.multistart=2 --set solver.max_evaluations=25 --set "
-      "config.sim.duration=20 --set uncertainty.samples=4 --set verify.samples=40 ";
+      "config.sim.duration=20 --set uncertainty.samples=4 --set verify.samples=40 --set "
+      "'constraints.metric_bounds=[]' ";
   const CommandResult one = Tiltopt(args + "--jobs 1 --out one", tmp.path());
   ASSERT_EQ(one.exit_code, 0) << Describe(one);
   const CommandResult two = Tiltopt(args + "--jobs 2 --out two", tmp.path());
