@@ -91,9 +91,11 @@ TEST(Signals, SimulateSurvivesASecondCtrlCAndFinishesWriting) {
 
 TEST(Signals, OptimizeTreatsSigtermLikeSigint) {
   TempDir tmp;
+  // ftol_rel = xtol_rel = 0: ISRES stops only at its limit (hours), never before the signal.
   const CommandResult r = RunAndSignal(
-      "optimize --set solver.algorithm=isres --set solver.max_evaluations=1000000 --out out", "out",
-      "TERM", tmp.path());
+      "optimize --set solver.algorithm=isres --set solver.max_evaluations=1000000 "
+      "--set solver.ftol_rel=0 --set solver.xtol_rel=0 --out out",
+      "out", "TERM", tmp.path());
   EXPECT_EQ(r.out, "143\n") << Describe(r) << ReadFile(tmp.Path("log.err"));
   EXPECT_TRUE(fs::exists(tmp.Path("out/best.yaml")));
   EXPECT_EQ(ReadJson(tmp.Path("out/summary.json"))["status"], "interrupted");

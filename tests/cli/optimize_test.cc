@@ -371,12 +371,13 @@ TEST(OptimizeCommand, JobsDoNotChangeTheResult) {
 // the exit code is 130.
 TEST(OptimizeCommand, SigintStopsCleanlyAndWritesTheBestPoint) {
   TempDir tmp;
-  // ISRES runs to its evaluation limit: hours here. The signal is sent once out/.tiltopt.lock
-  // exists (the command's handlers are installed by then), so no clock is involved.
+  // ISRES runs to its evaluation limit (ftol_rel = xtol_rel = 0: no other stop): hours here.
+  // The signal is sent once out/.tiltopt.lock exists (the command's handlers are installed
+  // by then), so no clock is involved.
   const std::string command =
       ShellQuote(TILTOPT_BINARY) +
-      " optimize --set solver.algorithm=isres --set solver.max_evaluations=1000000 --out out "
-      ">log.out 2>log.err & pid=$!; "
+      " optimize --set solver.algorithm=isres --set solver.max_evaluations=1000000 "
+      "--set solver.ftol_rel=0 --set solver.xtol_rel=0 --out out >log.out 2>log.err & pid=$!; "
       "while [ ! -e out/.tiltopt.lock ] && kill -0 $pid 2>/dev/null; do sleep 0.01; done; "
       "kill -INT $pid; wait $pid; echo $?";
   const CommandResult r = RunCommand(command, tmp.path());

@@ -131,10 +131,14 @@ case $case_name in
     # between. With the default timeout of 1 s that write (0.5 s on an idle machine: the
     # check flight and the plot) lost the race at nice 19 beside two builds, 4 times in 4;
     # 5 s is what the README tells users to pass. Evaluations are kept cheap (one 2 s flight)
-    # so that the one in progress ends well within it.
+    # so that the one in progress ends well within it. ftol_rel = xtol_rel = 0: ISRES then
+    # stops only at its evaluation limit, so the interrupt ends the run, however long the
+    # ranks take to start (with the default problem's 1e-6 it converged after 21478
+    # evaluations, 5 s, on a loaded machine before the SIGINT came).
     TILTOPT_MPI_TEST=$dir "${mpirun[@]}" --mca odls_base_sigkill_timeout 5 -x TILTOPT_MPI_TEST \
       -np 2 "$tiltopt" optimize \
       --set solver.algorithm=isres --set solver.max_evaluations=1000000 \
+      --set solver.ftol_rel=0 --set solver.xtol_rel=0 \
       --set solver.multistart=2 --set config.sim.duration=2 --set config.sim.settle_time=1 \
       --set uncertainty.samples=0 --set verify.samples=0 --jobs 1 --out "$dir/out" >"$dir/log" 2>&1 &
     job=$!
