@@ -18,10 +18,14 @@ std::vector<std::string> ObjectiveMetrics(const ProblemSpec& spec) {
 
 using Runs = std::vector<std::vector<TiltrotorProblem::SampleRun>>;  // [scenario][sample]
 
-// Sum over the scenarios of scenario weight * metric, for sample i.
-double WeightedMetric(const ProblemSpec& spec, const Runs& runs, int i, const std::string& metric) {
+// The column of `metric` in SampleRun::metric_values.
+size_t MetricColumn(const std::string& metric) {
   const std::vector<std::string> all = ProblemMetricNames();
-  const size_t column = std::find(all.begin(), all.end(), metric) - all.begin();
+  return std::find(all.begin(), all.end(), metric) - all.begin();
+}
+
+// Sum over the scenarios of scenario weight * the metric in `column`, for sample i.
+double WeightedMetric(const ProblemSpec& spec, const Runs& runs, int i, size_t column) {
   double v = 0.0;
   for (size_t s = 0; s < runs.size(); ++s) {
     v += spec.scenarios[s].weight * runs[s][i].metric_values[column];
@@ -39,6 +43,8 @@ std::string StatusOf(const ProblemSpec& spec, const Runs& runs, int i) {
 
 HeldOutPoint Summarize(const ProblemSpec& spec, const Runs& runs) {
   const std::vector<std::string> metrics = ObjectiveMetrics(spec);
+  std::vector<size_t> columns;
+  for (const std::string& m : metrics) columns.push_back(MetricColumn(m));
   const int samples = spec.uncertainty.samples;
   HeldOutPoint p;
   std::vector<std::vector<double>> values(metrics.size());
@@ -61,7 +67,7 @@ HeldOutPoint Summarize(const ProblemSpec& spec, const Runs& runs) {
     if (!ok) continue;
     ++p.ok;
     for (size_t m = 0; m < metrics.size(); ++m) {
-      values[m].push_back(WeightedMetric(spec, runs, i, metrics[m]));
+      values[m].push_back(WeightedMetric(spec, runs, i, columns[m]));
     }
   }
   p.ok_fraction = samples > 0 ? static_cast<double>(p.ok) / samples : 0.0;
@@ -93,8 +99,8 @@ IntegrationPoint CompareIntegration(const ProblemSpec& spec, const Runs& as_pose
   for (const std::string& metric : ObjectiveMetrics(spec)) {
     IntegrationMetric m;
     m.metric = metric;
-    m.as_posed = WeightedMetric(spec, as_posed, 0, metric);
-    m.refined = WeightedMetric(spec, refined, 0, metric);
+    m.as_posed = WeightedMetric(spec, as_posed, 0, MetricColumn(metric));
+    m.refined = WeightedMetric(spec, refined, 0, MetricColumn(metric));
     if (p.status_as_posed == "ok" && p.status_refined == "ok" && m.as_posed != 0.0) {
       p.worst_relative_difference =
           std::max(p.worst_relative_difference, std::abs(m.refined / m.as_posed - 1.0));
@@ -137,16 +143,14 @@ std::string Warning(const Verification& v) {
                       "): it is less robust than the design it replaces");
   }
   const IntegrationPoint& b = v.integration.best;
+  const std::string under = " under " + v.integration.integrator +
+                            ": the problem's integration error is part of its result (refine "
+                            "sim.step, or use sim.integrator dopri5)";
   if (b.status_as_posed == "ok" && b.status_refined != "ok") {
-    reasons.push_back("the best point's nominal flight ends " + b.status_refined + " under " +
-                      v.integration.integrator +
-                      ": its result lives on the problem's integration error (refine sim.step, "
-                      "or use sim.integrator dopri5)");
+    reasons.push_back("the best point's nominal flight ends " + b.status_refined + under);
   } else if (b.worst_relative_difference > kIntegrationWarnRelative) {
     reasons.push_back("the best point's objective metrics move by " +
-                      Percent(b.worst_relative_difference) + " under " + v.integration.integrator +
-                      ": the problem's integration error is part of "
-                      "its result (refine sim.step, or use sim.integrator dopri5)");
+                      Percent(b.worst_relative_difference) + under);
   }
   std::string out;
   for (const std::string& r : reasons) out += (out.empty() ? "" : "; ") + r;

@@ -352,6 +352,15 @@ TEST(Sensitivity, MonteCarloIsIdenticalForAnyThreadCountAndDependsOnTheSeed) {
   }
 }
 
+// The config of Monte Carlo sample i: c with the sample's values at r's keys.
+Config SampleConfig(const Config& c, const MonteCarloResult& r, size_t i) {
+  Config out = c;
+  for (size_t k = 0; k < r.keys.size(); ++k) {
+    opt::SetConfigParameter(&out, r.keys[k], r.samples[i].values[k]);
+  }
+  return out;
+}
+
 // The default Monte Carlo draws the plant (the controller keeps the nominal vehicle), counts
 // failures per cause, and each sample is the run of the config with that plant value.
 TEST(Sensitivity, MonteCarloDrawsThePlantAndCountsFailureCauses) {
@@ -377,10 +386,7 @@ TEST(Sensitivity, MonteCarloDrawsThePlantAndCountsFailureCauses) {
   int failed = 0, counted = 0;
   for (size_t i = 0; i < r.samples.size(); ++i) {
     const MonteCarloSample& sample = r.samples[i];
-    Config again = c;
-    for (size_t k = 0; k < r.keys.size(); ++k) {
-      opt::SetConfigParameter(&again, r.keys[k], sample.values[k]);
-    }
+    const Config again = SampleConfig(c, r, i);
     EXPECT_EQ(again.vehicle.mass, c.vehicle.mass);  // the controller's model is nominal
     const RunSummary s = Simulate(again);
     EXPECT_EQ(sample.status, RunStatusName(s.status)) << i;
@@ -404,11 +410,7 @@ int ExpectSamplesAreTheirSimulations(const Config& c, const MonteCarloResult& r)
   int failed_mid_run = 0;
   for (size_t i = 0; i < r.samples.size(); ++i) {
     const MonteCarloSample& sample = r.samples[i];
-    Config again = c;
-    for (size_t k = 0; k < r.keys.size(); ++k) {
-      opt::SetConfigParameter(&again, r.keys[k], sample.values[k]);
-    }
-    const RunSummary s = Simulate(again);
+    const RunSummary s = Simulate(SampleConfig(c, r, i));
     EXPECT_EQ(sample.status, RunStatusName(s.status)) << i;
     EXPECT_EQ(sample.cause, FailureCause(s.status, s.cause)) << i;
     for (size_t m = 0; m < r.metrics.size(); ++m) {
