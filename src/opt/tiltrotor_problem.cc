@@ -716,6 +716,21 @@ T SoftWorst(const std::vector<T>& v, double smoothing) {
   return s.Result();
 }
 
+// What a bound row (max_rotor_speed, metric_bounds) reads for a failed run: -(2 - t_end /
+// duration), a constant, or with the health rows tracked the weakest of them where it lies
+// lower. The common failures (a rotor through its floor, a singular matrix) put their health
+// row there, so the bound row gets its derivative: a direction back to runs that fly
+// instead of a flat penalty that stops a gradient solver at once.
+template <class T>
+T FailedBoundRow(const ScenarioOutcome<T>& o, double early, bool health_tracked) {
+  T row = T(-early);
+  if (!health_tracked) return row;
+  for (const T* h : {&o.decoupling_health, &o.rotor_health, &o.attitude_health}) {
+    if (Value(*h) < Value(row)) row = *h;
+  }
+  return row;
+}
+
 // Objective and simulation-based constraints from the outcomes [scenario][sample] (sample 0
 // the nominal plant), as T, in the order of constraint_names_ (the simulation-based part).
 template <class T>
@@ -755,13 +770,14 @@ void Assemble(const ProblemSpec& spec, const std::vector<std::vector<ScenarioOut
     }
     if (c.max_rotor_speed) {
       g->push_back(Worst(per_sample([&](const ScenarioOutcome<T>& o, double early) {
-        return o.ok ? T(*c.max_rotor_speed) - o.max_rotor_speed : T(-early);
+        return o.ok ? T(*c.max_rotor_speed) - o.max_rotor_speed
+                    : FailedBoundRow(o, early, c.run_ok);
       })));
     }
     for (const MetricBound& b : c.metric_bounds) {
       if (!b.scenario.empty() && b.scenario != spec.scenarios[s].name) continue;
       g->push_back(Worst(per_sample([&](const ScenarioOutcome<T>& o, double early) {
-        return o.ok ? T(b.upper) - o.metrics.at(b.metric) : T(-early);
+        return o.ok ? T(b.upper) - o.metrics.at(b.metric) : FailedBoundRow(o, early, c.run_ok);
       })));
     }
   }

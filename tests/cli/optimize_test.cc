@@ -343,13 +343,11 @@ TEST(OptimizeCommand, FromThePrintedGainsTheResultSatisfiesRouthHurwitz) {
 // with 16, at a quarter of the cost (the suite also runs under ASan).
 TEST(OptimizeCommand, JobsDoNotChangeTheResult) {
   TempDir tmp;
-  // Without the default problem's rotor-acceleration bound: at the second start's first
-  // point the flight diverges, and that row (a failed run's value, no derivative) makes
-  // SLSQP stop there at once; the health rows alone lead it back.
+  // At the second start's first point the flight diverges: the health rows, and the
+  // rotor-acceleration bound's row with them, lead SLSQP back (problems/README.md).
   const std::string args =
       "optimize --set solver.multistart=2 --set solver.max_evaluations=25 --set "
-      "config.sim.duration=20 --set uncertainty.samples=4 --set verify.samples=40 --set "
-      "'constraints.metric_bounds=[]' ";
+      "config.sim.duration=20 --set uncertainty.samples=4 --set verify.samples=40 ";
   const CommandResult one = Tiltopt(args + "--jobs 1 --out one", tmp.path());
   ASSERT_EQ(one.exit_code, 0) << Describe(one);
   const CommandResult two = Tiltopt(args + "--jobs 2 --out two", tmp.path());
@@ -360,6 +358,7 @@ TEST(OptimizeCommand, JobsDoNotChangeTheResult) {
   EXPECT_EQ(s["starts"], 2);
   EXPECT_EQ(std::count(history.begin(), history.end(), '\n'), 1 + s["evaluations"].get<int>());
   EXPECT_GT(s["evaluations"].get<int>(), 25);  // both starts ran
+  EXPECT_GT(s["per_start"][1]["evaluations"].get<int>(), 1);  // the failed start went on
   EXPECT_EQ(history, ReadFile(tmp.Path("two/history.csv")));
   EXPECT_EQ(ReadFile(tmp.Path("one/best.yaml")), ReadFile(tmp.Path("two/best.yaml")));
   EXPECT_THAT(history,

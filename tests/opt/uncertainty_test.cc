@@ -245,6 +245,33 @@ TEST(RunHealth, FailedRunViolatesBothRowsByAtLeastOne) {
   EXPECT_LE(e.constraints[1], -1.0);
 }
 
+// A bound row (max_rotor_speed, metric_bounds) of a failed sample reads that run's weakest
+// health row: it too has a direction back, AD against central differences, not a flat
+// -(2 - t_end / duration) with zero derivative.
+TEST(RunHealth, BoundRowsOfAFailingSampleHaveADirectionBack) {
+  ProblemSpec spec = FragileSpec(6);
+  spec.constraints.invertibility = spec.constraints.routh = false;
+  // Bounds every ok run meets with room, so each row is its failed samples' value.
+  spec.constraints.max_rotor_speed = 1e6;
+  spec.constraints.metric_bounds = {{"max_rotor_acceleration", "", 1e9}};
+  const TiltrotorProblem p(spec);
+  const Eigen::VectorXd x = p.initial_point();
+  ASSERT_EQ(p.constraint_names()[2], "max_rotor_speed[line]");
+  ASSERT_EQ(p.constraint_names()[3], "max_rotor_acceleration_bound[line]");
+  const Evaluation e = p.Evaluate(x, true);
+  const Eigen::MatrixXd fd = DifferencedRows(p, x, 4, 1e-6);
+  for (int i = 2; i < 4; ++i) {
+    EXPECT_LE(e.constraints[i], -1.0) << p.constraint_names()[i];  // violated, as before
+    // The tolerance of the health rows' test, for the same reason (the rows are theirs).
+    const double scale = std::max(1e-3, fd.row(i).cwiseAbs().maxCoeff());
+    for (int j = 0; j < x.size(); ++j) {
+      EXPECT_NEAR(e.constraint_jacobian(i, j), fd(i, j), 1e-5 * scale)
+          << p.constraint_names()[i] << " d/d" << p.variable_names()[j];
+    }
+    EXPECT_GT(fd.row(i).cwiseAbs().maxCoeff(), 1e-3) << p.constraint_names()[i];
+  }
+}
+
 // The rotor row measures the distance from where a run fails: plant.rotor.min_speed (where
 // RunClosedLoop stops the run), not zero. A floor below every speed of the flight changes
 // nothing in the run, so the row drops by exactly floor / varpi_hover, varpi_hover =
