@@ -357,7 +357,7 @@ TEST(OptimizeCommand, JobsDoNotChangeTheResult) {
   const Json s = ReadJson(tmp.Path("one/summary.json"));
   EXPECT_EQ(s["starts"], 2);
   EXPECT_EQ(std::count(history.begin(), history.end(), '\n'), 1 + s["evaluations"].get<int>());
-  EXPECT_GT(s["evaluations"].get<int>(), 25);  // both starts ran
+  EXPECT_GT(s["evaluations"].get<int>(), 25);                 // both starts ran
   EXPECT_GT(s["per_start"][1]["evaluations"].get<int>(), 1);  // the failed start went on
   EXPECT_EQ(history, ReadFile(tmp.Path("two/history.csv")));
   EXPECT_EQ(ReadFile(tmp.Path("one/best.yaml")), ReadFile(tmp.Path("two/best.yaml")));
