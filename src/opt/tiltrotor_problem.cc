@@ -273,16 +273,28 @@ class HealthTracker {
         rotor_(1.0 / (h.smoothing * h.rotor_speed_scale)),
         attitude_(1.0 / h.smoothing) {}
 
-  // t as a T: the step end moves with the gait period, and the margin with it.
+  // t as a T: the step end moves with the gait period, and the margin with it. The margin
+  // at (t, x) is a by-product of the right-hand side there: an rk4 step from x hands its
+  // first stage's workspace to StepStart; a point no step starts from (dopri5, the last)
+  // gets an evaluation of its own when the next point comes or the run ends, so the soft
+  // minimum sees the same margins in the same order either way.
   void Observe(const ClosedLoop<T>& model, const T& t, const ClosedLoopState<T>& x) {
-    // The margin is a by-product of the right-hand side: one more evaluation at the step end.
-    model.Derivative(t, Value(t), x, &xdot_, &ws_);
-    decoupling_.Add(ws_.decoupling_margin);
+    AddPendingMargin(model);
+    pending_ = true;
+    last_t_ = t;
+    last_x_ = x;
     AddRotors(x);
     AddAttitude(x);
   }
+  void StepStart(const ClosedLoopWorkspace<T>& ws) {
+    if (!pending_) return;  // (a step from a state already counted: none today)
+    decoupling_.Add(ws.decoupling_margin);
+    pending_ = false;
+  }
 
-  void Finish(const RunResult<T>& r, double duration, ScenarioOutcome<T>* out) {
+  void Finish(const ClosedLoop<T>& model, const RunResult<T>& r, double duration,
+              ScenarioOutcome<T>* out) {
+    AddPendingMargin(model);
     const bool ok = r.status == RunStatus::kOk;
     if (!ok) {
       AddRotors(r.final_state);
@@ -300,6 +312,13 @@ class HealthTracker {
   }
 
  private:
+  void AddPendingMargin(const ClosedLoop<T>& model) {
+    if (!pending_) return;
+    model.Derivative(last_t_, Value(last_t_), last_x_, &xdot_, &ws_);
+    decoupling_.Add(ws_.decoupling_margin);
+    pending_ = false;
+  }
+
   void AddRotors(const ClosedLoopState<T>& x) {
     // Eq. (16) needs varpi_1,3 < 0 and varpi_2,4 > 0: the signed speed is the distance
     // from zero in the rotor's own direction.
@@ -323,6 +342,9 @@ class HealthTracker {
 
   HealthSettings h_;
   SoftMin<T> decoupling_, rotor_, attitude_;
+  bool pending_ = false;  // (last_t_, last_x_) observed, its margin not yet added
+  T last_t_ = T(0);
+  ClosedLoopState<T> last_x_;
   ClosedLoopWorkspace<T> ws_;
   ClosedLoopState<T> xdot_;
 };
@@ -347,13 +369,21 @@ ScenarioOutcome<T> RunScenario(const ClosedLoop<T>& model, const Config& c,
                                const std::vector<std::string>& metric_names,
                                const HealthSettings& health) {
   HealthTracker<T> tracker(health);
-  const auto observer = [&](const T& t, const ClosedLoopState<T>& x) {
-    if (health.enabled) tracker.Observe(model, t, x);
-  };
-  const RunResult<T> r =
-      RunClosedLoop(model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim), observer);
+  const RunOptions options = RunOptions::FromConfig(c.sim);
+  const ClosedLoopState<T> x0 = model.InitialState(c.initial);
+  if (!health.enabled) {
+    return OutcomeOf(RunClosedLoop(model, x0, options, [](const T&, const ClosedLoopState<T>&) {}),
+                     c, metric_names);
+  }
+  struct Observer {
+    void operator()(const T& t, const ClosedLoopState<T>& x) { tracker->Observe(*model, t, x); }
+    void StepStart(const ClosedLoopWorkspace<T>& ws) { tracker->StepStart(ws); }
+    HealthTracker<T>* tracker;
+    const ClosedLoop<T>* model;
+  } observer{&tracker, &model};
+  const RunResult<T> r = RunClosedLoop(model, x0, options, observer);
   ScenarioOutcome<T> out = OutcomeOf(r, c, metric_names);
-  if (health.enabled) tracker.Finish(r, c.sim.duration, &out);
+  tracker.Finish(model, r, c.sim.duration, &out);
   return out;
 }
 

@@ -11,7 +11,9 @@
 #include <cstring>
 #include <limits>
 
+#include "tiltopt/core/closed_loop.h"
 #include "tiltopt/core/simulate.h"
+#include "tiltopt/core/simulation.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
 #include "tiltopt/opt/verification.h"
 
@@ -243,6 +245,43 @@ TEST(RunHealth, FailedRunViolatesBothRowsByAtLeastOne) {
   ASSERT_FALSE(e.ok);
   EXPECT_LE(e.constraints[0], -1.0);
   EXPECT_LE(e.constraints[1], -1.0);
+}
+
+// The decoupling row is KS over the margin at every step end, each read on the gait piece
+// the run goes on with (a step's first stage; the last point's own piece), computed here by
+// evaluating the model at each point the run reports and summing the KS formula directly.
+// A smoothing of 1 makes every point count (a KS of width 2e-3 sees its minimum only): with
+// ~800 step ends, one point missing or counted twice moves the row by ~1e-3.
+TEST(RunHealth, DecouplingRowIsTheSoftMinimumOverEveryStepEnd) {
+  for (const char* integrator : {"rk4", "dopri5"}) {
+    ProblemSpec spec = RobustSpec(0);
+    spec.scenarios[0].config.sim.integrator = integrator;
+    spec.constraints.smoothing = 1.0;
+    const TiltrotorProblem p(spec);
+    const Eigen::VectorXd x = p.initial_point();
+    const Config c = p.ConfigsAt(x)[0];
+    const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
+    ClosedLoopWorkspace<double> ws;
+    ClosedLoopState<double> xdot;
+    double sum = 0.0;
+    int points = 0;
+    const RunResult<double> r = RunClosedLoop(
+        model, model.InitialState(c.initial), RunOptions::FromConfig(c.sim),
+        [&](double t, const ClosedLoopState<double>& state) {
+          const double after = t < c.sim.duration ? t + 1e-9 : t;  // the piece after t
+          model.Derivative(t, after, state, &xdot, &ws);
+          sum += std::exp(-ws.decoupling_margin / spec.constraints.smoothing);
+          ++points;
+        });
+    ASSERT_EQ(r.status, RunStatus::kOk) << integrator;
+    ASSERT_GT(points, 100) << integrator;
+    const double expected =
+        -spec.constraints.smoothing * std::log(sum) - spec.constraints.min_decoupling_margin;
+    ASSERT_EQ(p.constraint_names()[0], "decoupling_margin[line]");
+    // Rounding of a sum of ~800 O(1) terms and its logarithm, against SoftMin's shifted
+    // running sum: 1e-12.
+    EXPECT_NEAR(p.Evaluate(x, false).constraints[0], expected, 1e-12) << integrator;
+  }
 }
 
 // A bound row (max_rotor_speed, metric_bounds) of a failed sample reads that run's weakest

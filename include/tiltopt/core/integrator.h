@@ -17,15 +17,24 @@
 
 namespace tiltopt {
 
-// Classical fourth-order Runge-Kutta, one step of size h from (t, x).
-template <class System, class State, class Workspace, class Time>
+// What Rk4Step calls after its first stage when given nothing.
+struct NoStageHook {
+  template <class Workspace>
+  void operator()(const Workspace&) const {}
+};
+
+// Classical fourth-order Runge-Kutta, one step of size h from (t, x). after_first_stage(*ws)
+// sees the workspace of f(t, x), the system at the step's start, with no evaluation of its
+// own (the run-health rows read the decoupling margin there).
+template <class System, class State, class Workspace, class Time, class Hook = NoStageHook>
 void Rk4Step(const System& sys, const Time& t, const Time& h, const State& x, State* x_next,
-             Workspace* ws) {
+             Workspace* ws, Hook&& after_first_stage = {}) {
   using Scalar = typename State::Scalar;
   const double t_select = Value(t) + 0.5 * Value(h);
   const Scalar half_h(0.5 * h), full_h(h), sixth_h(WithValue(Scalar(h / 6.0), Value(h) / 6.0));
   State k1, k2, k3, k4;
   sys.Derivative(t, t_select, x, &k1, ws);
+  after_first_stage(*ws);
   sys.Derivative(t + 0.5 * h, t_select, x + half_h * k1, &k2, ws);
   sys.Derivative(t + 0.5 * h, t_select, x + half_h * k2, &k3, ws);
   sys.Derivative(t + h, t_select, x + full_h * k3, &k4, ws);

@@ -62,6 +62,16 @@ struct ObservedTime {
   }
 };
 
+// Whether an observer of RunClosedLoop has StepStart(const ClosedLoopWorkspace<T>&): rk4
+// steps call it with the workspace of their first stage, f(t, x) at the state the observer
+// was last called on (dopri5 steps do not call it).
+template <class T, class Observer, class = void>
+struct ObservesStepStart : std::false_type {};
+template <class T, class Observer>
+struct ObservesStepStart<T, Observer,
+                         std::void_t<decltype(std::declval<Observer&>().StepStart(
+                             std::declval<const ClosedLoopWorkspace<T>&>()))>> : std::true_type {};
+
 template <class T>
 struct RunResult {
   RunStatus status = RunStatus::kOk;
@@ -474,7 +484,10 @@ class ClosedLoopRun {
       const double t_next = grid.At(i);
       const T t_next_value =
           (i == n) ? t_break_value : t0_value + T(static_cast<double>(i)) * h_value;
-      Rk4Step(model_, t_value_, T(t_next_value - t_value_), x_, &x_new_, &ws_);
+      Rk4Step(model_, t_value_, T(t_next_value - t_value_), x_, &x_new_, &ws_,
+              [this](const ClosedLoopWorkspace<T>& ws) {
+                if constexpr (ObservesStepStart<T, Observer>::value) observer_.StepStart(ws);
+              });
       model_.Project(&x_new_);
       ++r_.steps;
       running_ = AfterStep(t_next, t_next_value, x_new_);
@@ -627,8 +640,9 @@ class ClosedLoopRun {
 
 // Calls `observer(t, x)` at t = 0 and after every accepted step (with the normalized state),
 // and with dopri5 and opt.sample_interval > 0 also at the interval's multiples in between;
-// the observer may evaluate the model itself if it needs controller diagnostics. t is a T
-// when the observer takes one (see ObservedTime), else a double.
+// the observer may evaluate the model itself if it needs controller diagnostics, or, with
+// a StepStart member (ObservesStepStart), read those of each rk4 step's first stage. t is a
+// T when the observer takes one (see ObservedTime), else a double.
 //
 // Times are carried twice: as doubles, for every decision (breakpoints, step counts,
 // faults), and as T, for the derivatives: a step that ends at a gait breakpoint k T/2 ends
