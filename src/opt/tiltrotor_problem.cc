@@ -368,13 +368,13 @@ template <class T>
 ScenarioOutcome<T> RunScenario(const ClosedLoop<T>& model, const Config& c,
                                const std::vector<std::string>& metric_names,
                                const HealthSettings& health) {
-  HealthTracker<T> tracker(health);
   const RunOptions options = RunOptions::FromConfig(c.sim);
   const ClosedLoopState<T> x0 = model.InitialState(c.initial);
   if (!health.enabled) {
     return OutcomeOf(RunClosedLoop(model, x0, options, [](const T&, const ClosedLoopState<T>&) {}),
                      c, metric_names);
   }
+  HealthTracker<T> tracker(health);
   struct Observer {
     void operator()(const T& t, const ClosedLoopState<T>& x) { tracker->Observe(*model, t, x); }
     void StepStart(const ClosedLoopWorkspace<T>& ws) { tracker->StepStart(ws); }

@@ -340,6 +340,9 @@ class ClosedLoopRun {
   }
 
   void Observe() { observer_(ObservedTime<T, State, Observer>::Of(t_, t_value_), x_); }
+  void ObserveStepStart([[maybe_unused]] const ClosedLoopWorkspace<T>& ws) {
+    if constexpr (ObservesStepStart<T, Observer>::value) observer_.StepStart(ws);
+  }
 
   // The step to (t_next, x_new_) is accepted: it becomes the current state.
   void Advance(double t_next, const T& t_next_value) {
@@ -485,9 +488,7 @@ class ClosedLoopRun {
       const T t_next_value =
           (i == n) ? t_break_value : t0_value + T(static_cast<double>(i)) * h_value;
       Rk4Step(model_, t_value_, T(t_next_value - t_value_), x_, &x_new_, &ws_,
-              [this](const ClosedLoopWorkspace<T>& ws) {
-                if constexpr (ObservesStepStart<T, Observer>::value) observer_.StepStart(ws);
-              });
+              [this](const ClosedLoopWorkspace<T>& ws) { ObserveStepStart(ws); });
       model_.Project(&x_new_);
       ++r_.steps;
       running_ = AfterStep(t_next, t_next_value, x_new_);
