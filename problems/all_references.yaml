@@ -71,6 +71,6 @@ solver:
   ftol_rel: 1e-6
   xtol_rel: 1e-6
   constraint_tol: 1e-5  # as default.yaml: SLSQP ends within a few 1e-6 of its active bounds
-  max_evaluations: 150
+  max_evaluations: 400  # SLSQP converges in 15; Ipopt needed 304 (README, shipped problems)
   seed: 1
   multistart: 1

@@ -69,7 +69,7 @@ solver:
   ftol_rel: 1e-6
   xtol_rel: 1e-6
   constraint_tol: 1e-5  # as default.yaml: SLSQP ends within a few 1e-6 of its active bounds
-  max_evaluations: 150
+  max_evaluations: 400  # SLSQP converges in 18; Ipopt needed 328 (README, shipped problems)
   seed: 1
   # Ipopt only (SLSQP ignores these): its acceptable-level stop; see problems/README.md.
   acceptable_tol: 1e-2
