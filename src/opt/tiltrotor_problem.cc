@@ -263,12 +263,13 @@ struct ScenarioOutcome {
 // minimum, and an offset 1 + (1 - t_end / duration) that grows with how early it failed.
 // With a max_attitude bound, a third row: the soft minimum of max_attitude - |roll| and
 // max_attitude - |pitch| over the step ends (both signs of each angle enter, so no |.| kink),
-// in radians, the failed run's last attitude included.
+// in radians, the failed run's last attitude included. The tracker is the run's observer.
 template <class T>
 class HealthTracker {
  public:
-  explicit HealthTracker(const HealthSettings& h)
-      : h_(h),
+  HealthTracker(const ClosedLoop<T>& model, const HealthSettings& h)
+      : model_(model),
+        h_(h),
         decoupling_(1.0 / h.smoothing),
         rotor_(1.0 / (h.smoothing * h.rotor_speed_scale)),
         attitude_(1.0 / h.smoothing) {}
@@ -278,8 +279,8 @@ class HealthTracker {
   // first stage's workspace to StepStart; a point no step starts from (dopri5, the last)
   // gets an evaluation of its own when the next point comes or the run ends, so the soft
   // minimum sees the same margins in the same order either way.
-  void Observe(const ClosedLoop<T>& model, const T& t, const ClosedLoopState<T>& x) {
-    AddPendingMargin(model);
+  void operator()(const T& t, const ClosedLoopState<T>& x) {
+    AddPendingMargin();
     pending_ = true;
     last_t_ = t;
     last_x_ = x;
@@ -292,9 +293,8 @@ class HealthTracker {
     pending_ = false;
   }
 
-  void Finish(const ClosedLoop<T>& model, const RunResult<T>& r, double duration,
-              ScenarioOutcome<T>* out) {
-    AddPendingMargin(model);
+  void Finish(const RunResult<T>& r, double duration, ScenarioOutcome<T>* out) {
+    AddPendingMargin();
     const bool ok = r.status == RunStatus::kOk;
     if (!ok) {
       AddRotors(r.final_state);
@@ -312,9 +312,9 @@ class HealthTracker {
   }
 
  private:
-  void AddPendingMargin(const ClosedLoop<T>& model) {
+  void AddPendingMargin() {
     if (!pending_) return;
-    model.Derivative(last_t_, Value(last_t_), last_x_, &xdot_, &ws_);
+    model_.Derivative(last_t_, Value(last_t_), last_x_, &xdot_, &ws_);
     decoupling_.Add(ws_.decoupling_margin);
     pending_ = false;
   }
@@ -340,6 +340,7 @@ class HealthTracker {
     }
   }
 
+  const ClosedLoop<T>& model_;
   HealthSettings h_;
   SoftMin<T> decoupling_, rotor_, attitude_;
   bool pending_ = false;  // (last_t_, last_x_) observed, its margin not yet added
@@ -374,16 +375,10 @@ ScenarioOutcome<T> RunScenario(const ClosedLoop<T>& model, const Config& c,
     return OutcomeOf(RunClosedLoop(model, x0, options, [](const T&, const ClosedLoopState<T>&) {}),
                      c, metric_names);
   }
-  HealthTracker<T> tracker(health);
-  struct Observer {
-    void operator()(const T& t, const ClosedLoopState<T>& x) { tracker->Observe(*model, t, x); }
-    void StepStart(const ClosedLoopWorkspace<T>& ws) { tracker->StepStart(ws); }
-    HealthTracker<T>* tracker;
-    const ClosedLoop<T>* model;
-  } observer{&tracker, &model};
-  const RunResult<T> r = RunClosedLoop(model, x0, options, observer);
+  HealthTracker<T> tracker(model, health);
+  const RunResult<T> r = RunClosedLoop(model, x0, options, tracker);
   ScenarioOutcome<T> out = OutcomeOf(r, c, metric_names);
-  tracker.Finish(model, r, c.sim.duration, &out);
+  tracker.Finish(r, c.sim.duration, &out);
   return out;
 }
 
@@ -747,14 +742,13 @@ T SoftWorst(const std::vector<T>& v, double smoothing) {
 }
 
 // What a bound row (max_rotor_speed, metric_bounds) reads for a failed run: -(2 - t_end /
-// duration), a constant, or with the health rows tracked the weakest of them where it lies
-// lower. The common failures (a rotor through its floor, a singular matrix) put their health
-// row there, so the bound row gets its derivative: a direction back to runs that fly
-// instead of a flat penalty that stops a gradient solver at once.
+// duration), a constant, or the weakest of its health rows where that lies lower (untracked
+// rows stay 0, above it). The common failures (a rotor through its floor, a singular
+// matrix) put their health row there, so the bound row gets its derivative: a direction
+// back to runs that fly instead of a flat penalty that stops a gradient solver at once.
 template <class T>
-T FailedBoundRow(const ScenarioOutcome<T>& o, double early, bool health_tracked) {
+T FailedBoundRow(const ScenarioOutcome<T>& o, double early) {
   T row = T(-early);
-  if (!health_tracked) return row;
   for (const T* h : {&o.decoupling_health, &o.rotor_health, &o.attitude_health}) {
     if (Value(*h) < Value(row)) row = *h;
   }
@@ -800,14 +794,13 @@ void Assemble(const ProblemSpec& spec, const std::vector<std::vector<ScenarioOut
     }
     if (c.max_rotor_speed) {
       g->push_back(Worst(per_sample([&](const ScenarioOutcome<T>& o, double early) {
-        return o.ok ? T(*c.max_rotor_speed) - o.max_rotor_speed
-                    : FailedBoundRow(o, early, c.run_ok);
+        return o.ok ? T(*c.max_rotor_speed) - o.max_rotor_speed : FailedBoundRow(o, early);
       })));
     }
     for (const MetricBound& b : c.metric_bounds) {
       if (!b.scenario.empty() && b.scenario != spec.scenarios[s].name) continue;
       g->push_back(Worst(per_sample([&](const ScenarioOutcome<T>& o, double early) {
-        return o.ok ? T(b.upper) - o.metrics.at(b.metric) : FailedBoundRow(o, early, c.run_ok);
+        return o.ok ? T(b.upper) - o.metrics.at(b.metric) : FailedBoundRow(o, early);
       })));
     }
   }

@@ -99,8 +99,9 @@ IntegrationPoint CompareIntegration(const ProblemSpec& spec, const Runs& as_pose
   for (const std::string& metric : ObjectiveMetrics(spec)) {
     IntegrationMetric m;
     m.metric = metric;
-    m.as_posed = WeightedMetric(spec, as_posed, 0, MetricColumn(metric));
-    m.refined = WeightedMetric(spec, refined, 0, MetricColumn(metric));
+    const size_t column = MetricColumn(metric);
+    m.as_posed = WeightedMetric(spec, as_posed, 0, column);
+    m.refined = WeightedMetric(spec, refined, 0, column);
     if (p.status_as_posed == "ok" && p.status_refined == "ok" && m.as_posed != 0.0) {
       p.worst_relative_difference =
           std::max(p.worst_relative_difference, std::abs(m.refined / m.as_posed - 1.0));
