@@ -149,7 +149,7 @@ void RequireBoundedWork(const Config& c, std::vector<ConfigIssue>* out) {
                         "); increase " + key + " or sim.max_steps, or shorten sim.duration",
                     {"sim.duration", "sim.max_steps"}});
   };
-  if (sim.integrator == "dopri5") {
+  if (sim.integrator != "rk4") {
     check("sim.max_step", sim.max_step, "steps at least");
   } else {
     check("sim.step", sim.step, "steps");

@@ -72,6 +72,7 @@ DecouplerType ParseDecouplerType(const std::string& name) {
 IntegratorType ParseIntegratorType(const std::string& name) {
   if (name == "rk4") return IntegratorType::kRk4;
   if (name == "dopri5") return IntegratorType::kDopri5;
+  if (name == "dop853") return IntegratorType::kDop853;
   throw std::invalid_argument("unknown integrator '" + name + "'");
 }
 

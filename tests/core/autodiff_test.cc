@@ -216,20 +216,22 @@ TEST(AutoDiff, PeriodDerivativeOfBothCatTrotsSeesTheGridMove) {
 // (continuous) relative on ise, less on iae and e_X; 1e-4 relative leaves a factor 9. With
 // the breakpoint step's length left a double, the derivatives are off by 80 % and more.
 TEST(AutoDiff, PeriodDerivativeWithDopri5MatchesTheFixedStepOne) {
-  for (const char* type : {"cat_trot_instant", "cat_trot_continuous"}) {
-    SCOPED_TRACE(type);
-    Config c = LineRun(type);
-    c.gait.period = 1.7;
-    Config fine = c;
-    fine.sim.step = 0.001;
-    c.sim.integrator = "dopri5";
-    const auto seed = [](auto*, Gait<Dual>* g, auto*) { g->period.v = 1.0; };
-    const Metrics adaptive = RunDualDerivative(c, seed);
-    const Metrics reference = RunDualDerivative(fine, seed);
-    EXPECT_NEAR(adaptive.ise, reference.ise, 1e-4 * std::abs(reference.ise));
-    EXPECT_NEAR(adaptive.iae, reference.iae, 1e-4 * std::abs(reference.iae));
-    EXPECT_NEAR(adaptive.e_x, reference.e_x, 1e-4 * std::abs(reference.e_x));
-    EXPECT_GT(std::abs(reference.ise), 1e-3) << "a derivative to compare";
+  for (const char* integrator : {"dopri5", "dop853"}) {
+    for (const char* type : {"cat_trot_instant", "cat_trot_continuous"}) {
+      SCOPED_TRACE(std::string(integrator) + " " + type);
+      Config c = LineRun(type);
+      c.gait.period = 1.7;
+      Config fine = c;
+      fine.sim.step = 0.001;
+      c.sim.integrator = integrator;
+      const auto seed = [](auto*, Gait<Dual>* g, auto*) { g->period.v = 1.0; };
+      const Metrics adaptive = RunDualDerivative(c, seed);
+      const Metrics reference = RunDualDerivative(fine, seed);
+      EXPECT_NEAR(adaptive.ise, reference.ise, 1e-4 * std::abs(reference.ise));
+      EXPECT_NEAR(adaptive.iae, reference.iae, 1e-4 * std::abs(reference.iae));
+      EXPECT_NEAR(adaptive.e_x, reference.e_x, 1e-4 * std::abs(reference.e_x));
+      EXPECT_GT(std::abs(reference.ise), 1e-3) << "a derivative to compare";
+    }
   }
 }
 

@@ -170,7 +170,7 @@ TEST(RunClosedLoop, SingularStepReportsTheLastAcceptedState) {
   // the error is exactly zero, and so are the integrals. rk4 judges its first step; dopri5
   // must judge f at the start itself (it would reject every garbage trial step and shrink it
   // down to an underflow, status diverged, never accepting one to judge).
-  for (const char* integrator : {"rk4", "dopri5"}) {
+  for (const char* integrator : {"rk4", "dopri5", "dop853"}) {
     SCOPED_TRACE(integrator);
     Config c;
     c.sim.integrator = integrator;

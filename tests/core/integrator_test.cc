@@ -115,7 +115,7 @@ TEST(Integrator, DefaultSettingsAreAccurateToOneMicrometre) {
 // at most 4.4e-7 m final, 2.4e-8 m sup (2.6e-8 m before the first step after a breakpoint
 // took the previous piece's, Dopri5Piece). sup_error with dopri5 is taken on the dense output:
 // with step-end samples only (up to 50 ms apart) it misses the peaks after each switch.
-void ExpectDefaultsMatchAConvergedReference(Config c) {
+void ExpectMatchesAConvergedReference(Config c) {
   c.output.trajectory = false;
   const RunSummary s = Simulate(c);
   Config fine = c;
@@ -137,7 +137,7 @@ TEST(Integrator, DefaultsMatchAConvergedReferenceOnThePaperCatTrots) {
       c.controller.decoupler = decoupler;
       c.reference.type = "line";
       SCOPED_TRACE(std::string(gait) + " " + decoupler);
-      ExpectDefaultsMatchAConvergedReference(c);
+      ExpectMatchesAConvergedReference(c);
     }
   }
 }
@@ -154,7 +154,28 @@ TEST(Integrator, DefaultsMatchAConvergedReferenceOnThePaperCircle) {
   c.initial.position = Eigen::Vector3d(5.0, 0.0, 0.0);
   c.sim.duration = 150.0;
   c.sim.settle_time = 50.0;
-  ExpectDefaultsMatchAConvergedReference(c);
+  ExpectMatchesAConvergedReference(c);
+}
+
+// dop853 at rtol = atol = 1e-6 with steps up to 0.2 s meets the same goal on the same
+// flights (and in bench_kernel at 0.32-0.41 of the hand-written loop's time: README,
+// "Integration and accuracy"); its sup_error is found on the position's quintic Hermite.
+// Measured here: at most 5.5e-9 m final, 1.2e-8 m sup; with sup_error taken at the step
+// ends only (steps up to 0.2 s), it was off by 8e-5 to 1.4e-4 m and the test failed.
+TEST(Integrator, Dop853MatchesAConvergedReferenceOnThePaperCatTrots) {
+  for (const char* gait : {"cat_trot_instant", "cat_trot_continuous"}) {
+    for (const char* decoupler : {"conventional", "modified"}) {
+      Config c;
+      c.gait.type = gait;
+      c.controller.decoupler = decoupler;
+      c.reference.type = "line";
+      c.sim.integrator = "dop853";
+      c.sim.rtol = c.sim.atol = 1e-6;
+      c.sim.max_step = 0.2;
+      SCOPED_TRACE(std::string(gait) + " " + decoupler);
+      ExpectMatchesAConvergedReference(c);
+    }
+  }
 }
 
 // DenseSupError walks the reference from sample to sample (the circle turned by one rotation
@@ -220,6 +241,98 @@ TEST(Integrator, Dopri5DenseOutputIsFourthOrderInsideTheStep) {
   }
 }
 
+// DOP853 is eighth order: n fixed steps of Dop853Step over [0.3, 2.3] on the scalar ODE,
+// the error at the end against the closed form divided by about 2^8 = 256 when h halves
+// (log2 within 0.6 of 8 for the pre-asymptotic h = 0.5; a wrong a_ij, b_i or c_i leaves an
+// order of 4 or less and fails). Each step makes twelve evaluations (k2..k13), and k13 is f
+// at the step's end.
+TEST(Integrator, Dop853IsEighthOrder) {
+  const ScalarOde ode;
+  const double t0 = 0.3, t1 = 2.3;
+  const auto error_at_end = [&](int n) {
+    const double h = (t1 - t0) / n;
+    ScalarOde::State y(1.0), y_next;
+    Dop853Stages<ScalarOde::State> k;
+    int evaluations = 0;
+    for (int i = 0; i < n; ++i) {
+      const double t = t0 + i * h;
+      ode.Derivative(t, t, y, &k.k1, &evaluations);
+      Dop853Step(ode, t, h, y, &k, &y_next, &evaluations, 1e-6, 1e-6);
+      ScalarOde::State f_end;
+      ode.Derivative(t + h, t, y_next, &f_end, &evaluations);
+      EXPECT_DOUBLE_EQ(k.k13[0], f_end[0]);
+      y = y_next;
+    }
+    EXPECT_EQ(evaluations, 14 * n);  // k1, the step's twelve, and the check above
+    return y[0] - std::exp(std::sin(t1) - std::sin(t0));
+  };
+  const double e4 = error_at_end(4), e8 = error_at_end(8), e16 = error_at_end(16);
+  EXPECT_GT(std::abs(e16), 1e-14) << "errors at roundoff level: the order would be meaningless";
+  EXPECT_NEAR(std::log2(std::abs(e4 / e8)), 8.0, 0.6) << e4 << " " << e8;
+  EXPECT_NEAR(std::log2(std::abs(e8 / e16)), 8.0, 0.6) << e8 << " " << e16;
+}
+
+// The error norm follows the tolerance, as dopri5's (Dopri5ErrorFollowsItsTolerance): the
+// final position within 100 tol of the converged one, and closer for each tighter tolerance.
+TEST(Integrator, Dop853ErrorFollowsItsTolerance) {
+  Config c = ShortRun("cat_trot_instant", "line");
+  const Eigen::Vector3d ref = FinalPosition(c, 0.02 / 64.0, true);
+  double previous = 1.0;
+  for (double tol : {1e-4, 1e-6, 1e-8}) {
+    c.sim.integrator = "dop853";
+    c.sim.rtol = tol;
+    c.sim.atol = tol;
+    const double err = (FinalPosition(c, 0.01, true) - ref).norm();
+    EXPECT_LT(err, 100.0 * tol) << "tol " << tol;
+    EXPECT_LT(err, previous) << "tol " << tol;
+    previous = err;
+  }
+}
+
+// The quintic Hermite behind dop853's sup_error (PositionQuintic) reproduces polynomials of
+// degree 5 from values and first and second derivatives at both ends of a step of h = 0.7 s,
+// to rounding (1e-12 of values of order 10); a wrong basis function is off by order one.
+TEST(Integrator, QuinticHermiteReproducesQuintics) {
+  using V = Eigen::Matrix<double, 1, 1>;
+  const double t0 = 0.4, h = 0.7;
+  const auto p = [](double t) { return 1.0 - 2.0 * t + 0.5 * t * t * t - 0.3 * std::pow(t, 5); };
+  const auto dp = [](double t) { return -2.0 + 1.5 * t * t - 1.5 * std::pow(t, 4); };
+  const auto ddp = [](double t) { return 3.0 * t - 6.0 * t * t * t; };
+  const QuinticHermite<double, 1> quintic(V(p(t0)), V(dp(t0)), V(ddp(t0)), V(p(t0 + h)),
+                                          V(dp(t0 + h)), V(ddp(t0 + h)), h);
+  for (double theta : {0.0, 0.2, 0.5, 0.9, 1.0}) {
+    EXPECT_NEAR(quintic.At(theta)[0], p(t0 + theta * h), 1e-12) << theta;
+  }
+}
+
+// DOP853's continuous extension is of order 7: it meets both ends, and its error inside a
+// step is O(h^8), so halving h divides it by about 256 (log2 within 1 of 8; a wrong
+// coefficient leaves a lower order and fails).
+TEST(Integrator, Dop853DenseOutputIsSeventhOrderInsideTheStep) {
+  const ScalarOde ode;
+  const double t0 = 0.3;
+  const auto exact = [t0](double t) { return std::exp(std::sin(t) - std::sin(t0)); };
+  const auto dense_error = [&](double h, double theta, double* at_end) {
+    ScalarOde::State y(1.0), y_next;
+    Dop853Stages<ScalarOde::State> k;
+    int evaluations = 0;
+    ode.Derivative(t0, t0, y, &k.k1, &evaluations);
+    Dop853Step(ode, t0, h, y, &k, &y_next, &evaluations, 1e-6, 1e-6);
+    const Dop853DenseOutput<ScalarOde::State> dense(ode, t0, h, y, y_next, k, &evaluations);
+    EXPECT_EQ(evaluations, 16);  // k1, twelve for the step, three for the dense output
+    EXPECT_EQ(dense.At(0.0)[0], y[0]);
+    *at_end = dense.At(1.0)[0] - y_next[0];
+    return dense.At(theta)[0] - exact(t0 + theta * h);
+  };
+  for (double theta : {0.3, 0.5, 0.8}) {
+    double end1 = 0.0, end2 = 0.0;
+    const double e1 = dense_error(0.4, theta, &end1), e2 = dense_error(0.2, theta, &end2);
+    EXPECT_NEAR(end1, 0.0, 1e-15);
+    EXPECT_GT(std::abs(e2), 1e-15) << "errors at roundoff level";
+    EXPECT_NEAR(std::log2(std::abs(e1 / e2)), 8.0, 1.0) << theta << ": " << e1 << " " << e2;
+  }
+}
+
 // c's flight from its initial state with its own sim settings, no observer.
 RunResult<double> RunOf(const Config& c) {
   const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
@@ -233,6 +346,7 @@ RunResult<double> RunOf(const Config& c) {
 TEST(Integrator, Dopri5ReusesTheLastStageAsTheNextFirst) {
   Config c;
   c.reference.type = "line";
+  c.sim.integrator = "dopri5";
   const RunResult<double> r = RunOf(c);
   ASSERT_EQ(r.status, RunStatus::kOk) << r.cause;
   EXPECT_EQ(r.rhs_evaluations, 6 * (r.steps + r.rejected_steps) + 2);
@@ -241,9 +355,9 @@ TEST(Integrator, Dopri5ReusesTheLastStageAsTheNextFirst) {
 // A step cut short by a breakpoint says nothing against the step size it was meant to have:
 // the next one starts from that size (the step control would shrink it to about 0.7 h).
 TEST(Integrator, AStepCutByABreakpointDoesNotShrinkTheNext) {
-  Dopri5StepControl control;
+  StepSizeControl control = StepSizeControl::Dopri5();
   EXPECT_EQ(NextAdaptiveStep(0.01, 0.04, 0.05, 0.5, &control), 0.04);
-  Dopri5StepControl uncut;
+  StepSizeControl uncut = StepSizeControl::Dopri5();
   const double next = NextAdaptiveStep(0.04, 0.04, 0.05, 0.5, &uncut);
   EXPECT_LT(next, 0.04);  // an error norm of 0.5 with no history asks for a smaller step
   EXPECT_GT(next, 0.2 * 0.04);
@@ -252,9 +366,20 @@ TEST(Integrator, AStepCutByABreakpointDoesNotShrinkTheNext) {
 // The elementary controller's size for the first trial after a breakpoint: h at its fixed
 // point err = 0.9^5, the clamps beyond it.
 TEST(Integrator, ElementaryStepHasItsFixedPointAndClamps) {
-  EXPECT_NEAR(Dopri5StepControl::Elementary(0.01, std::pow(0.9, 5)), 0.01, 1e-15);
-  EXPECT_EQ(Dopri5StepControl::Elementary(0.01, 0.0), 0.1);
-  EXPECT_EQ(Dopri5StepControl::Elementary(0.01, 1e9), 0.2 * 0.01);
+  EXPECT_NEAR(StepSizeControl::Dopri5().Elementary(0.01, std::pow(0.9, 5)), 0.01, 1e-15);
+  EXPECT_EQ(StepSizeControl::Dopri5().Elementary(0.01, 0.0), 0.1);
+  EXPECT_EQ(StepSizeControl::Dopri5().Elementary(0.01, 1e9), 0.2 * 0.01);
+}
+
+// First same as last with dop853: twelve evaluations per trial (k2..k13, k13 the next k1),
+// plus one k1 at the start of each smooth piece (two on the fixed-gait line flight).
+TEST(Integrator, Dop853ReusesItsLastStageAsTheNextFirst) {
+  Config c;
+  c.reference.type = "line";
+  c.sim.integrator = "dop853";
+  const RunResult<double> r = RunOf(c);
+  ASSERT_EQ(r.status, RunStatus::kOk) << r.cause;
+  EXPECT_EQ(r.rhs_evaluations, 12 * (r.steps + r.rejected_steps) + 2);
 }
 
 // Each switch of the instant cat trot (every T/2 = 1 s) starts the same transient: a piece
@@ -263,6 +388,7 @@ TEST(Integrator, ElementaryStepHasItsFixedPointAndClamps) {
 // rejected 2-3 times per switch (299 rejected trials here, 40300 evaluations; now 6, 38542).
 TEST(Integrator, Dopri5StartsAfterABreakpointWithThePreviousPiecesFirstStep) {
   Config c;
+  c.sim.integrator = "dopri5";
   c.gait.type = "cat_trot_instant";
   c.controller.decoupler = "modified";
   c.reference.type = "line";

@@ -49,7 +49,7 @@ void ExpectSameSummary(const RunSummary& a, const RunSummary& b) {
 // (PlantConfig::OverridesVehicle) and must give the ideal model's numbers exactly: the same
 // operations on the same values. Both integrators, all three gaits.
 TEST(Plant, ExplicitPlantEqualToTheVehicleGivesTheSameNumbersExactly) {
-  for (const char* integrator : {"rk4", "dopri5"}) {
+  for (const char* integrator : {"rk4", "dopri5", "dop853"}) {
     for (const char* gait : {"fixed", "cat_trot_instant", "cat_trot_continuous"}) {
       Config ideal = LineConfig(gait, 10.0);
       ideal.sim.integrator = integrator;

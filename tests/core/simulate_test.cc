@@ -91,13 +91,56 @@ TEST(Simulate, MetricsAgreeWithTheTrajectory) {
 // With dopri5 (the default) the rows come from the dense output, on the grid although the
 // steps are up to 50 ms long and end off it.
 TEST(Simulate, TrajectoryRowsFollowTheOutputInterval) {
+  for (const char* integrator : {"dopri5", "dop853"}) {
+    Config c;
+    c.sim.integrator = integrator;
+    c.sim.duration = 1.0;
+    c.output.interval = 0.1;
+    std::vector<double> t;
+    Simulate(c, [&](const TrajectorySample& r) { t.push_back(r.t); });
+    ASSERT_EQ(t.size(), 11u) << integrator;  // 0, 0.1, ..., 1.0
+    for (size_t i = 0; i < t.size(); ++i) EXPECT_NEAR(t[i], 0.1 * i, 1e-9) << integrator;
+  }
+}
+
+// DOP853's trajectory rows come from its order-7 continuous extension: on the instant cat
+// trot's line flight (rtol = atol = 1e-6, steps up to 0.2 s) every row agrees with RK4 at
+// h = 0.2 ms (its own error about 3e-11 m, Integrator.DefaultsMatchAConvergedReference...)
+// to 1e-6 m in position (issue 11's accuracy), 1e-5 in velocity [m/s] and attitude [rad],
+// 1e-4 rad/s in body rates and 1e-2 rad/s in rotor speeds (of 300-400 rad/s: the tolerance
+// is relative there). Measured: 6.5e-8 m, 1.4e-6 m/s, 1.3e-6 rad, 3.0e-5 rad/s, 2.1e-3
+// rad/s (dopri5 at its default 3e-7: 6.4e-7 m, 3.6e-7 m/s, 4.6e-8 rad, 7.8e-7 rad/s, 7.1e-5
+// rad/s); a Hermite cubic through the steps' ends was off by 1e-3 rad/s in body rates and
+// 0.17 rad/s in rotor speeds and fails.
+TEST(Simulate, Dop853TrajectoryRowsMatchAConvergedRun) {
   Config c;
-  c.sim.duration = 1.0;
-  c.output.interval = 0.1;
-  std::vector<double> t;
-  Simulate(c, [&](const TrajectorySample& r) { t.push_back(r.t); });
-  ASSERT_EQ(t.size(), 11u);  // 0, 0.1, ..., 1.0
-  for (size_t i = 0; i < t.size(); ++i) EXPECT_NEAR(t[i], 0.1 * i, 1e-9);
+  c.gait.type = "cat_trot_instant";
+  c.controller.decoupler = "modified";
+  c.reference.type = "line";
+  c.sim.duration = 6.0;
+  c.sim.settle_time = 0.0;
+  c.output.interval = 0.01;
+  const auto rows_of = [](const Config& config) {
+    std::vector<TrajectorySample> rows;
+    Simulate(config, [&](const TrajectorySample& r) { rows.push_back(r); });
+    return rows;
+  };
+  Config dop853 = c;
+  dop853.sim.integrator = "dop853";
+  dop853.sim.rtol = dop853.sim.atol = 1e-6;
+  dop853.sim.max_step = 0.2;
+  c.sim.integrator = "rk4";
+  c.sim.step = 2e-4;
+  const std::vector<TrajectorySample> a = rows_of(dop853), b = rows_of(c);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    ASSERT_NEAR(a[i].t, b[i].t, 1e-9);
+    EXPECT_LT((a[i].position - b[i].position).norm(), 1e-6) << a[i].t;
+    EXPECT_LT((a[i].velocity - b[i].velocity).norm(), 1e-5) << a[i].t;
+    EXPECT_LT((a[i].attitude - b[i].attitude).norm(), 1e-5) << a[i].t;
+    EXPECT_LT((a[i].omega_B - b[i].omega_B).norm(), 1e-4) << a[i].t;
+    EXPECT_LT((a[i].rotor_speed - b[i].rotor_speed).norm(), 1e-2) << a[i].t;
+  }
 }
 
 TEST(Simulate, AdaptiveAndFixedStepIntegratorsAgree) {

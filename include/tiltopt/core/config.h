@@ -338,13 +338,14 @@ struct SimConfig {
   // m; soft_sup_error's smoothing: the Kreisselmeier-Steinhauser maximum of the planar error
   // over the step ends after settle_time, at most sup_error + width ln(steps) (README).
   double soft_sup_width = 1e-4;
-  // dopri5 (adaptive, error control) | rk4 (fixed step). The default tolerances put every
-  // paper config within 5e-7 m of a converged reference (README, "Integration and accuracy").
+  // dopri5 | dop853 (adaptive, error control) | rk4 (fixed step). The default tolerances put
+  // every paper config within 5e-7 m of a converged reference (README, "Integration and
+  // accuracy").
   std::string integrator = "dopri5";
-  double step = 0.005;     // s; rk4 step, or the first trial step of dopri5
-  double rtol = 3e-7;      // dopri5 relative tolerance
-  double atol = 3e-7;      // dopri5 absolute tolerance
-  double max_step = 0.05;  // s; dopri5 largest step
+  double step = 0.005;     // s; rk4 step, or the first trial step of dopri5 and dop853
+  double rtol = 3e-7;      // dopri5, dop853 relative tolerance
+  double atol = 3e-7;      // dopri5, dop853 absolute tolerance
+  double max_step = 0.05;  // s; dopri5, dop853 largest step
   // Fault detection: a run stops with status `diverged` beyond these, `singular` below the
   // decoupling margin.
   double max_attitude = 1.2;            // rad, bound on |roll| and |pitch|
@@ -364,12 +365,13 @@ struct SimConfig {
              "start of the window for sup_error, ise, iae, effort [s]");
     a->Visit("soft_sup_width", &soft_sup_width,
              "smoothing width of soft_sup_error, a smooth maximum of the planar error [m]");
-    a->VisitChoice("integrator", &integrator, {"rk4", "dopri5"},
-                   "dopri5 (adaptive Dormand-Prince 5(4)) or rk4 (fixed step)");
-    a->Visit("step", &step, "rk4 step, dopri5 initial step [s]");
-    a->Visit("rtol", &rtol, "dopri5 relative tolerance");
-    a->Visit("atol", &atol, "dopri5 absolute tolerance");
-    a->Visit("max_step", &max_step, "dopri5 largest step [s]");
+    a->VisitChoice("integrator", &integrator, {"rk4", "dopri5", "dop853"},
+                   "dopri5 (adaptive Dormand-Prince 5(4)), dop853 (adaptive Dormand-Prince "
+                   "8(5,3)) or rk4 (fixed step)");
+    a->Visit("step", &step, "rk4 step, dopri5 and dop853 initial step [s]");
+    a->Visit("rtol", &rtol, "dopri5, dop853 relative tolerance");
+    a->Visit("atol", &atol, "dopri5, dop853 absolute tolerance");
+    a->Visit("max_step", &max_step, "dopri5, dop853 largest step [s]");
     a->Visit("max_attitude", &max_attitude, "|roll|, |pitch| beyond this: diverged [rad]");
     a->Visit("max_position_error", &max_position_error, "position error beyond this: diverged [m]");
     a->Visit("min_decoupling_margin", &min_decoupling_margin,

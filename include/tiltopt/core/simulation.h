@@ -21,7 +21,7 @@
 
 namespace tiltopt {
 
-enum class IntegratorType { kRk4, kDopri5 };
+enum class IntegratorType { kRk4, kDopri5, kDop853 };
 IntegratorType ParseIntegratorType(const std::string& name);  // throws std::invalid_argument
 
 // Numerical settings of a run (sim.* of the config).
@@ -37,10 +37,11 @@ struct RunOptions {
   const std::atomic<bool>* stop = nullptr;  // raised: stop with status kInterrupted
   // Test hook: when false, steps ignore the breakpoints (only to show what aligning them buys).
   bool align_breakpoints = true;
-  // dopri5: largest spacing of the dense-output samples that find sup_error inside a step.
+  // dopri5, dop853: largest spacing of the dense-output samples that find sup_error inside
+  // a step.
   double sup_spacing = 0.002;
   double soft_sup_width = 1e-4;  // m, see SimConfig
-  // dopri5: when > 0, the observer also sees the dense output at the multiples of this
+  // dopri5, dop853: when > 0, the observer also sees the dense output at the multiples of this
   // interval inside each step (trajectory rows on a grid despite long steps).
   double sample_interval = 0.0;
 
@@ -64,7 +65,7 @@ struct ObservedTime {
 
 // Whether an observer of RunClosedLoop has StepStart(const ClosedLoopWorkspace<T>&): rk4
 // steps call it with the workspace of their first stage, f(t, x) at the state the observer
-// was last called on (dopri5 steps do not call it).
+// was last called on (adaptive steps do not call it).
 template <class T, class Observer, class = void>
 struct ObservesStepStart : std::false_type {};
 template <class T, class Observer>
@@ -79,7 +80,7 @@ struct RunResult {
   double t_end = 0.0;
   ClosedLoopState<T> final_state;
   Vec3<T> final_error;
-  // Planar, over t >= settle_time: at step ends (rk4), on the dense output (dopri5).
+  // Planar, over t >= settle_time: at step ends (rk4), on the dense output (dopri5, dop853).
   T sup_error = T(0);
   // The Kreisselmeier-Steinhauser maximum width ln(sum_k exp(|e_xy(t_k)| / width)) over the
   // step ends t_k >= settle_time (a smooth function of the parameters on rk4's fixed grid,
@@ -114,17 +115,18 @@ Reference<double> ReferenceValues(const Reference<T>& r) {
   return d;
 }
 
-// Step-size update after an accepted dopri5 step of size h. A step cut short by a breakpoint
+// Step-size update after an accepted adaptive step of size h. A step cut short by a breakpoint
 // (h below the step it was meant to be, `h_wanted`, capped at max_step) says nothing against
 // that size: the next one starts from the larger of the two rather than shrinking.
 inline double NextAdaptiveStep(double h, double h_wanted, double max_step, double err,
-                               Dopri5StepControl* control) {
+                               StepSizeControl* control) {
   const double next = control->Next(h, err, true);
   return h < std::min(h_wanted, max_step) ? std::max(next, h_wanted) : next;
 }
 
-// An accepted dopri5 step from (t, x) to (t + h, x_next) with its stages, t and h also as T
-// (see RunClosedLoop: they move with the gait period when the step ends at a breakpoint).
+// An accepted adaptive step from (t, x) to (t + h, x_next), t and h also as T (see
+// RunClosedLoop: they move with the gait period when the step ends at a breakpoint), with
+// f at both ends, and a dopri5 step's stages (null for dop853).
 template <class T>
 struct AcceptedStep {
   using State = ClosedLoopState<T>;
@@ -133,8 +135,41 @@ struct AcceptedStep {
   const T& h_value;
   const State& x;
   const State& x_next;
-  const Dopri5Stages<State>& k;
+  const State& f_start;  // f(t, x)
+  const State& f_end;    // f(t + h, x_next)
+  const Dopri5Stages<State>* dopri5;
 };
+
+// N components from `first` of a state, as scalar S (double: the values).
+template <class S, int N, class State>
+Eigen::Matrix<S, N, 1> SegmentAs(const State& v, int first) {
+  Eigen::Matrix<S, N, 1> out;
+  for (int i = 0; i < N; ++i) {
+    if constexpr (std::is_same_v<S, double>) {
+      out[i] = Value(v[first + i]);
+    } else {
+      out[i] = v[first + i];
+    }
+  }
+  return out;
+}
+
+// The first N position components inside a dop853 step: the quintic Hermite through the
+// position, its derivative (the velocity states) and its second derivative (f's velocity
+// rows) at both ends, error O(h^6), with no evaluation (DOP853's own continuous extension
+// needs three more per step).
+template <class S, int N, class T>
+QuinticHermite<S, N> PositionQuintic(const AcceptedStep<T>& s) {
+  constexpr int p = StateIndex::kPosition, v = StateIndex::kVelocity;
+  const auto seg = [](const ClosedLoopState<T>& x, int first) { return SegmentAs<S, N>(x, first); };
+  if constexpr (std::is_same_v<S, double>) {
+    return QuinticHermite<S, N>(seg(s.x, p), seg(s.x, v), seg(s.f_start, v), seg(s.x_next, p),
+                                seg(s.x_next, v), seg(s.f_end, v), s.h);
+  } else {
+    return QuinticHermite<S, N>(seg(s.x, p), seg(s.x, v), seg(s.f_start, v), seg(s.x_next, p),
+                                seg(s.x_next, v), seg(s.f_end, v), s.h_value);
+  }
+}
 
 // The reference's planar position at t0 + i dt for i = 0, 1, 2, ... in turn (the samples of
 // DenseSupError): the circle's by turning the previous one by the angle of dt, one sin/cos
@@ -174,22 +209,17 @@ class PlanarReferenceWalk {
 };
 
 // Raises *sup to the largest planar tracking error |e_xy| inside the accepted step, found on
-// its dense output: samples at most `spacing` apart, the largest refined to the vertex of
-// the parabola through it and its neighbours (the error is smooth inside a step, which ends
-// at the gait's breakpoints). The sampling and the choice of the instant use double values
-// (the samples' squared errors are kept in *samples, a buffer the run reuses); the error at
-// that instant is evaluated in T (by the envelope theorem, the derivative of a maximum is
-// the partial one at its argmax).
-template <class T>
-void DenseSupError(const ClosedLoop<T>& model, const Reference<double>& reference,
-                   const AcceptedStep<T>& s, double spacing, std::vector<double>* samples, T* sup) {
-  using State = ClosedLoopState<T>;
-  constexpr int p = StateIndex::kPosition;
-  const auto xy = [](const State& v) { return Values(Vec2<T>(v.template segment<2>(p))); };
-  Dopri5Stages<Vec2<double>> k2;
-  k2.k1 = xy(s.k.k1), k2.k3 = xy(s.k.k3), k2.k4 = xy(s.k.k4), k2.k5 = xy(s.k.k5);
-  k2.k6 = xy(s.k.k6), k2.k7 = xy(s.k.k7);
-  const Dopri5Interpolant<double, 2> planar(xy(s.x), xy(s.x_next), k2, s.h);
+// its dense output (planar(theta): the planar position at t + theta h in double; position(
+// theta): the position in T): samples at most `spacing` apart, the largest refined to the
+// vertex of the parabola through it and its neighbours (the error is smooth inside a step,
+// which ends at the gait's breakpoints). The sampling and the choice of the instant use
+// double values (the samples' squared errors are kept in *samples, a buffer the run reuses);
+// the error at that instant is evaluated in T (by the envelope theorem, the derivative of a
+// maximum is the partial one at its argmax).
+template <class T, class Planar, class Position>
+void SupOnDenseOutput(const ClosedLoop<T>& model, const Reference<double>& reference,
+                      const AcceptedStep<T>& s, double spacing, std::vector<double>* samples,
+                      T* sup, Planar&& planar, Position&& position) {
   const int n = std::max(2, static_cast<int>(std::ceil(s.h / spacing)));
   const double d = 1.0 / n;
   std::vector<double>& f = *samples;
@@ -197,7 +227,7 @@ void DenseSupError(const ClosedLoop<T>& model, const Reference<double>& referenc
   PlanarReferenceWalk walk(reference, s.t, d * s.h);
   int best_i = 0;
   for (int i = 0; i <= n; ++i) {
-    f[i] = (walk.Next() - planar.At(i * d)).squaredNorm();
+    f[i] = (walk.Next() - planar(i * d)).squaredNorm();
     if (f[i] > f[best_i]) best_i = i;
   }
   // The parabola through the largest sample and its neighbours (the two nearest inside the
@@ -210,20 +240,49 @@ void DenseSupError(const ClosedLoop<T>& model, const Reference<double>& referenc
       std::clamp(c * d + 0.5 * d * (f_left - f_right) / curvature, (c - 1) * d, (c + 1) * d);
   const double sup_value = Value(*sup);
   const Vec2<double> e_theta =
-      reference.At(s.t + theta * s.h).position.template head<2>() - planar.At(theta);
+      reference.At(s.t + theta * s.h).position.template head<2>() - planar(theta);
   if (!(e_theta.squaredNorm() > sup_value * sup_value)) return;
   using std::sqrt;
-  const Vec3<T> e = model.reference().At(T(s.t_value + theta * s.h_value)).position -
-                    Dopri5DenseOutput<3>(s.x, s.x_next, s.k, s.h_value, theta, p);
+  const Vec3<T> e =
+      model.reference().At(T(s.t_value + theta * s.h_value)).position - position(theta);
   const T value = sqrt(e[0] * e[0] + e[1] * e[1]);
   if (Value(value) > Value(*sup)) *sup = value;
 }
 
+// SupOnDenseOutput on the step's dense output: dopri5's continuous extension, or for dop853
+// the position's quintic Hermite (PositionQuintic).
+template <class T>
+void DenseSupError(const ClosedLoop<T>& model, const Reference<double>& reference,
+                   const AcceptedStep<T>& s, double spacing, std::vector<double>* samples, T* sup) {
+  using State = ClosedLoopState<T>;
+  constexpr int p = StateIndex::kPosition;
+  if (s.dopri5 == nullptr) {
+    const QuinticHermite<double, 2> planar = PositionQuintic<double, 2>(s);
+    const QuinticHermite<T, 3> position = PositionQuintic<T, 3>(s);
+    SupOnDenseOutput(
+        model, reference, s, spacing, samples, sup, [&](double th) { return planar.At(th); },
+        [&](double th) { return position.At(th); });
+    return;
+  }
+  const auto xy = [](const State& v) { return SegmentAs<double, 2>(v, p); };
+  const Dopri5Stages<State>& k = *s.dopri5;
+  Dopri5Stages<Vec2<double>> k2;
+  k2.k1 = xy(k.k1), k2.k3 = xy(k.k3), k2.k4 = xy(k.k4), k2.k5 = xy(k.k5);
+  k2.k6 = xy(k.k6), k2.k7 = xy(k.k7);
+  const Dopri5Interpolant<double, 2> planar(xy(s.x), xy(s.x_next), k2, s.h);
+  SupOnDenseOutput(
+      model, reference, s, spacing, samples, sup, [&](double th) { return planar.At(th); },
+      [&](double th) { return Dopri5DenseOutput<3>(s.x, s.x_next, k, s.h_value, th, p); });
+}
+
 // With interval > 0, calls observer(tau, x(tau)) on the dense output of the accepted step at
 // each multiple tau of the interval in (t, t + h) (the step's end is the caller's call). The
-// T time is the step's instant at the same fraction of it, with tau as its value.
+// T time is the step's instant at the same fraction of it, with tau as its value. The dense
+// output is dopri5's continuous extension (order 4), or DOP853's (order 7, three more
+// evaluations on a scratch workspace, so that observing changes no monitor of the run).
 template <class T, class Observer>
-void DenseObserve(const ClosedLoop<T>& model, const AcceptedStep<T>& s, double interval,
+void DenseObserve(const ClosedLoop<T>& model, const AcceptedStep<T>& s,
+                  const Dop853Stages<ClosedLoopState<T>>& dop853, double interval,
                   Observer&& observer) {
   using State = ClosedLoopState<T>;
   if (!(interval > 0.0)) return;
@@ -231,14 +290,22 @@ void DenseObserve(const ClosedLoop<T>& model, const AcceptedStep<T>& s, double i
   const double t_end = s.t + s.h, eps = 1e-9 * std::max(1.0, t_end);
   const double first = std::floor((s.t + eps) / interval) + 1.0;
   if (!(first * interval < t_end - eps)) return;  // no multiple inside this step
-  const Dopri5Interpolant<T, kN> dense(s.x, s.x_next, s.k, s.h_value);
-  for (double i = first; i * interval < t_end - eps; ++i) {
-    const double tau = i * interval, theta = (tau - s.t) / s.h;
-    State xi = dense.At(theta);
-    model.Project(&xi);
-    const T tau_value = WithValue(T(s.t_value + theta * s.h_value), tau);
-    observer(ObservedTime<T, State, Observer>::Of(tau, tau_value), xi);
+  const auto observe_at = [&](const auto& dense) {
+    for (double i = first; i * interval < t_end - eps; ++i) {
+      const double tau = i * interval, theta = (tau - s.t) / s.h;
+      State xi = dense.At(theta);
+      model.Project(&xi);
+      const T tau_value = WithValue(T(s.t_value + theta * s.h_value), tau);
+      observer(ObservedTime<T, State, Observer>::Of(tau, tau_value), xi);
+    }
+  };
+  if (s.dopri5 != nullptr) {
+    observe_at(Dopri5Interpolant<T, kN>(s.x, s.x_next, *s.dopri5, s.h_value));
+    return;
   }
+  ClosedLoopWorkspace<T> scratch;
+  observe_at(
+      Dop853DenseOutput<State>(model, s.t_value, s.h_value, s.x, s.x_next, dop853, &scratch));
 }
 
 // RK4's grid from t0 to a breakpoint: equal steps that end exactly at it, as many as make
@@ -281,6 +348,8 @@ class ClosedLoopRun {
         tan_max_attitude_(std::tan(opt.max_attitude)),
         h_adaptive_(opt.step),
         merge_(0.1 * opt.step),
+        step_control_(opt.integrator == IntegratorType::kDop853 ? StepSizeControl::Dop853()
+                                                                : StepSizeControl::Dopri5()),
         reference_values_(ReferenceValues(model.reference())) {}
 
   RunResult<T> Run() {
@@ -291,7 +360,7 @@ class ClosedLoopRun {
       if (opt_.integrator == IntegratorType::kRk4) {
         Rk4Piece(t_break, t_break_value);
       } else {
-        Dopri5Piece(t_break, t_break_value);
+        AdaptivePiece(t_break, t_break_value);
       }
     }
     return Result();
@@ -496,12 +565,13 @@ class ClosedLoopRun {
     }
   }
 
-  // dopri5 from t to the breakpoint: adaptive steps, the last one ending exactly at it.
-  // A piece after a breakpoint starts with at most the first step of the previous such piece
-  // (resized by its error norm, Dopri5StepControl::Elementary): the gait's switches repeat
-  // the same transient every half period, and the step the smooth flight before the switch
-  // wanted was rejected there 1-3 times (six evaluations each) on every switch.
-  void Dopri5Piece(double t_break, const T& t_break_value) {
+  // dopri5 or dop853 from t to the breakpoint: adaptive steps, the last one ending exactly at
+  // it. A piece after a breakpoint starts with at most the first step of the previous such
+  // piece (resized by its error norm, StepSizeControl::Elementary): the gait's switches
+  // repeat the same transient every half period, and the step the smooth flight before the
+  // switch wanted was rejected there 1-3 times (six evaluations each, with dopri5) on every
+  // switch.
+  void AdaptivePiece(double t_break, const T& t_break_value) {
     bool first_of_piece = t_ > 0.0;
     if (first_of_piece && h_after_break_ > 0.0) h_adaptive_ = std::min(h_adaptive_, h_after_break_);
     while (running_ && t_ < t_break) {
@@ -517,28 +587,33 @@ class ClosedLoopRun {
       const bool to_break = h == t_break - t_;
       const T h_value = to_break ? T(t_break_value - t_value_) : T(h);
       if (!have_k1_ && !FirstStage(h)) break;
-      const double err = Dopri5Trial(h_value);
+      const double err = AdaptiveTrial(h_value);
       if (err <= 1.0) {
         const double t_next = to_break ? t_break : t_ + h;
-        AcceptDopri5(h, h_value, t_next, to_break ? t_break_value : T(t_value_ + h_value), err);
-        if (first_of_piece) h_after_break_ = Dopri5StepControl::Elementary(h, err);
+        AcceptAdaptive(h, h_value, t_next, to_break ? t_break_value : T(t_value_ + h_value), err);
+        if (first_of_piece) h_after_break_ = step_control_.Elementary(h, err);
         first_of_piece = false;
-        // The next step starts from f(t, x) = k7 unless the piece changes at a breakpoint
-        // (or the projection may have clamped a rotor speed).
+        // The next step starts from f(t, x) at the step's end (first same as last) unless the
+        // piece changes at a breakpoint (or the projection may have clamped a rotor speed).
         have_k1_ = t_next != t_break && !model_.plant().rotor_limits;
-        if (have_k1_) stages_.k1 = stages_.k7;
+        if (have_k1_) StageAtStart() = StageAtEnd();
       } else {
-        RejectDopri5(h, err);
+        RejectAdaptive(h, err);
       }
     }
   }
 
-  // stages_.k1 = f(t, x) for a step of size h. False (and the run stopped singular with
+  bool Dop853() const { return opt_.integrator == IntegratorType::kDop853; }
+  // f(t, x) and f(t + h, x_next) of the method's stages.
+  State& StageAtStart() { return Dop853() ? stages853_.k1 : stages_.k1; }
+  const State& StageAtEnd() const { return Dop853() ? stages853_.k13 : stages_.k7; }
+
+  // StageAtStart() = f(t, x) for a step of size h. False (and the run stopped singular with
   // (t, x), as rk4 does after its step) when f at the accepted state itself has no inverse
   // ((20) fails at t = 0, or after a switch): no step size cures that, and every trial
   // would be rejected down to an underflow.
   bool FirstStage(double h) {
-    model_.Derivative(t_value_, t_ + 0.5 * h, x_, &stages_.k1, &ws_);
+    model_.Derivative(t_value_, t_ + 0.5 * h, x_, &StageAtStart(), &ws_);
     have_k1_ = true;
     if (ws_.min_margin < opt_.min_decoupling_margin || !(ws_.min_decoupler_slack > 0.0)) {
       running_ = AfterStep(t_, t_value_, x_);
@@ -551,12 +626,14 @@ class ClosedLoopRun {
   // trial's stages may visit states far from the solution: they must not count toward the
   // smallest decoupling margin or the exact decoupler's trim slack (either would stop the
   // run singular), so a rejection restores both.
-  double Dopri5Trial(const T& h_value) {
+  double AdaptiveTrial(const T& h_value) {
     const double margin_before = ws_.min_margin;
     const T margin_value_before = ws_.min_margin_value;
     const double slack_before = ws_.min_decoupler_slack;
-    const double err =
-        Dopri5Step(model_, t_value_, h_value, x_, &stages_, &x_new_, &ws_, opt_.rtol, opt_.atol);
+    const double err = Dop853() ? Dop853Step(model_, t_value_, h_value, x_, &stages853_, &x_new_,
+                                             &ws_, opt_.rtol, opt_.atol)
+                                : Dopri5Step(model_, t_value_, h_value, x_, &stages_, &x_new_, &ws_,
+                                             opt_.rtol, opt_.atol);
     if (err > 1.0) {
       ws_.min_margin = margin_before;
       ws_.min_margin_value = margin_value_before;
@@ -565,23 +642,32 @@ class ClosedLoopRun {
     return err;
   }
 
-  void AcceptDopri5(double h, const T& h_value, double t_next, const T& t_next_value, double err) {
+  void AcceptAdaptive(double h, const T& h_value, double t_next, const T& t_next_value,
+                      double err) {
     model_.Project(&x_new_);
     ++r_.steps;
     running_ = AfterStep(t_next, t_next_value, x_new_);
     if (running_) {
-      const AcceptedStep<T> step{t_, h, t_value_, h_value, x_, x_new_, stages_};
+      const AcceptedStep<T> step{t_,
+                                 h,
+                                 t_value_,
+                                 h_value,
+                                 x_,
+                                 x_new_,
+                                 StageAtStart(),
+                                 StageAtEnd(),
+                                 Dop853() ? nullptr : &stages_};
       if (t_next > settle_) {
         DenseSupError(model_, reference_values_, step, opt_.sup_spacing, &sup_samples_,
                       &r_.sup_error);
       }
-      DenseObserve(model_, step, opt_.sample_interval, observer_);
+      DenseObserve(model_, step, stages853_, opt_.sample_interval, observer_);
       Advance(t_next, t_next_value);
     }
     h_adaptive_ = NextAdaptiveStep(h, h_adaptive_, opt_.max_step, err, &step_control_);
   }
 
-  void RejectDopri5(double h, double err) {
+  void RejectAdaptive(double h, double err) {
     ++r_.rejected_steps;
     h_adaptive_ = step_control_.Next(h, err, false);
     if (h_adaptive_ < 1e-12 * std::max(1.0, t_)) {
@@ -626,11 +712,13 @@ class ClosedLoopRun {
   const double sin_max_attitude_, tan_max_attitude_;
   double max_abs_r20_ = 0.0, max_roll_ratio_ = 0.0;  // see AttitudeHolds
   double h_adaptive_;
-  double h_after_break_ = 0.0;  // the first trial after a breakpoint (0: none yet), see Dopri5Piece
+  double h_after_break_ = 0.0;  // the first trial after a breakpoint (0: none yet), see
+                                // AdaptivePiece
   const double merge_;          // see RunClosedLoop
-  Dopri5Stages<State> stages_;
-  Dopri5StepControl step_control_;
-  bool have_k1_ = false;  // stages_.k1 = f(t, x) on the coming step's piece (FSAL)
+  StepSizeControl step_control_;
+  Dopri5Stages<State> stages_;     // dopri5's
+  Dop853Stages<State> stages853_;  // dop853's
+  bool have_k1_ = false;           // StageAtStart() = f(t, x) on the coming step's piece (FSAL)
   const Reference<double> reference_values_;
   std::vector<double> sup_samples_;                                   // DenseSupError's buffer
   double soft_sup_shift_ = -std::numeric_limits<double>::infinity();  // see AddToSoftSup
@@ -640,7 +728,8 @@ class ClosedLoopRun {
 }  // namespace internal
 
 // Calls `observer(t, x)` at t = 0 and after every accepted step (with the normalized state),
-// and with dopri5 and opt.sample_interval > 0 also at the interval's multiples in between;
+// and with dopri5 or dop853 and opt.sample_interval > 0 also at the interval's multiples in
+// between;
 // the observer may evaluate the model itself if it needs controller diagnostics, or, with
 // a StepStart member (ObservesStepStart), read those of each rk4 step's first stage. t is a
 // T when the observer takes one (see ObservedTime), else a double.
@@ -649,10 +738,10 @@ class ClosedLoopRun {
 // faults), and as T, for the derivatives: a step that ends at a gait breakpoint k T/2 ends
 // at a T that moves with the period, and with rk4 so do the steps before it that divide the
 // span, so one Jet run sees the grid move with the period as a finite difference of two runs
-// does (for double, the two copies are the same numbers). dopri5's other steps keep their
-// double sizes (the error control's choices, piecewise constant in the parameters).
-// Breakpoints closer than a tenth of sim.step to settle_time or to the end are merged into
-// them (ClosedLoop::NextBreakpoint): otherwise a period whose breakpoint falls on one of them
+// does (for double, the two copies are the same numbers). Adaptive steps that do not end at
+// a breakpoint keep their double sizes (the error control's choices, piecewise constant in the
+// parameters). Breakpoints closer than a tenth of sim.step to settle_time or to the end are merged
+// into them (ClosedLoop::NextBreakpoint): otherwise a period whose breakpoint falls on one of them
 // (T = 2 s with settle_time 20 s) would be a kink of every metric sampled on the grid
 // (sup_error), as a perturbation of T either way puts a sliver step on a different side. A
 // merged switch moves by at most that tenth of a step; the derivative is that of the merged
