@@ -76,13 +76,14 @@ initial:                        # section 6.4: at rest, level, |varpi_i| = 300 r
 sim:
   duration: 100                 # [s]
   settle_time: 50               # sup_error, ise, iae, effort over t >= this [s]
-  integrator: dopri5            # dopri5 (adaptive 5(4), dense output) | rk4 (fixed step);
-                                # the defaults keep every paper config within 5e-7 m of
-                                # RK4 at h = 0.2 ms (README, Integration and accuracy)
-  step: 0.005                   # rk4 step; dopri5 first trial step [s]
-  rtol: 3e-07                   # dopri5 only
-  atol: 3e-07                   # dopri5 only
-  max_step: 0.05                # dopri5 only [s]
+  integrator: dop853            # dop853 (adaptive 8(5,3), dense output) | dopri5 (adaptive
+                                # 5(4), dense output) | rk4 (fixed step); the defaults keep
+                                # every paper config within 2e-8 m of RK4 at h = 0.2 ms
+                                # (README, Integration and accuracy)
+  step: 0.005                   # rk4 step; dop853, dopri5 first trial step [s]
+  rtol: 1e-06                   # dop853, dopri5 only
+  atol: 1e-06                   # dop853, dopri5 only
+  max_step: 0.2                 # dop853, dopri5 only [s]
   max_attitude: 1.2             # |roll| or |pitch| beyond this: diverged [rad]; < pi/2
   max_position_error: 1000      # beyond this: diverged [m]
   min_decoupling_margin: 0.001  # normalized |det Delta| below this: singular

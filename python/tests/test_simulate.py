@@ -43,7 +43,8 @@ def test_a_diverged_run_is_a_status_not_an_exception():
     r = tiltopt.simulate(PAPER / "printed_gains.yaml", trajectory=False)
     # README: the printed gains violate (38); the attitude passes sim.max_attitude at
     # t = 0.436 s (RK4 at 0.2 ms). The run notices it at the end of the step that crosses,
-    # at most sim.max_step = 0.05 s later (the default dopri5 at 0.457 s).
+    # at most one step later (the default dop853 at 0.440 s, dopri5 at 0.457 s: the steps
+    # are short in the diverging transient, 0.05 s bounds them).
     assert r.status == "diverged"
     assert r.summary["status"] == "diverged"
     assert 0.435 < r.summary["t_end"] <= 0.436 + 0.05

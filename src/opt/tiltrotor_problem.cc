@@ -276,7 +276,7 @@ class HealthTracker {
 
   // t as a T: the step end moves with the gait period, and the margin with it. The margin
   // at (t, x) is a by-product of the right-hand side there: an rk4 step from x hands its
-  // first stage's workspace to StepStart; a point no step starts from (dopri5, the last)
+  // first stage's workspace to StepStart; a point no step starts from (adaptive, the last)
   // gets an evaluation of its own when the next point comes or the run ends, so the soft
   // minimum sees the same margins in the same order either way.
   void operator()(const T& t, const ClosedLoopState<T>& x) {
@@ -477,7 +477,7 @@ void ValidateUncertainty(const ProblemSpec& spec, std::vector<std::string>* out)
   }
 }
 
-// soft_sup_error is a smooth function of the parameters on rk4's fixed grid only: dopri5's
+// soft_sup_error is a smooth function of the parameters on rk4's fixed grid only: adaptive
 // step ends move with the parameters in jumps (its error control's choices).
 void ValidateSoftSup(const ProblemSpec& spec, std::vector<std::string>* out) {
   const bool in_objective =
@@ -492,7 +492,7 @@ void ValidateSoftSup(const ProblemSpec& spec, std::vector<std::string>* out) {
       out->push_back(std::string(in_objective ? "objective" : "constraints.metric_bounds") +
                      ": soft_sup_error needs sim.integrator: rk4, scenario '" + s.name + "' has " +
                      s.config.sim.integrator +
-                     " (a smooth maximum over a fixed grid of step ends; dopri5's move with "
+                     " (a smooth maximum over a fixed grid of step ends; adaptive ones move with "
                      "the parameters)");
     }
   }

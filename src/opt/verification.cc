@@ -120,6 +120,7 @@ TiltrotorProblem RefinedNominal(const ProblemSpec& posed, const IntegrationCheck
     s.config.sim.integrator = check.integrator;
     s.config.sim.rtol = check.rtol;
     s.config.sim.atol = check.atol;
+    s.config.sim.max_step = check.max_step;
   }
   TiltrotorProblem refined(spec);
   refined.set_jobs(jobs);
@@ -185,9 +186,6 @@ Verification VerifyOnHeldOutPlants(const TiltrotorProblem& problem, const Uncert
   v.initial = Summarize(spec, initial_runs);
   v.best = Summarize(spec, best_runs);
 
-  const SimConfig defaults;
-  v.integration.rtol = defaults.rtol;
-  v.integration.atol = defaults.atol;
   const TiltrotorProblem refined = RefinedNominal(spec, v.integration, jobs);
   v.integration.initial = CompareIntegration(spec, initial_runs, refined.SampleRunsAt(x_initial));
   v.integration.best = CompareIntegration(spec, best_runs, refined.SampleRunsAt(x_best));

@@ -343,7 +343,7 @@ std::string CauseText(const std::string& cause) {
   if (cause == "attitude") return "attitude beyond sim.max_attitude";
   if (cause == "position") return "position error beyond sim.max_position_error";
   if (cause == "non_finite") return "non-finite state";
-  if (cause == "step_underflow") return "dopri5 step size underflow";
+  if (cause == "step_underflow") return "adaptive step size underflow";
   if (cause == "singular") return "decoupling matrix singular (sim.min_decoupling_margin)";
   if (cause == "invalid") return "invalid sample (rejected by the config rules)";
   return cause;

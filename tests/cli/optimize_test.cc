@@ -177,7 +177,7 @@ TEST(OptimizeCommand, DefaultProblemIsThirtyPercentBetterAndAsRobust) {
   EXPECT_GE(best_ok, 0.99);
   EXPECT_GE(best_ok, initial_ok);
   EXPECT_TRUE(v["warning"].is_null());
-  // And the result's nominal flight, integrated again by dopri5 at its default tolerances,
+  // And the result's nominal flight, integrated again by dopri5 at the check's tolerances,
   // ends ok with its ise within 1 % (the warning's threshold) of the problem's rk4 value.
   const Json& refined = v["integration"]["best"];
   EXPECT_EQ(refined["status"], "ok") << v["integration"].dump();

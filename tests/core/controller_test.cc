@@ -93,7 +93,9 @@ std::vector<TrajectorySample> Rows(const Config& c) {
 }
 
 // Tolerance 1e-9 m, rad: the two runs differ by the rounding of the rotated inputs (1e-16
-// relative), carried through a contracting closed loop over 2000 steps.
+// relative), carried through a contracting closed loop over 2000 steps. On rk4's fixed grid:
+// an adaptive pair chooses its steps from the rotated state's components, and the two runs
+// then differ by the integration error (dop853 at its defaults: 3e-9 rad, 1e-5 rad/s).
 TEST(Controller, YawReferenceRotatesTheWholeFlight) {
   // Both configs built afresh rather than copied: copying a Config's disengaged
   // std::optional<Eigen::Vector3d> draws a false -Wmaybe-uninitialized from GCC 12.
@@ -102,6 +104,7 @@ TEST(Controller, YawReferenceRotatesTheWholeFlight) {
     c.reference.setpoint.position << 1.0, -2.0, 0.5;
     c.initial.position << 0.3, 0.2, 0.0;
     c.sim.duration = 10.0;
+    c.sim.integrator = "rk4";
     c.output.interval = 0.1;
     return c;
   };

@@ -86,11 +86,11 @@ TEST(Integrator, Dopri5ErrorFollowsItsTolerance) {
   }
 }
 
-// The default settings (dopri5, rtol = atol = 3e-7) on the default run: accurate to 1e-6 m
+// The default settings (dop853, rtol = atol = 1e-6) on the default run: accurate to 1e-6 m
 // (the README's promise) at the end and during the start-up transient (0.5 s, 2 s), where the
-// integration error is largest (RK4 at 5 ms, the old default, is off by 5.3e-6 and 9.2e-6 m
-// there and fails). The reference is Dormand-Prince with rtol = atol = 1e-12 (its own error
-// is ~1e-11 m here, see Dopri5ErrorFollowsItsTolerance).
+// integration error is largest (RK4 at 5 ms, an earlier default, is off by 5.3e-6 and 9.2e-6
+// m there and fails). The reference is the same pair with rtol = atol = 1e-12 (its own error
+// far below 1e-9 m, see Dop853ErrorFollowsItsTolerance).
 TEST(Integrator, DefaultSettingsAreAccurateToOneMicrometre) {
   for (double duration : {0.5, 2.0, 100.0}) {
     Config c;
@@ -111,10 +111,10 @@ TEST(Integrator, DefaultSettingsAreAccurateToOneMicrometre) {
 // 5 ms is off by 1.3e-5 m at the end and its 5 ms samples of sup_error by 5.8e-6 m, and the
 // continuous one), line reference, both decouplers: the defaults' final error and sup_error
 // within 1e-6 m of RK4 at h = 0.2 ms computed here (its own error: (0.2 / 5)^4 x 1.3e-5 m =
-// 3e-11 m; its sup_error samples every 0.2 ms, off by |e''| h^2 / 8 < 1e-8 m). Measured:
-// at most 4.4e-7 m final, 2.4e-8 m sup (2.6e-8 m before the first step after a breakpoint
-// took the previous piece's, Dopri5Piece). sup_error with dopri5 is taken on the dense output:
-// with step-end samples only (up to 50 ms apart) it misses the peaks after each switch.
+// 3e-11 m; its sup_error samples every 0.2 ms, off by |e''| h^2 / 8 < 1e-8 m). Measured with
+// dop853 at 1e-6: at most 5.5e-9 m final, 1.7e-8 m sup; with its sup_error taken at the step
+// ends only (steps up to 0.2 s) it was off by 8e-5 to 1.4e-4 m and failed. sup_error is
+// taken on the dense output for that reason.
 void ExpectMatchesAConvergedReference(Config c) {
   c.output.trajectory = false;
   const RunSummary s = Simulate(c);
@@ -144,8 +144,9 @@ TEST(Integrator, DefaultsMatchAConvergedReferenceOnThePaperCatTrots) {
 
 // The same on the paper's circle (configs/paper/circle_instant_T2_modified.yaml: section
 // 6.3, starting on the circle at rest, 150 s, settled after 50 s), the cat-trot flight whose
-// defaults were least accurate in bench_kernel (4.4e-7 m final, 2.1e-8 m sup): its sup_error
-// is found on the dense output with the reference walked from sample to sample (below).
+// defaults were least accurate in bench_kernel under dopri5 (4.4e-7 m final, 2.1e-8 m sup;
+// dop853: 3.9e-9 and 7.7e-9 m): its sup_error is found on the dense output with the
+// reference walked from sample to sample (below).
 TEST(Integrator, DefaultsMatchAConvergedReferenceOnThePaperCircle) {
   Config c;
   c.gait.type = "cat_trot_instant";
@@ -157,21 +158,19 @@ TEST(Integrator, DefaultsMatchAConvergedReferenceOnThePaperCircle) {
   ExpectMatchesAConvergedReference(c);
 }
 
-// dop853 at rtol = atol = 1e-6 with steps up to 0.2 s meets the same goal on the same
-// flights (and in bench_kernel at 0.32-0.41 of the hand-written loop's time: README,
-// "Integration and accuracy"); its sup_error is found on the position's quintic Hermite.
-// Measured here: at most 5.5e-9 m final, 1.2e-8 m sup; with sup_error taken at the step
-// ends only (steps up to 0.2 s), it was off by 8e-5 to 1.4e-4 m and the test failed.
-TEST(Integrator, Dop853MatchesAConvergedReferenceOnThePaperCatTrots) {
+// dopri5 at its former defaults (rtol = atol = 3e-7, steps up to 0.05 s: the integration
+// check's reference, opt/verification.h) meets the same goal on the same flights. Measured:
+// at most 4.4e-7 m final, 2.4e-8 m sup.
+TEST(Integrator, Dopri5AtItsFormerDefaultsMatchesAConvergedReference) {
   for (const char* gait : {"cat_trot_instant", "cat_trot_continuous"}) {
     for (const char* decoupler : {"conventional", "modified"}) {
       Config c;
       c.gait.type = gait;
       c.controller.decoupler = decoupler;
       c.reference.type = "line";
-      c.sim.integrator = "dop853";
-      c.sim.rtol = c.sim.atol = 1e-6;
-      c.sim.max_step = 0.2;
+      c.sim.integrator = "dopri5";
+      c.sim.rtol = c.sim.atol = 3e-7;
+      c.sim.max_step = 0.05;
       SCOPED_TRACE(std::string(gait) + " " + decoupler);
       ExpectMatchesAConvergedReference(c);
     }

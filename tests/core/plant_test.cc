@@ -158,6 +158,7 @@ TEST(Plant, ServoWithVanishingTimeConstantConvergesToTheIdealServo) {
 // angles, step by step, not on the rates the model computes.
 TEST(Plant, RateLimitedServoRespectsItsLimitAlongTheWholeRun) {
   Config c = LineConfig("cat_trot_instant", 4.0);
+  c.sim.integrator = "rk4";  // the step-by-step reading below is RK4's (5 ms steps)
   c.plant.servo.time_constant = 0.02;
   c.plant.servo.rate_limit = 3.0;
   const std::vector<TrajectorySample> run = Trajectory(c);

@@ -502,13 +502,13 @@ ProblemSpec StepSensitiveSpec(double k1, double k2, double k3) {
 }
 
 // The integration check: the nominal flights of both points again under dopri5 at the
-// library's default tolerances. The fast gains are Ipopt's optimum of the default problem
-// (README "Shipped problems"): as posed (rk4, 5 ms) their flight ends ok, but its first
-// milliseconds take a rotor through zero, which a 5 ms rk4 step jumps over; independently of
-// dopri5, rk4 at 1 ms ends that flight early. The check must report the failure with the
-// status Simulate() gives under dopri5 and warn; for the default gains, whose flight is
-// resolved by both, it reports Simulate()'s ise under each integrator (1e-12 relative: the
-// same double computation) and no warning.
+// check's own tolerances (3e-7, steps up to 0.05 s; not the library's default integrator). The fast
+// gains are Ipopt's optimum of the default problem (README "Shipped problems"): as posed (rk4, 5
+// ms) their flight ends ok, but its first milliseconds take a rotor through zero, which a 5 ms rk4
+// step jumps over; independently of dopri5, rk4 at 1 ms ends that flight early. The check must
+// report the failure with the status Simulate() gives under dopri5 and warn; for the default gains,
+// whose flight is resolved by both, it reports Simulate()'s ise under each integrator (1e-12
+// relative: the same double computation) and no warning.
 TEST(Verification, ChecksTheNominalFlightsUnderTheReferenceIntegrator) {
   const ProblemSpec spec = StepSensitiveSpec(60.0, 1200.0, 8000.0);
   const TiltrotorProblem p(spec);
@@ -525,8 +525,9 @@ TEST(Verification, ChecksTheNominalFlightsUnderTheReferenceIntegrator) {
   fine.sim.step = 0.001;
   EXPECT_NE(Simulate(fine).status, RunStatus::kOk) << "rk4 at 1 ms resolves the rotor's dip";
   Config refined = posed;
-  refined.sim.integrator = "dopri5";
-  refined.sim.rtol = refined.sim.atol = SimConfig().rtol;
+  refined.sim.integrator = "dopri5";  // the check's own settings (verification.h)
+  refined.sim.rtol = refined.sim.atol = 3e-7;
+  refined.sim.max_step = 0.05;
   const RunSummary refined_run = Simulate(refined);
   ASSERT_NE(refined_run.status, RunStatus::kOk);
   EXPECT_EQ(v.integration.integrator, "dopri5");
@@ -541,6 +542,8 @@ TEST(Verification, ChecksTheNominalFlightsUnderTheReferenceIntegrator) {
   Config initial_refined = p.ConfigsAt(x0)[0];
   const double as_posed = Simulate(initial_refined).ise;
   initial_refined.sim.integrator = "dopri5";
+  initial_refined.sim.rtol = initial_refined.sim.atol = 3e-7;
+  initial_refined.sim.max_step = 0.05;
   const double dopri5 = Simulate(initial_refined).ise;
   EXPECT_NEAR(initial.metrics[0].as_posed, as_posed, 1e-12 * as_posed);
   EXPECT_NEAR(initial.metrics[0].refined, dopri5, 1e-12 * dopri5);

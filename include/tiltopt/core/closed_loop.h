@@ -34,7 +34,7 @@ struct StateIndex {
   static constexpr int kIae = 18;     // int |e| dt
   static constexpr int kEffort = 19;  // int |U|^2 dt
   // The plant's servo angles alpha_i (rad) and the time a rotor limit was active (s). With
-  // an ideal plant they stay constant and out of the dopri5 error norm.
+  // an ideal plant they stay constant and out of the adaptive error norm.
   static constexpr int kTilt = 20;
   static constexpr int kSaturationTime = 24;
   static constexpr int kSize = 25;
@@ -310,7 +310,7 @@ class ClosedLoop {
     x->template segment<4>(StateIndex::kRotorSpeed) = speed;
   }
 
-  // How many leading states the dopri5 error norm covers: the servo and saturation states
+  // How many leading states the adaptive error norm covers: the servo and saturation states
   // only when they move, so that an ideal plant takes today's steps exactly.
   int ErrorNormSize() const {
     return plant_.ideal_servo && !plant_.rotor_limits ? StateIndex::kModelSize : StateIndex::kSize;

@@ -338,22 +338,22 @@ struct SimConfig {
   // m; soft_sup_error's smoothing: the Kreisselmeier-Steinhauser maximum of the planar error
   // over the step ends after settle_time, at most sup_error + width ln(steps) (README).
   double soft_sup_width = 1e-4;
-  // dopri5 | dop853 (adaptive, error control) | rk4 (fixed step). The default tolerances put
-  // every paper config within 5e-7 m of a converged reference (README, "Integration and
-  // accuracy").
-  std::string integrator = "dopri5";
-  double step = 0.005;     // s; rk4 step, or the first trial step of dopri5 and dop853
-  double rtol = 3e-7;      // dopri5, dop853 relative tolerance
-  double atol = 3e-7;      // dopri5, dop853 absolute tolerance
-  double max_step = 0.05;  // s; dopri5, dop853 largest step
+  // dop853 | dopri5 (adaptive, error control) | rk4 (fixed step). The defaults put every
+  // paper config within 2e-8 m of a converged reference, at 0.09-0.42 of the time of a
+  // hand-written RK4 loop at 5 ms (README, "Integration and accuracy").
+  std::string integrator = "dop853";
+  double step = 0.005;    // s; rk4 step, or the first trial step of dopri5 and dop853
+  double rtol = 1e-6;     // dopri5, dop853 relative tolerance
+  double atol = 1e-6;     // dopri5, dop853 absolute tolerance
+  double max_step = 0.2;  // s; dopri5, dop853 largest step
   // Fault detection: a run stops with status `diverged` beyond these, `singular` below the
   // decoupling margin.
   double max_attitude = 1.2;            // rad, bound on |roll| and |pitch|
   double max_position_error = 1000.0;   // m
   double min_decoupling_margin = 1e-3;  // normalized |det| of the decoupling matrix
   // Bound on the work of one run: accepted plus rejected integrator steps. Validate() rejects
-  // settings that need more steps up front (rk4 step, dopri5 max_step, gait period, output
-  // interval against the duration); a run that still reaches it (dopri5 on tight tolerances)
+  // settings that need more steps up front (rk4 step, adaptive max_step, gait period, output
+  // interval against the duration); a run that still reaches it (adaptive, tight tolerances)
   // stops with status `step_limit`. 1e7 is over 300x the longest shipped run (150 s at
   // 5 ms, 3e4 steps) and a few seconds of work.
   int max_steps = 10000000;
@@ -366,8 +366,8 @@ struct SimConfig {
     a->Visit("soft_sup_width", &soft_sup_width,
              "smoothing width of soft_sup_error, a smooth maximum of the planar error [m]");
     a->VisitChoice("integrator", &integrator, {"rk4", "dopri5", "dop853"},
-                   "dopri5 (adaptive Dormand-Prince 5(4)), dop853 (adaptive Dormand-Prince "
-                   "8(5,3)) or rk4 (fixed step)");
+                   "dop853 (adaptive Dormand-Prince 8(5,3)), dopri5 (adaptive Dormand-Prince "
+                   "5(4)) or rk4 (fixed step)");
     a->Visit("step", &step, "rk4 step, dopri5 and dop853 initial step [s]");
     a->Visit("rtol", &rtol, "dopri5, dop853 relative tolerance");
     a->Visit("atol", &atol, "dopri5, dop853 absolute tolerance");
@@ -430,7 +430,7 @@ struct ConfigIssue {
 // Checks impossible values: any non-finite number (first, alone: the other checks would only
 // echo it), non-positive mass, inertia, period, duration, step; |amplitude| >= pi/2;
 // sim.max_attitude >= pi/2; and runs that would need more than sim.max_steps steps (rk4
-// step, dopri5 max_step, gait period, output interval against sim.duration). Returns every
+// step, adaptive max_step, gait period, output interval against sim.duration). Returns every
 // issue found, in key order; empty when the config is valid.
 std::vector<ConfigIssue> Validate(const Config& config);
 

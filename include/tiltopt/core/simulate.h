@@ -25,7 +25,7 @@ const char* RunStatusName(RunStatus s);
 
 // Why a run stopped, as one word for counting failures: "" (ok), "rotor_speed" (a rotor
 // speed through zero or plant.rotor.min_speed), "attitude" (sim.max_attitude), "position"
-// (sim.max_position_error), "non_finite", "step_underflow" (dopri5), "singular", "other".
+// (sim.max_position_error), "non_finite", "step_underflow" (dop853, dopri5), "singular", "other".
 const char* FailureCause(RunStatus status, const std::string& cause);
 
 // What summary.json holds. Errors are reference minus actual (e_X = X_r - X).
@@ -52,7 +52,7 @@ struct RunSummary {
   double wall_time_s = 0.0;             // the integration's own wall time
   long rhs_evaluations = 0;
   long steps = 0;           // accepted steps
-  long rejected_steps = 0;  // dopri5 only
+  long rejected_steps = 0;  // dop853, dopri5 only
 };
 
 // One row of trajectory.csv (sampled every output.interval). Every field is zero until set

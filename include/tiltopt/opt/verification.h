@@ -44,11 +44,13 @@ struct IntegrationPoint {
   double worst_relative_difference = 0.0;  // max over metrics of |refined / as_posed - 1|
 };
 
-// The reference integrator: dopri5 at the library's default tolerances (SimConfig's rtol
-// and atol, 5e-7 m on the paper configs, README "Integration and accuracy").
+// The reference integrator, fixed here so that a check does not move with the library's
+// defaults: dopri5 at rtol = atol = 3e-7 with steps up to 0.05 s (the defaults until
+// dop853 replaced it; within 5e-7 m of RK4 at h = 0.2 ms on the paper configs, README
+// "Integration and accuracy").
 struct IntegrationCheck {
   std::string integrator = "dopri5";
-  double rtol = 0.0, atol = 0.0;
+  double rtol = 3e-7, atol = 3e-7, max_step = 0.05;
   IntegrationPoint initial, best;
 };
 
