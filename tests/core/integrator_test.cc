@@ -211,6 +211,22 @@ struct ScalarOde {
   int ErrorNormSize() const { return 1; }
 };
 
+// dense_error(h, theta, &at_end): a continuous extension's error at t0 + theta h inside one
+// step of size h, and in *at_end its miss of the step's end. At three instants inside the
+// step it meets the end (up to the rounding of its polynomial) and halving h divides its
+// error by 2^order (log2 within `tolerance` of `order`), above roundoff.
+template <class DenseError>
+void ExpectErrorOrderInsideTheStep(DenseError&& dense_error, double h, double order,
+                                   double tolerance) {
+  for (double theta : {0.3, 0.5, 0.8}) {
+    double end1 = 0.0, end2 = 0.0;
+    const double e1 = dense_error(h, theta, &end1), e2 = dense_error(0.5 * h, theta, &end2);
+    EXPECT_NEAR(end1, 0.0, 1e-15);
+    EXPECT_GT(std::abs(e2), 1e-15) << "errors at roundoff level";
+    EXPECT_NEAR(std::log2(std::abs(e1 / e2)), order, tolerance) << theta << ": " << e1 << " " << e2;
+  }
+}
+
 // The dense output is the order-4 continuous extension: it meets both ends exactly, and its
 // error inside a step is O(h^5), so halving h divides it by 32 (log2 within 0.5 of 5; a
 // wrong coefficient d_i leaves an O(h^2) or O(h^3) error and fails).
@@ -232,12 +248,7 @@ TEST(Integrator, Dopri5DenseOutputIsFourthOrderInsideTheStep) {
     *at_end = Dopri5DenseOutput<1>(y, y_next, k, h, 1.0)[0] - y_next[0];
     return Dopri5DenseOutput<1>(y, y_next, k, h, theta)[0] - exact(t0 + theta * h);
   };
-  for (double theta : {0.3, 0.5, 0.8}) {
-    double end1 = 0.0, end2 = 0.0;
-    const double e1 = dense_error(0.05, theta, &end1), e2 = dense_error(0.025, theta, &end2);
-    EXPECT_NEAR(end1, 0.0, 1e-15);  // x_next exactly (up to rounding of the polynomial)
-    EXPECT_NEAR(std::log2(std::abs(e1 / e2)), 5.0, 0.5) << theta << ": " << e1 << " " << e2;
-  }
+  ExpectErrorOrderInsideTheStep(dense_error, 0.05, 5.0, 0.5);
 }
 
 // DOP853 is eighth order: n fixed steps of Dop853Step over [0.3, 2.3] on the scalar ODE,
@@ -323,13 +334,7 @@ TEST(Integrator, Dop853DenseOutputIsSeventhOrderInsideTheStep) {
     *at_end = dense.At(1.0)[0] - y_next[0];
     return dense.At(theta)[0] - exact(t0 + theta * h);
   };
-  for (double theta : {0.3, 0.5, 0.8}) {
-    double end1 = 0.0, end2 = 0.0;
-    const double e1 = dense_error(0.4, theta, &end1), e2 = dense_error(0.2, theta, &end2);
-    EXPECT_NEAR(end1, 0.0, 1e-15);
-    EXPECT_GT(std::abs(e2), 1e-15) << "errors at roundoff level";
-    EXPECT_NEAR(std::log2(std::abs(e1 / e2)), 8.0, 1.0) << theta << ": " << e1 << " " << e2;
-  }
+  ExpectErrorOrderInsideTheStep(dense_error, 0.4, 8.0, 1.0);
 }
 
 // c's flight from its initial state with its own sim settings, no observer.
