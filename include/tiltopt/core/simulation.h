@@ -126,7 +126,7 @@ inline double NextAdaptiveStep(double h, double h_wanted, double max_step, doubl
 
 // An accepted adaptive step from (t, x) to (t + h, x_next), t and h also as T (see
 // RunClosedLoop: they move with the gait period when the step ends at a breakpoint), with
-// f at both ends, and a dopri5 step's stages (null for dop853).
+// f at both ends and the stages of the pair that took it (the other pointer null).
 template <class T>
 struct AcceptedStep {
   using State = ClosedLoopState<T>;
@@ -138,6 +138,7 @@ struct AcceptedStep {
   const State& f_start;  // f(t, x)
   const State& f_end;    // f(t + h, x_next)
   const Dopri5Stages<State>* dopri5;
+  const Dop853Stages<State>* dop853;
 };
 
 // N components from `first` of a state, as scalar S (double: the values).
@@ -162,13 +163,15 @@ template <class S, int N, class T>
 QuinticHermite<S, N> PositionQuintic(const AcceptedStep<T>& s) {
   constexpr int p = StateIndex::kPosition, v = StateIndex::kVelocity;
   const auto seg = [](const ClosedLoopState<T>& x, int first) { return SegmentAs<S, N>(x, first); };
-  if constexpr (std::is_same_v<S, double>) {
-    return QuinticHermite<S, N>(seg(s.x, p), seg(s.x, v), seg(s.f_start, v), seg(s.x_next, p),
-                                seg(s.x_next, v), seg(s.f_end, v), s.h);
-  } else {
-    return QuinticHermite<S, N>(seg(s.x, p), seg(s.x, v), seg(s.f_start, v), seg(s.x_next, p),
-                                seg(s.x_next, v), seg(s.f_end, v), s.h_value);
-  }
+  const auto h = [&s] {  // the step as S: its double value, or its T
+    if constexpr (std::is_same_v<S, double>) {
+      return s.h;
+    } else {
+      return s.h_value;
+    }
+  }();
+  return QuinticHermite<S, N>(seg(s.x, p), seg(s.x, v), seg(s.f_start, v), seg(s.x_next, p),
+                              seg(s.x_next, v), seg(s.f_end, v), h);
 }
 
 // The reference's planar position at t0 + i dt for i = 0, 1, 2, ... in turn (the samples of
@@ -281,8 +284,7 @@ void DenseSupError(const ClosedLoop<T>& model, const Reference<double>& referenc
 // output is dopri5's continuous extension (order 4), or DOP853's (order 7, three more
 // evaluations on a scratch workspace, so that observing changes no monitor of the run).
 template <class T, class Observer>
-void DenseObserve(const ClosedLoop<T>& model, const AcceptedStep<T>& s,
-                  const Dop853Stages<ClosedLoopState<T>>& dop853, double interval,
+void DenseObserve(const ClosedLoop<T>& model, const AcceptedStep<T>& s, double interval,
                   Observer&& observer) {
   using State = ClosedLoopState<T>;
   if (!(interval > 0.0)) return;
@@ -305,7 +307,7 @@ void DenseObserve(const ClosedLoop<T>& model, const AcceptedStep<T>& s,
   }
   ClosedLoopWorkspace<T> scratch;
   observe_at(
-      Dop853DenseOutput<State>(model, s.t_value, s.h_value, s.x, s.x_next, dop853, &scratch));
+      Dop853DenseOutput<State>(model, s.t_value, s.h_value, s.x, s.x_next, *s.dop853, &scratch));
 }
 
 // RK4's grid from t0 to a breakpoint: equal steps that end exactly at it, as many as make
@@ -656,12 +658,13 @@ class ClosedLoopRun {
                                  x_new_,
                                  StageAtStart(),
                                  StageAtEnd(),
-                                 Dop853() ? nullptr : &stages_};
+                                 Dop853() ? nullptr : &stages_,
+                                 Dop853() ? &stages853_ : nullptr};
       if (t_next > settle_) {
         DenseSupError(model_, reference_values_, step, opt_.sup_spacing, &sup_samples_,
                       &r_.sup_error);
       }
-      DenseObserve(model_, step, stages853_, opt_.sample_interval, observer_);
+      DenseObserve(model_, step, opt_.sample_interval, observer_);
       Advance(t_next, t_next_value);
     }
     h_adaptive_ = NextAdaptiveStep(h, h_adaptive_, opt_.max_step, err, &step_control_);
