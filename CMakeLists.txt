@@ -251,6 +251,7 @@ if(TILTOPT_BUILD_BENCHMARKS)
                                TILTOPT_BINARY="$<TARGET_FILE:tiltopt>")
   endforeach()
   if(TARGET bench_kernel)
+    target_sources(bench_kernel PRIVATE bench/kernel_jet_runs.cc)  # part 3's runs
     target_link_libraries(bench_kernel PRIVATE Ceres::ceres)  # Jets for the gradient ratios
     # Its runs are compiled as the library's (see tiltopt_opt).
     target_compile_options(bench_kernel PRIVATE ${TILTOPT_INLINE_OPTIONS})

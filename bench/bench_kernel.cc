@@ -18,7 +18,6 @@
 //     (goal < 50 MB).
 // Times are the thread's CPU time (not wall time), medians over --reps (default 7)
 // interleaved repetitions; each ratio is the median of the per-repetition ratios.
-#include <ceres/jet.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -33,6 +32,7 @@
 #include <string>
 #include <vector>
 
+#include "kernel_jet_runs.h"
 #include "reference_loop.h"
 #include "tiltopt/core/config.h"
 #include "tiltopt/core/simulate.h"
@@ -165,57 +165,28 @@ void DefaultsTable(int reps, const std::vector<std::string>& overrides, const st
   std::printf("worst: time ratio %.2f, difference %.1e m\n", worst_ratio, worst_error);
 }
 
-// A model whose k Jet directions are seeded on the controller's 16 gains, as a gain problem
-// seeds them (the list's last field, the gait amplitude, is reached only for k > 16): the
-// gait carries no derivative, so the tilt terms come from the double model
-// (ClosedLoop::GaitTiltTerms).
-template <int K>
-tiltopt::ClosedLoop<ceres::Jet<double, K>> SeededModel(const tiltopt::Config& c) {
-  using J = ceres::Jet<double, K>;
-  tiltopt::ControllerParams<J> k =
-      tiltopt::ControllerParams<J>::FromConfig(c.controller, c.reference);
-  tiltopt::Gait<J> gait = tiltopt::Gait<J>::FromConfig(c.gait);
-  std::vector<J*> fields;
-  for (int i = 0; i < 3; ++i) {
-    fields.push_back(&k.attitude_k1[i]);
-    fields.push_back(&k.attitude_k2[i]);
-    fields.push_back(&k.attitude_k3[i]);
-  }
-  fields.insert(fields.end(),
-                {&k.altitude_k1, &k.altitude_k2, &k.altitude_k3, &k.position_k1[0],
-                 &k.position_k2[0], &k.position_k1[1], &k.position_k2[1], &gait.amplitude});
-  for (int j = 0; j < K; ++j) fields[static_cast<size_t>(j) % fields.size()]->v[j] = 1.0;
-  const tiltopt::Vehicle<J> v = tiltopt::Vehicle<J>::FromConfig(c.vehicle);
-  return tiltopt::ClosedLoop<J>(v, gait, k, tiltopt::Reference<J>::FromConfig(c.reference),
-                                c.sim.settle_time,
-                                tiltopt::Plant<J>::FromConfig(c.plant, c.vehicle));
-}
-
 template <int K>
 void GradientRow(int reps, const tiltopt::Config& c) {
-  const tiltopt::RunOptions o = tiltopt::RunOptions::FromConfig(c.sim);
-  const auto jet_model = SeededModel<K>(c);
-  const auto plain_model = tiltopt::ClosedLoop<double>::FromConfig(c);
   const Pair p = Compare(
-      reps,
-      [&] {
-        tiltopt::RunClosedLoop(jet_model, jet_model.InitialState(c.initial), o,
-                               [](double, const auto&) {});
-      },
-      [&] {
-        tiltopt::RunClosedLoop(plain_model, plain_model.InitialState(c.initial), o,
-                               [](double, const auto&) {});
-      });
+      reps, [&] { tiltopt_bench::RunSeededJetFlight(K, c); },
+      [&] { tiltopt_bench::RunPlainFlight(c); });
   std::printf("| %d | %.2f | %.2f | **%.2f** | %.1f |\n", K, 1e3 * p.a, 1e3 * p.b, p.ratio,
               1.0 + 0.5 * K);
 }
 
-void GradientTable(int reps) {
+void GradientTable(int reps, const std::vector<std::string>& overrides) {
   std::printf(
       "\n3. Gradients: one run with k Jet directions against one plain run (line, "
-      "continuous cat trot, 100 s, default integrator settings; goal: ratio <= 1 + k/2)\n");
-  std::printf("| k | Jet run [ms] | plain run [ms] | ratio | goal |\n|---|---|---|---|---|\n");
+      "continuous cat trot, 100 s, default integrator settings or --set; goal: ratio <= 1 + "
+      "k/2)\n");
   tiltopt::Config c;
+  tiltopt::io::ConfigError error;
+  if (!tiltopt::io::LoadConfig("", overrides, &c, &error)) {
+    std::printf("bad --set: %s\n", error.ToString().c_str());
+    return;
+  }
+  std::printf("sim.integrator = %s\n", c.sim.integrator.c_str());
+  std::printf("| k | Jet run [ms] | plain run [ms] | ratio | goal |\n|---|---|---|---|---|\n");
   c.gait.type = "cat_trot_continuous";
   c.reference.type = "line";
   GradientRow<1>(reps, c);
@@ -249,7 +220,7 @@ int main(int argc, char** argv) {
   int reps = 7;
   bool quick = false, defaults_only = false;
   std::string only;                    // --only TEXT: part 2 on the configs whose name has it
-  std::vector<std::string> overrides;  // --set KEY=VALUE: part 2 with other settings
+  std::vector<std::string> overrides;  // --set KEY=VALUE: parts 2 and 3 with other settings
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--reps" && i + 1 < argc) {
@@ -276,7 +247,7 @@ int main(int argc, char** argv) {
   }
   SameStepTable(reps);
   if (!quick) DefaultsTable(std::max(1, reps / 2), overrides, only);
-  GradientTable(std::max(1, reps / 2));
+  GradientTable(std::max(1, reps / 2), overrides);
   MemoryRow();
   return 0;
 }
