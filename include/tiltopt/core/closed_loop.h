@@ -96,11 +96,15 @@ struct ClosedLoopWorkspace {
   PlantView<T> plant;  // what the controller reads (its model's y'' and Z'')
   ControlOutput<T> control;
   ReferencePoint<T> reference;
-  Vec4<T> alpha;                                  // actual tilt angles (the servos')
-  Vec4<T> alpha_command;                          // the gait's
-  Vec4<T> tilt_rate;                              // alpha' (zero for an ideal servo)
-  Vec4<T> rotor_acceleration;                     // U the plant applied (clipped)
-  TiltTerms<T> tilt_scratch;                      // tilt terms of a time-varying tilt
+  Vec4<T> alpha;                         // actual tilt angles (the servos')
+  Vec4<T> alpha_command;                 // the gait's
+  Vec4<T> tilt_rate;                     // alpha' (zero for an ideal servo)
+  Vec4<T> rotor_acceleration;            // U the plant applied (clipped)
+  TiltTerms<T> tilt_scratch;             // tilt terms of a time-varying tilt
+  TiltTerms<double> tilt_scratch_plain;  // its double values, when plain
+  // The double values of the current evaluation's tilt terms when they carry no derivative
+  // (a Jet run's plain gait, see ClosedLoop::GaitTiltTerms), else null: for TiltTimes.
+  const TiltTerms<double>* tilt_plain = nullptr;
   PlantTiltTerms<T> plant_scratch;                // the plant's, likewise
   Vec3<T> plant_acceleration, plant_omega_B_dot;  // the plant's (1) and (4)
   T decoupling_margin = T(0);                     // |det Delta| / |det Delta_nominal|
@@ -157,6 +161,8 @@ class ClosedLoop {
         reference_(reference),
         plant_(plant),
         settle_time_(settle_time) {
+    plain_tilt_ = !std::is_same_v<T, double> && PlainVehicle(vehicle_, &plain_vehicle_) &&
+                  PlainGait(gait_, &plain_gait_);
     // With ideal servos, a fixed gait visits one tilt vector and the instant switch two
     // (rho = +A and rho = -A): their terms are computed once.
     if (plant_.ideal_servo && gait_.type == GaitType::kFixed) {
@@ -166,8 +172,6 @@ class ClosedLoop {
       CacheTilt(1, -gait_.Tilt(0.0, 0.0));
     }
     ideal_tilt_rate_ = gait_.MaxTiltRate();
-    plain_tilt_ = !std::is_same_v<T, double> && PlainVehicle(vehicle_, &plain_vehicle_) &&
-                  PlainGait(gait_, &plain_gait_);
     // Normalization of the decoupling margin: |det Delta| of an untilted, level vehicle at
     // its hover rotor speed, so the margin reads 1 there.
     const TiltTerms<T> untilted = TiltTerms<T>::Compute(vehicle_, Vec4<T>::Zero());
@@ -234,13 +238,15 @@ class ClosedLoop {
     // w_i = varpi_i |varpi_i|, eq. (1). The controller's model of (1) and (4):
     Vec4<T> w;
     for (int i = 0; i < 4; ++i) w[i] = p.rotor_speed[i] * abs(p.rotor_speed[i]);
-    p.thrust_B = tilt.thrust * w;
-    p.omega_B_dot = tilt.torque_per_inertia * w;           // (4)
+    const TiltTerms<double>* plain = ws->tilt_plain;
+    p.thrust_B = TiltTimes(tilt.thrust, plain ? &plain->thrust : nullptr, w);
+    p.omega_B_dot = TiltTimes(tilt.torque_per_inertia, plain ? &plain->torque_per_inertia : nullptr,
+                              w);                          // (4)
     p.acceleration = p.R_WB * p.thrust_B / vehicle_.mass;  // (1)
     p.acceleration[2] -= vehicle_.gravity;
 
     ws->reference = reference_.At(t);
-    ws->control = ComputeControl(vehicle_, control_, tilt, p, ws->reference);
+    ws->control = ComputeControl(vehicle_, control_, tilt, p, ws->reference, plain);
     ws->decoupling_margin = abs(ws->control.determinant) / nominal_determinant_;
     const ValueType<T> slack = Value(ws->control.decoupler_slack);  // std::min's choice:
     ws->min_decoupler_slack =
@@ -370,6 +376,7 @@ class ClosedLoop {
       const Vec4<T> alpha = x.template segment<4>(StateIndex::kTilt);
       ws->tilt_rate = plant_.ServoRate(ws->alpha_command, alpha);
       ws->tilt_scratch = TiltTerms<T>::Compute(vehicle_, alpha);
+      ws->tilt_plain = nullptr;  // the servos' angles are states
       ws->tilt_owner = nullptr;  // not ContinuousTilt's
       ws->plant_scratch_current = false;
       return ws->tilt_scratch;
@@ -379,25 +386,30 @@ class ClosedLoop {
         Value(ideal_tilt_rate_), [&] { return ideal_tilt_rate_; }, &ws->max_tilt_rate,
         &ws->max_tilt_rate_value);
     const TiltTerms<T>* tilt = &ws->tilt_scratch;
+    const TiltTerms<double>* plain = &ws->tilt_scratch_plain;
     switch (gait_.type) {
       case GaitType::kFixed:
         tilt = &cached_[0];
+        plain = &cached_plain_[0];
         break;
       case GaitType::kCatTrotInstant:
         tilt = &cached_[gait_.InFirstHalf(t_select) ? 0 : 1];
+        plain = &cached_plain_[gait_.InFirstHalf(t_select) ? 0 : 1];
         break;
       case GaitType::kCatTrotContinuous:
         ContinuousTilt(t, t_select, ws);
         break;
       case GaitType::kPeriodic:
-        ws->tilt_scratch = GaitTiltTerms(t, [t_select](const auto& v, const auto& g, auto time) {
-          using S = std::decay_t<decltype(v.mass)>;
-          return TiltTerms<S>::Compute(v, g.Tilt(time, t_select));
-        });
+        ws->tilt_scratch =
+            GaitTiltTerms(t, ws, [t_select](const auto& v, const auto& g, auto time) {
+              using S = std::decay_t<decltype(v.mass)>;
+              return TiltTerms<S>::Compute(v, g.Tilt(time, t_select));
+            });
         ws->tilt_owner = nullptr;  // not ContinuousTilt's
         ws->plant_scratch_current = false;
         break;
     }
+    ws->tilt_plain = kTakesPlainTiltTerms<T> && plain_tilt_ ? plain : nullptr;
     ws->alpha_command = tilt->alpha;
     return *tilt;
   }
@@ -413,7 +425,7 @@ class ClosedLoop {
         2.0 * std::floor(t_select / period) + (gait_.InFirstHalf(t_select) ? 0 : 1);
     const double t_value = Value(t);
     if (ws->tilt_owner == this && ws->tilt_time == t_value && ws->tilt_piece == piece) return;
-    ws->tilt_scratch = GaitTiltTerms(t, [t_select](const auto& v, const auto& g, auto time) {
+    ws->tilt_scratch = GaitTiltTerms(t, ws, [t_select](const auto& v, const auto& g, auto time) {
       using S = std::decay_t<decltype(v.mass)>;
       return TiltTerms<S>::CatTrot(v, g.Rho(time, t_select));
     });
@@ -430,12 +442,18 @@ class ClosedLoop {
   // one double evaluation instead of one in Jet arithmetic or one per lane, the same numbers
   // (a batch's lanes bit for bit; a Jet's derivatives zero as before, its values those of
   // the double run). A run's times carry only the gait's derivatives, so t is plain then.
+  // A Jet run also keeps the double terms in ws->tilt_scratch_plain (TiltTimes).
   template <class Time, class Terms>
-  TiltTerms<T> GaitTiltTerms(const Time& t, Terms&& terms) const {
+  TiltTerms<T> GaitTiltTerms(const Time& t, ClosedLoopWorkspace<T>* ws, Terms&& terms) const {
     if constexpr (!std::is_same_v<T, double>) {
       if (plain_tilt_) {
         assert(IsPlain(t));
-        return terms(plain_vehicle_, plain_gait_, Shared(t)).template Cast<T>();
+        if constexpr (kTakesPlainTiltTerms<T>) {
+          ws->tilt_scratch_plain = terms(plain_vehicle_, plain_gait_, Shared(t));
+          return ws->tilt_scratch_plain.template Cast<T>();
+        } else {
+          return terms(plain_vehicle_, plain_gait_, Shared(t)).template Cast<T>();
+        }
       }
     }
     return terms(vehicle_, gait_, t);
@@ -473,8 +491,14 @@ class ClosedLoop {
     }
   }
 
+  // A Jet run's plain gait takes the double model's terms, promoted (GaitTiltTerms).
   void CacheTilt(int k, const Vec4<T>& alpha) {
-    cached_[k] = TiltTerms<T>::Compute(vehicle_, alpha);
+    if (kTakesPlainTiltTerms<T> && plain_tilt_) {
+      cached_plain_[k] = TiltTerms<double>::Compute(plain_vehicle_, SharedValues(alpha));
+      cached_[k] = cached_plain_[k].template Cast<T>();
+    } else {
+      cached_[k] = TiltTerms<T>::Compute(vehicle_, alpha);
+    }
     if (plant_.separate_body) cached_plant_[k] = PlantTiltTerms<T>::Compute(plant_, alpha);
   }
 
@@ -485,6 +509,7 @@ class ClosedLoop {
   Plant<T> plant_;
   double settle_time_;
   TiltTerms<T> cached_[2];
+  TiltTerms<double> cached_plain_[2];  // their double values, when plain_tilt_ (TiltTimes)
   PlantTiltTerms<T> cached_plant_[2];
   T ideal_tilt_rate_ = T(0);  // |alpha'| of the gait itself (reported for ideal servos)
   T nominal_determinant_;

@@ -12,6 +12,7 @@
 #include <Eigen/LU>  // 3x3 inverse and determinant
 #include <cmath>
 #include <string>
+#include <type_traits>
 
 #include "tiltopt/core/config.h"
 #include "tiltopt/core/reference.h"
@@ -154,6 +155,63 @@ struct TiltTerms {
   }
 };
 
+// Products with a tilt term m (F, M, M^+, c of TiltTerms) in the hot loop. `plain` is m's
+// double copy when the tilt terms carry no derivative (a plain gait and model in a run on
+// Jets seeded elsewhere, ClosedLoop::GaitTiltTerms), else null. With it, a Jet run
+// multiplies its Jets by doubles: one multiplication per direction where a Jet times a Jet
+// with zero derivative costs two and an addition; the same values, and derivatives that
+// differ at most in the sign of a zero. Scalars other than such Jets (double, a batch's
+// Lanes, whose products must sum in the double run's order) always take m.
+template <class T, class = void>
+struct MultipliesByDouble : std::false_type {};  // Eigen knows double * T as a T
+template <class T>
+struct MultipliesByDouble<
+    T, std::void_t<typename Eigen::ScalarBinaryOpTraits<
+           double, T, Eigen::internal::scalar_product_op<double, T>>::ReturnType>>
+    : std::true_type {};
+template <class T>
+constexpr bool kTakesPlainTiltTerms =
+    !std::is_same_v<T, double> && std::is_same_v<ValueType<T>, double> &&
+    MultipliesByDouble<T>::value;
+
+// m x.
+template <class T, int R, int C, int K>
+Eigen::Matrix<T, R, K> TiltTimes(const Eigen::Matrix<T, R, C>& m,
+                                 const Eigen::Matrix<double, R, C>* plain,
+                                 const Eigen::Matrix<T, C, K>& x) {
+  if constexpr (kTakesPlainTiltTerms<T>) {
+    if (plain) return *plain * x;
+  }
+  return m * x;
+}
+// x m.
+template <class T, int R, int C, int K>
+Eigen::Matrix<T, K, C> TimesTilt(const Eigen::Matrix<T, K, R>& x, const Eigen::Matrix<T, R, C>& m,
+                                 const Eigen::Matrix<double, R, C>* plain) {
+  if constexpr (kTakesPlainTiltTerms<T>) {
+    if (plain) return x * *plain;
+  }
+  return x * m;
+}
+// x . m for a vector m.
+template <class T, int R>
+T TiltDot(const Eigen::Matrix<T, R, 1>& x, const Eigen::Matrix<T, R, 1>& m,
+          const Eigen::Matrix<double, R, 1>* plain) {
+  if constexpr (kTakesPlainTiltTerms<T>) {
+    if (plain) return x.dot(*plain);
+  }
+  return x.dot(m);
+}
+// m s for a vector m and a scalar s.
+template <class T, int R>
+Eigen::Matrix<T, R, 1> TiltScaled(const Eigen::Matrix<T, R, 1>& m,
+                                  const Eigen::Matrix<double, R, 1>* plain, const T& s) {
+  if constexpr (kTakesPlainTiltTerms<T>) {
+    if (plain) return *plain * s;
+  }
+  return m * s;
+}
+
 // The plant quantities the controller reads.
 template <class T>
 struct PlantView {
@@ -260,11 +318,13 @@ struct ControlOutput {
 
 // One evaluation of the control law. Delta U = v is solved by the branch-free block formula
 // of TiltTerms (no pivoting, so it works for any scalar); the determinant of Delta is
-// returned so the caller can stop a run that approaches a singularity.
+// returned so the caller can stop a run that approaches a singularity. `plain`: tilt's
+// double values when it carries no derivative (TiltTimes), or null.
 template <class T>
 ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& k,
                                 const TiltTerms<T>& tilt, const PlantView<T>& x,
-                                const ReferencePoint<T>& ref) {
+                                const ReferencePoint<T>& ref,
+                                const TiltTerms<double>* plain = nullptr) {
   using std::abs;
   using std::atan2;
   using std::cos;
@@ -319,14 +379,17 @@ ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& 
   // Decoupling matrix and drift of (18): Delta = A diag(2|varpi|), w_i' = 2|varpi_i| varpi_i'
   // (16). Ma = [0 0 1] R omega^ F w / m (the alpha' = 0 assumption (17) drops the rest).
   const Eigen::Matrix<T, 1, 3> r_row3 = x.R_WB.row(2) * (T(1) / v.mass);
-  const Vec4<T> a = (r_row3 * tilt.thrust).transpose();
+  const Vec4<T> a = TimesTilt(r_row3, tilt.thrust, plain ? &plain->thrust : nullptr).transpose();
   v_desired[3] -= r_row3.dot(x.omega_B.cross(x.thrust_B));
 
   // Solve A z = v_desired by the block formula of TiltTerms; then U = z / (2|varpi|).
   // A singular A gives a zero determinant and non-finite U, which the run loop reports.
-  const T det_a = a.dot(tilt.last_row_cofactors);
-  const Vec4<T> z_p = tilt.right_inverse * v_desired.template head<3>();
-  const Vec4<T> z = z_p + tilt.last_row_cofactors * ((v_desired[3] - a.dot(z_p)) / det_a);
+  const Vec4<double>* c_plain = plain ? &plain->last_row_cofactors : nullptr;
+  const T det_a = TiltDot(a, tilt.last_row_cofactors, c_plain);
+  const Vec4<T> z_p = TiltTimes(tilt.right_inverse, plain ? &plain->right_inverse : nullptr,
+                                Vec3<T>(v_desired.template head<3>()));
+  const Vec4<T> z =
+      z_p + TiltScaled(tilt.last_row_cofactors, c_plain, T((v_desired[3] - a.dot(z_p)) / det_a));
   T det_delta = det_a;
   for (int i = 0; i < 4; ++i) {
     const T two_abs_speed = T(2) * abs(x.rotor_speed[i]);
