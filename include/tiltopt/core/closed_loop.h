@@ -106,6 +106,7 @@ struct ClosedLoopWorkspace {
   // (a Jet run's plain gait, see ClosedLoop::GaitTiltTerms), else null: for TiltTimes.
   const TiltTerms<double>* tilt_plain = nullptr;
   PlantTiltTerms<T> plant_scratch;                // the plant's, likewise
+  PlantTiltTerms<double> plant_scratch_plain;     // its double values, when plain
   Vec3<T> plant_acceleration, plant_omega_B_dot;  // the plant's (1) and (4)
   T decoupling_margin = T(0);                     // |det Delta| / |det Delta_nominal|
   // Over all evaluations since the last reset (the min/max select one evaluation, whose
@@ -163,6 +164,9 @@ class ClosedLoop {
         settle_time_(settle_time) {
     plain_tilt_ = !std::is_same_v<T, double> && PlainVehicle(vehicle_, &plain_vehicle_) &&
                   PlainGait(gait_, &plain_gait_);
+    plain_plant_terms_ = kTakesPlainTiltTerms<T> && plain_tilt_ && plant_.separate_body &&
+                         PlainVehicle(plant_.body, &plain_plant_.body) &&
+                         PlainCopy(plant_.center_of_mass, &plain_plant_.center_of_mass);
     // With ideal servos, a fixed gait visits one tilt vector and the instant switch two
     // (rho = +A and rho = -A): their terms are computed once.
     if (plant_.ideal_servo && gait_.type == GaitType::kFixed) {
@@ -460,19 +464,33 @@ class ClosedLoop {
   }
 
   // The plant's (1) and (4) at the actual tilt tilt.alpha (= ws->alpha), into the workspace.
+  // A Jet run whose plant and tilt are plain takes the plant's terms in double, as the
+  // controller's (TiltTimes): a sampled plant of a gain problem.
   void PlantDynamics(const TiltTerms<T>& tilt, double t_select, const Vec4<T>& w,
                      ClosedLoopWorkspace<T>* ws) const {
+    const bool plain_now = plain_plant_terms_ && ws->tilt_plain != nullptr;
     const PlantTiltTerms<T>* terms = &ws->plant_scratch;
+    const PlantTiltTerms<double>* plain = &ws->plant_scratch_plain;
     if (plant_.ideal_servo && gait_.type == GaitType::kFixed) {
       terms = &cached_plant_[0];
+      plain = &cached_plant_plain_[0];
     } else if (plant_.ideal_servo && gait_.type == GaitType::kCatTrotInstant) {
       terms = &cached_plant_[gait_.InFirstHalf(t_select) ? 0 : 1];
+      plain = &cached_plant_plain_[gait_.InFirstHalf(t_select) ? 0 : 1];
     } else if (!ws->plant_scratch_current) {  // tilt is ws->tilt_scratch
-      ws->plant_scratch = PlantTiltTerms<T>::Compute(plant_, tilt.trig);
+      if (plain_now) {
+        ws->plant_scratch_plain =
+            PlantTiltTerms<double>::Compute(plain_plant_, ws->tilt_plain->trig);
+        ws->plant_scratch = ws->plant_scratch_plain.template Cast<T>();
+      } else {
+        ws->plant_scratch = PlantTiltTerms<T>::Compute(plant_, tilt.trig);
+      }
       ws->plant_scratch_current = true;
     }
-    const Vec3<T> thrust_B = terms->thrust * w;
-    ws->plant_omega_B_dot = terms->torque_per_inertia * w;
+    if (!plain_now) plain = nullptr;
+    const Vec3<T> thrust_B = TiltTimes(terms->thrust, plain ? &plain->thrust : nullptr, w);
+    ws->plant_omega_B_dot =
+        TiltTimes(terms->torque_per_inertia, plain ? &plain->torque_per_inertia : nullptr, w);
     ws->plant_acceleration = ws->plant.R_WB * thrust_B / plant_.body.mass;
     ws->plant_acceleration[2] -= plant_.body.gravity;
   }
@@ -499,7 +517,13 @@ class ClosedLoop {
     } else {
       cached_[k] = TiltTerms<T>::Compute(vehicle_, alpha);
     }
-    if (plant_.separate_body) cached_plant_[k] = PlantTiltTerms<T>::Compute(plant_, alpha);
+    if (!plant_.separate_body) return;
+    if (plain_plant_terms_) {
+      cached_plant_plain_[k] = PlantTiltTerms<double>::Compute(plain_plant_, SharedValues(alpha));
+      cached_plant_[k] = cached_plant_plain_[k].template Cast<T>();
+    } else {
+      cached_plant_[k] = PlantTiltTerms<T>::Compute(plant_, alpha);
+    }
   }
 
   Vehicle<T> vehicle_;
@@ -511,12 +535,17 @@ class ClosedLoop {
   TiltTerms<T> cached_[2];
   TiltTerms<double> cached_plain_[2];  // their double values, when plain_tilt_ (TiltTimes)
   PlantTiltTerms<T> cached_plant_[2];
+  PlantTiltTerms<double> cached_plant_plain_[2];  // likewise, when plain_plant_terms_
   T ideal_tilt_rate_ = T(0);  // |alpha'| of the gait itself (reported for ideal servos)
   T nominal_determinant_;
   // The controller's model and the gait as doubles, when they are plain (GaitTiltTerms).
   bool plain_tilt_ = false;
   Vehicle<double> plain_vehicle_;
   Gait<double> plain_gait_;
+  // The plant's body and center of mass as doubles (all PlantTiltTerms reads), when they and
+  // the tilt terms are plain in a Jet run (PlantDynamics).
+  bool plain_plant_terms_ = false;
+  Plant<double> plain_plant_;
 };
 
 }  // namespace tiltopt

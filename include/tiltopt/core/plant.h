@@ -134,6 +134,15 @@ struct PlantTiltTerms {
     for (int i = 0; i < 3; ++i) r.torque_per_inertia.row(i) = torque.row(i) / p.body.inertia[i];
     return r;
   }
+
+  // The same terms in scalar U (for terms computed in double: U's promotion of each).
+  template <class U>
+  PlantTiltTerms<U> Cast() const {
+    PlantTiltTerms<U> r;
+    r.thrust = thrust.template cast<U>();
+    r.torque_per_inertia = torque_per_inertia.template cast<U>();
+    return r;
+  }
 };
 
 }  // namespace tiltopt
