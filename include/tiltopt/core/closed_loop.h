@@ -162,6 +162,7 @@ class ClosedLoop {
         reference_(reference),
         plant_(plant),
         settle_time_(settle_time) {
+    // First: the caches below take the double model's terms when these hold.
     plain_tilt_ = !std::is_same_v<T, double> && PlainVehicle(vehicle_, &plain_vehicle_) &&
                   PlainGait(gait_, &plain_gait_);
     plain_plant_terms_ = kTakesPlainTiltTerms<T> && plain_tilt_ && plant_.separate_body &&
