@@ -1,9 +1,7 @@
-// The runs of bench_kernel's part 3, compiled in a file of their own: GCC's inlining
-// decisions for a template depend on everything else its translation unit instantiates, and
-// in bench_kernel.cc (with parts 1, 2 and 4) the k = 4 and k = 8 Jet runs lost enough of it
-// to take 1.5x the time of the same runs compiled alone (31 against 21 ms for k = 4 under
-// dop853, 2026-12-23). Here, as in src/opt/tiltrotor_problem.cc, the closed loop is
-// instantiated on double and on the Jets alone.
+// The runs of bench_kernel's part 3, in a file of their own. (Jet timings move by 15 % and
+// more with where the binary's code and stack land, for the same source: README "Speed",
+// part 3. An earlier binary in which these runs sat in bench_kernel.cc took 31 ms for k = 4
+// against 20 ms; a rebuild of that same source did not, so the move is not a speed-up.)
 #include "kernel_jet_runs.h"
 
 #include <ceres/jet.h>

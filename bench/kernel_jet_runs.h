@@ -1,5 +1,4 @@
-// bench_kernel's part 3 (gradients): one flight with k Jet directions and one plain flight,
-// compiled in their own translation unit (kernel_jet_runs.cc says why).
+// bench_kernel's part 3 (gradients): one flight with k Jet directions and one plain flight.
 #pragma once
 
 #include "tiltopt/core/config.h"
