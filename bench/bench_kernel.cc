@@ -13,7 +13,7 @@
 //     the configs whose name contains TEXT, --set KEY=VALUE (config keys, as `tiltopt
 //     simulate --set`) with other settings than the defaults;
 //  3. gradients: one run with ceres::Jet<double, k> (k directions) against one plain run
-//     (goal <= 1 + k/2);
+//     (goal <= 1 + k/2), the default integrator or --set's (kernel_jet_runs.cc);
 //  4. memory: peak RSS of `tiltopt sensitivity --no-local --no-sweeps --samples 1000`
 //     (goal < 50 MB).
 // Times are the thread's CPU time (not wall time), medians over --reps (default 7)
