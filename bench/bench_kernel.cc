@@ -234,9 +234,9 @@ int main(int argc, char** argv) {
     } else if (a == "--set" && i + 1 < argc) {
       overrides.push_back(argv[++i]);
     } else {
-      std::fprintf(
-          stderr,
-          "usage: bench_kernel [--reps N] [--quick] [--defaults-only] [--set KEY=VALUE]...\n");
+      std::fprintf(stderr,
+                   "usage: bench_kernel [--reps N] [--quick] [--defaults-only] [--only TEXT] "
+                   "[--set KEY=VALUE]...\n");
       return 2;
     }
   }
