@@ -257,12 +257,13 @@ TEST(AutoDiff, TiltCacheChangesNeitherValuesNorDerivatives) {
   } uncached{&model};
   ClosedLoopState<Dual> x = model.InitialState(c.initial), y = x, x_next, y_next;
   ClosedLoopWorkspace<Dual> shared, unused;
+  Rk4Stages<ClosedLoopState<Dual>> stages;
   // Steps end at the kinks t = 1 s and 2 s (multiples of T/2); h is exact in binary, so a
   // step's last stage and the next step's first share t bit for bit, as in RunClosedLoop.
   const double h = 1.0 / 32.0;
   for (int i = 29; i < 68; ++i) {
-    Rk4Step(model, i * h, h, x, &x_next, &shared);
-    Rk4Step(uncached, i * h, h, y, &y_next, &unused);
+    Rk4Step(model, i * h, h, x, &x_next, &shared, &stages);
+    Rk4Step(uncached, i * h, h, y, &y_next, &unused, &stages);
     x = x_next;
     y = y_next;
     for (int k = 0; k < StateIndex::kSize; ++k) {

@@ -135,7 +135,7 @@ class LockstepBatch {
   // One rk4 step of every lane from t (the unbatched run's call), each lane then handed to
   // its run. A stopped lane goes on from its last state (finite numbers, never read).
   void Step(double t, double t_next) {
-    Rk4Step(*model_, t, t_next - t, x_, &x_new_, &ws_);
+    Rk4Step(*model_, t, t_next - t, x_, &x_new_, &ws_, &stages_);
     model_->Project(&x_new_);
     for (int j = 0; j < lanes_; ++j) {
       LaneRun& run = *runs_[j];
@@ -157,6 +157,7 @@ class LockstepBatch {
   std::vector<std::unique_ptr<LaneRun>> runs_;
   std::unique_ptr<ClosedLoop<Batch>> model_;
   ClosedLoopState<Batch> x_, x_new_;
+  Rk4Stages<ClosedLoopState<Batch>> stages_;
   ClosedLoopWorkspace<Batch> ws_;
   ClosedLoopWorkspace<double> lane_ws_;
 };

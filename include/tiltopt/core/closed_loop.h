@@ -165,7 +165,7 @@ class ClosedLoop {
     // First: the caches below take the double model's terms when these hold.
     plain_tilt_ = !std::is_same_v<T, double> && PlainVehicle(vehicle_, &plain_vehicle_) &&
                   PlainGait(gait_, &plain_gait_);
-    plain_plant_terms_ = kTakesPlainTiltTerms<T> && plain_tilt_ && plant_.separate_body &&
+    plain_plant_terms_ = kTakesDoubleFactors<T> && plain_tilt_ && plant_.separate_body &&
                          PlainVehicle(plant_.body, &plain_plant_.body) &&
                          PlainCopy(plant_.center_of_mass, &plain_plant_.center_of_mass);
     // With ideal servos, a fixed gait visits one tilt vector and the instant switch two
@@ -283,10 +283,10 @@ class ClosedLoop {
     xdot->template segment<3>(StateIndex::kVelocity) = *acceleration;
     // q' = q (x) (0, omega_B) / 2, the quaternion form of (6).
     const Vec3<T>& om = p.omega_B;
-    (*xdot)[StateIndex::kQuaternion + 0] = -(q[1] * om[0] + q[2] * om[1] + q[3] * om[2]) * T(0.5);
-    (*xdot)[StateIndex::kQuaternion + 1] = (q[0] * om[0] + q[2] * om[2] - q[3] * om[1]) * T(0.5);
-    (*xdot)[StateIndex::kQuaternion + 2] = (q[0] * om[1] + q[3] * om[0] - q[1] * om[2]) * T(0.5);
-    (*xdot)[StateIndex::kQuaternion + 3] = (q[0] * om[2] + q[1] * om[1] - q[2] * om[0]) * T(0.5);
+    (*xdot)[StateIndex::kQuaternion + 0] = -(q[1] * om[0] + q[2] * om[1] + q[3] * om[2]) * 0.5;
+    (*xdot)[StateIndex::kQuaternion + 1] = (q[0] * om[0] + q[2] * om[2] - q[3] * om[1]) * 0.5;
+    (*xdot)[StateIndex::kQuaternion + 2] = (q[0] * om[1] + q[3] * om[0] - q[1] * om[2]) * 0.5;
+    (*xdot)[StateIndex::kQuaternion + 3] = (q[0] * om[2] + q[1] * om[1] - q[2] * om[0]) * 0.5;
     xdot->template segment<3>(StateIndex::kOmega) = *omega_B_dot;
     xdot->template segment<4>(StateIndex::kRotorSpeed) = *rotor_acceleration;
     xdot->template segment<4>(StateIndex::kTilt) = ws->tilt_rate;
@@ -294,7 +294,7 @@ class ClosedLoop {
 
     // Cost integrands, switched on by the piece selector so that settle_time (a breakpoint
     // of the integration) starts the window exactly.
-    const T in_window = T(t_select >= settle_time_ ? 1.0 : 0.0);
+    const double in_window = t_select >= settle_time_ ? 1.0 : 0.0;
     const Vec3<T> e = ws->reference.position - p.position;
     const T e2 = e.squaredNorm();
     (*xdot)[StateIndex::kIse] = in_window * e2;
@@ -405,16 +405,15 @@ class ClosedLoop {
         ContinuousTilt(t, t_select, ws);
         break;
       case GaitType::kPeriodic:
-        ws->tilt_scratch =
-            GaitTiltTerms(t, ws, [t_select](const auto& v, const auto& g, auto time) {
-              using S = std::decay_t<decltype(v.mass)>;
-              return TiltTerms<S>::Compute(v, g.Tilt(time, t_select));
-            });
+        GaitTiltTerms(t, ws, [t_select](const auto& v, const auto& g, auto time) {
+          using S = std::decay_t<decltype(v.mass)>;
+          return TiltTerms<S>::Compute(v, g.Tilt(time, t_select));
+        });
         ws->tilt_owner = nullptr;  // not ContinuousTilt's
         ws->plant_scratch_current = false;
         break;
     }
-    ws->tilt_plain = kTakesPlainTiltTerms<T> && plain_tilt_ ? plain : nullptr;
+    ws->tilt_plain = kTakesDoubleFactors<T> && plain_tilt_ ? plain : nullptr;
     ws->alpha_command = tilt->alpha;
     return *tilt;
   }
@@ -430,7 +429,7 @@ class ClosedLoop {
         2.0 * std::floor(t_select / period) + (gait_.InFirstHalf(t_select) ? 0 : 1);
     const double t_value = Value(t);
     if (ws->tilt_owner == this && ws->tilt_time == t_value && ws->tilt_piece == piece) return;
-    ws->tilt_scratch = GaitTiltTerms(t, ws, [t_select](const auto& v, const auto& g, auto time) {
+    GaitTiltTerms(t, ws, [t_select](const auto& v, const auto& g, auto time) {
       using S = std::decay_t<decltype(v.mass)>;
       return TiltTerms<S>::CatTrot(v, g.Rho(time, t_select));
     });
@@ -447,21 +446,19 @@ class ClosedLoop {
   // one double evaluation instead of one in Jet arithmetic or one per lane, the same numbers
   // (a batch's lanes bit for bit; a Jet's derivatives zero as before, its values those of
   // the double run). A run's times carry only the gait's derivatives, so t is plain then.
-  // A Jet run also keeps the double terms in ws->tilt_scratch_plain (TiltTimes).
+  // Into ws->tilt_scratch; the double terms stay in ws->tilt_scratch_plain (a Jet run's
+  // TiltTimes reads them).
   template <class Time, class Terms>
-  TiltTerms<T> GaitTiltTerms(const Time& t, ClosedLoopWorkspace<T>* ws, Terms&& terms) const {
+  void GaitTiltTerms(const Time& t, ClosedLoopWorkspace<T>* ws, Terms&& terms) const {
     if constexpr (!std::is_same_v<T, double>) {
       if (plain_tilt_) {
         assert(IsPlain(t));
-        if constexpr (kTakesPlainTiltTerms<T>) {
-          ws->tilt_scratch_plain = terms(plain_vehicle_, plain_gait_, Shared(t));
-          return ws->tilt_scratch_plain.template Cast<T>();
-        } else {
-          return terms(plain_vehicle_, plain_gait_, Shared(t)).template Cast<T>();
-        }
+        ws->tilt_scratch_plain = terms(plain_vehicle_, plain_gait_, Shared(t));
+        ws->tilt_scratch_plain.CastTo(&ws->tilt_scratch);
+        return;
       }
     }
-    return terms(vehicle_, gait_, t);
+    ws->tilt_scratch = terms(vehicle_, gait_, t);
   }
 
   // The plant's (1) and (4) at the actual tilt tilt.alpha (= ws->alpha), into the workspace.
@@ -482,7 +479,7 @@ class ClosedLoop {
       if (plain_now) {
         ws->plant_scratch_plain =
             PlantTiltTerms<double>::Compute(plain_plant_, ws->tilt_plain->trig);
-        ws->plant_scratch = ws->plant_scratch_plain.template Cast<T>();
+        ws->plant_scratch_plain.CastTo(&ws->plant_scratch);
       } else {
         ws->plant_scratch = PlantTiltTerms<T>::Compute(plant_, tilt.trig);
       }
@@ -512,7 +509,7 @@ class ClosedLoop {
 
   // A Jet run's plain gait takes the double model's terms, promoted (GaitTiltTerms).
   void CacheTilt(int k, const Vec4<T>& alpha) {
-    if (kTakesPlainTiltTerms<T> && plain_tilt_) {
+    if (kTakesDoubleFactors<T> && plain_tilt_) {
       cached_plain_[k] = TiltTerms<double>::Compute(plain_vehicle_, SharedValues(alpha));
       cached_[k] = cached_plain_[k].template Cast<T>();
     } else {

@@ -143,43 +143,35 @@ struct TiltTerms {
   template <class U>
   TiltTerms<U> Cast() const {
     TiltTerms<U> r;
-    r.alpha = alpha.template cast<U>();
-    r.trig.s = trig.s.template cast<U>();
-    r.trig.c = trig.c.template cast<U>();
-    r.thrust = thrust.template cast<U>();
-    r.torque_per_inertia = torque_per_inertia.template cast<U>();
-    r.right_inverse = right_inverse.template cast<U>();
-    r.last_row_cofactors = last_row_cofactors.template cast<U>();
-    r.hover_lateral_force = hover_lateral_force.template cast<U>();
+    CastTo(&r);
     return r;
+  }
+  // Into *r in place (a Jet constructed afresh is zeroed first; the hot loop's scratch is not).
+  template <class U>
+  void CastTo(TiltTerms<U>* r) const {
+    r->alpha = alpha.template cast<U>();
+    r->trig.s = trig.s.template cast<U>();
+    r->trig.c = trig.c.template cast<U>();
+    r->thrust = thrust.template cast<U>();
+    r->torque_per_inertia = torque_per_inertia.template cast<U>();
+    r->right_inverse = right_inverse.template cast<U>();
+    r->last_row_cofactors = last_row_cofactors.template cast<U>();
+    r->hover_lateral_force = hover_lateral_force.template cast<U>();
   }
 };
 
 // Products with a tilt term m (F, M, M^+, c of TiltTerms) in the hot loop. `plain` is m's
 // double copy when the tilt terms carry no derivative (a plain gait and model in a run on
 // Jets seeded elsewhere, ClosedLoop::GaitTiltTerms), else null. With it, a Jet run
-// multiplies its Jets by doubles: one multiplication per direction where a Jet times a Jet
-// with zero derivative costs two and an addition; the same values, and derivatives that
-// differ at most in the sign of a zero. Scalars other than such Jets (double, a batch's
-// Lanes, whose products must sum in the double run's order) always take m.
-template <class T, class = void>
-struct MultipliesByDouble : std::false_type {};  // Eigen knows double * T as a T
-template <class T>
-struct MultipliesByDouble<
-    T, std::void_t<typename Eigen::ScalarBinaryOpTraits<
-           double, T, Eigen::internal::scalar_product_op<double, T>>::ReturnType>>
-    : std::true_type {};
-template <class T>
-constexpr bool kTakesPlainTiltTerms =
-    !std::is_same_v<T, double> && std::is_same_v<ValueType<T>, double> &&
-    MultipliesByDouble<T>::value;
+// multiplies its Jets by doubles (kTakesDoubleFactors, types.h); the same values, and
+// derivatives that differ at most in the sign of a zero. Other scalars always take m.
 
 // m x.
 template <class T, int R, int C, int K>
 Eigen::Matrix<T, R, K> TiltTimes(const Eigen::Matrix<T, R, C>& m,
                                  const Eigen::Matrix<double, R, C>* plain,
                                  const Eigen::Matrix<T, C, K>& x) {
-  if constexpr (kTakesPlainTiltTerms<T>) {
+  if constexpr (kTakesDoubleFactors<T>) {
     if (plain) return *plain * x;
   }
   return m * x;
@@ -188,7 +180,7 @@ Eigen::Matrix<T, R, K> TiltTimes(const Eigen::Matrix<T, R, C>& m,
 template <class T, int R, int C, int K>
 Eigen::Matrix<T, K, C> TimesTilt(const Eigen::Matrix<T, K, R>& x, const Eigen::Matrix<T, R, C>& m,
                                  const Eigen::Matrix<double, R, C>* plain) {
-  if constexpr (kTakesPlainTiltTerms<T>) {
+  if constexpr (kTakesDoubleFactors<T>) {
     if (plain) return x * *plain;
   }
   return x * m;
@@ -197,7 +189,7 @@ Eigen::Matrix<T, K, C> TimesTilt(const Eigen::Matrix<T, K, R>& x, const Eigen::M
 template <class T, int R>
 T TiltDot(const Eigen::Matrix<T, R, 1>& x, const Eigen::Matrix<T, R, 1>& m,
           const Eigen::Matrix<double, R, 1>* plain) {
-  if constexpr (kTakesPlainTiltTerms<T>) {
+  if constexpr (kTakesDoubleFactors<T>) {
     if (plain) return x.dot(*plain);
   }
   return x.dot(m);
@@ -206,7 +198,7 @@ T TiltDot(const Eigen::Matrix<T, R, 1>& x, const Eigen::Matrix<T, R, 1>& m,
 template <class T, int R>
 Eigen::Matrix<T, R, 1> TiltScaled(const Eigen::Matrix<T, R, 1>& m,
                                   const Eigen::Matrix<double, R, 1>* plain, const T& s) {
-  if constexpr (kTakesPlainTiltTerms<T>) {
+  if constexpr (kTakesDoubleFactors<T>) {
     if (plain) return *plain * s;
   }
   return m * s;
@@ -392,7 +384,7 @@ ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& 
       z_p + TiltScaled(tilt.last_row_cofactors, c_plain, T((v_desired[3] - a.dot(z_p)) / det_a));
   T det_delta = det_a;
   for (int i = 0; i < 4; ++i) {
-    const T two_abs_speed = T(2) * abs(x.rotor_speed[i]);
+    const T two_abs_speed = 2.0 * abs(x.rotor_speed[i]);
     out.rotor_acceleration[i] = z[i] / two_abs_speed;
     det_delta *= two_abs_speed;
   }

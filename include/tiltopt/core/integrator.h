@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 
 #include "tiltopt/core/types.h"
 
@@ -23,22 +24,37 @@ struct NoStageHook {
   void operator()(const Workspace&) const {}
 };
 
+// The stages of one rk4 step and the state each is evaluated at, kept by the caller from
+// step to step: a ceres::Jet state constructed afresh is zeroed first, each of them every step.
+template <class State>
+struct Rk4Stages {
+  State k1, k2, k3, k4, x_stage;
+};
+
 // Classical fourth-order Runge-Kutta, one step of size h from (t, x). after_first_stage(*ws)
 // sees the workspace of f(t, x), the system at the step's start, with no evaluation of its
-// own (the run-health rows read the decoupling margin there).
+// own (the run-health rows read the decoupling margin there). A double h multiplies a Jet
+// state's stages as a double (kTakesDoubleFactors): the same values as a Jet h without
+// derivative, at one multiplication per direction instead of two and an addition.
 template <class System, class State, class Workspace, class Time, class Hook = NoStageHook>
 void Rk4Step(const System& sys, const Time& t, const Time& h, const State& x, State* x_next,
-             Workspace* ws, Hook&& after_first_stage = {}) {
+             Workspace* ws, Rk4Stages<State>* stages, Hook&& after_first_stage = {}) {
   using Scalar = typename State::Scalar;
+  using Factor = std::conditional_t<std::is_same_v<Time, double> && kTakesDoubleFactors<Scalar>,
+                                    double, Scalar>;
   const double t_select = Value(t) + 0.5 * Value(h);
-  const Scalar half_h(0.5 * h), full_h(h), sixth_h(WithValue(Scalar(h / 6.0), Value(h) / 6.0));
-  State k1, k2, k3, k4;
+  const Factor half_h(0.5 * h), full_h(h), sixth_h(WithValue(Factor(h / 6.0), Value(h) / 6.0));
+  State &k1 = stages->k1, &k2 = stages->k2, &k3 = stages->k3, &k4 = stages->k4,
+        &x_stage = stages->x_stage;
   sys.Derivative(t, t_select, x, &k1, ws);
   after_first_stage(*ws);
-  sys.Derivative(t + 0.5 * h, t_select, x + half_h * k1, &k2, ws);
-  sys.Derivative(t + 0.5 * h, t_select, x + half_h * k2, &k3, ws);
-  sys.Derivative(t + h, t_select, x + full_h * k3, &k4, ws);
-  *x_next = x + sixth_h * (k1 + Scalar(2) * (k2 + k3) + k4);
+  x_stage.noalias() = x + half_h * k1;
+  sys.Derivative(t + 0.5 * h, t_select, x_stage, &k2, ws);
+  x_stage.noalias() = x + half_h * k2;
+  sys.Derivative(t + 0.5 * h, t_select, x_stage, &k3, ws);
+  x_stage.noalias() = x + full_h * k3;
+  sys.Derivative(t + h, t_select, x_stage, &k4, ws);
+  x_next->noalias() = x + sixth_h * (k1 + Factor(2) * (k2 + k3) + k4);
 }
 
 // The seven stages of one Dormand-Prince step. k1 = f(t, x) is an input (first same as
@@ -47,6 +63,7 @@ void Rk4Step(const System& sys, const Time& t, const Time& h, const State& x, St
 template <class State>
 struct Dopri5Stages {
   State k1, k2, k3, k4, k5, k6, k7;
+  State x_stage;  // where a stage is evaluated (kept: see Rk4Stages)
 };
 
 // Dormand-Prince 5(4): one trial step of size h from (t, x), with stages->k1 = f(t, x) given
@@ -76,15 +93,18 @@ double Dopri5Step(const System& sys, const Time& t, const Time& h, const State& 
         &k7 = stages->k7;
   // The tableau's coefficients stay doubles: a ceres::Jet times a double costs one
   // multiplication per direction, a Jet times a Jet(double) three, for the same values.
-  sys.Derivative(WithValue(t + h / 5.0, Value(t) + Value(h) / 5.0), ts, x + h * (a21 * k1), &k2,
-                 ws);
-  sys.Derivative(t + 0.3 * h, ts, x + h * (a31 * k1 + a32 * k2), &k3, ws);
-  sys.Derivative(t + 0.8 * h, ts, x + h * (a41 * k1 + a42 * k2 + a43 * k3), &k4, ws);
-  sys.Derivative(t + 8.0 / 9.0 * h, ts, x + h * (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4), &k5,
-                 ws);
-  sys.Derivative(t + h, ts, x + h * (a61 * k1 + a62 * k2 + a63 * k3 + a64 * k4 + a65 * k5), &k6,
-                 ws);
-  *x_next = x + h * (b1 * k1 + b3 * k3 + b4 * k4 + b5 * k5 + b6 * k6);
+  State& x_stage = stages->x_stage;
+  x_stage.noalias() = x + h * (a21 * k1);
+  sys.Derivative(WithValue(t + h / 5.0, Value(t) + Value(h) / 5.0), ts, x_stage, &k2, ws);
+  x_stage.noalias() = x + h * (a31 * k1 + a32 * k2);
+  sys.Derivative(t + 0.3 * h, ts, x_stage, &k3, ws);
+  x_stage.noalias() = x + h * (a41 * k1 + a42 * k2 + a43 * k3);
+  sys.Derivative(t + 0.8 * h, ts, x_stage, &k4, ws);
+  x_stage.noalias() = x + h * (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4);
+  sys.Derivative(t + 8.0 / 9.0 * h, ts, x_stage, &k5, ws);
+  x_stage.noalias() = x + h * (a61 * k1 + a62 * k2 + a63 * k3 + a64 * k4 + a65 * k5);
+  sys.Derivative(t + h, ts, x_stage, &k6, ws);
+  x_next->noalias() = x + h * (b1 * k1 + b3 * k3 + b4 * k4 + b5 * k5 + b6 * k6);
   sys.Derivative(t + h, ts, *x_next, &k7, ws);
   // The error estimate only decides acceptance and the next step: on the double values (the
   // same arithmetic as a Jet's value part, so the same bits), no derivative work.
@@ -238,6 +258,7 @@ struct Dop853Tableau {
 template <class State>
 struct Dop853Stages {
   State k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13;
+  State x_stage, slope;  // where a stage is evaluated, and x_next's (kept: see Rk4Stages)
 };
 
 // DOP853: one trial step of size h from (t, x), with stages->k1 = f(t, x) given. Writes the
@@ -249,8 +270,9 @@ double Dop853Step(const System& sys, const Time& t, const Time& h, const State& 
                   Dop853Stages<State>* k, State* x_next, Workspace* ws, double rtol, double atol) {
   using D = Dop853Tableau;
   const double ts = Value(t) + 0.5 * Value(h);
-  const auto stage = [&](double c, const State& increment, State* out) {
-    sys.Derivative(t + c * h, ts, State(x + h * increment), out, ws);
+  const auto stage = [&](double c, const auto& increment, State* out) {
+    k->x_stage.noalias() = x + h * increment;
+    sys.Derivative(t + c * h, ts, k->x_stage, out, ws);
   };
   stage(D::c2, D::a21 * k->k1, &k->k2);
   stage(D::c3, D::a31 * k->k1 + D::a32 * k->k2, &k->k3);
@@ -276,9 +298,10 @@ double Dop853Step(const System& sys, const Time& t, const Time& h, const State& 
         D::a121 * k->k1 + D::a124 * k->k4 + D::a125 * k->k5 + D::a126 * k->k6 + D::a127 * k->k7 +
             D::a128 * k->k8 + D::a129 * k->k9 + D::a1210 * k->k10 + D::a1211 * k->k11,
         &k->k12);
-  const State slope = D::b1 * k->k1 + D::b6 * k->k6 + D::b7 * k->k7 + D::b8 * k->k8 +
-                      D::b9 * k->k9 + D::b10 * k->k10 + D::b11 * k->k11 + D::b12 * k->k12;
-  *x_next = x + h * slope;
+  State& slope = k->slope;
+  slope.noalias() = D::b1 * k->k1 + D::b6 * k->k6 + D::b7 * k->k7 + D::b8 * k->k8 + D::b9 * k->k9 +
+                    D::b10 * k->k10 + D::b11 * k->k11 + D::b12 * k->k12;
+  x_next->noalias() = x + h * slope;
   sys.Derivative(t + h, ts, *x_next, &k->k13, ws);
   // dop853's norm: |h| sum5 / sqrt(n (sum5 + 0.01 sum3)), on the double values.
   const int n = sys.ErrorNormSize();

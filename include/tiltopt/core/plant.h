@@ -139,9 +139,14 @@ struct PlantTiltTerms {
   template <class U>
   PlantTiltTerms<U> Cast() const {
     PlantTiltTerms<U> r;
-    r.thrust = thrust.template cast<U>();
-    r.torque_per_inertia = torque_per_inertia.template cast<U>();
+    CastTo(&r);
     return r;
+  }
+  // Into *r in place (TiltTerms::CastTo).
+  template <class U>
+  void CastTo(PlantTiltTerms<U>* r) const {
+    r->thrust = thrust.template cast<U>();
+    r->torque_per_inertia = torque_per_inertia.template cast<U>();
   }
 };
 

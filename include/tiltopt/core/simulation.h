@@ -553,13 +553,21 @@ class ClosedLoopRun {
     const long n = grid.n;
     // (As the double h bit for bit: a Jet quotient rounds differently.)
     const T h_value = WithValue((t_break_value - t0_value) / T(static_cast<double>(n)), grid.h);
+    // Times without derivative (the period is not a parameter) step in double (Rk4Step).
+    const bool plain_times = IsPlain(t0_value) && IsPlain(t_break_value);
     for (long i = 1; i <= n && running_; ++i) {
       if (!(running_ = MayContinue())) break;
       const double t_next = grid.At(i);
       const T t_next_value =
           (i == n) ? t_break_value : t0_value + T(static_cast<double>(i)) * h_value;
-      Rk4Step(model_, t_value_, T(t_next_value - t_value_), x_, &x_new_, &ws_,
-              [this](const ClosedLoopWorkspace<T>& ws) { ObserveStepStart(ws); });
+      const auto observe = [this](const ClosedLoopWorkspace<T>& ws) { ObserveStepStart(ws); };
+      if (plain_times) {  // the same values as the T times below, in double
+        Rk4Step(model_, Value(t_value_), Value(t_next_value) - Value(t_value_), x_, &x_new_, &ws_,
+                &stages4_, observe);
+      } else {
+        Rk4Step(model_, t_value_, T(t_next_value - t_value_), x_, &x_new_, &ws_, &stages4_,
+                observe);
+      }
       model_.Project(&x_new_);
       ++r_.steps;
       running_ = AfterStep(t_next, t_next_value, x_new_);
@@ -632,10 +640,15 @@ class ClosedLoopRun {
     const double margin_before = ws_.min_margin;
     const T margin_value_before = ws_.min_margin_value;
     const double slack_before = ws_.min_decoupler_slack;
-    const double err = Dop853() ? Dop853Step(model_, t_value_, h_value, x_, &stages853_, &x_new_,
-                                             &ws_, opt_.rtol, opt_.atol)
-                                : Dopri5Step(model_, t_value_, h_value, x_, &stages_, &x_new_, &ws_,
-                                             opt_.rtol, opt_.atol);
+    const auto trial = [this](const auto& t, const auto& h) {
+      return Dop853()
+                 ? Dop853Step(model_, t, h, x_, &stages853_, &x_new_, &ws_, opt_.rtol, opt_.atol)
+                 : Dopri5Step(model_, t, h, x_, &stages_, &x_new_, &ws_, opt_.rtol, opt_.atol);
+    };
+    // Times without derivative step in double (as Rk4Piece): the same values.
+    const double err = IsPlain(t_value_) && IsPlain(h_value)
+                           ? trial(Value(t_value_), Value(h_value))
+                           : trial(t_value_, h_value);
     if (err > 1.0) {
       ws_.min_margin = margin_before;
       ws_.min_margin_value = margin_value_before;
@@ -719,6 +732,7 @@ class ClosedLoopRun {
                                 // AdaptivePiece
   const double merge_;          // see RunClosedLoop
   StepSizeControl step_control_;
+  Rk4Stages<State> stages4_;       // rk4's
   Dopri5Stages<State> stages_;     // dopri5's
   Dop853Stages<State> stages853_;  // dop853's
   bool have_k1_ = false;           // StageAtStart() = f(t, x) on the coming step's piece (FSAL)

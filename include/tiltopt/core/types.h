@@ -91,6 +91,23 @@ using ValueType = decltype(Value(std::declval<const T&>()));
 template <class T>
 using MaskType = decltype(std::declval<ValueType<T>>() < std::declval<ValueType<T>>());
 
+// Whether a factor with no derivative is better taken as a double: T is not double, is not a
+// batch (ValueType double: a batch's Lanes must round and sum in the double run's order), and
+// Eigen knows double * T as a T (ceres::Jet; not the tests' dual number). A Jet times a double
+// costs one multiplication per direction, a Jet times a Jet with zero derivative two and an
+// addition, for the same value.
+template <class T, class = void>
+struct MultipliesByDouble : std::false_type {};
+template <class T>
+struct MultipliesByDouble<
+    T, std::void_t<typename Eigen::ScalarBinaryOpTraits<
+           double, T, Eigen::internal::scalar_product_op<double, T>>::ReturnType>>
+    : std::true_type {};
+template <class T>
+constexpr bool kTakesDoubleFactors =
+    !std::is_same_v<T, double> && std::is_same_v<ValueType<T>, double> &&
+    MultipliesByDouble<T>::value;
+
 // c ? a : b. For a batch's LaneMask the choice is made lane by lane (lanes.h).
 template <class T>
 inline T Select(bool c, const T& a, const T& b) {
