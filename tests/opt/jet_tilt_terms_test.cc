@@ -4,7 +4,9 @@
 // sampled plant is plain as well (ClosedLoop::PlantDynamics). The reference is the same run
 // with the gait also seeded in a fourth direction: its tilt terms are then Jets and go
 // through Jet-times-Jet products, the path the finite-difference gradient checks cover. The
-// two must agree in the values and in the gain directions.
+// two must agree in the values and in the gain directions. Likewise for the run's times:
+// without derivative they are doubles (rk4, dopri5 and dop853 multiply by double steps),
+// against a reference whose gait period is seeded.
 #include <ceres/jet.h>
 #include <gtest/gtest.h>
 
@@ -38,13 +40,22 @@ Config Flight(const std::string& gait, bool sampled) {
   return c;
 }
 
-ClosedLoop<Jet> Model(const Config& c, bool seed_gait) {
+// Which gait parameter the fourth direction seeds: none (a gain problem's run), the tilt
+// (the amplitude, or a fixed angle), or the period (then the step ends move with it and the
+// run's times are Jets).
+enum class GaitSeed { kNone, kTilt, kPeriod };
+
+ClosedLoop<Jet> Model(const Config& c, GaitSeed seed) {
   ControllerParams<Jet> k = ControllerParams<Jet>::FromConfig(c.controller, c.reference);
   Gait<Jet> gait = Gait<Jet>::FromConfig(c.gait);
   k.attitude_k1[0].v[0] = 1.0;
   k.attitude_k3[1].v[1] = 1.0;
   k.altitude_k2.v[2] = 1.0;
-  if (seed_gait) (c.gait.type == "fixed" ? gait.fixed_angles[0] : gait.amplitude).v[3] = 1.0;
+  if (seed == GaitSeed::kTilt) {
+    (c.gait.type == "fixed" ? gait.fixed_angles[0] : gait.amplitude).v[3] = 1.0;
+  } else if (seed == GaitSeed::kPeriod) {
+    gait.period.v[3] = 1.0;
+  }
   return ClosedLoop<Jet>(Vehicle<Jet>::FromConfig(c.vehicle), gait, k,
                          Reference<Jet>::FromConfig(c.reference), c.sim.settle_time,
                          Plant<Jet>::FromConfig(c.plant, c.vehicle));
@@ -71,8 +82,8 @@ PlainTerms TakesPlainTerms(const ClosedLoop<Jet>& model, const Config& c, double
 // the state), 6e-15 on ise. 1e-9 bounds that with room, and is below what a wrong product
 // gives: the plain products off by 1e-7 relative move the results by 2e-8 to 3e-6; M in
 // place of F crashes the plain run (both checked by hand).
-void ExpectPlainTermsGiveTheJetTermsRun(const Config& c) {
-  const ClosedLoop<Jet> plain = Model(c, false), seeded = Model(c, true);
+void ExpectPlainTermsGiveTheJetTermsRun(const Config& c, GaitSeed reference = GaitSeed::kTilt) {
+  const ClosedLoop<Jet> plain = Model(c, GaitSeed::kNone), seeded = Model(c, reference);
   const PlainTerms taken = TakesPlainTerms(plain, c, 1.3);
   ASSERT_TRUE(taken.controller);
   const bool per_evaluation = c.gait.type == "cat_trot_continuous" || c.gait.type == "periodic";
@@ -84,6 +95,9 @@ void ExpectPlainTermsGiveTheJetTermsRun(const Config& c) {
   const RunResult<Jet> b = RunClosedLoop(seeded, seeded.InitialState(c.initial), o, observe);
   ASSERT_EQ(a.status, RunStatus::kOk);
   ASSERT_EQ(b.status, RunStatus::kOk);
+  if (reference == GaitSeed::kPeriod) {  // the reference's step ends moved with the period
+    ASSERT_NE(b.final_state[StateIndex::kPosition].v[3], 0.0);
+  }
   double value_scale = 0.0;
   Eigen::Vector3d derivative_scale = Eigen::Vector3d::Zero();
   for (int i = 0; i < StateIndex::kSize; ++i) {
@@ -112,6 +126,22 @@ TEST(JetTiltTerms, DoubleTiltTermsOfAPlainGaitGiveTheJetTermsValuesAndGainDeriva
          {"fixed", "cat_trot_instant", "cat_trot_continuous", "periodic"}) {
       SCOPED_TRACE(gait + (sampled ? ", sampled plant" : ", the model's plant"));
       ExpectPlainTermsGiveTheJetTermsRun(Flight(gait, sampled));
+    }
+  }
+}
+
+// A run whose times carry no derivative steps in double t and h (Rk4Step's double factors;
+// dopri5 and dop853 likewise), one whose gait period is seeded in T: the reference here,
+// for each integrator, on both cat trots (the gaits with breakpoints). Same tolerance as
+// above; a step h off by 1e-7 relative in the double-time path alone fails it (checked by
+// hand in Rk4Piece and in AdaptiveTrial).
+TEST(JetTiltTerms, DoubleTimesOfAPlainGaitGiveTheJetTimesValuesAndGainDerivatives) {
+  for (const std::string integrator : {"rk4", "dopri5", "dop853"}) {
+    for (const std::string gait : {"cat_trot_instant", "cat_trot_continuous"}) {
+      SCOPED_TRACE(gait + ", " + integrator);
+      Config c = Flight(gait, false);
+      c.sim.integrator = integrator;
+      ExpectPlainTermsGiveTheJetTermsRun(c, GaitSeed::kPeriod);
     }
   }
 }
