@@ -250,8 +250,8 @@ class ClosedLoop {
     p.acceleration = p.R_WB * p.thrust_B / vehicle_.mass;  // (1)
     p.acceleration[2] -= vehicle_.gravity;
 
-    ws->reference = reference_.At(t);
-    ws->control = ComputeControl(vehicle_, control_, tilt, p, ws->reference, plain);
+    reference_.At(t, &ws->reference);
+    ComputeControl(vehicle_, control_, tilt, p, ws->reference, plain, &ws->control);
     ws->decoupling_margin = abs(ws->control.determinant) / nominal_determinant_;
     const ValueType<T> slack = Value(ws->control.decoupler_slack);  // std::min's choice:
     ws->min_decoupler_slack =

@@ -311,17 +311,16 @@ struct ControlOutput {
 // One evaluation of the control law. Delta U = v is solved by the branch-free block formula
 // of TiltTerms (no pivoting, so it works for any scalar); the determinant of Delta is
 // returned so the caller can stop a run that approaches a singularity. `plain`: tilt's
-// double values when it carries no derivative (TiltTimes), or null.
+// double values when it carries no derivative (TiltTimes), or null. Into *out in place (the
+// hot loop's workspace; a Jet constructed afresh is zeroed first).
 template <class T>
-ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& k,
-                                const TiltTerms<T>& tilt, const PlantView<T>& x,
-                                const ReferencePoint<T>& ref,
-                                const TiltTerms<double>* plain = nullptr) {
+void ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& k, const TiltTerms<T>& tilt,
+                    const PlantView<T>& x, const ReferencePoint<T>& ref,
+                    const TiltTerms<double>* plain, ControlOutput<T>* out) {
   using std::abs;
   using std::atan2;
   using std::cos;
   using std::sin;
-  ControlOutput<T> out;
 
   // Position PD (28); the acceleration is fed forward only on request (section 6.3).
   const Vec2<T> accel_ff =
@@ -343,15 +342,16 @@ ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& 
     theta_r -= tilt.hover_lateral_force[0] * inverse_mg;
   }
   Vec3<T> attitude_reference_rate = Vec3<T>::Zero();  // zero for (7)-(11), as the paper
+  out->decoupler_slack = T(1);
   if (k.decoupler == DecouplerType::kExact) {
     const ExactAttitude<T> exact = ExactAttitudeReference(v, tilt, accel_d, s_psi, c_psi);
     phi_r = exact.roll;
     theta_r = exact.pitch;
-    out.decoupler_slack = exact.slack;
+    out->decoupler_slack = exact.slack;
     attitude_reference_rate.template head<2>() =
         ExactAttitudeReferenceRate(v, tilt, x, ref, k, accel_d, s_psi, c_psi);
   }
-  out.attitude_reference << phi_r, theta_r;
+  out->attitude_reference << phi_r, theta_r;
 
   // Third-order PD (26) on (phi, theta, psi); reference derivatives are zero. The yaw error
   // psi_r - psi, wrapped to (-pi, pi], comes straight from R: (cos psi, sin psi) is
@@ -385,10 +385,18 @@ ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& 
   T det_delta = det_a;
   for (int i = 0; i < 4; ++i) {
     const T two_abs_speed = 2.0 * abs(x.rotor_speed[i]);
-    out.rotor_acceleration[i] = z[i] / two_abs_speed;
+    out->rotor_acceleration[i] = z[i] / two_abs_speed;
     det_delta *= two_abs_speed;
   }
-  out.determinant = det_delta;
+  out->determinant = det_delta;
+}
+template <class T>
+ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& k,
+                                const TiltTerms<T>& tilt, const PlantView<T>& x,
+                                const ReferencePoint<T>& ref,
+                                const TiltTerms<double>* plain = nullptr) {
+  ControlOutput<T> out;
+  ComputeControl(v, k, tilt, x, ref, plain, &out);
   return out;
 }
 

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <string>
+#include <type_traits>
 
 #include "tiltopt/core/config.h"
 #include "tiltopt/core/types.h"
@@ -50,29 +51,38 @@ struct Reference {
   template <class Time>
   ReferencePoint<T> At(const Time& t) const {
     ReferencePoint<T> p;
-    p.velocity.setZero();
-    p.acceleration.setZero();
+    At(t, &p);
+    return p;
+  }
+  // Into *p in place (the hot loop's workspace: a Jet constructed afresh is zeroed first). A
+  // double t multiplies a Jet as a double (kTakesDoubleFactors), the same values.
+  template <class Time>
+  void At(const Time& t, ReferencePoint<T>* p) const {
+    using Factor =
+        std::conditional_t<std::is_same_v<Time, double> && kTakesDoubleFactors<T>, double, T>;
+    const Factor time(t);
+    p->velocity.setZero();
+    p->acceleration.setZero();
     switch (type) {
       case ReferenceType::kSetpoint:
-        p.position = point;
+        p->position = point;
         break;
       case ReferenceType::kLine:
-        p.position = point + velocity * T(t);
-        p.velocity = velocity;
+        p->position = point + velocity * time;
+        p->velocity = velocity;
         break;
       case ReferenceType::kCircle: {
         using std::cos;
         using std::sin;
-        const T angle = angular_rate * T(t);
+        const T angle = angular_rate * time;
         const T c = cos(angle), s = sin(angle);
-        p.position = point + Vec3<T>(radius * c, radius * s, T(0));
-        p.velocity = Vec3<T>(-radius * angular_rate * s, radius * angular_rate * c, T(0));
-        p.acceleration = Vec3<T>(-radius * angular_rate * angular_rate * c,
-                                 -radius * angular_rate * angular_rate * s, T(0));
+        p->position = point + Vec3<T>(radius * c, radius * s, T(0));
+        p->velocity = Vec3<T>(-radius * angular_rate * s, radius * angular_rate * c, T(0));
+        p->acceleration = Vec3<T>(-radius * angular_rate * angular_rate * c,
+                                  -radius * angular_rate * angular_rate * s, T(0));
         break;
       }
     }
-    return p;
   }
 };
 
