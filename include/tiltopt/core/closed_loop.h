@@ -194,8 +194,9 @@ class ClosedLoop {
     hover.tilt_rate.setZero();
     ReferencePoint<T> rest{Vec3<T>::Zero(), Vec3<T>::Zero(), Vec3<T>::Zero()};
     using std::abs;
-    nominal_determinant_ =
-        abs(ComputeControl(vehicle_, control_, untilted, hover, rest).determinant);
+    ControlOutput<T> at_hover;
+    ComputeControl(vehicle_, control_, untilted, hover, rest, nullptr, &at_hover);
+    nominal_determinant_ = abs(at_hover.determinant);
   }
 
   static ClosedLoop FromConfig(const Config& c) {
@@ -511,14 +512,14 @@ class ClosedLoop {
   void CacheTilt(int k, const Vec4<T>& alpha) {
     if (kTakesDoubleFactors<T> && plain_tilt_) {
       cached_plain_[k] = TiltTerms<double>::Compute(plain_vehicle_, SharedValues(alpha));
-      cached_[k] = cached_plain_[k].template Cast<T>();
+      cached_plain_[k].CastTo(&cached_[k]);
     } else {
       cached_[k] = TiltTerms<T>::Compute(vehicle_, alpha);
     }
     if (!plant_.separate_body) return;
     if (plain_plant_terms_) {
       cached_plant_plain_[k] = PlantTiltTerms<double>::Compute(plain_plant_, SharedValues(alpha));
-      cached_plant_[k] = cached_plant_plain_[k].template Cast<T>();
+      cached_plant_plain_[k].CastTo(&cached_plant_[k]);
     } else {
       cached_plant_[k] = PlantTiltTerms<T>::Compute(plant_, alpha);
     }

@@ -139,14 +139,8 @@ struct TiltTerms {
     return (thrust.row(2).transpose() / mass).dot(last_row_cofactors);
   }
 
-  // The same terms in scalar U (for terms computed in double: U's promotion of each).
-  template <class U>
-  TiltTerms<U> Cast() const {
-    TiltTerms<U> r;
-    CastTo(&r);
-    return r;
-  }
-  // Into *r in place (a Jet constructed afresh is zeroed first; the hot loop's scratch is not).
+  // The same terms in scalar U into *r (for terms computed in double: U's promotion of each),
+  // in place: the hot loop's scratch is not a fresh Jet, which would be zeroed first.
   template <class U>
   void CastTo(TiltTerms<U>* r) const {
     r->alpha = alpha.template cast<U>();
@@ -310,7 +304,7 @@ struct ControlOutput {
 
 // One evaluation of the control law. Delta U = v is solved by the branch-free block formula
 // of TiltTerms (no pivoting, so it works for any scalar); the determinant of Delta is
-// returned so the caller can stop a run that approaches a singularity. `plain`: tilt's
+// reported so the caller can stop a run that approaches a singularity. `plain`: tilt's
 // double values when it carries no derivative (TiltTimes), or null. Into *out in place (the
 // hot loop's workspace; a Jet constructed afresh is zeroed first).
 template <class T>
@@ -389,15 +383,6 @@ void ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& k, const Til
     det_delta *= two_abs_speed;
   }
   out->determinant = det_delta;
-}
-template <class T>
-ControlOutput<T> ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& k,
-                                const TiltTerms<T>& tilt, const PlantView<T>& x,
-                                const ReferencePoint<T>& ref,
-                                const TiltTerms<double>* plain = nullptr) {
-  ControlOutput<T> out;
-  ComputeControl(v, k, tilt, x, ref, plain, &out);
-  return out;
 }
 
 }  // namespace tiltopt

@@ -12,7 +12,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <type_traits>
 
 #include "tiltopt/core/types.h"
 
@@ -40,8 +39,7 @@ template <class System, class State, class Workspace, class Time, class Hook = N
 void Rk4Step(const System& sys, const Time& t, const Time& h, const State& x, State* x_next,
              Workspace* ws, Rk4Stages<State>* stages, Hook&& after_first_stage = {}) {
   using Scalar = typename State::Scalar;
-  using Factor = std::conditional_t<std::is_same_v<Time, double> && kTakesDoubleFactors<Scalar>,
-                                    double, Scalar>;
+  using Factor = TimeFactor<Time, Scalar>;
   const double t_select = Value(t) + 0.5 * Value(h);
   const Factor half_h(0.5 * h), full_h(h), sixth_h(WithValue(Factor(h / 6.0), Value(h) / 6.0));
   State &k1 = stages->k1, &k2 = stages->k2, &k3 = stages->k3, &k4 = stages->k4,

@@ -135,14 +135,7 @@ struct PlantTiltTerms {
     return r;
   }
 
-  // The same terms in scalar U (for terms computed in double: U's promotion of each).
-  template <class U>
-  PlantTiltTerms<U> Cast() const {
-    PlantTiltTerms<U> r;
-    CastTo(&r);
-    return r;
-  }
-  // Into *r in place (TiltTerms::CastTo).
+  // The same terms in scalar U into *r, in place (as TiltTerms::CastTo).
   template <class U>
   void CastTo(PlantTiltTerms<U>* r) const {
     r->thrust = thrust.template cast<U>();

@@ -3,7 +3,6 @@
 
 #include <cmath>
 #include <string>
-#include <type_traits>
 
 #include "tiltopt/core/config.h"
 #include "tiltopt/core/types.h"
@@ -58,9 +57,7 @@ struct Reference {
   // double t multiplies a Jet as a double (kTakesDoubleFactors), the same values.
   template <class Time>
   void At(const Time& t, ReferencePoint<T>* p) const {
-    using Factor =
-        std::conditional_t<std::is_same_v<Time, double> && kTakesDoubleFactors<T>, double, T>;
-    const Factor time(t);
+    const TimeFactor<Time, T> time(t);
     p->velocity.setZero();
     p->acceleration.setZero();
     switch (type) {

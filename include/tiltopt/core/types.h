@@ -108,6 +108,12 @@ constexpr bool kTakesDoubleFactors =
     !std::is_same_v<T, double> && std::is_same_v<ValueType<T>, double> &&
     MultipliesByDouble<T>::value;
 
+// The type a factor of time (t, h) takes: double where the time is a double and T takes
+// double factors, else T (the time itself, or a double promoted). The same values either way.
+template <class Time, class T>
+using TimeFactor =
+    std::conditional_t<std::is_same_v<Time, double> && kTakesDoubleFactors<T>, double, T>;
+
 // c ? a : b. For a batch's LaneMask the choice is made lane by lane (lanes.h).
 template <class T>
 inline T Select(bool c, const T& a, const T& b) {
