@@ -3,10 +3,11 @@
 //
 //   build/bench_optimize --benchmark_counters_tabular=true
 //
-// BM_Problem/NAME: one single-start optimize with max_evaluations = 10 (NLopt COBYLA, as
-// the files say), counter evals_per_s. BM_MultiStart/jobs:J: the default problem (bounds
-// narrowed, see SpeedupProblem) with 4 starts of 10 evaluations on J threads. BM_MultiStartSpeedup:
-// both in one iteration, counter speedup = time(1 job) / time(2 jobs) (2 on two idle cores).
+// BM_Problem/NAME: one single-start optimize with max_evaluations = 10 (each file's solver:
+// SLSQP with AD gradients, COBYLA for the gait problem), counter evals_per_s. BM_MultiStart/jobs:J:
+// the default problem (bounds narrowed, see SpeedupProblem) with 4 starts of 10 evaluations on J
+// threads. BM_MultiStartSpeedup: both in one iteration, counter speedup = time(1 job) / time(2
+// jobs) (2 on two idle cores).
 #include <benchmark/benchmark.h>
 
 #include <chrono>

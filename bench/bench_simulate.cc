@@ -35,12 +35,12 @@ void RunFlight(benchmark::State& state, const tiltopt::Config& config) {
   state.counters["peak_rss_MB"] = PeakRssMegabytes();
 }
 
-// The default run: fixed gait rho = 0.65, modified decoupler, setpoint, RK4 at h = 5 ms.
+// The default run: fixed gait rho = 0.65, modified decoupler, setpoint, the default
+// integrator (dop853 at rtol = atol = 1e-6).
 void BM_SetpointDefault(benchmark::State& state) { RunFlight(state, tiltopt::Config{}); }
 BENCHMARK(BM_SetpointDefault)->Unit(benchmark::kMillisecond);
 
-// The same flight with the adaptive integrator at rtol = atol = 1e-8 (as accurate as RK4
-// at 5 ms on this run, see README).
+// The same flight with dopri5 at rtol = atol = 1e-8 (the former default pair, tightened).
 void BM_SetpointDopri5(benchmark::State& state) {
   tiltopt::Config c;
   c.sim.integrator = "dopri5";
@@ -49,7 +49,8 @@ void BM_SetpointDopri5(benchmark::State& state) {
 }
 BENCHMARK(BM_SetpointDopri5)->Unit(benchmark::kMillisecond);
 
-// Time-varying gaits cost more per evaluation (continuous: tilt terms every evaluation).
+// Time-varying gaits cost more per evaluation (continuous: new tilt terms at each new
+// stage time).
 void BM_LineCatTrot(benchmark::State& state, const char* gait) {
   tiltopt::Config c;
   c.gait.type = gait;

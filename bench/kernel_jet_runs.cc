@@ -1,6 +1,6 @@
 // The runs of bench_kernel's part 3, in a file of their own. (Jet timings move by 15 % and
-// more with where the binary's code and stack land, for the same source: README "Speed",
-// part 3. An earlier binary in which these runs sat in bench_kernel.cc took 31 ms for k = 4
+// more with where the binary's code and stack land, for the same source: docs/speed.md,
+// "Gradients". An earlier binary in which these runs sat in bench_kernel.cc took 31 ms for k = 4
 // against 20 ms; a rebuild of that same source did not, so the move is not a speed-up.)
 #include "kernel_jet_runs.h"
 
