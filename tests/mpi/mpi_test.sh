@@ -49,7 +49,8 @@ compare() {
 }
 
 # no_results DIR: nothing but possibly the empty directory itself (and the output lock
-# file, .tiltopt.lock, which holds no result: its lock dies with the process).
+# file, .tiltopt.lock, which holds no result: its lock dies with the process). Hidden
+# files count: a result file's temporary is .NAME.tmp-PID (src/io/results.cc).
 no_results() {
   local left=""
   [ ! -d "$1" ] || left=$(ls -A "$1" | grep -vx '.tiltopt.lock')
@@ -122,8 +123,7 @@ case $case_name in
     wait $job
     code=$?
     [ $code != 0 ] || fail "mpirun exited 0 after SIGINT"
-    no_results "$dir/out"
-    ls "$dir"/out/.* 2>/dev/null | grep -q tmp && fail "temporary files left" ;;
+    no_results "$dir/out" ;;  # ls -A: a temporary .NAME.tmp-PID left would show
   optimize_interrupted)
     # mpirun turns Ctrl-C into SIGCONT, then (odls_base_sigkill_timeout seconds later)
     # SIGTERM to every rank, then as long again SIGKILL: optimize stops its starts at their
