@@ -163,8 +163,9 @@ TEST(Results, DefaultTrajectorySampleIsZeroInEveryColumn) {
 }
 
 TEST(Results, Formatting) {
-  EXPECT_EQ(FormatPolynomial(Eigen::Vector4d(1, 60, 1200, 8000)), "s^3 + 60 s^2 + 1200 s + 8000");
-  EXPECT_EQ(FormatPolynomial(Eigen::Vector3d(1, -1, 0.5)), "s^2 - 1 s + 0.5");
+  EXPECT_EQ(FormatPolynomial((Eigen::VectorXd(4) << 1, 60, 1200, 8000).finished()),
+            "s^3 + 60 s^2 + 1200 s + 8000");
+  EXPECT_EQ(FormatPolynomial((Eigen::VectorXd(3) << 1, -1, 0.5).finished()), "s^2 - 1 s + 0.5");
   EXPECT_EQ(FormatPoles({{-20, 0}, {-0.5, 0.8660254}, {-0.5, -0.8660254}}),
             "-20, -0.5\u00b10.866i");
   EXPECT_EQ(FormatPole({-0.5, -0.8660254}), "-0.5-0.866i");

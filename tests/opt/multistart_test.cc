@@ -20,7 +20,7 @@ namespace {
 using tiltopt::testing::Rosenbrock;
 
 TEST(Multistart, LatinHypercubeOnePointPerStratum) {
-  const Eigen::Vector3d lower(-2, 0, 10), upper(3, 1e-3, 20);
+  const Eigen::VectorXd lower = testing::Vec({-2, 0, 10}), upper = testing::Vec({3, 1e-3, 20});
   const int n = 17;
   const std::vector<Eigen::VectorXd> points = LatinHypercube(n, lower, upper, 42);
   ASSERT_EQ(points.size(), static_cast<size_t>(n));
@@ -39,7 +39,7 @@ TEST(Multistart, LatinHypercubeOnePointPerStratum) {
 }
 
 TEST(Multistart, LatinHypercubeIsSeeded) {
-  const Eigen::Vector2d lower(0, 0), upper(1, 1);
+  const Eigen::VectorXd lower = testing::Vec({0, 0}), upper = testing::Vec({1, 1});
   const auto a = LatinHypercube(8, lower, upper, 7);
   const auto b = LatinHypercube(8, lower, upper, 7);
   const auto c = LatinHypercube(8, lower, upper, 8);

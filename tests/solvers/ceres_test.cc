@@ -66,12 +66,12 @@ class NoResiduals : public Rosenbrock {
 // followed (y = 2) does it point back inside: x must be held at the bound, then released.
 class LinearValley : public Rosenbrock {
  public:
-  Eigen::VectorXd lower_bounds() const override { return Eigen::Vector2d(-5, -10); }
-  Eigen::VectorXd upper_bounds() const override { return Eigen::Vector2d(2, 10); }
-  Eigen::VectorXd initial_point() const override { return Eigen::Vector2d(2, 5); }
+  Eigen::VectorXd lower_bounds() const override { return testing::Vec({-5, -10}); }
+  Eigen::VectorXd upper_bounds() const override { return testing::Vec({2, 10}); }
+  Eigen::VectorXd initial_point() const override { return testing::Vec({2, 5}); }
   bool EvaluateResiduals(const Eigen::VectorXd& v, Eigen::VectorXd* r,
                          Eigen::MatrixXd* jacobian) const override {
-    *r = Eigen::Vector2d(10 * (v[1] - v[0]), 1 - v[0]);
+    *r = testing::Vec({10 * (v[1] - v[0]), 1 - v[0]});
     if (jacobian) {
       *jacobian = Eigen::Matrix2d();
       *jacobian << -10, 10, -1, 0;
@@ -143,7 +143,7 @@ TEST(Ceres, DefaultAlgorithmIsLevenbergMarquardt) {
 
 TEST(Ceres, StartsFromTheGivenPoint) {
   Rosenbrock problem;
-  const Eigen::VectorXd x0 = Eigen::Vector2d(0.9, 0.8);
+  const Eigen::VectorXd x0 = testing::Vec({0.9, 0.8});
   const opt::SolverSummary s = MakeCeresSolver()->Solve(problem, TightOptions(""), nullptr, &x0);
   EXPECT_EQ(s.status, TerminationStatus::kConverged) << s.message;
   EXPECT_NEAR(s.initial_objective, 0.5 * (0.01 + 0.01), 1e-12);  // r = (10 (0.8 - 0.81), 0.1)
@@ -291,8 +291,8 @@ TEST(Ceres, InvalidBoundsFailQuietly) {
   // Bounds with lower > upper.
   class Crossed : public Rosenbrock {
    public:
-    Eigen::VectorXd lower_bounds() const override { return Eigen::Vector2d(1, -3); }
-    Eigen::VectorXd upper_bounds() const override { return Eigen::Vector2d(0, 3); }
+    Eigen::VectorXd lower_bounds() const override { return testing::Vec({1, -3}); }
+    Eigen::VectorXd upper_bounds() const override { return testing::Vec({0, 3}); }
   };
   Crossed problem;
   ::testing::internal::CaptureStderr();
@@ -322,7 +322,7 @@ TEST(Ceres, WritesNothingToStderr) {
 
 TEST(Ceres, StartOutsideTheBoundsIsProjected) {
   Rosenbrock problem(false, 0.5);
-  const Eigen::VectorXd x0 = Eigen::Vector2d(2.0, 1.0);
+  const Eigen::VectorXd x0 = testing::Vec({2.0, 1.0});
   const opt::SolverSummary s = MakeCeresSolver()->Solve(problem, TightOptions(""), nullptr, &x0);
   EXPECT_EQ(s.status, TerminationStatus::kConverged) << s.message;
   EXPECT_NE(s.message.find("projected"), std::string::npos) << s.message;

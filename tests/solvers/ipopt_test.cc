@@ -77,7 +77,7 @@ TEST(IpoptSolverTest, UnconstrainedRosenbrockReachesOneOne) {
 
 TEST(IpoptSolverTest, StartPointArgumentIsUsedAndClippedIntoBounds) {
   Rosenbrock problem;
-  const Eigen::VectorXd x0 = Eigen::Vector2d(10.0, 0.5);  // x beyond the upper bound 3
+  const Eigen::VectorXd x0 = testing::Vec({10.0, 0.5});  // x beyond the upper bound 3
   bool first = true;
   Eigen::VectorXd first_x;
   const opt::SolverSummary s = MakeIpoptSolver()->Solve(

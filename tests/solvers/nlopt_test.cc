@@ -207,8 +207,8 @@ INSTANTIATE_TEST_SUITE_P(Local, NloptHs071Test,
 class BoxedRosenbrock : public Wrapped {
  public:
   explicit BoxedRosenbrock(const opt::Problem& inner) : Wrapped(inner) {
-    lower_ = Eigen::Vector2d(-2, -2);
-    upper_ = Eigen::Vector2d(2, 2);
+    lower_ = testing::Vec({-2, -2});
+    upper_ = testing::Vec({2, 2});
   }
 };
 
@@ -309,8 +309,8 @@ TEST(NloptSolverTest, IsresOnTheDiskIsFeasibleAndGood) {
 TEST(NloptSolverTest, GlobalAlgorithmsNeedFiniteBounds) {
   Rosenbrock inner;
   Wrapped p(inner);
-  p.lower_ = Eigen::Vector2d(-opt::kInfinity, -3);
-  p.upper_ = Eigen::Vector2d(3, 3);
+  p.lower_ = testing::Vec({-opt::kInfinity, -3});
+  p.upper_ = testing::Vec({3, 3});
   const opt::SolverSummary s = Solve(p, Options("direct"));
   EXPECT_EQ(s.status, TerminationStatus::kFailure);
   EXPECT_NE(s.message.find("finite bounds"), std::string::npos) << s.message;
@@ -463,8 +463,8 @@ TEST(NloptSolverTest, NonFiniteObjectiveIsReplacedNotPassedOn) {
   Wrapped p(inner);
   const double limit = 1.5;
   p.nan_above_ = &limit;
-  p.lower_ = Eigen::Vector2d(-3, -3);
-  p.upper_ = Eigen::Vector2d(3, 3);
+  p.lower_ = testing::Vec({-3, -3});
+  p.upper_ = testing::Vec({3, 3});
   const opt::SolverSummary s = Solve(p, Options("bobyqa"));
   ASSERT_EQ(s.best_x.size(), 2) << Describe(s);
   EXPECT_TRUE(std::isfinite(s.best_objective));
@@ -473,7 +473,7 @@ TEST(NloptSolverTest, NonFiniteObjectiveIsReplacedNotPassedOn) {
 
 TEST(NloptSolverTest, StartPointOutsideTheBoundsIsProjected) {
   Rosenbrock p;
-  const Eigen::VectorXd x0 = Eigen::Vector2d(-10, 10);
+  const Eigen::VectorXd x0 = testing::Vec({-10, 10});
   const opt::SolverSummary s = MakeNloptSolver()->Solve(p, Options("bobyqa"), nullptr, &x0);
   EXPECT_EQ(s.status, TerminationStatus::kConverged) << Describe(s);
   EXPECT_DOUBLE_EQ(s.initial_objective, 16 + 100 * 36);  // f(-3, 3)

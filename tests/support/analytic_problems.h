@@ -4,12 +4,24 @@
 #include <Eigen/Core>
 #include <atomic>
 #include <cmath>
+#include <initializer_list>
 #include <string>
 #include <vector>
 
 #include "tiltopt/opt/problem.h"
 
 namespace tiltopt::testing {
+
+// A dynamic vector of the given entries, filled one by one. (A fixed-size Vector2d, or a Map
+// of the list, copied into a VectorXd trips GCC 12's -Warray-bounds in the AVX build,
+// TILTOPT_ARCH: Eigen's 4-wide copy, which it guards by the size at run time, reads as out
+// of bounds to the compiler.)
+inline Eigen::VectorXd Vec(std::initializer_list<double> entries) {
+  Eigen::VectorXd v(static_cast<Eigen::Index>(entries.size()));
+  Eigen::Index i = 0;
+  for (const double e : entries) v[i++] = e;
+  return v;
+}
 
 // Rosenbrock f = (1 - x)^2 + 100 (y - x^2)^2 from (-1.2, 1).
 //  - unconstrained: minimum 0 at (1, 1);
@@ -27,17 +39,15 @@ class Rosenbrock : public opt::Problem {
   std::vector<std::string> constraint_names() const override {
     return disk_ ? std::vector<std::string>{"disk"} : std::vector<std::string>{};
   }
-  Eigen::VectorXd lower_bounds() const override { return Eigen::Vector2d(-3, -3); }
-  Eigen::VectorXd upper_bounds() const override { return Eigen::Vector2d(std::min(3.0, upper_x_), 3); }
+  Eigen::VectorXd lower_bounds() const override { return Vec({-3, -3}); }
+  Eigen::VectorXd upper_bounds() const override { return Vec({std::min(3.0, upper_x_), 3}); }
   Eigen::VectorXd constraint_lower_bounds() const override {
     return Eigen::VectorXd::Constant(num_constraints(), -opt::kInfinity);
   }
   Eigen::VectorXd constraint_upper_bounds() const override {
     return Eigen::VectorXd::Constant(num_constraints(), 1.0);
   }
-  Eigen::VectorXd initial_point() const override {
-    return Eigen::Vector2d(-1.2, 1.0);
-  }
+  Eigen::VectorXd initial_point() const override { return Vec({-1.2, 1.0}); }
   bool has_gradients() const override { return true; }
   opt::Evaluation Evaluate(const Eigen::VectorXd& v, bool gradients) const override {
     ++evaluations;
@@ -47,8 +57,7 @@ class Rosenbrock : public opt::Problem {
     e.constraints = Eigen::VectorXd(num_constraints());
     if (disk_) e.constraints[0] = x * x + y * y;
     if (gradients) {
-      e.objective_gradient = Eigen::Vector2d(-2 * (1 - x) - 400 * x * (y - x * x),
-                                             200 * (y - x * x));
+      e.objective_gradient = Vec({-2 * (1 - x) - 400 * x * (y - x * x), 200 * (y - x * x)});
       e.constraint_jacobian = Eigen::MatrixXd(num_constraints(), 2);
       if (disk_) e.constraint_jacobian << 2 * x, 2 * y;
     }
@@ -60,7 +69,7 @@ class Rosenbrock : public opt::Problem {
                          Eigen::MatrixXd* jacobian) const override {
     ++evaluations;
     const double x = v[0], y = v[1];
-    *r = Eigen::Vector2d(10 * (y - x * x), 1 - x);
+    *r = Vec({10 * (y - x * x), 1 - x});
     if (jacobian) {
       *jacobian = Eigen::Matrix2d();
       *jacobian << -20 * x, 10, -1, 0;
@@ -84,22 +93,20 @@ class Hs071 : public opt::Problem {
   int num_constraints() const override { return 2; }
   std::vector<std::string> variable_names() const override { return {"x1", "x2", "x3", "x4"}; }
   std::vector<std::string> constraint_names() const override { return {"product", "sphere"}; }
-  Eigen::VectorXd lower_bounds() const override { return Eigen::Vector4d::Constant(1.0); }
-  Eigen::VectorXd upper_bounds() const override { return Eigen::Vector4d::Constant(5.0); }
-  Eigen::VectorXd constraint_lower_bounds() const override { return Eigen::Vector2d(25, 40); }
-  Eigen::VectorXd constraint_upper_bounds() const override {
-    return Eigen::Vector2d(opt::kInfinity, 40);
-  }
-  Eigen::VectorXd initial_point() const override { return Eigen::Vector4d(1, 5, 5, 1); }
+  Eigen::VectorXd lower_bounds() const override { return Eigen::VectorXd::Constant(4, 1.0); }
+  Eigen::VectorXd upper_bounds() const override { return Eigen::VectorXd::Constant(4, 5.0); }
+  Eigen::VectorXd constraint_lower_bounds() const override { return Vec({25, 40}); }
+  Eigen::VectorXd constraint_upper_bounds() const override { return Vec({opt::kInfinity, 40}); }
+  Eigen::VectorXd initial_point() const override { return Vec({1, 5, 5, 1}); }
   bool has_gradients() const override { return true; }
   opt::Evaluation Evaluate(const Eigen::VectorXd& x, bool gradients) const override {
     ++evaluations;
     opt::Evaluation e;
     e.objective = x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2];
-    e.constraints = Eigen::Vector2d(x.prod(), x.squaredNorm());
+    e.constraints = Vec({x.prod(), x.squaredNorm()});
     if (gradients) {
-      e.objective_gradient = Eigen::Vector4d(x[3] * (2 * x[0] + x[1] + x[2]), x[0] * x[3],
-                                             x[0] * x[3] + 1, x[0] * (x[0] + x[1] + x[2]));
+      e.objective_gradient = Vec({x[3] * (2 * x[0] + x[1] + x[2]), x[0] * x[3], x[0] * x[3] + 1,
+                                  x[0] * (x[0] + x[1] + x[2])});
       e.constraint_jacobian = Eigen::MatrixXd(2, 4);
       e.constraint_jacobian << x[1] * x[2] * x[3], x[0] * x[2] * x[3], x[0] * x[1] * x[3],
           x[0] * x[1] * x[2], 2 * x[0], 2 * x[1], 2 * x[2], 2 * x[3];
