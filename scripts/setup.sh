@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what is missing (Debian 12 packages only), then configures and builds tiltopt
-# in Release mode into build/. Safe to run again: it installs nothing that is present
-# and rebuilds only what changed. Run as root, or as a user with sudo.
+# in Release mode into build/ (or $TILTOPT_BUILD_DIR). Safe to run again: it installs
+# nothing that is present and rebuilds only what changed. Run as root, or as a user with
+# sudo.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -28,6 +29,9 @@ if [ ${#missing[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
 
+# TILTOPT_BUILD_DIR: where to build (build/); TILTOPT_ARCH: -march for tiltopt's own targets
+# (empty: the portable x86-64 build; x86-64-v3: AVX2, README "The native-SIMD build"), set
+# anew on every run.
 BUILD_DIR=${TILTOPT_BUILD_DIR:-build}
-cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=Release -DTILTOPT_ARCH="${TILTOPT_ARCH:-}" >/dev/null
 cmake --build "$BUILD_DIR" -j "$(nproc)"
