@@ -123,7 +123,7 @@ case $case_name in
     wait $job
     code=$?
     [ $code != 0 ] || fail "mpirun exited 0 after SIGINT"
-    no_results "$dir/out" ;;  # ls -A: a temporary .NAME.tmp-PID left would show
+    no_results "$dir/out" ;;
   optimize_interrupted)
     # mpirun turns Ctrl-C into SIGCONT, then (odls_base_sigkill_timeout seconds later)
     # SIGTERM to every rank, then as long again SIGKILL: optimize stops its starts at their
