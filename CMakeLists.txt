@@ -23,8 +23,8 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 # And with GCC, whole 32-byte loads and stores: its generic tuning splits an unaligned one
 # into two 16-byte halves (the Lanes vectors are 16-aligned, as the pin above keeps every
 # Eigen object), and a 32-byte load of a value just stored in halves stalls on store
-# forwarding (bench_batched, 2026-12-22, docs/speed.md: Lanes<16> 1.12 of one by one with the split,
-# 0.79 without, 20 minutes apart at load 3).
+# forwarding (bench_batched on 2026-12-22, docs/speed.md: Lanes<16> 1.12 of one by one with
+# the split, 0.79 without, 20 minutes apart at load 3).
 set(TILTOPT_ARCH "" CACHE STRING "-march value for tiltopt's targets (empty: the compiler's default)")
 if(TILTOPT_ARCH)
   add_compile_options(-march=${TILTOPT_ARCH} -mno-fma)
