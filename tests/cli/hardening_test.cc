@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "support/json_util.h"
 #include "support/test_util.h"
 
 namespace tiltopt {
@@ -26,6 +27,7 @@ using ::testing::Not;
 using tiltopt::testing::CommandResult;
 using tiltopt::testing::Describe;
 using tiltopt::testing::ReadFile;
+using tiltopt::testing::ReadJson;
 using tiltopt::testing::RunCommand;
 using tiltopt::testing::ShellQuote;
 using tiltopt::testing::TempDir;
@@ -33,11 +35,6 @@ using tiltopt::testing::TempFiles;
 using tiltopt::testing::Tiltopt;
 using tiltopt::testing::WriteFile;
 using Json = nlohmann::json;
-
-Json ReadJson(const std::string& path) {
-  const std::string text = ReadFile(path);
-  return text.empty() ? Json() : Json::parse(text, nullptr, false);
-}
 
 // Starts `args` in the background in `cwd`, waits until DIR/.tiltopt.lock exists (the
 // command's handlers are installed by then), sends `signals` (e.g. "TERM" or "INT INT") and

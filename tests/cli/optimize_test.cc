@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "support/json_util.h"
 #include "support/test_util.h"
 
 namespace tiltopt {
@@ -20,18 +21,13 @@ using ::testing::HasSubstr;
 using tiltopt::testing::CommandResult;
 using tiltopt::testing::Describe;
 using tiltopt::testing::ReadFile;
+using tiltopt::testing::ReadJson;
 using tiltopt::testing::RunCommand;
 using tiltopt::testing::ShellQuote;
 using tiltopt::testing::TempDir;
 using tiltopt::testing::Tiltopt;
 using tiltopt::testing::WriteFile;
 using Json = nlohmann::json;
-
-Json ReadJson(const std::string& path) {
-  const std::string text = ReadFile(path);
-  EXPECT_FALSE(text.empty()) << path;
-  return text.empty() ? Json() : Json::parse(text);
-}
 
 // Bad problem files: exit 2, the file, line and key named, nothing written.
 struct BadProblem {

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "support/json_util.h"
 #include "support/test_util.h"
 
 namespace tiltopt {
@@ -19,6 +20,7 @@ using ::testing::HasSubstr;
 using tiltopt::testing::CommandResult;
 using tiltopt::testing::Describe;
 using tiltopt::testing::ReadFile;
+using tiltopt::testing::ReadJson;
 using tiltopt::testing::TempDir;
 using tiltopt::testing::Tiltopt;
 using tiltopt::testing::WriteFile;
@@ -67,8 +69,8 @@ TEST(RobustOptimize, SameHistoryAndVerificationForAnyJobs) {
   ASSERT_EQ(one.exit_code, 0) << Describe(one);
   ASSERT_EQ(two.exit_code, 0) << Describe(two);
   EXPECT_EQ(ReadFile(tmp.Path("one/history.csv")), ReadFile(tmp.Path("two/history.csv")));
-  const Json a = Json::parse(ReadFile(tmp.Path("one/summary.json")));
-  const Json b = Json::parse(ReadFile(tmp.Path("two/summary.json")));
+  const Json a = ReadJson(tmp.Path("one/summary.json"));
+  const Json b = ReadJson(tmp.Path("two/summary.json"));
   EXPECT_EQ(a["verification"], b["verification"]);
   EXPECT_EQ(a["best_objective"], b["best_objective"]);
   EXPECT_EQ(a["uncertainty"]["samples"], 4);
@@ -103,7 +105,7 @@ TEST(RobustOptimize, WarnsWhenTheBestPointIsLessRobustThanTheInitialOne) {
       "verify.samples=40 --out out",
       tmp.path());
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
-  const Json s = Json::parse(ReadFile(tmp.Path("out/summary.json")));
+  const Json s = ReadJson(tmp.Path("out/summary.json"));
   const Json& v = s["verification"];
   ASSERT_LT(v["best"]["ok"].get<int>(), v["initial"]["ok"].get<int>()) << v.dump(1);
   EXPECT_TRUE(v["warning"].is_string());
@@ -118,7 +120,7 @@ TEST(RobustOptimize, VerifyZeroSamplesTurnsItOff) {
       Tiltopt("optimize p.yaml --set verify.samples=0 --set solver.max_evaluations=3 --out out",
               tmp.path());
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
-  EXPECT_FALSE(Json::parse(ReadFile(tmp.Path("out/summary.json"))).contains("verification"));
+  EXPECT_FALSE(ReadJson(tmp.Path("out/summary.json")).contains("verification"));
   EXPECT_THAT(r.out, HasSubstr("held-out     off"));
 }
 

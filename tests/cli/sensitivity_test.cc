@@ -18,6 +18,7 @@ using ::testing::HasSubstr;
 using ::testing::StartsWith;
 using tiltopt::testing::CommandResult;
 using tiltopt::testing::Describe;
+using tiltopt::testing::GnuplotInstalled;
 using tiltopt::testing::Lines;
 using tiltopt::testing::ReadFile;
 using tiltopt::testing::TempDir;
@@ -28,8 +29,6 @@ constexpr char kShort[] =
     "--set gait.type=cat_trot_continuous "
     "--params controller.attitude.k2[0],vehicle.mass --metrics ise,sup_error "
     "--points 5 --samples 4 --jobs 2";
-
-bool GnuplotInstalled() { return std::system("command -v gnuplot >/dev/null 2>&1") == 0; }
 
 TEST(SensitivityCommand, WritesReportAndCsvs) {
   TempDir tmp;

@@ -21,6 +21,7 @@ using ::testing::HasSubstr;
 using ::testing::Not;
 using tiltopt::testing::CommandResult;
 using tiltopt::testing::Describe;
+using tiltopt::testing::GnuplotInstalled;
 using tiltopt::testing::kPaperGains;
 using tiltopt::testing::Lines;
 using tiltopt::testing::ReadFile;
@@ -35,8 +36,6 @@ using tiltopt::testing::WriteFile;
 std::string Short(const std::string& duration, const std::string& settle = "0") {
   return "--set sim.duration=" + duration + " --set sim.settle_time=" + settle;
 }
-
-bool GnuplotInstalled() { return std::system("command -v gnuplot >/dev/null 2>&1") == 0; }
 
 TEST(Global, HelpDocumentsSubcommandsAndExitCodes) {
   TempDir tmp;

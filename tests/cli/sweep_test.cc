@@ -19,6 +19,7 @@ using ::testing::HasSubstr;
 using ::testing::StartsWith;
 using tiltopt::testing::CommandResult;
 using tiltopt::testing::Describe;
+using tiltopt::testing::GnuplotInstalled;
 using tiltopt::testing::Lines;
 using tiltopt::testing::ReadFile;
 using tiltopt::testing::TempDir;
@@ -26,8 +27,6 @@ using tiltopt::testing::Tiltopt;
 using tiltopt::testing::WriteFile;
 
 constexpr char kShort[] = "--set sim.duration=2 --set sim.settle_time=1";
-
-bool GnuplotInstalled() { return std::system("command -v gnuplot >/dev/null 2>&1") == 0; }
 
 CommandResult Sweep(const std::string& args, const std::string& cwd) {
   return Tiltopt(std::string("sweep ") + kShort + " " + args, cwd);

@@ -110,4 +110,6 @@ bool WriteFile(const std::string& path, const std::string& contents) {
   return static_cast<bool>(out);
 }
 
+bool GnuplotInstalled() { return std::system("command -v gnuplot >/dev/null 2>&1") == 0; }
+
 }  // namespace tiltopt::testing

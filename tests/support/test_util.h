@@ -56,5 +56,7 @@ std::vector<std::string> Lines(const std::string& text);
 // The names of the temporary files (*.tmp-PID) an atomic write leaves in `dir` while it runs
 // (none once it has finished or been stopped); empty if `dir` does not exist.
 std::vector<std::string> TempFiles(const std::string& dir);
+// Whether a `gnuplot` is on PATH (the plots are skipped without one).
+bool GnuplotInstalled();
 
 }  // namespace tiltopt::testing
