@@ -209,6 +209,12 @@ opt::Verification Verify(const opt::TiltrotorProblem& problem, const opt::Uncert
                    " held-out plants");
   }
   verification = opt::VerifyOnHeldOutPlants(problem, verify, problem.initial_point(), x, jobs);
+  if (InterruptGuard::interrupted()) {  // its runs were cut short: nothing to report
+    if (status->enabled()) status->Finish("[optimize] verification interrupted");
+    opt::Verification none;
+    none.samples = 0;
+    return none;
+  }
   if (status->enabled()) status->Finish("[optimize] verified");
   return verification;
 }
@@ -259,18 +265,26 @@ int RunOptimize(const OptimizeOptions& opts) {
   problem.set_jobs(std::max(1, threads / std::min(loaded.multistart, threads)));
   opt::SolverOptions options = loaded.solver;
   options.stop = InterruptGuard::flag();
+  problem.set_stop(InterruptGuard::flag());  // an evaluation's runs stop at once too
   StatusLine status;
-  const opt::MultiStartResult result =
+  opt::MultiStartResult result =
       Solve(problem, *solver, options, loaded.multistart, opts.jobs, &status);
-  const bool interrupted = InterruptGuard::interrupted() ||
-                           result.summary.status == opt::TerminationStatus::kInterrupted;
   if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
   const Eigen::VectorXd x = io::ReportedPoint(result);
   const std::vector<RunSummary> at_best =
       x.size() > 0 ? problem.SimulateAt(x) : std::vector<RunSummary>();
+  const bool solve_interrupted = InterruptGuard::interrupted() ||
+                                 result.summary.status == opt::TerminationStatus::kInterrupted;
   const opt::Verification verification =
-      Verify(problem, loaded.verify, x, interrupted, opts.jobs, &status);
+      Verify(problem, loaded.verify, x, solve_interrupted, opts.jobs, &status);
+  // A signal after the solver's last evaluation (during the held-out flights, say) still
+  // makes the results those of an interrupted run.
+  const bool interrupted = solve_interrupted || InterruptGuard::interrupted();
+  if (interrupted && !solve_interrupted) {
+    result.summary.status = opt::TerminationStatus::kInterrupted;
+    result.summary.message += "; interrupted after the solve (no held-out flights)";
+  }
   std::vector<std::string> written;
   std::string plot_note, error;
   const bool io_ok =

@@ -12,8 +12,10 @@ bool CanBatchPlants(const Config& config, const std::vector<std::string>& keys) 
 }
 
 std::vector<RunResult<double>> RunSampledPlants(const Config& config,
-                                                const std::vector<PlantConfig>& plants) {
-  const RunOptions options = RunOptions::FromConfig(config.sim);
+                                                const std::vector<PlantConfig>& plants,
+                                                const std::atomic<bool>* stop) {
+  RunOptions options = RunOptions::FromConfig(config.sim);
+  options.stop = stop;
   auto ideal = [&](const PlantConfig& p) {
     return Plant<double>::FromConfig(p, config.vehicle).ideal_servo;
   };

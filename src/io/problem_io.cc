@@ -1016,6 +1016,12 @@ void ProblemLoader::LoadUncertainty(const Field* f, const std::string& name,
   if (const Field* n = sub.Find("samples")) {
     u->samples = Int(*n, name + ".samples");
     if (u->samples < 0) Fail(name + ".samples", LineOf(n->key), "must not be negative");
+    const int most = name == "verify" ? opt::UncertaintySpec::kMaxVerifySamples
+                                      : opt::UncertaintySpec::kMaxSamples;
+    if (u->samples > most) {
+      Fail(name + ".samples", LineOf(n->key),
+           "at most " + std::to_string(most) + ", got " + std::to_string(u->samples));
+    }
   }
   if (const Field* n = sub.Find("seed")) {
     const int seed = Int(*n, name + ".seed");
@@ -1094,8 +1100,14 @@ void ProblemLoader::LoadSolver(const Field* f, OptimizationProblem* out) {
     if (const Field* v = s.Find(name))
       *value = SolverNumber<std::remove_pointer_t<decltype(value)>>(*v, name, minimum, strict);
   });
-  if (const Field* v = s.Find("multistart"))
+  if (const Field* v = s.Find("multistart")) {
     out->multistart = SolverNumber<int>(*v, "multistart", 1, false);
+    if (out->multistart > OptimizationProblem::kMaxStarts) {
+      Fail("solver.multistart", LineOf(v->key),
+           "at most " + std::to_string(OptimizationProblem::kMaxStarts) + ", got " +
+               std::to_string(out->multistart));
+    }
+  }
 }
 
 std::optional<ConfigError> Load(const std::string& yaml, const std::string& source_name,

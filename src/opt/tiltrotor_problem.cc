@@ -368,8 +368,9 @@ ScenarioOutcome<T> OutcomeOf(const RunResult<T>& r, const Config& c,
 template <class T>
 ScenarioOutcome<T> RunScenario(const ClosedLoop<T>& model, const Config& c,
                                const std::vector<std::string>& metric_names,
-                               const HealthSettings& health) {
-  const RunOptions options = RunOptions::FromConfig(c.sim);
+                               const HealthSettings& health, const std::atomic<bool>* stop) {
+  RunOptions options = RunOptions::FromConfig(c.sim);
+  options.stop = stop;
   const ClosedLoopState<T> x0 = model.InitialState(c.initial);
   if (!health.enabled) {
     return OutcomeOf(RunClosedLoop(model, x0, options, [](const T&, const ClosedLoopState<T>&) {}),
@@ -702,7 +703,7 @@ std::vector<Config> TiltrotorProblem::ConfigsAt(const Eigen::VectorXd& x) const 
 
 std::vector<RunSummary> TiltrotorProblem::SimulateAt(const Eigen::VectorXd& x) const {
   std::vector<RunSummary> out;
-  for (const Config& c : ConfigsAt(x)) out.push_back(Simulate(c));
+  for (const Config& c : ConfigsAt(x)) out.push_back(Simulate(c, nullptr, stop_));
   return out;
 }
 
@@ -965,7 +966,8 @@ std::vector<std::vector<ScenarioOutcome<double>>> RunPlantGroups(
     for (int i = first; i < last; ++i) {
       plants.push_back(SampleConfig(spec, configs[s], problem.sample_values()[s], i).plant);
     }
-    const std::vector<RunResult<double>> runs = RunSampledPlants(configs[s], plants);
+    const std::vector<RunResult<double>> runs =
+        RunSampledPlants(configs[s], plants, problem.stop());
     for (int i = first; i < last; ++i) out[s][i] = OutcomeOf(runs[i - first], configs[s], metrics);
   });
   return out;
@@ -990,7 +992,8 @@ std::vector<std::vector<ScenarioOutcome<T>>> RunAllSamples(const TiltrotorProble
   ForEachRun(scenarios * per_scenario, problem.jobs(), [&](int k) {
     const int s = k / per_scenario, i = k % per_scenario;
     const Config c = SampleConfig(spec, configs[s], problem.sample_values()[s], i);
-    out[s][i] = RunScenario(ModelOf<T>(spec, values, c, block), c, metrics, HealthOf(spec, s, c));
+    out[s][i] = RunScenario(ModelOf<T>(spec, values, c, block), c, metrics, HealthOf(spec, s, c),
+                            problem.stop());
   });
   return out;
 }

@@ -181,12 +181,14 @@ Verification VerifyOnHeldOutPlants(const TiltrotorProblem& problem, const Uncert
   spec.constraints.run_ok = false;  // the smooth health rows are not needed, only statuses
   TiltrotorProblem held_out(spec);
   held_out.set_jobs(jobs);
+  held_out.set_stop(problem.stop());
   const Runs initial_runs = held_out.SampleRunsAt(x_initial);
   const Runs best_runs = held_out.SampleRunsAt(x_best);
   v.initial = Summarize(spec, initial_runs);
   v.best = Summarize(spec, best_runs);
 
-  const TiltrotorProblem refined = RefinedNominal(spec, v.integration, jobs);
+  TiltrotorProblem refined = RefinedNominal(spec, v.integration, jobs);
+  refined.set_stop(problem.stop());
   v.integration.initial = CompareIntegration(spec, initial_runs, refined.SampleRunsAt(x_initial));
   v.integration.best = CompareIntegration(spec, best_runs, refined.SampleRunsAt(x_best));
   v.warning = Warning(v);

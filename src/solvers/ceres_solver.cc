@@ -163,6 +163,11 @@ class ResidualCost final : public ceres::CostFunction {
     const bool ok = state_->problem.EvaluateResiduals(x, &r, want_jacobian ? &jacobian : nullptr);
     ++state_->evaluations;
     if (want_jacobian) ++state_->gradient_evaluations;
+    // A stop raised while it ran cut its runs short: not a point to offer or record.
+    if (state_->StopRequested()) {
+      state_->stop = StopReason::kInterrupted;
+      return false;
+    }
     if (ok && r.size() != m_) {
       throw std::runtime_error("EvaluateResiduals returned " + std::to_string(r.size()) +
                                " residuals, num_residuals() is " + std::to_string(m_));

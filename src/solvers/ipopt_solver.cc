@@ -347,6 +347,11 @@ class ProblemTnlp : public Ipopt::TNLP {
     ScopedUnlock unlocked(ipopt_lock_);
     ++evaluations_;  // counted before the call: a throwing Evaluate() was a call as well
     opt::Evaluation e = problem_.Evaluate(cached_x_, true);
+    // A stop raised while it ran cut its runs short: not a point to offer or record.
+    if (options_.stop != nullptr && options_.stop->load()) {
+      stop_reason_ = opt::TerminationStatus::kInterrupted;
+      return nullptr;
+    }
     if (e.constraints.size() != m_ || e.objective_gradient.size() != n_ ||
         e.constraint_jacobian.rows() != m_ || e.constraint_jacobian.cols() != n_) {
       std::ostringstream msg;

@@ -40,6 +40,7 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <nlopt.hpp>
@@ -162,18 +163,21 @@ class Evaluator {
   void set_opt(nlopt::opt* o) { opt_ = o; }
 
   // Returns the evaluation at x, from the cache when x is the last point evaluated and the
-  // cached result has gradients if they are asked for. Throws on a malformed Evaluation (and
-  // passes on whatever Problem::Evaluate or the observer throw); callers catch.
-  const opt::Evaluation& At(const double* x, bool gradients) {
+  // cached result has gradients if they are asked for; null when options.stop was raised
+  // while it ran (its runs were cut short: neither offered nor observed, and NLopt is
+  // stopped). Throws on a malformed Evaluation (and passes on whatever Problem::Evaluate or
+  // the observer throw); callers catch.
+  const opt::Evaluation* At(const double* x, bool gradients) {
     if (has_cache_ && (cache_has_gradients_ || !gradients) &&
         std::equal(x, x + n_, cache_x_.data())) {
-      return cache_;
+      return &cache_;
     }
     has_cache_ = false;  // until the new evaluation is complete and valid
     Eigen::VectorXd xv = Eigen::Map<const Eigen::VectorXd>(x, n_);
     opt::Evaluation e = problem_.Evaluate(xv, gradients);
     ++evaluations_;
     if (gradients) ++gradient_evaluations_;
+    if (ShouldStop()) return nullptr;
     Validate(e, gradients);
     bool finite = std::isfinite(e.objective) && e.constraints.allFinite();
     if (gradients) {
@@ -186,18 +190,18 @@ class Evaluator {
     cache_has_gradients_ = gradients;
     has_cache_ = true;
     if (observer_) observer_(cache_x_, cache_);
-    return cache_;
+    return &cache_;
   }
 
   static double Objective(unsigned n, const double* x, double* grad, void* data) {
     auto* self = static_cast<Evaluator*>(data);
     try {
-      if (!self->ShouldStop()) {
-        const opt::Evaluation& e = self->At(x, grad != nullptr);
+      const opt::Evaluation* e = self->ShouldStop() ? nullptr : self->At(x, grad != nullptr);
+      if (e != nullptr) {
         if (grad) {
-          for (unsigned j = 0; j < n; ++j) grad[j] = FiniteOr(e.objective_gradient[j], 0.0);
+          for (unsigned j = 0; j < n; ++j) grad[j] = FiniteOr(e->objective_gradient[j], 0.0);
         }
-        return FiniteOr(e.objective, kBig);
+        return FiniteOr(e->objective, kBig);
       }
     } catch (const std::exception& ex) {
       self->Fail(ex.what());
@@ -270,8 +274,9 @@ class Evaluator {
   void Constraints(const std::vector<Side>& sides, unsigned m, double* result, unsigned n,
                    const double* x, double* grad) {
     try {
-      if (!ShouldStop()) {
-        const opt::Evaluation& e = At(x, grad != nullptr);
+      const opt::Evaluation* evaluation = ShouldStop() ? nullptr : At(x, grad != nullptr);
+      if (evaluation != nullptr) {
+        const opt::Evaluation& e = *evaluation;
         for (unsigned i = 0; i < m; ++i) {
           const Side& s = sides[i];
           // A non-finite g is reported as a huge violation, which pushes every algorithm
@@ -559,7 +564,14 @@ void SolveImpl(const opt::Problem& problem, const opt::SolverOptions& options,
   // gradients when the algorithm will ask for them so that its first call is a cache hit).
   Evaluator evaluator(problem, options, observer, plan.inequalities, plan.equalities);
   try {
-    summary->initial_objective = evaluator.At(plan.x0.data(), plan.gradient).objective;
+    const opt::Evaluation* first = evaluator.At(plan.x0.data(), plan.gradient);
+    if (first == nullptr) {
+      summary->initial_objective = std::numeric_limits<double>::quiet_NaN();  // not known
+      Finish(evaluator, options, TerminationStatus::kInterrupted,
+             "stopped by request (options.stop) during the start point's evaluation", summary);
+      return;
+    }
+    summary->initial_objective = first->objective;
   } catch (const std::exception& e) {
     Finish(evaluator, options, TerminationStatus::kFailure,
            std::string("evaluation at the start point failed: ") + e.what(), summary);

@@ -258,12 +258,14 @@ bool ResolveSensitivityOptions(const Config& config, SensitivityOptions* o, std:
     *error = "--span: must be positive";
     return false;
   }
-  if (o->sweep_points < 3) {
-    *error = "--points: at least 3";
+  if (o->sweep_points < 3 || o->sweep_points > SensitivityOptions::kMaxSweepPoints) {
+    *error = "--points: 3 to " + std::to_string(SensitivityOptions::kMaxSweepPoints) + ", got " +
+             std::to_string(o->sweep_points);
     return false;
   }
-  if (o->mc_samples < 1) {
-    *error = "--samples: at least 1";
+  if (o->mc_samples < 1 || o->mc_samples > SensitivityOptions::kMaxMonteCarloSamples) {
+    *error = "--samples: 1 to " + std::to_string(SensitivityOptions::kMaxMonteCarloSamples) +
+             ", got " + std::to_string(o->mc_samples);
     return false;
   }
   return true;

@@ -26,6 +26,7 @@ using ::testing::HasSubstr;
 using ::testing::Not;
 using tiltopt::testing::CommandResult;
 using tiltopt::testing::Describe;
+using tiltopt::testing::Lines;
 using tiltopt::testing::ReadFile;
 using tiltopt::testing::ReadJson;
 using tiltopt::testing::RunCommand;
@@ -96,6 +97,23 @@ TEST(Signals, OptimizeTreatsSigtermLikeSigint) {
   EXPECT_EQ(r.out, "143\n") << Describe(r) << ReadFile(tmp.Path("log.err"));
   EXPECT_TRUE(fs::exists(tmp.Path("out/best.yaml")));
   EXPECT_EQ(ReadJson(tmp.Path("out/summary.json"))["status"], "interrupted");
+  EXPECT_EQ(TempFiles(tmp.Path("out")), std::vector<std::string>{});
+}
+
+// A signal during an evaluation ends its simulations at once: the default problem's first
+// evaluation flies 17 plants for 40000 s each (with AD: hours), so the command can only
+// finish promptly if it stops inside it. That evaluation is dropped (no history row), and the
+// best point's report flights end interrupted too.
+TEST(Signals, OptimizeStopsInsideAnEvaluation) {
+  TempDir tmp;
+  const CommandResult r =
+      RunAndSignal("optimize --set config.sim.duration=40000 --out out", "out", "TERM", tmp.path());
+  EXPECT_EQ(r.out, "143\n") << Describe(r) << ReadFile(tmp.Path("log.err"));
+  const Json s = ReadJson(tmp.Path("out/summary.json"));
+  EXPECT_EQ(s["status"], "interrupted");
+  EXPECT_THAT(s["message"].get<std::string>(), HasSubstr("during the start point's evaluation"));
+  EXPECT_EQ(s["scenarios"]["line"]["status"], "interrupted");
+  EXPECT_EQ(Lines(ReadFile(tmp.Path("out/history.csv"))).size(), 1u);  // the header only
   EXPECT_EQ(TempFiles(tmp.Path("out")), std::vector<std::string>{});
 }
 

@@ -88,7 +88,9 @@ TEST(SensitivityCommand, BadInputExitsTwoAndWritesNothing) {
   for (const std::string& bad :
        {std::string("--params vehicle.mas"), std::string("--metrics ise,bogus"),
         std::string("--dist vehicle.mass=gamma:1:2"),
-        std::string("--dist vehicle.mas=normal_rel:0.1"), std::string("--points 1")}) {
+        std::string("--dist vehicle.mas=normal_rel:0.1"), std::string("--points 1"),
+        // Past the bounds on the run's size (a count of 1e9 once ended in std::bad_alloc).
+        std::string("--points 10001"), std::string("--samples 1000001")}) {
     const CommandResult r =
         Tiltopt("sensitivity --set sim.duration=2 --set sim.settle_time=1 " + bad + " --out out",
                 tmp.path());

@@ -364,6 +364,34 @@ TEST(ProblemIo, UnknownMetricAlgorithmBackend) {
               HasSubstr("must be at least 1"));
 }
 
+// Counts that set a run's time and memory are bounded at load time, with file, line and key
+// (a multistart of 1e8 once grew to 22 GB before failing): the largest allowed count loads,
+// one more does not.
+TEST(ProblemIo, CountsAreBounded) {
+  const struct {
+    const char* yaml;  // appended to kMinimal; %d is the count
+    const char* key;
+    int most;
+  } counts[] = {
+      {"solver: {multistart: %d}\n", "solver.multistart", OptimizationProblem::kMaxStarts},
+      {"uncertainty: {samples: %d}\n", "uncertainty.samples", opt::UncertaintySpec::kMaxSamples},
+      {"verify: {samples: %d}\n", "verify.samples", opt::UncertaintySpec::kMaxVerifySamples}};
+  for (const auto& c : counts) {
+    const auto with = [&](int n) {
+      std::string text = c.yaml;
+      text.replace(text.find("%d"), 2, std::to_string(n));
+      return std::string(kMinimal) + text;
+    };
+    OptimizationProblem p;
+    ConfigError e;
+    EXPECT_TRUE(Load(with(c.most), &p, &e)) << c.key << ": " << e.message;
+    const ConfigError error = LoadError(with(c.most + 1));
+    EXPECT_EQ(error.key, c.key);
+    EXPECT_EQ(error.line, 7) << c.key;
+    EXPECT_THAT(error.message, HasSubstr("at most " + std::to_string(c.most))) << c.key;
+  }
+}
+
 // Ipopt's acceptable-level options: read from the file, Ipopt's documented defaults
 // (IpOptErrorConvCheck.cpp) when absent, and rejected with file, line and key outside
 // Ipopt's documented ranges (tolerances > 0, the change tolerance and the count >= 0).

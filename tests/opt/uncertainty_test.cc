@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -619,6 +620,38 @@ TEST(Verification, HeldOutPlantsInLockstepAreEachPlantsOwnRun) {
   }
   EXPECT_GT(failed_mid_run, 0) << "the fragile point must lose some plants mid-run";
   EXPECT_LT(failed_mid_run, 13);
+}
+
+// A raised stop (a signal) ends every run of an evaluation and of a verification at its first
+// step, whether the samples run one by one (vehicle.* keys) or in lockstep (plant.* keys under
+// rk4), so that a stop does not wait for N simulations; without it, these plants fly ok.
+TEST(Stop, EndsEveryRunOfAnEvaluationAndOfAVerification) {
+  ProblemSpec by_one = RobustSpec(3);  // vehicle.* keys: one run per sample
+  ProblemSpec lockstep = RobustSpec(3);
+  lockstep.uncertainty.distributions = DefaultPlantDistributions();
+  lockstep.constraints.run_ok = false;  // no health rows to observe (BatchesPlants)
+  for (const ProblemSpec& spec : {by_one, lockstep}) {
+    TiltrotorProblem p(spec);
+    const Eigen::VectorXd x = p.initial_point();
+    const std::vector<std::vector<TiltrotorProblem::SampleRun>> flown = p.SampleRunsAt(x);
+    for (const auto& run : flown.at(0)) ASSERT_EQ(run.status, "ok");
+    std::atomic<bool> stop{true};
+    p.set_stop(&stop);
+    const std::vector<std::vector<TiltrotorProblem::SampleRun>> stopped = p.SampleRunsAt(x);
+    ASSERT_EQ(stopped.at(0).size(), 4u);
+    for (const auto& run : stopped[0]) EXPECT_EQ(run.status, "interrupted");
+    EXPECT_FALSE(p.Evaluate(x, false).ok);
+    EXPECT_FALSE(p.Evaluate(x, true).ok);  // the Jet runs too
+
+    UncertaintySpec verify = spec.uncertainty;
+    verify.seed = 7;
+    const Verification v = VerifyOnHeldOutPlants(p, verify, x, x, 2);
+    EXPECT_EQ(v.initial.ok, 0);
+    EXPECT_EQ(v.best.ok, 0);
+    ASSERT_EQ(v.best.failures.size(), 1u);
+    EXPECT_EQ(v.best.failures[0].first, "interrupted");
+    EXPECT_EQ(v.integration.best.status_refined, "interrupted (line)");
+  }
 }
 
 }  // namespace

@@ -20,6 +20,7 @@ namespace {
 
 using opt::TerminationStatus;
 using testing::Rosenbrock;
+using testing::StopRaisingRosenbrock;
 
 // Tight tolerances so that convergence, not a tolerance, decides the accuracy checked.
 opt::SolverOptions TightOptions(const std::string& algorithm) {
@@ -249,6 +250,22 @@ TEST(Ceres, StopFlagRaisedInTheObserverInterrupts) {
   Eigen::VectorXd r;
   ASSERT_TRUE(problem.EvaluateResiduals(s.best_x, &r, nullptr));
   EXPECT_DOUBLE_EQ(s.best_objective, 0.5 * r.squaredNorm());
+}
+
+// A stop raised during an evaluation (a signal while its simulations ran): that evaluation
+// is dropped, neither the best point nor seen by the observer.
+TEST(Ceres, AnEvaluationDuringWhichTheStopWasRaisedIsDropped) {
+  std::atomic<bool> stop{false};
+  StopRaisingRosenbrock problem(&stop, 6);
+  opt::SolverOptions o = TightOptions("");
+  o.stop = &stop;
+  int seen = 0;
+  const opt::SolverSummary s = MakeCeresSolver()->Solve(
+      problem, o, [&](const Eigen::VectorXd&, const opt::Evaluation&) { ++seen; });
+  EXPECT_EQ(s.status, TerminationStatus::kInterrupted) << s.message;
+  EXPECT_EQ(s.evaluations, 6);
+  EXPECT_EQ(seen, 5);
+  EXPECT_GT(s.best_objective, 0.0);  // the dropped evaluation's residuals were all zero
 }
 
 TEST(Ceres, StopFlagRaisedBeforeTheSolveInterruptsAtOnce) {

@@ -21,6 +21,7 @@ namespace {
 using opt::TerminationStatus;
 using testing::Hs071;
 using testing::Rosenbrock;
+using testing::StopRaisingRosenbrock;
 
 opt::SolverOptions TightOptions() {
   opt::SolverOptions options;
@@ -110,6 +111,23 @@ TEST(IpoptSolverTest, StopFlagRaisedByObserverInterrupts) {
   EXPECT_EQ(s.evaluations, 5);  // no evaluation after the flag went up
   EXPECT_EQ(seen, 5);
   ASSERT_EQ(s.best_x.size(), 2);
+  EXPECT_TRUE(std::isfinite(s.best_objective));
+}
+
+// A stop raised during an evaluation (a signal while its simulations ran): that evaluation
+// is dropped, neither the best point nor seen by the observer.
+TEST(IpoptSolverTest, AnEvaluationDuringWhichTheStopWasRaisedIsDropped) {
+  std::atomic<bool> stop{false};
+  StopRaisingRosenbrock problem(&stop, 6, /*disk=*/true);
+  opt::SolverOptions options = TightOptions();
+  options.stop = &stop;
+  int seen = 0;
+  const opt::SolverSummary s = MakeIpoptSolver()->Solve(
+      problem, options, [&](const Eigen::VectorXd&, const opt::Evaluation&) { ++seen; });
+  EXPECT_EQ(s.status, TerminationStatus::kInterrupted) << s.message;
+  EXPECT_EQ(s.evaluations, 6);
+  EXPECT_EQ(seen, 5);
+  EXPECT_NE(s.best_objective, -1e9);
   EXPECT_TRUE(std::isfinite(s.best_objective));
 }
 

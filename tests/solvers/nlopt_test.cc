@@ -26,6 +26,7 @@ using testing::Hs071;
 using testing::kHs071Objective;
 using testing::kHs071Optimum;
 using testing::Rosenbrock;
+using testing::StopRaisingRosenbrock;
 
 const Eigen::Vector2d kRosenbrockOptimum(1.0, 1.0);
 const Eigen::Vector2d kDiskOptimum(0.786415, 0.617698);
@@ -334,6 +335,28 @@ TEST(NloptSolverTest, StopFlagInterruptsAndKeepsTheBestPoint) {
   ASSERT_EQ(s.best_x.size(), 2);
   EXPECT_LE(s.best_objective, s.initial_objective);
   EXPECT_TRUE(std::isfinite(s.best_objective));
+}
+
+// A stop raised during an evaluation (a signal while its simulations ran): that evaluation
+// is dropped, whether it is the start point's (the first) or a later one.
+TEST(NloptSolverTest, AnEvaluationDuringWhichTheStopWasRaisedIsDropped) {
+  for (const int raise_at : {1, 8}) {
+    SCOPED_TRACE(raise_at);
+    std::atomic<bool> stop{false};
+    StopRaisingRosenbrock p(&stop, raise_at);
+    opt::SolverOptions o = Options("bobyqa");
+    o.stop = &stop;
+    int seen = 0;
+    const opt::SolverSummary s =
+        Solve(p, o, [&](const Eigen::VectorXd&, const opt::Evaluation&) { ++seen; });
+    EXPECT_EQ(s.status, TerminationStatus::kInterrupted) << Describe(s);
+    EXPECT_EQ(s.evaluations, raise_at);
+    EXPECT_EQ(seen, raise_at - 1);
+    EXPECT_NE(s.best_objective, -1e9);
+    if (raise_at == 1) {
+      EXPECT_TRUE(std::isnan(s.initial_objective));
+    }
+  }
 }
 
 TEST(NloptSolverTest, StopFlagInterruptsAuglag) {

@@ -83,6 +83,38 @@ class Rosenbrock : public opt::Problem {
   double upper_x_;
 };
 
+// Rosenbrock whose evaluation number `raise_at` raises *stop while it runs, as a signal
+// during a long simulation would, and returns what such a cut-short evaluation may hold: a
+// value below any real one (objective -1e9, residuals 0, constraints satisfied). A back-end
+// must drop it: not the best point, not seen by the observer.
+class StopRaisingRosenbrock : public Rosenbrock {
+ public:
+  StopRaisingRosenbrock(std::atomic<bool>* stop, int raise_at, bool disk = false)
+      : Rosenbrock(disk), stop_(stop), raise_at_(raise_at) {}
+  opt::Evaluation Evaluate(const Eigen::VectorXd& v, bool gradients) const override {
+    opt::Evaluation e = Rosenbrock::Evaluate(v, gradients);
+    if (evaluations.load() == raise_at_) {
+      *stop_ = true;
+      e.objective = -1e9;
+      e.constraints.setZero();
+    }
+    return e;
+  }
+  bool EvaluateResiduals(const Eigen::VectorXd& v, Eigen::VectorXd* r,
+                         Eigen::MatrixXd* jacobian) const override {
+    const bool ok = Rosenbrock::EvaluateResiduals(v, r, jacobian);
+    if (evaluations.load() == raise_at_) {
+      *stop_ = true;
+      r->setZero();
+    }
+    return ok;
+  }
+
+ private:
+  std::atomic<bool>* stop_;
+  int raise_at_;
+};
+
 // Hock-Schittkowski 71 (Ipopt's example): min x1 x4 (x1 + x2 + x3) + x3 subject to
 // x1 x2 x3 x4 >= 25, x1^2 + x2^2 + x3^2 + x4^2 = 40, 1 <= x <= 5, from (1, 5, 5, 1).
 // Minimum 17.0140173 at (1, 4.7429994, 3.8211503, 1.3794082); both constraints and the

@@ -3,6 +3,7 @@
 // where they can be, else one by one, with the same results bit for bit either way.
 #pragma once
 
+#include <atomic>
 #include <string>
 #include <vector>
 
@@ -26,7 +27,9 @@ bool CanBatchPlants(const Config& config, const std::vector<std::string>& keys);
 // initial state and RunOptions::FromConfig(config.sim), no observer). In lockstep batches of
 // kPlantLanes (RunBatchedRk4) when the integrator is rk4 and the plants' servos are all
 // ideal or all not (a batch's servo states are the same for every lane), else one by one.
+// `stop`, when raised, ends every run at its next step (RunOptions::stop).
 std::vector<RunResult<double>> RunSampledPlants(const Config& config,
-                                                const std::vector<PlantConfig>& plants);
+                                                const std::vector<PlantConfig>& plants,
+                                                const std::atomic<bool>* stop = nullptr);
 
 }  // namespace tiltopt

@@ -33,7 +33,8 @@ struct OptimizationProblem {
   opt::ProblemSpec spec;      // validated by opt::ValidateProblemSpec
   std::string backend;        // "nlopt", "ipopt", "ceres"
   opt::SolverOptions solver;  // algorithm, tolerances, limits, seed (stop left unset)
-  int multistart = 1;         // number of starts (>= 1)
+  int multistart = 1;         // number of starts (1 to kMaxStarts)
+  static constexpr int kMaxStarts = 10000;  // a bound on the run's memory and time
   // Held-out plants for the verification after the solve (`verify:`; samples 0: none):
   // default 200 samples, the uncertainty's distributions (else the plant defaults), a seed
   // other than the optimization's.

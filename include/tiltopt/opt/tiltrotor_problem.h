@@ -7,6 +7,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <atomic>
 #include <memory>
 #include <optional>
 #include <string>
@@ -157,7 +158,7 @@ class TiltrotorProblem : public Problem {
   Eigen::VectorXd SolverPoint(const Eigen::VectorXd& values) const;
   // The scenario configs with the parameters of x written in.
   std::vector<Config> ConfigsAt(const Eigen::VectorXd& x) const;
-  // The summaries of every scenario at x (for reports).
+  // The summaries of every scenario at x (for reports; status interrupted once stop()).
   std::vector<RunSummary> SimulateAt(const Eigen::VectorXd& x) const;
   // Gradients by central differences of Evaluate() (for gradient-check).
   Evaluation EvaluateFiniteDifference(const Eigen::VectorXd& x) const;
@@ -175,6 +176,11 @@ class TiltrotorProblem : public Problem {
   // results do not depend on it.
   void set_jobs(int jobs) { jobs_ = jobs; }
   int jobs() const { return jobs_; }
+  // Raised (a signal handler, as SolverOptions::stop): every run of an evaluation in progress
+  // ends at its next step with status interrupted, so that a stop does not wait for a whole
+  // evaluation. Such an evaluation's values are meaningless; the solver adapters drop it.
+  void set_stop(const std::atomic<bool>* stop) { stop_ = stop; }
+  const std::atomic<bool>* stop() const { return stop_; }
   // The sampled plants' values, [scenario][sample - 1][distribution].
   const std::vector<std::vector<std::vector<double>>>& sample_values() const {
     return sample_values_;
@@ -187,6 +193,7 @@ class TiltrotorProblem : public Problem {
   std::vector<std::string> constraint_names_;
   std::vector<std::vector<std::vector<double>>> sample_values_;
   int jobs_ = 0;
+  const std::atomic<bool>* stop_ = nullptr;
 };
 
 }  // namespace tiltopt::opt

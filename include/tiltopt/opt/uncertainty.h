@@ -124,6 +124,11 @@ class SoftMin {
 // A problem's `uncertainty:` block (samples = 0: the nominal plant only) or `verify:`
 // block. The distributions' keys are config dot paths (opt::SetConfigParameter).
 struct UncertaintySpec {
+  // The most sampled plants an evaluation may fly (each evaluation simulates every one of
+  // them), and the most held-out plants of a verification: bounds on a run's time and memory
+  // that a typo (one zero too many) cannot get past.
+  static constexpr int kMaxSamples = 10000;
+  static constexpr int kMaxVerifySamples = 1000000;
   int samples = 0;
   uint64_t seed = 1;
   std::vector<Distribution> distributions;

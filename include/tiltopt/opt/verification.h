@@ -74,6 +74,8 @@ struct Verification {
 // verify.samples plants drawn from verify.distributions with verify.seed (sample i = 1..N as
 // DrawSample), the nominal plant excluded; then the nominal flights of both points under the
 // reference integrator (IntegrationCheck). `jobs` threads; the result does not depend on it.
+// The runs end early when problem.stop() is raised: the result is then meaningless (the
+// caller, which raised it, discards it).
 Verification VerifyOnHeldOutPlants(const TiltrotorProblem& problem, const UncertaintySpec& verify,
                                    const Eigen::VectorXd& x_initial, const Eigen::VectorXd& x_best,
                                    int jobs);

@@ -44,8 +44,9 @@ struct SensitivityOptions {
   std::vector<std::string> metrics;
   std::string objective;  // metric of the Hessian; empty: metrics[0]
   double span = 0.5;      // sweeps cover [p (1 - span), p (1 + span)]
-  int sweep_points = 21;
-  int mc_samples = 200;
+  int sweep_points = 21;  // 3 to kMaxSweepPoints
+  int mc_samples = 200;   // 1 to kMaxMonteCarloSamples (about 270 MB of results at the most)
+  static constexpr int kMaxSweepPoints = 10000, kMaxMonteCarloSamples = 1000000;
   uint64_t seed = 1;
   int jobs = 0;  // threads (0: one per hardware thread)
   // Empty: DefaultDistributions() (normal_rel:0.05 on the plant's vehicle parameters).
