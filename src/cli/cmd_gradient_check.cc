@@ -216,7 +216,7 @@ void RegisterGradientCheck(CLI::App& app, CommandRunner* selected) {
       ->capture_default_str();
   sub->add_option("--tolerance", opts->tolerance,
                   "largest accepted relative error |ad - fd| / max(|fd|, 1e-8 * row scale)")
-      ->check(CLI::PositiveNumber)
+      ->check(PositiveFinite())
       ->capture_default_str();
   sub->footer(
       "Exit codes: 0 every relative error below the tolerance, 1 one is not (or the evaluation "

@@ -245,10 +245,10 @@ int RunOptimize(const OptimizeOptions& opts) {
   io::OptimizationProblem loaded;
   std::unique_ptr<opt::Solver> solver;
   if (!LoadProblemAndSolver(opts, &loaded, &solver)) return kExitBadInput;
-  // With the best_SCENARIO.yaml of an earlier problem's scenarios: refused without --force,
-  // removed with it.
+  // With what an earlier run recorded (the best_SCENARIO.yaml of another problem's
+  // scenarios): refused without --force, removed with it.
   const std::vector<std::string> files =
-      WithExistingFiles(opts.out, io::OptimizeResultFiles(loaded.spec), "best_", {".yaml"});
+      WithEarlierResults(opts.out, io::OptimizeResultFiles(loaded.spec));
   // From here on SIGINT/SIGTERM stop the solvers at their next evaluation; the best point
   // so far is written, and further signals wait until it is. (Installed before the output
   // directory is touched, so that nothing there can be left by a signal.)
@@ -293,7 +293,10 @@ int RunOptimize(const OptimizeOptions& opts) {
   if (!io_ok) PrintError(std::cerr, error);
   // With --force, files of an earlier run this one did not rewrite (say, its plot) would
   // pass for ours.
-  if (io_ok) io::RemoveStaleResults(opts.out, files, written);
+  if (io_ok) {
+    io::RemoveStaleResults(opts.out, files, written);
+    RecordResults(opts.out, written);
+  }
   std::string file_list;
   for (const std::string& name : written) file_list += (file_list.empty() ? "" : ", ") + name;
   PrintSummary(loaded, problem, result, opts.out, file_list, plot_note);
@@ -327,7 +330,7 @@ void RegisterOptimize(CLI::App& app, CommandRunner* selected) {
                   "threads for the multi-start runs (0: one per core); the results do not "
                   "depend on it")
       ->type_name("N")
-      ->check(CLI::NonNegativeNumber)
+      ->check(JobsCount())
       ->capture_default_str();
   sub->footer(
       "Exit codes: 0 a feasible best point (converged or at the evaluation/time limit), 1 no "

@@ -1,8 +1,11 @@
 // `tiltopt reproduce [--out DIR] [--force] [--configs DIR] [--periods LIST] [--set ...]`:
 // every experiment of sections 6-7, the paper's claims checked, figures and REPORT.md.
+#include <algorithm>
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <string>
+#include <vector>
 
 #include "commands.h"
 #include "common.h"
@@ -21,18 +24,46 @@ struct ReproduceCliOptions {
   bool force = false;
 };
 
-int RunReproduce(const ReproduceCliOptions& opts) {
+// The files a reproduction may write, and those an earlier run recorded in `dir`.
+std::vector<std::string> ReproduceFiles(const std::string& dir) {
+  std::vector<std::string> names = {"REPORT.md"};
+  for (int f = 4; f <= 14; ++f) {
+    names.push_back("fig" + std::to_string(f) + ".csv");
+    names.push_back("fig" + std::to_string(f) + ".png");
+  }
+  return WithEarlierResults(dir, names);
+}
+
+// The `names` present in `dir`, "a, b, c".
+std::string ExistingList(const std::string& dir, const std::vector<std::string>& names) {
+  std::string list;
+  std::error_code ec;
+  for (const std::string& name : names) {
+    if (std::filesystem::exists(std::filesystem::path(dir) / name, ec)) {
+      list += (list.empty() ? "" : ", ") + name;
+    }
+  }
+  return list;
+}
+
+int RunReproduce(ReproduceCliOptions opts) {
   for (double p : opts.run.periods) {
     if (!(p > 0.0)) {
       PrintError(std::cerr, "--periods: every period must be positive, got " + Fmt(p));
       return kExitBadInput;
     }
   }
-  // Refuse before running anything when an earlier report would be overwritten; the
-  // folder itself is made only once every config has loaded and every run is done.
+  std::vector<std::string>& refs = opts.run.references;  // "line,line" runs the line once
+  for (auto it = refs.begin(); it != refs.end(); ++it)
+    refs.erase(std::remove(it + 1, refs.end(), *it), refs.end());
+  // Refuse before running anything when earlier results would be overwritten; the folder
+  // itself is made only once every config has loaded and every run is done.
   const std::filesystem::path report = std::filesystem::path(opts.out) / "REPORT.md";
-  if (FromRoot(!opts.force && std::filesystem::exists(report)) != 0) {
-    PrintError(std::cerr, "results exist in " + opts.out + "; pass --force to overwrite");
+  const std::vector<std::string> names = ReproduceFiles(opts.out);
+  const std::string existing = opts.force ? "" : ExistingList(opts.out, names);
+  if (FromRoot(!existing.empty()) != 0) {
+    PrintError(std::cerr,
+               "results exist in " + opts.out + " (" + existing + "); pass --force to overwrite");
     return kExitBadInput;
   }
 
@@ -52,23 +83,26 @@ int RunReproduce(const ReproduceCliOptions& opts) {
   }
   if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
-  std::vector<std::string> names = {"REPORT.md"};
-  for (int f = 4; f <= 14; ++f) {
-    names.push_back("fig" + std::to_string(f) + ".csv");
-    names.push_back("fig" + std::to_string(f) + ".png");
-  }
   std::string write_error;
+  // A signal while the report is written waits until it is (see signals.h).
+  InterruptGuard interrupt;
   if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, names, std::cerr);
       code != kExitOk) {
     return code;
   }
-  // A signal while the report is written waits until it is (see signals.h).
-  InterruptGuard interrupt;
+  // With --force, an earlier run's figures that this one does not draw (its other reference)
+  // would pass for this report's.
+  io::RemoveStaleResults(opts.out, names, {});
   std::vector<std::string> warnings;
   if (!study::WriteReproduction(r, opts.out, &write_error, &warnings)) {
     PrintError(std::cerr, write_error);
     return kExitIoError;
   }
+  std::vector<std::string> written;
+  for (const std::string& name : names) {
+    if (std::filesystem::exists(std::filesystem::path(opts.out) / name)) written.push_back(name);
+  }
+  RecordResults(opts.out, written);
   for (const std::string& w : warnings) PrintWarning(std::cerr, w);
 
   int holding = 0;
@@ -118,6 +152,7 @@ void RegisterReproduce(CLI::App& app, CommandRunner* selected) {
       ->allow_extra_args(false);
   sub->add_option("--jobs,-j", opts->run.jobs, "parallel runs (0: all cores)")
       ->type_name("N")
+      ->check(JobsCount())
       ->capture_default_str();
   sub->footer(
       "Exit codes: 0 the report was written (whether or not each claim holds), 2 bad "

@@ -59,14 +59,13 @@ bool ResolveOptions(const SensitivityCommandOptions& opts, const Config& config,
   return true;
 }
 
-// Every file a report writes, fixed or per parameter and metric, and those of an earlier
-// report for other parameters: none is overwritten, or left to pass for ours, without
-// --force. With --force they are removed first: a stale sweep_*.png of a parameter not
-// analysed now would pass for this report's.
+// Every file a report writes, fixed or per parameter and metric, and those an earlier run
+// recorded (a report for other parameters): none is overwritten, or left to pass for ours,
+// without --force. With --force they are removed first: a stale sweep_*.png of a parameter
+// not analysed now would pass for this report's.
 int PrepareOutput(const SensitivityCommandOptions& opts) {
-  std::vector<std::string> files = study::SensitivityResultFiles();
-  files = WithExistingFiles(opts.out, files, "sweep_", {".csv", ".png"});
-  files = WithExistingFiles(opts.out, files, "mc_", {".png"});
+  const std::vector<std::string> files =
+      WithEarlierResults(opts.out, study::SensitivityResultFiles());
   if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, files, std::cerr);
       code != kExitOk) {
     return code;
@@ -149,18 +148,11 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
     PrintError(std::cerr, error);
     return kExitIoError;
   }
+  RecordResults(opts.out, written);
   PrintSummaryLine(opts.out, static_cast<int>(o.params.size()), wall, a, written.size());
   for (const std::string& n : notes) std::cout << "plot: " << n << "\n";
   if (InterruptGuard::interrupted()) return InterruptGuard::exit_code();
   return kExitOk;
-}
-
-CLI::Validator NonNegative() {
-  return CLI::Validator(
-      [](std::string& text) -> std::string {
-        return text.find('-') == std::string::npos ? "" : "must not be negative";
-      },
-      "N >= 0");
 }
 
 }  // namespace
@@ -198,7 +190,7 @@ void RegisterSensitivity(CLI::App& app, CommandRunner* selected) {
       ->capture_default_str();
   sub->add_option("--seed", opts->seed, "Monte Carlo seed")
       ->type_name("S")
-      ->check(NonNegative())
+      ->check(Count("a seed >= 0", 19))
       ->capture_default_str();
   sub->add_option("--dist", opts->dists,
                   "distribution of an uncertain parameter: KEY=normal:MEAN:SD, "
@@ -209,7 +201,7 @@ void RegisterSensitivity(CLI::App& app, CommandRunner* selected) {
       ->allow_extra_args(false);
   sub->add_option("--jobs,-j", opts->jobs, "parallel runs (0: one per hardware thread)")
       ->type_name("N")
-      ->check(NonNegative())
+      ->check(JobsCount())
       ->capture_default_str();
   sub->add_option("--out,-o", opts->out, "output directory (created if missing)")
       ->type_name("DIR")

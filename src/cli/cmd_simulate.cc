@@ -58,7 +58,7 @@ void PrintSummary(const Config& c, const RunSummary& s, const std::string& dir,
 ResultLog WriteSimulateResults(const std::string& dir, const Config& config,
                                const RunSummary& summary, bool streamed,
                                io::TrajectoryWriter* trajectory) {
-  ResultLog log(dir, io::ResultFileNames());
+  ResultLog log(dir, WithEarlierResults(dir, io::ResultFileNames()));
   std::string error;
   log.Record(io::WriteSummary(dir, summary, &error), io::kSummaryFile, error);
   log.Record(io::WriteConfigYaml(dir, config,
@@ -84,7 +84,7 @@ ResultLog WriteSimulateResults(const std::string& dir, const Config& config,
     }
   }
   if (!config.output.trajectory) trajectory->Discard();
-  log.RemoveStale();
+  log.Finish();
   return log;
 }
 
@@ -98,7 +98,8 @@ int RunSimulate(const SimulateOptions& opts) {
   // directory is touched, so that nothing there can be left by a signal.)
   InterruptGuard interrupt;
   std::string error;
-  if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, {}, std::cerr);
+  if (const int code = PrepareOutputDirOrReport(
+          opts.out, opts.force, WithEarlierResults(opts.out, io::ResultFileNames()), std::cerr);
       code != kExitOk) {
     return code;
   }

@@ -100,7 +100,7 @@ ResultLog WriteSweepResults(const SweepOptions& opts, const Config& base,
                             const std::vector<study::SweepParameter>& params,
                             const std::vector<study::SweepPoint>& points,
                             const std::vector<std::string>& plot_metrics) {
-  ResultLog log(opts.out, SweepResultFiles());
+  ResultLog log(opts.out, WithEarlierResults(opts.out, SweepResultFiles()));
   std::string error;
   namespace fs = std::filesystem;
   log.Record(io::WriteFileAtomic((fs::path(opts.out) / kSweepCsv).string(),
@@ -120,7 +120,7 @@ ResultLog WriteSweepResults(const SweepOptions& opts, const Config& base,
                      study::SweepPlotFile(column), note);
     }
   }
-  log.RemoveStale();
+  log.Finish();
   return log;
 }
 
@@ -178,8 +178,8 @@ int RunSweepCommand(const SweepOptions& opts) {
     PrintError(std::cerr, study::DescribeSweepError(config_error, params));
     return kExitBadInput;
   }
-  if (const int code =
-          PrepareOutputDirOrReport(opts.out, opts.force, SweepResultFiles(), std::cerr);
+  if (const int code = PrepareOutputDirOrReport(
+          opts.out, opts.force, WithEarlierResults(opts.out, SweepResultFiles()), std::cerr);
       code != kExitOk) {
     return code;
   }
@@ -231,13 +231,7 @@ void RegisterSweep(CLI::App& app, CommandRunner* selected) {
       ->capture_default_str();
   sub->add_option("--jobs,-j", opts->jobs, "parallel runs (0: one per hardware thread)")
       ->type_name("N")
-      ->check(CLI::Validator(
-          [](std::string& text) -> std::string {
-            return text.find('-') == std::string::npos
-                       ? ""
-                       : "must be 0 (one per hardware thread) or a positive count";
-          },
-          "N >= 0"))
+      ->check(JobsCount())
       ->capture_default_str();
   sub->add_flag("--force,-f", opts->force, "overwrite results already in the output directory");
   sub->footer(

@@ -1,6 +1,7 @@
 #include "common.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -81,24 +82,41 @@ int PrepareOutputDirOrReport(const std::string& dir, bool force,
   return FromRoot(IsRootProcess() ? PrepareHere(dir, force, result_files, err) : kExitOk);
 }
 
-std::vector<std::string> WithExistingFiles(const std::string& dir, std::vector<std::string> files,
-                                           const std::string& prefix,
-                                           const std::vector<std::string>& suffixes) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
-    const std::string name = e.path().filename().string();
-    if (name.compare(0, prefix.size(), prefix) != 0) continue;
-    for (const std::string& suffix : suffixes) {
-      if (name.size() >= prefix.size() + suffix.size() &&
-          name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0 &&
-          std::find(files.begin(), files.end(), name) == files.end()) {
-        files.push_back(name);
-        break;
-      }
-    }
+CLI::Validator Count(const std::string& expected, size_t max_digits) {
+  return CLI::Validator(
+      [expected, max_digits](std::string& text) -> std::string {
+        const bool digits = !text.empty() && text.size() <= max_digits &&
+                            text.find_first_not_of("0123456789") == std::string::npos;
+        return digits ? "" : "expected " + expected + ", got '" + text + "'";
+      },
+      "N >= 0");
+}
+
+CLI::Validator JobsCount() { return Count("0 (one per core) or a number of threads"); }
+
+CLI::Validator PositiveFinite() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        double value = 0.0;
+        const bool number = CLI::detail::lexical_cast(text, value);
+        return number && value > 0.0 && std::isfinite(value)
+                   ? ""
+                   : "expected a positive number, got '" + text + "'";
+      },
+      "T > 0");
+}
+
+std::vector<std::string> WithEarlierResults(const std::string& dir,
+                                            std::vector<std::string> files) {
+  for (const std::string& name : io::ReadResultManifest(dir)) {
+    if (std::find(files.begin(), files.end(), name) == files.end()) files.push_back(name);
   }
   return files;
+}
+
+void RecordResults(const std::string& dir, const std::vector<std::string>& written) {
+  std::string error;
+  if (!io::WriteResultManifest(dir, written, &error)) PrintWarning(std::cerr, error);
 }
 
 void PrintError(std::ostream& err, const std::string& message) {
@@ -139,8 +157,14 @@ void ResultLog::RecordPlot(io::PlotStatus status, const std::string& name,
   }
 }
 
-void ResultLog::RemoveStale() const {
-  if (ok_) io::RemoveStaleResults(dir_, names_, {written_.begin(), written_.end()});
+void ResultLog::Finish() const {
+  if (!ok_) return;
+  std::vector<std::string> written;
+  for (const std::string& name : names_) {
+    if (written_.count(name) != 0) written.push_back(name);
+  }
+  io::RemoveStaleResults(dir_, names_, written);
+  RecordResults(dir_, written);
 }
 
 std::string ResultLog::WrittenList() const {

@@ -49,16 +49,28 @@ bool LoadConfigOrReport(const ConfigOptions& options, Config* config, std::ostre
 int PrepareOutputDirOrReport(const std::string& dir, bool force,
                              const std::vector<std::string>& result_files, std::ostream& err);
 
-// `files` plus the names already in `dir` that start with `prefix` and end with one of
-// `suffixes`: per-parameter, per-metric or per-scenario files of an earlier run (e.g.
-// sweep_vehicle.mass.csv), which must not be overwritten without --force either.
-std::vector<std::string> WithExistingFiles(const std::string& dir, std::vector<std::string> files,
-                                           const std::string& prefix,
-                                           const std::vector<std::string>& suffixes);
+// A whole number >= 0 written in at most `max_digits` digits (9 fit an int, 19 a uint64_t),
+// else "expected EXPECTED, got 'TEXT'"; CLI11's own range check printed the largest double
+// in full.
+CLI::Validator Count(const std::string& expected, size_t max_digits = 9);
+// --jobs N (0: one thread per core).
+CLI::Validator JobsCount();
+// A positive finite number (e.g. --tolerance).
+CLI::Validator PositiveFinite();
+
+// `files` plus the results an earlier run recorded in `dir` (io::ReadResultManifest): its
+// per-parameter, per-metric or per-scenario files (e.g. sweep_vehicle.mass.csv), which must
+// not be overwritten, or left to pass for this run's, without --force either.
+std::vector<std::string> WithEarlierResults(const std::string& dir, std::vector<std::string> files);
+
+// Records `written` as the results in `dir` (io::WriteResultManifest); a failure is a
+// warning (the results themselves are written).
+void RecordResults(const std::string& dir, const std::vector<std::string>& written);
 
 // The result files a command writes into its output directory: which were written, whether
 // every write succeeded, and, once all did, the removal of the files of an earlier run that
 // this one did not rewrite (with --force, a stale plot or trajectory would pass for ours).
+// `names` should come through WithEarlierResults.
 class ResultLog {
  public:
   ResultLog(std::string dir, std::vector<std::string> names)
@@ -69,8 +81,9 @@ class ResultLog {
   // A plot is a convenience: failing to draw it prints a warning and never fails the
   // command; a skipped one (no gnuplot, a normal set-up) keeps its note for the summary.
   void RecordPlot(io::PlotStatus status, const std::string& name, const std::string& note);
-  // Removes the files of `names` not written, if every write was ok.
-  void RemoveStale() const;
+  // If every write was ok: removes the files of `names` not written, and records the
+  // written ones (RecordResults).
+  void Finish() const;
 
   bool ok() const { return ok_; }
   bool written(const std::string& name) const { return written_.count(name) != 0; }

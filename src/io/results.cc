@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -316,6 +317,26 @@ void RemoveStaleResults(const std::string& dir, const std::vector<std::string>& 
       fs::remove(fs::path(dir) / name, ec);
     }
   }
+}
+
+std::vector<std::string> ReadResultManifest(const std::string& dir) {
+  std::ifstream lines(fs::path(dir) / kResultManifestFile);
+  std::vector<std::string> names;
+  for (std::string name; std::getline(lines, name);) {
+    // A name of this directory's own: no path, no hidden file (the lock, temporaries).
+    const bool plain = !name.empty() && name[0] != '.' && name.find('/') == std::string::npos;
+    if (plain && std::find(names.begin(), names.end(), name) == names.end()) {
+      names.push_back(name);
+    }
+  }
+  return names;
+}
+
+bool WriteResultManifest(const std::string& dir, const std::vector<std::string>& written,
+                         std::string* error) {
+  std::string text;
+  for (const std::string& name : written) text += name + "\n";
+  return WriteFileAtomic((fs::path(dir) / kResultManifestFile).string(), text, error);
 }
 
 bool WriteConfigYamlFile(const std::string& path, const Config& config, const std::string& header,

@@ -324,6 +324,22 @@ bool IsSweepMetric(const std::string& name) {
          SweepMetricValue(RunSummary{}, name, &unused);
 }
 
+namespace {
+
+// The tracking metrics, integrated or maximized over [settle_time, t_end]: for a run that
+// did not end ok they describe a shorter window (none at all before settle_time, where they
+// read 0) and would rank a crash as a perfect score, so its row holds nan for them. The
+// others (t_end, margins, maxima) still say how and when it failed.
+bool IsTrackingColumn(const std::string& column) {
+  for (const char* m : {"sup_error", "soft_sup_error", "ise", "iae", "effort", "final_error_x",
+                        "final_error_y", "final_error_z"}) {
+    if (column == m) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
 std::string SweepCsv(const std::vector<SweepParameter>& parameters,
                      const std::vector<SweepPoint>& points,
                      const std::vector<std::string>& metrics) {
@@ -338,7 +354,8 @@ std::string SweepCsv(const std::vector<SweepParameter>& parameters,
     csv += RunStatusName(point.summary.status);
     for (const std::string& c : columns) {
       double v = std::numeric_limits<double>::quiet_NaN();
-      SweepMetricValue(point.summary, c, &v);
+      const bool ok = point.summary.status == RunStatus::kOk;
+      if (ok || !IsTrackingColumn(c)) SweepMetricValue(point.summary, c, &v);
       csv += "," + CsvNumber(v);
     }
     csv += "\n";

@@ -157,33 +157,72 @@ TEST(OutputLock, ForceRemovesStaleTemporaries) {
   EXPECT_EQ(ReadFile(tmp.Path("out/notes.txt")), "mine");
 }
 
-TEST(Overwrite, SensitivityRefusesPerParameterAndPerMetricFiles) {
-  const std::string args =
-      "sensitivity --params vehicle.mass --no-local --no-mc --points 3 --set sim.duration=1 "
-      "--set sim.settle_time=0 --out out";
-  for (const std::string name : {"sweep_vehicle.mass.csv", "mc_ise.png", "sweep_gait.rho.png"}) {
-    SCOPED_TRACE(name);
-    TempDir tmp;
-    ASSERT_TRUE(WriteFile(tmp.Path("out/" + name), "earlier"));
-    const CommandResult r = Tiltopt(args, tmp.path());
-    EXPECT_EQ(r.exit_code, 2) << Describe(r);
-    EXPECT_THAT(r.err, HasSubstr(name));
-    EXPECT_EQ(ReadFile(tmp.Path("out/" + name)), "earlier");
-    EXPECT_FALSE(fs::exists(tmp.Path("out/REPORT.md")));
-    // With --force the report is written and the earlier file does not survive as ours.
-    const CommandResult forced = Tiltopt(args + " --force", tmp.path());
-    EXPECT_EQ(forced.exit_code, 0) << Describe(forced);
-    EXPECT_NE(ReadFile(tmp.Path("out/" + name)), "earlier");
-  }
+// The per-parameter files of an earlier report (for another parameter) are refused without
+// --force and removed with it; files of the user's that merely look like ours (sweep_*.csv,
+// mc_*.png) are neither listed nor touched: only what the earlier run recorded counts.
+TEST(Overwrite, SensitivityReplacesAnEarlierReportsFilesAndNoOtherFile) {
+  TempDir tmp;
+  const std::string common =
+      "sensitivity --no-local --no-mc --points 3 --set sim.duration=1 --set sim.settle_time=0 "
+      "--out out --params ";
+  ASSERT_EQ(Tiltopt(common + "vehicle.thrust_coefficient", tmp.path()).exit_code, 0);
+  const std::string earlier = "out/sweep_vehicle.thrust_coefficient.csv";
+  ASSERT_TRUE(fs::exists(tmp.Path(earlier)));
+  ASSERT_TRUE(WriteFile(tmp.Path("out/sweep_mydata.csv"), "mine"));
+  ASSERT_TRUE(WriteFile(tmp.Path("out/mc_mine.png"), "mine"));
+
+  const CommandResult r = Tiltopt(common + "vehicle.mass", tmp.path());
+  EXPECT_EQ(r.exit_code, 2) << Describe(r);
+  EXPECT_THAT(r.err, HasSubstr("sweep_vehicle.thrust_coefficient.csv"));
+  EXPECT_THAT(r.err, Not(HasSubstr("mydata")));
+  EXPECT_FALSE(fs::exists(tmp.Path("out/sweep_vehicle.mass.csv")));
+
+  const CommandResult forced = Tiltopt(common + "vehicle.mass --force", tmp.path());
+  EXPECT_EQ(forced.exit_code, 0) << Describe(forced);
+  EXPECT_TRUE(fs::exists(tmp.Path("out/sweep_vehicle.mass.csv")));
+  EXPECT_FALSE(fs::exists(tmp.Path(earlier)));  // it would pass for this report's
+  EXPECT_EQ(ReadFile(tmp.Path("out/sweep_mydata.csv")), "mine");
+  EXPECT_EQ(ReadFile(tmp.Path("out/mc_mine.png")), "mine");
 }
 
-TEST(Overwrite, OptimizeRefusesAStaleScenarioFile) {
+// The same for optimize's best_SCENARIO.yaml of another problem's scenarios.
+TEST(Overwrite, OptimizeReplacesAnEarlierProblemsScenarioFilesAndNoOtherFile) {
   TempDir tmp;
-  ASSERT_TRUE(WriteFile(tmp.Path("out/best_circle.yaml"), "earlier"));
-  const CommandResult r = Tiltopt("optimize --set solver.max_evaluations=2 --out out", tmp.path());
+  const CommandResult earlier =
+      Tiltopt("optimize " + std::string(TILTOPT_SOURCE_DIR) +
+                  "/problems/all_references.yaml --set solver.max_evaluations=1 "
+                  "--set uncertainty.samples=0 --set verify.samples=0 --set config.sim.duration=2 "
+                  "--set config.sim.settle_time=1 --out out",
+              tmp.path());
+  ASSERT_TRUE(fs::exists(tmp.Path("out/best_circle.yaml"))) << Describe(earlier);
+  ASSERT_TRUE(WriteFile(tmp.Path("out/best_x.yaml"), "mine"));
+  const std::string args =
+      "optimize --set solver.max_evaluations=2 --set verify.samples=0 --out out";
+  const CommandResult r = Tiltopt(args, tmp.path());
   EXPECT_EQ(r.exit_code, 2) << Describe(r);
   EXPECT_THAT(r.err, HasSubstr("best_circle.yaml"));
-  EXPECT_FALSE(fs::exists(tmp.Path("out/best.yaml")));
+  EXPECT_THAT(r.err, Not(HasSubstr("best_x.yaml")));
+
+  const CommandResult forced = Tiltopt(args + " --force", tmp.path());
+  EXPECT_EQ(forced.exit_code, 0) << Describe(forced);
+  EXPECT_FALSE(fs::exists(tmp.Path("out/best_circle.yaml")));
+  EXPECT_EQ(ReadFile(tmp.Path("out/best_x.yaml")), "mine");
+}
+
+// reproduce --force for the other reference removes the figures it does not draw.
+TEST(Overwrite, ReproduceForceRemovesTheEarlierRunsOtherFigures) {
+  TempDir tmp;
+  const std::string args = "reproduce --configs " + std::string(TILTOPT_SOURCE_DIR) +
+                           "/configs/paper --periods 1 --out out --reference ";
+  ASSERT_EQ(Tiltopt(args + "line", tmp.path()).exit_code, 0);
+  ASSERT_TRUE(fs::exists(tmp.Path("out/fig5.csv")));
+  const CommandResult r = Tiltopt(args + "circle", tmp.path());
+  EXPECT_EQ(r.exit_code, 2) << Describe(r);
+  EXPECT_THAT(r.err, HasSubstr("fig5.csv"));
+  const CommandResult forced = Tiltopt(args + "circle --force", tmp.path());
+  EXPECT_EQ(forced.exit_code, 0) << Describe(forced);
+  EXPECT_TRUE(fs::exists(tmp.Path("out/fig10.csv")));
+  EXPECT_FALSE(fs::exists(tmp.Path("out/fig5.csv")));
 }
 
 TEST(BadInput, InvalidUtf8InAParameterNameWritesNothing) {

@@ -193,7 +193,27 @@ TEST(SweepCsv, QuotesValuesWithCommas) {
       SweepCsv({Param("a=1"), Param("b=1"), Param("c=1")}, {point}, {"sup_error", "final_error"});
   EXPECT_EQ(csv,
             "a,b,c,status,sup_error,final_error_x,final_error_y,final_error_z\n"
-            "\"[60,60,60]\",\"say \"\"hi\"\"\",modified,singular,0.10000000000000001,0,0,0\n");
+            "\"[60,60,60]\",\"say \"\"hi\"\"\",modified,singular,nan,nan,nan,nan\n");
+}
+
+// A run that did not end ok has no tracking metrics (its window is cut short: a sweep sorted
+// by sup_error must not put a crash first); its t_end and margins still say how it failed.
+TEST(SweepCsv, FailedRowsHaveNoTrackingMetrics) {
+  SweepPoint ok, failed;
+  ok.values = failed.values = {"1"};
+  ok.summary.sup_error = failed.summary.sup_error = 0.25;
+  ok.summary.ise = failed.summary.ise = 0.5;
+  ok.summary.t_end = 10.0;
+  failed.summary.status = RunStatus::kDiverged;
+  failed.summary.t_end = 0.75;
+  failed.summary.min_decoupling_margin = 0.125;
+  const std::string csv = SweepCsv({Param("a=1")}, {ok, failed},
+                                   {"sup_error", "ise", "t_end", "min_decoupling_margin"});
+  const std::vector<std::string> rows = Lines(csv);
+  ASSERT_EQ(rows.size(), 3u);
+  EXPECT_EQ(rows[0], "a,status,sup_error,ise,t_end,min_decoupling_margin");
+  EXPECT_THAT(rows[1], ::testing::StartsWith("1,ok,0.25,0.5,10,"));
+  EXPECT_EQ(rows[2], "1,diverged,nan,nan,0.75,0.125");
 }
 
 TEST(SweepCsv, MetricColumnsAndValues) {

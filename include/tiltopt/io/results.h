@@ -107,6 +107,18 @@ bool WriteSummary(const std::string& dir, const RunSummary& summary, std::string
 void RemoveStaleResults(const std::string& dir, const std::vector<std::string>& result_files,
                         const std::vector<std::string>& written);
 
+// Every command that writes results records their names in DIR/kResultManifestFile (one per
+// line), so that the next run into DIR knows the files of this one whose names it cannot
+// derive (sweep_PARAM.csv of other parameters, best_SCENARIO.yaml of other scenarios): it
+// refuses them without --force and removes them with it, and never touches a file of the
+// user's that merely looks like one of ours.
+inline constexpr char kResultManifestFile[] = ".tiltopt-results";
+// The names the manifest in `dir` lists (plain file names only; anything else in it is
+// ignored), empty without one.
+std::vector<std::string> ReadResultManifest(const std::string& dir);
+bool WriteResultManifest(const std::string& dir, const std::vector<std::string>& written,
+                         std::string* error);
+
 // A config file at `path` (e.g. best.yaml): `header` (each line prefixed with "# ")
 // followed by ConfigToYaml(config); WriteConfigYaml writes DIR/config.yaml.
 bool WriteConfigYamlFile(const std::string& path, const Config& config, const std::string& header,
