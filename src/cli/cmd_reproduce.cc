@@ -156,7 +156,8 @@ void RegisterReproduce(CLI::App& app, CommandRunner* selected) {
       ->capture_default_str();
   sub->footer(
       "Exit codes: 0 the report was written (whether or not each claim holds), 2 bad "
-      "config/usage or an existing report without --force, 3 I/O error writing results.");
+      "config/usage or an existing report without --force, 3 I/O error writing results, "
+      "130/143 interrupted by SIGINT/SIGTERM (nothing written).");
   sub->callback([opts, selected] { *selected = [opts] { return RunReproduce(*opts); }; });
 }
 

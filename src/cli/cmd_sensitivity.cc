@@ -171,9 +171,15 @@ void RegisterSensitivity(CLI::App& app, CommandRunner* selected) {
                   "vehicle.mass, vehicle.thrust_coefficient)")
       ->type_name("KEY,...")
       ->delimiter(',');
-  sub->add_option("--metrics", opts->metrics,
-                  "metrics, comma-separated (default sup_error,ise,iae,final_error; also effort, "
-                  "max_rotor_speed)")
+  std::string others;
+  for (const std::string& m : study::SensitivityMetricNames()) {
+    if (m != "sup_error" && m != "ise" && m != "iae" && m != "final_error") {
+      others += (others.empty() ? "" : ", ") + m;
+    }
+  }
+  sub->add_option(
+         "--metrics", opts->metrics,
+         "metrics, comma-separated (default sup_error,ise,iae,final_error; also " + others + ")")
       ->type_name("NAME,...")
       ->delimiter(',');
   sub->add_option("--objective", opts->objective,
@@ -213,7 +219,8 @@ void RegisterSensitivity(CLI::App& app, CommandRunner* selected) {
   sub->footer(
       "Exit codes: 0 the report was written (whatever the margins or failed samples), 2 bad "
       "config, --params, --metrics, --dist or usage, or a report already in DIR without "
-      "--force (nothing written), 3 I/O error writing results.");
+      "--force (nothing written), 3 I/O error writing results, 130/143 interrupted by "
+      "SIGINT/SIGTERM (nothing written).");
   sub->callback([opts, selected] { *selected = [opts] { return RunSensitivityCommand(*opts); }; });
 }
 

@@ -235,11 +235,13 @@ void RegisterSweep(CLI::App& app, CommandRunner* selected) {
       ->capture_default_str();
   sub->add_flag("--force,-f", opts->force, "overwrite results already in the output directory");
   sub->footer(
-      "sweep.csv has one row per point: the swept values, status (ok, diverged, singular) "
-      "and the summary.json metrics; it is identical, byte for byte, for any --jobs. A "
-      "diverged or singular point is a row, not a failure.\n"
+      "sweep.csv has one row per point: the swept values, status (ok, diverged, singular, "
+      "step_limit) and the summary.json metrics (the tracking metrics nan where a point did "
+      "not end ok); it is identical, byte for byte, for any --jobs. A failed point is a row, "
+      "not a failure.\n"
       "Exit codes: 0 the sweep completed (even with failed points), 2 bad config, --param, "
-      "--metric or usage, or refused output directory, 3 I/O error writing results.");
+      "--metric or usage, or refused output directory, 3 I/O error writing results, 130/143 "
+      "interrupted by SIGINT/SIGTERM (nothing written).");
   sub->callback([opts, selected] { *selected = [opts] { return RunSweepCommand(*opts); }; });
 }
 

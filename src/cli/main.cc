@@ -21,6 +21,8 @@ constexpr char kFooter[] =
     "  2  bad input: config file, --set override, usage, or an output directory that\n"
     "     already holds results (pass --force)\n"
     "  3  I/O error writing results\n"
+    "  130/143  interrupted by SIGINT/SIGTERM: simulate and optimize write what they have\n"
+    "     (status interrupted), sweep, sensitivity and reproduce write nothing\n"
     "\n"
     "Run 'tiltopt SUBCOMMAND --help' for the options of each subcommand.";
 
@@ -41,6 +43,19 @@ int Main(int argc, char** argv, tiltopt::study::MpiSession* session) {
   RegisterGradientCheck(app, &selected);
   RegisterSensitivity(app, &selected);
 
+  // An unknown word where the subcommand goes: say which (CLI11 says only that one is
+  // required).
+  std::string names;
+  bool known = false;
+  for (const CLI::App* sub : app.get_subcommands({})) {
+    names += (names.empty() ? "" : ", ") + sub->get_name();
+    known = known || (argc > 1 && sub->get_name() == argv[1]);
+  }
+  if (argc > 1 && argv[1][0] != '-' && !known) {
+    std::cerr << "tiltopt: error: unknown command '" << argv[1] << "' (commands: " << names
+              << ")\n";
+    return kExitBadInput;
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

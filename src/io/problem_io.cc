@@ -356,6 +356,9 @@ class ProblemLoader {
                                  const std::vector<ConfigOverride>& common) const;
   void LoadParameters(const Field& f, OptimizationProblem* out);
   std::vector<std::string> LoadParameterPaths(const Fields& p, const std::string& path, int line);
+  void CheckRangeGivesValidConfigs(const Fields& p, const std::string& path,
+                                   const opt::ParameterSpec& spec,
+                                   const std::vector<opt::ScenarioSpec>& scenarios) const;
   void LoadParameterRange(const Fields& p, const std::string& path, int line,
                           opt::ParameterSpec* spec);
   void LoadObjective(const Field& f, OptimizationProblem* out);
@@ -793,6 +796,32 @@ void ProblemLoader::LoadParameterRange(const Fields& p, const std::string& path,
   }
 }
 
+// Every value the solver may try must make a flyable config (a mass of -0.375 would be
+// simulated and written to best.yaml, which tiltopt itself then rejects): the bounds and the
+// initial value, written into each scenario's config, pass the config's own checks. (The
+// set between the bounds holds what they hold for every check that is a range or a sign.)
+void ProblemLoader::CheckRangeGivesValidConfigs(
+    const Fields& p, const std::string& path, const opt::ParameterSpec& spec,
+    const std::vector<opt::ScenarioSpec>& scenarios) const {
+  const struct {
+    const char* key;
+    double value;
+  } ends[] = {{"lower", spec.lower}, {"upper", spec.upper}, {"initial", spec.initial}};
+  for (const auto& end : ends) {
+    for (const opt::ScenarioSpec& s : scenarios) {
+      Config c = s.config;
+      for (const std::string& target : spec.paths) opt::SetConfigParameter(&c, target, end.value);
+      ConfigError why;
+      if (ValidateConfig(c, &why)) continue;
+      const Field* f = p.Find(end.key);
+      Fail(path + "." + end.key, f != nullptr ? LineOf(f->key) : 0,
+           "at " + std::string(end.key) + " = " + internal::FormatDouble(end.value) + " the " +
+               (scenarios.size() > 1 ? "scenario '" + s.name + "' " : std::string()) +
+               "config is invalid: key '" + why.key + "': " + why.message);
+    }
+  }
+}
+
 void ProblemLoader::LoadParameters(const Field& f, OptimizationProblem* out) {
   if (!f.value.IsSequence() || f.value.size() == 0) {
     Fail("parameters", LineOf(f.key),
@@ -817,6 +846,7 @@ void ProblemLoader::LoadParameters(const Field& f, OptimizationProblem* out) {
     names.push_back(spec.name);
 
     LoadParameterRange(p, path, line, &spec);
+    CheckRangeGivesValidConfigs(p, path, spec, out->spec.scenarios);
     out->parameter_lines.push_back(OriginOf(path, line).line);
     out->spec.parameters.push_back(std::move(spec));
   }

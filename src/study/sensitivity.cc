@@ -151,6 +151,8 @@ std::string ClosestParameter(const Config& config, const std::string& key) {
 
 }  // namespace
 
+std::vector<std::string> SensitivityMetricNames() { return GradientMetricNames(); }
+
 // ---- Options ----------------------------------------------------------------------------
 
 std::vector<std::string> DefaultSensitivityParams(const Config& config) {

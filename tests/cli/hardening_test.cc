@@ -225,6 +225,28 @@ TEST(Overwrite, ReproduceForceRemovesTheEarlierRunsOtherFigures) {
   EXPECT_FALSE(fs::exists(tmp.Path("out/fig5.csv")));
 }
 
+TEST(BadInput, UnknownCommandAndBadJobsAreNamed) {
+  TempDir tmp;
+  const CommandResult unknown = Tiltopt("simulat --out out", tmp.path());
+  EXPECT_EQ(unknown.exit_code, 2) << Describe(unknown);
+  EXPECT_THAT(unknown.err, HasSubstr("unknown command 'simulat'"));
+  EXPECT_THAT(unknown.err, HasSubstr("simulate"));
+  // Every command that takes --jobs rejects a negative or non-numeric count the same way
+  // (reproduce accepted -1), before anything is written.
+  for (const std::string command :
+       {"sweep --param gait.period=1,2", "reproduce", "optimize", "sensitivity"}) {
+    for (const std::string jobs : {"-1", "abc"}) {
+      const CommandResult r = Tiltopt(command + " --jobs " + jobs + " --out out", tmp.path());
+      EXPECT_EQ(r.exit_code, 2) << command << " " << jobs << "\n" << Describe(r);
+      EXPECT_THAT(r.err, HasSubstr("--jobs: expected 0 (one per core) or a number of threads, "
+                                   "got '" +
+                                   jobs + "'"))
+          << command;
+    }
+  }
+  EXPECT_FALSE(fs::exists(tmp.Path("out")));
+}
+
 TEST(BadInput, InvalidUtf8InAParameterNameWritesNothing) {
   TempDir tmp;
   ASSERT_TRUE(WriteFile(tmp.Path("p.yaml"),

@@ -364,6 +364,24 @@ TEST(ProblemIo, UnknownMetricAlgorithmBackend) {
               HasSubstr("must be at least 1"));
 }
 
+// Every value a solver may try makes a valid config: bounds (and the initial value) that
+// allow an impossible mass are the file's error at that bound's line, not a best.yaml that
+// tiltopt then rejects. A range inside the valid values loads.
+TEST(ProblemIo, ParameterBoundsMustGiveValidConfigs) {
+  const std::string head = "objective: [{metric: ise}]\nparameters:\n  - path: vehicle.mass\n";
+  const ConfigError lower = LoadError(head + "    lower: -1\n    upper: 1\n    initial: 0.5\n");
+  EXPECT_EQ(lower.key, "parameters[0].lower");
+  EXPECT_EQ(lower.line, 4);
+  EXPECT_THAT(lower.message, HasSubstr("at lower = -1"));
+  EXPECT_THAT(lower.message, HasSubstr("'vehicle.mass'"));
+  const ConfigError upper = LoadError(head + "    lower: 0.1\n    upper: .inf\n    initial: 0.5\n");
+  EXPECT_EQ(upper.key, "parameters[0].upper");
+  EXPECT_EQ(upper.line, 5);
+  OptimizationProblem p;
+  ConfigError e;
+  EXPECT_TRUE(Load(head + "    lower: 0.1\n    upper: 1\n    initial: 0.5\n", &p, &e)) << e.message;
+}
+
 // Counts that set a run's time and memory are bounded at load time, with file, line and key
 // (a multistart of 1e8 once grew to 22 GB before failing): the largest allowed count loads,
 // one more does not.

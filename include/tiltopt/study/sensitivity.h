@@ -56,6 +56,10 @@ struct SensitivityOptions {
   bool batch_plants = true;
 };
 
+// The metrics SensitivityOptions::metrics may name (those AD sees: opt::ProblemMetricNames()
+// but max_attitude and rotor_saturation_time).
+std::vector<std::string> SensitivityMetricNames();
+
 // controller.attitude.k1[0], k2[0], k3[0], controller.altitude.k1..k3,
 // controller.position.k1[0], k2[0], gait.amplitude and gait.period (when the gait is not
 // fixed), vehicle.mass, vehicle.thrust_coefficient.
