@@ -383,17 +383,20 @@ TEST(ProblemIo, ParameterBoundsMustGiveValidConfigs) {
 }
 
 // Counts that set a run's time and memory are bounded at load time, with file, line and key
-// (a multistart of 1e8 once grew to 22 GB before failing): the largest allowed count loads,
-// one more does not.
+// (a multistart of 1e8 once grew to 22 GB before failing): one more than the largest count
+// is refused, and the largest loads (for the held-out count, 1000: loading draws every
+// held-out plant, seconds for a million).
 TEST(ProblemIo, CountsAreBounded) {
   const struct {
     const char* yaml;  // appended to kMinimal; %d is the count
     const char* key;
-    int most;
+    int most, loads;
   } counts[] = {
-      {"solver: {multistart: %d}\n", "solver.multistart", OptimizationProblem::kMaxStarts},
-      {"uncertainty: {samples: %d}\n", "uncertainty.samples", opt::UncertaintySpec::kMaxSamples},
-      {"verify: {samples: %d}\n", "verify.samples", opt::UncertaintySpec::kMaxVerifySamples}};
+      {"solver: {multistart: %d}\n", "solver.multistart", OptimizationProblem::kMaxStarts,
+       OptimizationProblem::kMaxStarts},
+      {"uncertainty: {samples: %d}\n", "uncertainty.samples", opt::UncertaintySpec::kMaxSamples,
+       opt::UncertaintySpec::kMaxSamples},
+      {"verify: {samples: %d}\n", "verify.samples", opt::UncertaintySpec::kMaxVerifySamples, 1000}};
   for (const auto& c : counts) {
     const auto with = [&](int n) {
       std::string text = c.yaml;
@@ -402,7 +405,7 @@ TEST(ProblemIo, CountsAreBounded) {
     };
     OptimizationProblem p;
     ConfigError e;
-    EXPECT_TRUE(Load(with(c.most), &p, &e)) << c.key << ": " << e.message;
+    EXPECT_TRUE(Load(with(c.loads), &p, &e)) << c.key << ": " << e.message;
     const ConfigError error = LoadError(with(c.most + 1));
     EXPECT_EQ(error.key, c.key);
     EXPECT_EQ(error.line, 7) << c.key;
