@@ -166,6 +166,29 @@ void RequireBoundedWork(const Config& c, std::vector<ConfigIssue>* out) {
   }
 }
 
+// Every controller gain at most kMaxGainMagnitude in magnitude (and finite).
+void ValidateGainMagnitudes(const ControllerConfig& k, std::vector<ConfigIssue>* out) {
+  const auto check = [&](const std::string& key, double v) {
+    if (std::abs(v) <= kMaxGainMagnitude) return;
+    out->push_back({key, "must be at most " + Number(kMaxGainMagnitude) +
+                             " in magnitude (larger gains overflow the Routh-Hurwitz and pole "
+                             "computations), got " +
+                             Number(v)});
+  };
+  for (int i = 0; i < 3; ++i) {
+    check("controller.attitude.k1", k.attitude.k1[i]);
+    check("controller.attitude.k2", k.attitude.k2[i]);
+    check("controller.attitude.k3", k.attitude.k3[i]);
+  }
+  check("controller.altitude.k1", k.altitude.k1);
+  check("controller.altitude.k2", k.altitude.k2);
+  check("controller.altitude.k3", k.altitude.k3);
+  for (int i = 0; i < 2; ++i) {
+    check("controller.position.k1", k.position.k1[i]);
+    check("controller.position.k2", k.position.k2[i]);
+  }
+}
+
 // The rule of one vehicle parameter (vehicle.*, and plant.* where set): K_m may be zero,
 // everything else must be positive.
 void RequireVehicleValue(const std::string& prefix, const char* name, double v,
@@ -384,7 +407,10 @@ std::vector<ConfigIssue> Validate(const Config& c) {
   if (c.gait.type == "periodic") ValidatePeriodicGait(c.gait, &out);
 
   // Gains that violate Routh-Hurwitz are not rejected here: they are simulable (and the
-  // paper prints such gains); `tiltopt check` reports them.
+  // paper prints such gains); `tiltopt check` reports them. A gain past kMaxGainMagnitude is
+  // not a design but a typo, and the products in (35)-(40) and in the closed-loop
+  // polynomials' roots overflow near 1e154 (1e308 gave poles 0, 0, -1e308 and (38) "PASS").
+  ValidateGainMagnitudes(c.controller, &out);
 
   RequirePositive("reference.circle.radius", c.reference.circle.radius, &out);
 

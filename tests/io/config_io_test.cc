@@ -537,6 +537,22 @@ TEST(ConfigIo, ValidateErrorNamesFileLine) {
   EXPECT_THAT(e.message, HasSubstr("positive"));
 }
 
+// A gain past kMaxGainMagnitude (1e12) is refused at its key and line: at 1e308 the
+// Routh-Hurwitz products overflowed and `check` printed poles 0, 0, -1e308 with (38) passing.
+// Negative gains and gains up to the bound still load (the paper prints unstable ones).
+TEST(ConfigIo, GainsPastTheirBoundAreRejectedAtTheirLine) {
+  const ConfigError e = Reject("controller:\n  altitude:\n    k1: 10\n    k2: 1.0e13\n");
+  EXPECT_EQ(e.line, 4);
+  EXPECT_EQ(e.key, "controller.altitude.k2");
+  EXPECT_THAT(e.message, HasSubstr("at most 1e+12"));
+  EXPECT_EQ(Reject("", {"controller.attitude.k1[1]=-2e12"}).key, "controller.attitude.k1");
+  EXPECT_EQ(Reject("", {"controller.position.k2=[1,1e300]"}).key, "controller.position.k2");
+  Config c;
+  ConfigError error;
+  EXPECT_TRUE(Load("controller:\n  attitude:\n    k3: [1e12, -1e12, 5]\n", &c, &error))
+      << error.ToString();
+}
+
 TEST(ConfigIo, ValidateErrorFromOverrideNamesSet) {
   ConfigError e = Reject("vehicle:\n  mass: 1\n", {"vehicle.mass=-2"});
   EXPECT_EQ(e.file, "--set");

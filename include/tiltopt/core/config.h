@@ -243,6 +243,10 @@ struct PositionGains {
   }
 };
 
+// The largest |gain| a config may hold (Validate()): far above any flyable design (the
+// shipped problems search up to 2e5), far below the products' overflow.
+inline constexpr double kMaxGainMagnitude = 1e12;
+
 struct ControllerConfig {
   std::string decoupler = "modified";  // conventional (7)-(8) | modified (9)-(11) | exact
   double yaw_reference = 0.0;          // psi_r [rad]; the paper keeps it at zero
