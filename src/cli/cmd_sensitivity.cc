@@ -131,6 +131,10 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
   if (!LoadConfigOrReport(opts.config, &config, std::cerr)) return kExitBadInput;
   study::SensitivityOptions o;
   if (!ResolveOptions(opts, config, &o)) return kExitBadInput;
+  // A signal ends the runs at once, and the command writes nothing; one while the report is
+  // written waits until it is (see signals.h).
+  InterruptGuard interrupt;
+  o.stop = InterruptGuard::flag();
   if (const int code = PrepareOutput(opts); code != kExitOk) return code;
 
   const auto start = std::chrono::steady_clock::now();
@@ -138,10 +142,9 @@ int RunSensitivityCommand(const SensitivityCommandOptions& opts) {
   RunAnalyses(opts, config, o, &a);
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (InterruptGuard::interrupted()) return InterruptGuard::exit_code();
   if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
-  // A signal while the report is written waits until it is (see signals.h).
-  InterruptGuard interrupt;
   std::vector<std::string> written, notes;
   std::string error;
   if (!study::WriteSensitivityReport(opts.out, config, o, a.results, &written, &notes, &error)) {

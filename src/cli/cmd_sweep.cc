@@ -178,6 +178,9 @@ int RunSweepCommand(const SweepOptions& opts) {
     PrintError(std::cerr, study::DescribeSweepError(config_error, params));
     return kExitBadInput;
   }
+  // A signal ends the runs at once, and the sweep writes nothing; one while the results are
+  // written waits until they are (see signals.h).
+  InterruptGuard interrupt;
   if (const int code = PrepareOutputDirOrReport(
           opts.out, opts.force, WithEarlierResults(opts.out, SweepResultFiles()), std::cerr);
       code != kExitOk) {
@@ -187,16 +190,16 @@ int RunSweepCommand(const SweepOptions& opts) {
   const auto start = std::chrono::steady_clock::now();
   {
     ProgressLine progress("sweep", "points", static_cast<int>(points.size()));
-    study::RunSweep(&points, opts.jobs,
-                    [&progress](int done, int failed) { progress.Update(done, failed); });
+    study::RunSweep(
+        &points, opts.jobs, [&progress](int done, int failed) { progress.Update(done, failed); },
+        InterruptGuard::flag());
     progress.Finish();
   }
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (InterruptGuard::interrupted()) return InterruptGuard::exit_code();
   if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
-  // A signal while the results are written waits until they are (see signals.h).
-  InterruptGuard interrupt;
   const ResultLog written = WriteSweepResults(opts, base, params, points, plot_metrics);
   PrintSweepSummary(opts, params, points, wall, written);
   if (written.ok() && InterruptGuard::interrupted()) return InterruptGuard::exit_code();

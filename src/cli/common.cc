@@ -38,9 +38,25 @@ bool LoadConfigOrReport(const ConfigOptions& options, Config* config, std::ostre
 
 namespace {
 
-// Held from PrepareOutputDirOrReport to the end of the process (one output directory per
-// command); the kernel drops it when the process exits, however it exits.
+// Held from PrepareOutputDirOrReport to ReleaseOutputDir or the end of the process (one
+// output directory per command); the kernel drops it when the process exits, however it
+// exits.
 io::OutputDirLock g_output_lock;
+// The directories PrepareOutputDirOrReport created for the output, innermost first.
+std::vector<std::string> g_created_dirs;
+
+// `dir` and those of its parents that do not exist yet, innermost first.
+std::vector<std::string> MissingDirs(const std::string& dir) {
+  namespace fs = std::filesystem;
+  std::vector<std::string> missing;
+  std::error_code ec;
+  for (fs::path p = fs::path(dir).lexically_normal(); !p.empty() && !fs::exists(p, ec) && !ec;
+       p = p.parent_path()) {
+    missing.push_back(p.string());
+    if (p == p.parent_path()) break;
+  }
+  return missing;
+}
 
 int Report(io::OutputDirStatus status, const std::string& error, std::ostream& err) {
   switch (status) {
@@ -63,9 +79,11 @@ int PrepareHere(const std::string& dir, bool force, const std::vector<std::strin
                                 : io::PrepareOutputDir(dir, force, result_files, error);
   };
   std::string error;
+  const std::vector<std::string> missing = MissingDirs(dir);
   // Refused before the lock file is made, so that a refusal writes nothing; checked again
   // under the lock, since results may have arrived in between.
   io::OutputDirStatus status = prepare(&error);
+  if (status == io::OutputDirStatus::kReady) g_created_dirs = missing;
   if (status == io::OutputDirStatus::kReady) status = g_output_lock.Acquire(dir, &error);
   if (status == io::OutputDirStatus::kReady) status = prepare(&error);
   if (status != io::OutputDirStatus::kReady) return Report(status, error, err);
@@ -81,6 +99,8 @@ int PrepareOutputDirOrReport(const std::string& dir, bool force,
   // In a distributed run rank 0 alone looks at, locks and creates DIR, and decides for all.
   return FromRoot(IsRootProcess() ? PrepareHere(dir, force, result_files, err) : kExitOk);
 }
+
+void ReleaseOutputDir() { g_output_lock.ReleaseAndTidy(g_created_dirs); }
 
 CLI::Validator Count(const std::string& expected, size_t max_digits) {
   return CLI::Validator(

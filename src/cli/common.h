@@ -48,6 +48,10 @@ bool LoadConfigOrReport(const ConfigOptions& options, Config* config, std::ostre
 // writes results afterwards (IsRootProcess()).
 int PrepareOutputDirOrReport(const std::string& dir, bool force,
                              const std::vector<std::string>& result_files, std::ostream& err);
+// Ends the command's hold on its output directory (the lock of PrepareOutputDirOrReport):
+// a run that wrote nothing there (interrupted before its results, or failed) leaves no lock
+// file and no directory it created (io::OutputDirLock::ReleaseAndTidy).
+void ReleaseOutputDir();
 
 // A whole number >= 0 written in at most `max_digits` digits (9 fit an int, 19 a uint64_t),
 // else "expected EXPECTED, got 'TEXT'"; CLI11's own range check printed the largest double

@@ -23,6 +23,7 @@ constexpr char kFooter[] =
     "  3  I/O error writing results\n"
     "  130/143  interrupted by SIGINT/SIGTERM: simulate and optimize write what they have\n"
     "     (status interrupted), sweep, sensitivity and reproduce write nothing\n"
+    "     (and remove the output directory they made)\n"
     "\n"
     "Run 'tiltopt SUBCOMMAND --help' for the options of each subcommand.";
 
@@ -87,6 +88,10 @@ int main(int argc, char** argv) {
   // A fault in a run is a result, not an exception; what arrives here is unexpected.
   // Filesystem trouble means results could not be written (3); anything else is blamed on
   // the input (2), the documented catch-all.
+  // Whatever the command's outcome, a directory it made and wrote nothing into goes.
+  struct ReleaseAtExit {
+    ~ReleaseAtExit() { tiltopt::cli::ReleaseOutputDir(); }
+  } release;
   try {
     return Main(argc, argv, &session);
   } catch (const std::filesystem::filesystem_error& e) {

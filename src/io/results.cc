@@ -148,33 +148,82 @@ void OutputDirLock::Release() {
   dir_.clear();
 }
 
+void OutputDirLock::ReleaseAndTidy(const std::vector<std::string>& created) {
+  if (fd_ < 0) return;
+  std::error_code ec;
+  // Unlinked while still held, so that no other process locks the file we remove (Acquire
+  // checks that the file it locked is still the one at the path).
+  fs::remove(fs::path(dir_) / kLockFile, ec);
+  Release();
+  for (const std::string& made : created) {
+    if (!fs::is_empty(made, ec) || ec || !fs::remove(made, ec)) break;
+  }
+}
+
+namespace {
+
+// Whether `fd` is the file now at `path` (not one that ReleaseAndTidy unlinked after we
+// opened it).
+bool IsFileAt(int fd, const std::string& path) {
+  struct stat held {
+  }, at_path{};
+  return ::fstat(fd, &held) == 0 && ::stat(path.c_str(), &at_path) == 0 &&
+         held.st_dev == at_path.st_dev && held.st_ino == at_path.st_ino;
+}
+
+// Opens and flocks the lock file at `path`: the descriptor, or -1 with *status and *error.
+int OpenAndLock(const std::string& path, const std::string& dir, OutputDirStatus* status,
+                std::string* error) {
+  *status = OutputDirStatus::kFailed;
+  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) {
+    *error = "cannot create the lock file " + path + ": " + Errno();
+    return -1;
+  }
+  if (::flock(fd, LOCK_EX | LOCK_NB) == 0) {
+    *status = OutputDirStatus::kReady;
+    return fd;
+  }
+  const bool busy = errno == EWOULDBLOCK;
+  const std::string why = Errno();
+  char pid[32] = {};
+  const ssize_t n = ::pread(fd, pid, sizeof pid - 1, 0);
+  ::close(fd);
+  if (!busy) {
+    *error = "cannot lock " + path + ": " + why;
+    return -1;
+  }
+  std::string holder = n > 0 ? std::string(pid, static_cast<size_t>(n)) : "";
+  holder = holder.substr(0, holder.find_first_not_of("0123456789"));
+  *error = "another tiltopt" + (holder.empty() ? "" : " (pid " + holder + ")") +
+           " is writing results to " + dir +
+           "; wait for it to finish or choose another --out (lock: " + path + ")";
+  *status = OutputDirStatus::kRefused;
+  return -1;
+}
+
+}  // namespace
+
 OutputDirStatus OutputDirLock::Acquire(const std::string& dir, std::string* error) {
   if (fd_ >= 0 && dir_ == dir) return OutputDirStatus::kReady;
   Release();
   const std::string path = (fs::path(dir) / kLockFile).string();
-  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  OutputDirStatus status = OutputDirStatus::kFailed;
+  int fd = -1;
+  // One retry suffices unless runs keep tidying their lock files away in between.
+  for (int attempt = 0; attempt < 100 && fd < 0; ++attempt) {
+    fd = OpenAndLock(path, dir, &status, error);
+    if (fd < 0) return status;
+    if (!IsFileAt(fd, path)) {
+      ::close(fd);
+      fd = -1;
+    }
+  }
   if (fd < 0) {
-    *error = "cannot create the lock file " + path + ": " + Errno();
+    *error = "the lock file " + path + " keeps being removed by other runs; try again";
     return OutputDirStatus::kFailed;
   }
-  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
-    const bool busy = errno == EWOULDBLOCK;
-    const std::string why = Errno();
-    char pid[32] = {};
-    const ssize_t n = ::pread(fd, pid, sizeof pid - 1, 0);
-    ::close(fd);
-    if (!busy) {
-      *error = "cannot lock " + path + ": " + why;
-      return OutputDirStatus::kFailed;
-    }
-    std::string holder = n > 0 ? std::string(pid, static_cast<size_t>(n)) : "";
-    holder = holder.substr(0, holder.find_first_not_of("0123456789"));
-    *error = "another tiltopt" + (holder.empty() ? "" : " (pid " + holder + ")") +
-             " is writing results to " + dir +
-             "; wait for it to finish or choose another --out (lock: " + path + ")";
-    return OutputDirStatus::kRefused;
-  }
-  // Who holds it, for the message above; a failure to write it costs only that.
+  // Who holds it, for the refusal above; a failure to write it costs only that.
   const std::string pid = std::to_string(static_cast<long>(::getpid())) + "\n";
   if (::ftruncate(fd, 0) == 0) {
     [[maybe_unused]] const ssize_t written = ::pwrite(fd, pid.data(), pid.size(), 0);

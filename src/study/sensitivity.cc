@@ -120,7 +120,8 @@ ConditionVerdict Conditions(const Config& config) {
 
 // Simulates a config (already with the parameter written in); "invalid" when the loader's
 // rules reject it, so the sweep records it instead of simulating nonsense.
-RunSummary SimulateChecked(const Config& config, std::string* status) {
+RunSummary SimulateChecked(const Config& config, const std::atomic<bool>* stop,
+                           std::string* status) {
   std::string why;
   if (!IsValid(config, &why)) {
     RunSummary s;
@@ -128,7 +129,7 @@ RunSummary SimulateChecked(const Config& config, std::string* status) {
     *status = "invalid";
     return s;
   }
-  RunSummary s = Simulate(config);
+  RunSummary s = Simulate(config, nullptr, stop);
   *status = RunStatusName(s.status);
   return s;
 }
@@ -526,7 +527,8 @@ LocalSensitivity ComputeLocal(const Config& config, const SensitivityOptions& o,
     GetConfigParameter(config, o.params[j], &r.values[j]);
   }
   const Eigen::VectorXd& x = r.values;
-  const opt::TiltrotorProblem problem = LocalProblem(config, o, x);
+  opt::TiltrotorProblem problem = LocalProblem(config, o, x);
+  problem.set_stop(o.stop);
   Eigen::VectorXd h_fd, h_hess;
   LocalSteps(config, o, x, &h_fd, &h_hess);
   const LocalRuns runs = RunLocal(problem, x, h_fd, h_hess, o.jobs, progress);
@@ -552,7 +554,7 @@ struct PointEval {
 };
 
 PointEval EvaluatePoint(const Config& base, const std::string& key, double value, bool run,
-                        bool conditions, SweepSample* sample) {
+                        bool conditions, const std::atomic<bool>* stop, SweepSample* sample) {
   PointEval pe;
   Config c = base;
   opt::SetConfigParameter(&c, key, value);
@@ -567,7 +569,7 @@ PointEval EvaluatePoint(const Config& base, const std::string& key, double value
   }
   if (run) {
     std::string status;
-    const RunSummary s = SimulateChecked(c, &status);
+    const RunSummary s = SimulateChecked(c, stop, &status);
     pe.summary = s;
     pe.run_ok = status == "ok";
     pe.run_cause = status + (s.cause.empty() ? "" : " (" + s.cause + ")");
@@ -588,9 +590,10 @@ struct BoundarySearch {
 
 void Transfer(Wire& w, BoundarySearch& b) { w(b.nominal_good)(b.run)(b.conditions)(b.any); }
 
-BoundarySearch SearchBoundaries(const Config& config, const ParameterSweep& s, int dir) {
+BoundarySearch SearchBoundaries(const Config& config, const ParameterSweep& s, int dir,
+                                const std::atomic<bool>* stop) {
   BoundarySearch r;
-  const PointEval nominal = EvaluatePoint(config, s.param, s.nominal, true, true, nullptr);
+  const PointEval nominal = EvaluatePoint(config, s.param, s.nominal, true, true, stop, nullptr);
   r.nominal_good = nominal.run_ok && nominal.cond_ok;
   std::vector<const SweepSample*> outward;
   for (const SweepSample& sample : s.samples) {
@@ -625,13 +628,13 @@ BoundarySearch SearchBoundaries(const Config& config, const ParameterSweep& s, i
     std::string cause;
     {
       const PointEval pe =
-          EvaluatePoint(config, s.param, bad_value, criterion == 0, criterion == 1, nullptr);
+          EvaluatePoint(config, s.param, bad_value, criterion == 0, criterion == 1, stop, nullptr);
       cause = criterion == 0 ? pe.run_cause : pe.cond_cause;
     }
     for (int it = 0; it < 20; ++it) {
       const double mid = 0.5 * (good + bad_value);
       const PointEval pe =
-          EvaluatePoint(config, s.param, mid, criterion == 0, criterion == 1, nullptr);
+          EvaluatePoint(config, s.param, mid, criterion == 0, criterion == 1, stop, nullptr);
       if (criterion == 0 ? pe.run_ok : pe.cond_ok) {
         good = mid;
       } else {
@@ -690,7 +693,8 @@ std::vector<ParameterSweep> ComputeSweeps(const Config& config, const Sensitivit
       [&](int w) {
         const ParameterSweep& s = sweeps[work[w].first];
         SweepSample sample = s.samples[work[w].second];
-        const PointEval pe = EvaluatePoint(config, s.param, sample.value, true, true, &sample);
+        const PointEval pe =
+            EvaluatePoint(config, s.param, sample.value, true, true, o.stop, &sample);
         sample.metrics.assign(o.metrics.size(), kNaN);
         if (pe.run_ok) {
           for (size_t k = 0; k < o.metrics.size(); ++k) {
@@ -709,7 +713,7 @@ std::vector<ParameterSweep> ComputeSweeps(const Config& config, const Sensitivit
   // Boundaries: one task per (param, direction), each walking outward from the nominal
   // and bisecting the first bracket of each criterion.
   const std::vector<BoundarySearch> searches = RunBatch<BoundarySearch>(
-      2 * np, o.jobs, [&](int t) { return SearchBoundaries(config, sweeps[t / 2], t % 2); },
+      2 * np, o.jobs, [&](int t) { return SearchBoundaries(config, sweeps[t / 2], t % 2, o.stop); },
       std::function<void(int, const BoundarySearch&)>(
           [&](int done, const BoundarySearch&) { report(done, true); }));
   for (int t = 0; t < 2 * np; ++t) {
@@ -772,7 +776,7 @@ MonteCarloSample RunSample(const Config& config, const SensitivityOptions& o,
                            const std::vector<double>& nominal, int i) {
   Config c;
   MonteCarloSample sample = DrawnSample(config, o, nominal, i, &c);
-  if (sample.status.empty()) RecordRun(Simulate(c), o, &sample);
+  if (sample.status.empty()) RecordRun(Simulate(c, nullptr, o.stop), o, &sample);
   return sample;
 }
 
@@ -791,7 +795,7 @@ std::vector<MonteCarloSample> RunSampleGroup(const Config& config, const Sensiti
     plants.push_back(c.plant);
     run.push_back(samples.size() - 1);
   }
-  const std::vector<RunResult<double>> results = RunSampledPlants(config, plants);
+  const std::vector<RunResult<double>> results = RunSampledPlants(config, plants, o.stop);
   for (size_t j = 0; j < run.size(); ++j) RecordRun(SummaryOf(results[j]), o, &samples[run[j]]);
   return samples;
 }
@@ -857,14 +861,22 @@ MonteCarloResult ComputeMonteCarlo(const Config& config, const SensitivityOption
   }
   const auto on_done = CountingFailures<MonteCarloSample>(
       progress, [](const MonteCarloSample& s) { return s.status != "ok"; });
+  // Once stopped, the samples left are not even drawn.
+  const auto stopped = [&o] { return o.stop != nullptr && o.stop->load(); };
+  MonteCarloSample interrupted;
+  interrupted.status = interrupted.cause = "interrupted";
   if (o.batch_plants && CanBatchPlants(config, r.keys)) {
     r.samples = RunBatchInGroups<MonteCarloSample>(
         o.mc_samples, kPlantLanes, o.jobs,
-        [&](int first, int last) { return RunSampleGroup(config, o, nominal, first, last); },
+        [&](int first, int last) {
+          return stopped() ? std::vector<MonteCarloSample>(last - first, interrupted)
+                           : RunSampleGroup(config, o, nominal, first, last);
+        },
         on_done);
   } else {
     r.samples = RunBatch<MonteCarloSample>(
-        o.mc_samples, o.jobs, [&](int i) { return RunSample(config, o, nominal, i); }, on_done);
+        o.mc_samples, o.jobs,
+        [&](int i) { return stopped() ? interrupted : RunSample(config, o, nominal, i); }, on_done);
   }
   CountOutcomes(&r);
   for (size_t k = 0; k < o.metrics.size(); ++k) r.stats.push_back(StatsOfMetric(r.samples, k));

@@ -270,14 +270,15 @@ std::string DescribeSweepError(const io::ConfigError& error,
 }
 
 void RunSweep(std::vector<SweepPoint>* points, int jobs,
-              const std::function<void(int done, int failed)>& on_done) {
+              const std::function<void(int done, int failed)>& on_done,
+              const std::atomic<bool>* stop) {
   const std::vector<RunSummary> summaries = RunBatch<RunSummary>(
       static_cast<int>(points->size()), jobs,
-      [points](int i) {
+      [points, stop](int i) {
         Config config = (*points)[i].config;
         config.output.trajectory = false;
         try {
-          return Simulate(config);
+          return Simulate(config, nullptr, stop);
         } catch (const std::exception& e) {
           // Not expected (faults are statuses); one bad point must not end the sweep.
           RunSummary s;

@@ -117,6 +117,34 @@ TEST(Signals, OptimizeStopsInsideAnEvaluation) {
   EXPECT_EQ(TempFiles(tmp.Path("out")), std::vector<std::string>{});
 }
 
+// sweep and sensitivity write nothing when interrupted; they stop their runs at once (a
+// 40000-point sweep takes about 45 s on one thread, a million Monte Carlo samples many
+// minutes: without the stop the test cannot finish within ctest's timeout) and leave no
+// trace: no lock file, and no directory when they made it (here out/sub and out).
+TEST(Signals, SweepAndSensitivityStopAtOnceAndLeaveNoTrace) {
+  TempDir tmp;
+  const std::string sweep =
+      "sweep --param gait.period=0.5:0.0001:4.499 --set output.plot=false --jobs 1 --out ";
+  CommandResult r = RunAndSignal(sweep + "out/sub", "out/sub", "TERM", tmp.path());
+  EXPECT_EQ(r.out, "143\n") << Describe(r) << ReadFile(tmp.Path("log.err"));
+  EXPECT_FALSE(fs::exists(tmp.Path("out"))) << ReadFile(tmp.Path("log.err"));
+
+  r = RunAndSignal("sensitivity --no-local --no-sweeps --samples 1000000 --out out", "out", "INT",
+                   tmp.path());
+  EXPECT_EQ(r.out, "130\n") << Describe(r) << ReadFile(tmp.Path("log.err"));
+  EXPECT_FALSE(fs::exists(tmp.Path("out"))) << ReadFile(tmp.Path("log.err"));
+
+  // A directory that was there stays, with the user's file and nothing of ours.
+  ASSERT_TRUE(WriteFile(tmp.Path("mine/notes.txt"), "mine"));
+  r = RunAndSignal(sweep + "mine", "mine", "TERM", tmp.path());
+  EXPECT_EQ(r.out, "143\n") << Describe(r) << ReadFile(tmp.Path("log.err"));
+  std::vector<std::string> left;
+  for (const auto& e : fs::directory_iterator(tmp.Path("mine"))) {
+    left.push_back(e.path().filename().string());
+  }
+  EXPECT_EQ(left, std::vector<std::string>{"notes.txt"});
+}
+
 TEST(OutputLock, SecondWriterIsRefused) {
   TempDir tmp;
   // This test holds the lock as a running tiltopt would.
@@ -142,6 +170,8 @@ TEST(OutputLock, SecondWriterIsRefused) {
   ::close(fd);  // released: the same run now goes through
   const CommandResult ok = Tiltopt("simulate " + args, tmp.path());
   EXPECT_EQ(ok.exit_code, 0) << Describe(ok);
+  // and removes its lock file as it ends (it is no result).
+  EXPECT_FALSE(fs::exists(tmp.Path("out/.tiltopt.lock")));
 }
 
 TEST(OutputLock, ForceRemovesStaleTemporaries) {

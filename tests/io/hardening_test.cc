@@ -7,12 +7,14 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
+#include <filesystem>
 #include <string>
 #include <vector>
 
 #include "support/test_util.h"
 #include "tiltopt/io/config_io.h"
 #include "tiltopt/io/problem_io.h"
+#include "tiltopt/io/results.h"
 
 namespace tiltopt::io {
 namespace {
@@ -263,6 +265,31 @@ TEST(Hardening, HugeIndexInAParameterPathHasAMessage) {
   yaml = kProblem;
   yaml.replace(yaml.find("k1[0]"), 5, "k1[3]");
   EXPECT_THAT(ProblemReject(yaml).message, HasSubstr("has 3 entries"));
+}
+
+// A run's lock file goes as the run ends, and so do the directories made for it while they
+// hold nothing; a directory with a file in it stays, and so do those above it.
+TEST(OutputLock, TidyRemovesTheLockFileAndTheEmptyDirectoriesMadeForTheRun) {
+  namespace fs = std::filesystem;
+  TempDir tmp;
+  const std::string a = tmp.Path("a"), ab = tmp.Path("a/b"), abc = tmp.Path("a/b/c");
+  std::string error;
+  ASSERT_EQ(PrepareOutputDir(abc, false, &error), OutputDirStatus::kReady) << error;
+  OutputDirLock lock;
+  ASSERT_EQ(lock.Acquire(abc, &error), OutputDirStatus::kReady) << error;
+  ASSERT_TRUE(fs::exists(abc + "/" + kLockFile));
+  lock.ReleaseAndTidy({abc, ab, a});
+  EXPECT_FALSE(fs::exists(a));
+
+  ASSERT_EQ(PrepareOutputDir(abc, false, &error), OutputDirStatus::kReady) << error;
+  ASSERT_TRUE(WriteFile(ab + "/notes.txt", "mine"));
+  ASSERT_EQ(lock.Acquire(abc, &error), OutputDirStatus::kReady) << error;
+  lock.ReleaseAndTidy({abc, ab, a});
+  EXPECT_FALSE(fs::exists(abc));
+  EXPECT_TRUE(fs::exists(ab + "/notes.txt"));
+  // The lock is free again: another holder gets it.
+  OutputDirLock other;
+  EXPECT_EQ(other.Acquire(ab, &error), OutputDirStatus::kReady) << error;
 }
 
 }  // namespace

@@ -61,7 +61,7 @@ inline constexpr char kLockFile[] = ".tiltopt.lock";
 
 // An exclusive advisory lock (flock) on DIR/.tiltopt.lock, so that two commands never write
 // into one directory at once: their results would mix. The kernel releases it when the
-// process ends, however it ends; the (empty but for a pid) file stays.
+// process ends, however it ends; ReleaseAndTidy also removes the file.
 class OutputDirLock {
  public:
   OutputDirLock() = default;
@@ -71,8 +71,15 @@ class OutputDirLock {
 
   // kReady when locked (or already locked by this object for `dir`); kRefused when another
   // process holds it; kFailed when the lock file cannot be created. Fills *error unless kReady.
+  // A lock file that ReleaseAndTidy removed between our open and our flock is not a lock:
+  // Acquire then locks the file now at the path.
   OutputDirStatus Acquire(const std::string& dir, std::string* error);
   void Release();
+  // Removes the lock file and releases the lock; then removes, innermost first, those of
+  // the directories in `created` (the ones made for this run) that are empty, so that a run
+  // that wrote nothing (interrupted, or failed before its results) leaves the filesystem as
+  // it found it.
+  void ReleaseAndTidy(const std::vector<std::string>& created);
 
  private:
   int fd_ = -1;

@@ -14,6 +14,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -54,6 +55,9 @@ struct SensitivityOptions {
   // The Monte Carlo's samples in lockstep batches where they can be (ComputeMonteCarlo);
   // false: one run per sample. The same results either way (for timing both paths).
   bool batch_plants = true;
+  // Raising *stop (SIGINT in the command) ends every run at once; the results are then
+  // meaningless and the caller discards them.
+  const std::atomic<bool>* stop = nullptr;
 };
 
 // The metrics SensitivityOptions::metrics may name (those AD sees: opt::ProblemMetricNames()

@@ -6,6 +6,7 @@
 // `--set` would be.
 #pragma once
 
+#include <atomic>
 #include <functional>
 #include <string>
 #include <vector>
@@ -52,9 +53,11 @@ std::string DescribeSweepError(const io::ConfigError& error,
 
 // Simulates every point on `jobs` threads (<= 0: all cores), without trajectory output.
 // `on_done(done, failed)` is called after each point (serialized). Never throws; a diverged
-// or singular point keeps its status in its summary.
+// or singular point keeps its status in its summary. Raising *stop ends every run at once
+// (status interrupted).
 void RunSweep(std::vector<SweepPoint>* points, int jobs,
-              const std::function<void(int done, int failed)>& on_done = nullptr);
+              const std::function<void(int done, int failed)>& on_done = nullptr,
+              const std::atomic<bool>* stop = nullptr);
 
 // Metric names a sweep can report, as in summary.json. "final_error" gives three columns
 // final_error_x, final_error_y, final_error_z. The default set excludes wall_time_s, which
