@@ -134,17 +134,10 @@ void RegisterReproduce(CLI::App& app, CommandRunner* selected) {
   sub->add_option("--configs", opts->run.configs_dir, "folder of the paper configs")
       ->type_name("DIR")
       ->capture_default_str();
-  sub->add_option("--periods", opts->run.periods,
-                  "gait periods of Figs. 8-9 and 13-14 [s], comma separated")
-      ->type_name("LIST")
-      ->delimiter(',')
-      ->capture_default_str();
-  sub->add_option("--reference", opts->run.references,
-                  "dynamic experiments to run: line, circle (comma separated)")
-      ->type_name("LIST")
-      ->delimiter(',')
-      ->check(CLI::IsMember({"line", "circle"}))
-      ->capture_default_str();
+  AddListOption(sub, "--periods", &opts->run.periods,
+                "gait periods of Figs. 8-9 and 13-14 [s], comma separated");
+  AddListOption(sub, "--reference", &opts->run.references,
+                "dynamic experiments to run: line, circle (comma separated)", {"line", "circle"});
   sub->add_option("--set", opts->run.overrides,
                   "override a config key in every experiment, e.g. "
                   "--set controller.attitude.k1=[30,30,30]; repeatable")

@@ -168,23 +168,21 @@ void RegisterSensitivity(CLI::App& app, CommandRunner* selected) {
       "determined directions; one-at-a-time sweeps with stability and invertibility margins; "
       "Monte Carlo over uncertain vehicle parameters; writes REPORT.md, CSVs and plots");
   AddConfigOptions(sub, &opts->config);
-  sub->add_option("--params", opts->params,
-                  "parameters as config dot paths, comma-separated (default: the attitude, "
-                  "altitude and position gains, gait amplitude and period unless fixed, "
-                  "vehicle.mass, vehicle.thrust_coefficient)")
-      ->type_name("KEY,...")
-      ->delimiter(',');
+  AddListOption(sub, "--params", &opts->params,
+                "parameters as config dot paths, comma-separated (default: the attitude, "
+                "altitude and position gains, gait amplitude and period unless fixed, "
+                "vehicle.mass, vehicle.thrust_coefficient)")
+      ->type_name("KEY,...");
   std::string others;
   for (const std::string& m : study::SensitivityMetricNames()) {
     if (m != "sup_error" && m != "ise" && m != "iae" && m != "final_error") {
       others += (others.empty() ? "" : ", ") + m;
     }
   }
-  sub->add_option(
-         "--metrics", opts->metrics,
-         "metrics, comma-separated (default sup_error,ise,iae,final_error; also " + others + ")")
-      ->type_name("NAME,...")
-      ->delimiter(',');
+  AddListOption(
+      sub, "--metrics", &opts->metrics,
+      "metrics, comma-separated (default sup_error,ise,iae,final_error; also " + others + ")")
+      ->type_name("NAME,...");
   sub->add_option("--objective", opts->objective,
                   "metric whose Hessian is decomposed (default: the first metric)")
       ->type_name("NAME");

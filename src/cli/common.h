@@ -6,9 +6,11 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <functional>
 #include <iosfwd>
 #include <set>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -61,6 +63,69 @@ CLI::Validator Count(const std::string& expected, size_t max_digits = 9);
 CLI::Validator JobsCount();
 // A positive finite number (e.g. --tolerance).
 CLI::Validator PositiveFinite();
+
+// The entries of a comma-separated list option's words ("1,2" "3": 1, 2, 3), each one
+// checked: false with *error naming the option and the word when an entry is empty ("1,,2"
+// is a typo, which CLI11's own `delimiter` drops silently), is not a T, or is not one of
+// `allowed` (when given).
+template <typename T>
+bool SplitList(const std::string& option, const std::vector<std::string>& words,
+               const std::vector<std::string>& allowed, std::vector<T>* entries,
+               std::string* error) {
+  entries->clear();
+  for (const std::string& word : words) {
+    // Every comma separates two entries ("1," has an empty second one).
+    std::vector<std::string> split(1);
+    for (const char c : word) {
+      if (c == ',') {
+        split.emplace_back();
+      } else {
+        split.back().push_back(c);
+      }
+    }
+    for (const std::string& entry : split) {
+      T value{};
+      std::string why;
+      if (entry.empty()) {
+        why = "empty entry";
+      } else if (!allowed.empty() &&
+                 std::find(allowed.begin(), allowed.end(), entry) == allowed.end()) {
+        why = "'" + entry + "' is not one of " + CLI::detail::join(allowed, ", ");
+      } else if (!CLI::detail::lexical_cast(entry, value)) {
+        why = "'" + entry + "' is not a number";
+      }
+      if (!why.empty()) {
+        *error = option + ": " + why + " in '" + word + "'";
+        return false;
+      }
+      entries->push_back(value);
+    }
+  }
+  return true;
+}
+
+// Adds the comma-separated list option `name` (repeatable: the lists join) that fills
+// *entries through SplitList, a usage error (exit 2) naming the option otherwise. Its
+// default, shown in --help, is *entries as it is.
+template <typename T>
+CLI::Option* AddListOption(CLI::App* app, const std::string& name, std::vector<T>* entries,
+                           const std::string& help, const std::vector<std::string>& allowed = {}) {
+  std::ostringstream shown;
+  for (size_t i = 0; i < entries->size(); ++i) shown << (i ? "," : "") << (*entries)[i];
+  const std::string option = name.substr(0, name.find(','));
+  return app
+      ->add_option_function<std::vector<std::string>>(
+          name,
+          [entries, option, allowed](const std::vector<std::string>& words) {
+            std::string error;
+            if (!SplitList(option, words, allowed, entries, &error)) {
+              throw CLI::ValidationError(error);
+            }
+          },
+          help)
+      ->type_name("LIST")
+      ->default_str(shown.str());
+}
 
 // `files` plus the results an earlier run recorded in `dir` (io::ReadResultManifest): its
 // per-parameter, per-metric or per-scenario files (e.g. sweep_vehicle.mass.csv), which must

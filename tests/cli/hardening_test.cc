@@ -277,6 +277,36 @@ TEST(BadInput, UnknownCommandAndBadJobsAreNamed) {
   EXPECT_FALSE(fs::exists(tmp.Path("out")));
 }
 
+// A comma-separated list option refuses an empty entry ("1,,2" was read as 1, 2), a
+// non-number and an unknown name, naming the option and the word; nothing is written. The
+// lists of repeated options join.
+TEST(BadInput, AnEmptyOrWrongEntryInAListIsNamed) {
+  TempDir tmp;
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"reproduce --periods 1,,2", "--periods: empty entry in '1,,2'"},
+      {"reproduce --periods 1,x", "--periods: 'x' is not a number in '1,x'"},
+      {"reproduce --reference line,", "--reference: empty entry in 'line,'"},
+      {"reproduce --reference line,cirle", "--reference: 'cirle' is not one of line, circle"},
+      {"sensitivity --params ,vehicle.mass", "--params: empty entry in ',vehicle.mass'"},
+      {"sensitivity --metrics ise,,iae", "--metrics: empty entry in 'ise,,iae'"}};
+  for (const auto& [command, message] : cases) {
+    const CommandResult r = Tiltopt(command + " --out out", tmp.path());
+    EXPECT_EQ(r.exit_code, 2) << command << "\n" << Describe(r);
+    EXPECT_THAT(r.err, HasSubstr(message)) << command;
+  }
+  EXPECT_FALSE(fs::exists(tmp.Path("out")));
+  const CommandResult ok = Tiltopt(
+      "sensitivity --params vehicle.mass --params vehicle.thrust_coefficient,gait.rho --metrics "
+      "ise --no-mc --no-sweeps --set sim.duration=1 --set sim.settle_time=0 --out out",
+      tmp.path());
+  ASSERT_EQ(ok.exit_code, 0) << Describe(ok);
+  const std::vector<std::string> rows = Lines(ReadFile(tmp.Path("out/gradients.csv")));
+  ASSERT_EQ(rows.size(), 4u);
+  EXPECT_THAT(rows[1], ::testing::StartsWith("vehicle.mass,"));
+  EXPECT_THAT(rows[2], ::testing::StartsWith("vehicle.thrust_coefficient,"));
+  EXPECT_THAT(rows[3], ::testing::StartsWith("gait.rho,"));
+}
+
 TEST(BadInput, InvalidUtf8InAParameterNameWritesNothing) {
   TempDir tmp;
   ASSERT_TRUE(WriteFile(tmp.Path("p.yaml"),
