@@ -85,6 +85,14 @@ OutputDirStatus PrepareOutputDir(const std::string& dir, bool force,
   std::error_code ec;
   const fs::path path(dir);
   const fs::file_status st = fs::status(path, ec);
+  if (ec == std::errc::not_a_directory) {  // a usage problem, as a file at DIR itself is
+    fs::path file = path.parent_path();
+    while (!file.parent_path().empty() && !fs::exists(file, ec)) {
+      file = file.parent_path();
+    }
+    *error = "output path " + dir + " lies under " + file.string() + ", which is not a directory";
+    return OutputDirStatus::kRefused;
+  }
   if (ec && ec != std::errc::no_such_file_or_directory) {
     *error = "cannot inspect output directory " + dir + ": " + ec.message();
     return OutputDirStatus::kFailed;

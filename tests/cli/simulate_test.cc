@@ -200,12 +200,26 @@ TEST(SimulateOutput, EmptyDirectoryWithoutResultsIsAccepted) {
   EXPECT_TRUE(fs::exists(tmp.Path("out/summary.json")));
 }
 
+// sysfs refuses a new directory even to root (EPERM, or EROFS where it is mounted
+// read-only): the directory cannot be made, an I/O error.
 TEST(SimulateOutput, UnwritableOutputExits3) {
   TempDir tmp;
-  ASSERT_TRUE(WriteFile(tmp.Path("blocker"), "a file, not a directory"));
-  const CommandResult r = Tiltopt("simulate " + Short("0.2") + " --out blocker/sub", tmp.path());
+  const CommandResult r =
+      Tiltopt("simulate " + Short("0.2") + " --out /sys/tiltopt-test-unwritable", tmp.path());
   EXPECT_EQ(r.exit_code, 3) << Describe(r);
-  EXPECT_THAT(r.err, HasSubstr("blocker/sub"));
+  EXPECT_THAT(r.err, HasSubstr("cannot create output directory /sys/tiltopt-test-unwritable"));
+}
+
+// A path under a file is a usage error, as a file at the path itself is (it was exit 3,
+// "cannot inspect"), and names the file.
+TEST(SimulateOutput, OutputPathUnderAFileExits2) {
+  TempDir tmp;
+  ASSERT_TRUE(WriteFile(tmp.Path("blocker"), "a file, not a directory"));
+  const CommandResult r = Tiltopt("simulate " + Short("0.2") + " --out blocker/sub/x", tmp.path());
+  EXPECT_EQ(r.exit_code, 2) << Describe(r);
+  EXPECT_THAT(r.err, HasSubstr("output path blocker/sub/x lies under blocker, which is not a "
+                               "directory"));
+  EXPECT_EQ(ReadFile(tmp.Path("blocker")), "a file, not a directory");
 }
 
 TEST(SimulateOutput, OutputPathThatIsAFileExits2) {
