@@ -638,6 +638,11 @@ void ProblemLoader::LoadBase(const Field& f) {
                                 &why)) {
     Fail("base", LineOf(f.key), why);
   }
+  if (fs::equivalent(p, file_, ec)) {  // else its `parameters:` read as unknown config keys
+    Fail("base", LineOf(f.key),
+         "base config '" + internal::Shorten(base_path_) +
+             "' is this problem file; `base:` names a config file (vehicle:, gait:, ...)");
+  }
 }
 
 // Scenario i: its name (a file name and a CSV/JSON key), weight, and config: the base with

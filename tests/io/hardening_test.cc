@@ -156,6 +156,19 @@ TEST(Hardening, ProblemBaseThatIsNotAFileNamesTheProblemLineAndKey) {
   }
 }
 
+// A problem whose `base:` names the problem file itself is told so at its `base:` line
+// (the config loader said "unknown key 'base'" of the problem's own first line).
+TEST(Hardening, ProblemBaseThatIsTheProblemFileItselfIsNamed) {
+  TempDir tmp;
+  ASSERT_TRUE(WriteFile(tmp.Path("p.yaml"), std::string(kProblem) + "base: p.yaml\n"));
+  OptimizationProblem p;
+  ConfigError e;
+  EXPECT_FALSE(LoadProblem(tmp.Path("p.yaml"), {}, Catalog(), &p, &e));
+  EXPECT_EQ(e.line, 7);
+  EXPECT_EQ(e.key, "base");
+  EXPECT_THAT(e.message, HasSubstr("is this problem file"));
+}
+
 TEST(Hardening, InvalidUtf8IsRejectedWithItsLine) {
   // A parameter name in Latin-1: nothing downstream (JSON, CSV) may ever see it.
   const ConfigError e = ProblemReject(std::string(kProblem) + "  # ok\n" +
