@@ -49,15 +49,14 @@ std::string Number(double v) {
   return s.str();
 }
 
-// An archive (protocol in config.h) that records every non-finite number, so that no key,
-// present or future, can carry a NaN or an infinity into a run.
-class FiniteChecker {
+// An archive (protocol in config.h) that calls check(key, element, value) on every number
+// it is walked over (element: the vector index, -1 for a scalar; unset optionals skipped),
+// so that a rule on numbers covers every key, present or future, that Serialize() lists.
+template <class Check>
+class NumberVisitor {
  public:
-  explicit FiniteChecker(std::vector<ConfigIssue>* out) : out_(out) {}
-  void Visit(const char* name, double* v, const char* /*doc*/) {
-    if (std::isfinite(*v) || (*v == kInfinity && MayBeUnlimited(name))) return;
-    Add(name, "must be a finite number, got " + Number(*v));
-  }
+  NumberVisitor(std::string prefix, Check check) : prefix_(std::move(prefix)), check_(check) {}
+  void Visit(const char* name, double* v, const char* /*doc*/) { check_(Key(name), -1, *v); }
   void Visit(const char* name, std::optional<double>* v, const char* doc) {
     if (v->has_value()) Visit(name, &**v, doc);
   }
@@ -67,11 +66,7 @@ class FiniteChecker {
   template <int N>
   void Visit(const char* name, Eigen::Matrix<double, N, 1>* v, const char* /*doc*/) {
     for (int i = 0; i < v->size(); ++i) {
-      if (!std::isfinite((*v)[i])) {
-        Add(name,
-            "element [" + std::to_string(i) + "] must be a finite number, got " + Number((*v)[i]));
-        return;
-      }
+      if (!check_(Key(name), i, (*v)[i])) return;  // one issue per key
     }
   }
   template <int N>
@@ -83,24 +78,38 @@ class FiniteChecker {
   template <class S>
   void VisitStruct(const char* name, S* sub) {
     const std::string saved = prefix_;
-    prefix_ = prefix_.empty() ? name : prefix_ + "." + name;
+    prefix_ = Key(name);
     sub->Serialize(this);
     prefix_ = saved;
   }
 
  private:
-  // The plant's limits whose default, +infinity, means "no limit" (.inf in YAML).
-  bool MayBeUnlimited(const char* name) const {
-    const std::string key = prefix_ + "." + name;
-    return key == "plant.servo.rate_limit" || key == "plant.rotor.max_speed" ||
-           key == "plant.rotor.max_acceleration";
-  }
-  void Add(const char* name, std::string message) {
-    out_->push_back({prefix_.empty() ? name : prefix_ + "." + name, std::move(message)});
-  }
-  std::vector<ConfigIssue>* out_;
+  std::string Key(const char* name) const { return prefix_.empty() ? name : prefix_ + "." + name; }
   std::string prefix_;
+  Check check_;
 };
+
+template <class S, class Check>
+void VisitNumbers(const std::string& prefix, S s, Check check) {  // a copy: Serialize is non-const
+  NumberVisitor<Check> visitor(prefix, check);
+  s.Serialize(&visitor);
+}
+
+// The plant's limits whose default, +infinity, means "no limit" (.inf in YAML).
+bool MayBeUnlimited(const std::string& key) {
+  return key == "plant.servo.rate_limit" || key == "plant.rotor.max_speed" ||
+         key == "plant.rotor.max_acceleration";
+}
+
+// Every number finite, so that no key can carry a NaN or an infinity into a run.
+void ValidateFinite(const Config& c, std::vector<ConfigIssue>* out) {
+  VisitNumbers("", c, [out](const std::string& key, int element, double v) {
+    if (std::isfinite(v) || (v == kInfinity && MayBeUnlimited(key))) return true;
+    out->push_back({key, (element < 0 ? "" : "element [" + std::to_string(element) + "] ") +
+                             "must be a finite number, got " + Number(v)});
+    return false;
+  });
+}
 
 // How many breakpoints (Gait::NextBreakpoint: every rotor's jumps, kinks and ramp ends) a
 // periodic gait has per period, counted by walking one period of its schedule (at most 4
@@ -166,27 +175,20 @@ void RequireBoundedWork(const Config& c, std::vector<ConfigIssue>* out) {
   }
 }
 
-// Every controller gain at most kMaxGainMagnitude in magnitude (and finite).
+// Every controller gain (every number of the gain structs) at most kMaxGainMagnitude in
+// magnitude.
 void ValidateGainMagnitudes(const ControllerConfig& k, std::vector<ConfigIssue>* out) {
-  const auto check = [&](const std::string& key, double v) {
-    if (std::abs(v) <= kMaxGainMagnitude) return;
+  const auto check = [out](const std::string& key, int /*element*/, double v) {
+    if (std::abs(v) <= kMaxGainMagnitude) return true;
     out->push_back({key, "must be at most " + Number(kMaxGainMagnitude) +
                              " in magnitude (larger gains overflow the Routh-Hurwitz and pole "
                              "computations), got " +
                              Number(v)});
+    return false;
   };
-  for (int i = 0; i < 3; ++i) {
-    check("controller.attitude.k1", k.attitude.k1[i]);
-    check("controller.attitude.k2", k.attitude.k2[i]);
-    check("controller.attitude.k3", k.attitude.k3[i]);
-  }
-  check("controller.altitude.k1", k.altitude.k1);
-  check("controller.altitude.k2", k.altitude.k2);
-  check("controller.altitude.k3", k.altitude.k3);
-  for (int i = 0; i < 2; ++i) {
-    check("controller.position.k1", k.position.k1[i]);
-    check("controller.position.k2", k.position.k2[i]);
-  }
+  VisitNumbers("controller.attitude", k.attitude, check);
+  VisitNumbers("controller.altitude", k.altitude, check);
+  VisitNumbers("controller.position", k.position, check);
 }
 
 // The rule of one vehicle parameter (vehicle.*, and plant.* where set): K_m may be zero,
@@ -387,9 +389,7 @@ void PlantConfig::FillUnset(const VehicleConfig& nominal, const std::string& nam
 
 std::vector<ConfigIssue> Validate(const Config& c) {
   std::vector<ConfigIssue> out;
-  Config copy = c;  // Serialize() is shared with the loaders, hence non-const
-  FiniteChecker finite(&out);
-  copy.Serialize(&finite);
+  ValidateFinite(c, &out);
   if (!out.empty()) return out;
 
   VehicleConfig vehicle = c.vehicle;
