@@ -163,8 +163,11 @@ class ClosedLoop {
         plant_(plant),
         settle_time_(settle_time) {
     // First: the caches below take the double model's terms when these hold.
-    plain_tilt_ = !std::is_same_v<T, double> && PlainVehicle(vehicle_, &plain_vehicle_) &&
-                  PlainGait(gait_, &plain_gait_);
+    plain_model_ = !std::is_same_v<T, double> && PlainVehicle(vehicle_, &plain_vehicle_);
+    plain_tilt_ = plain_model_ && PlainGait(gait_, &plain_gait_);
+    factors_ = ControlFactors<T>::Of(vehicle_, control_);
+    plain_factors_ =
+        kTakesDoubleFactors<T> && plain_model_ && factors_.PlainValues(&plain_factor_values_);
     plain_plant_terms_ = kTakesDoubleFactors<T> && plain_tilt_ && plant_.separate_body &&
                          PlainVehicle(plant_.body, &plain_plant_.body) &&
                          PlainCopy(plant_.center_of_mass, &plain_plant_.center_of_mass);
@@ -195,8 +198,11 @@ class ClosedLoop {
     ReferencePoint<T> rest{Vec3<T>::Zero(), Vec3<T>::Zero(), Vec3<T>::Zero()};
     using std::abs;
     ControlOutput<T> at_hover;
-    ComputeControl(vehicle_, control_, untilted, hover, rest, nullptr, &at_hover);
+    ComputeControl(vehicle_, control_, untilted, hover, rest, nullptr, factors_, nullptr,
+                   &at_hover);
     nominal_determinant_ = abs(at_hover.determinant);
+    plain_nominal_determinant_ =
+        kTakesDoubleFactors<T> && PlainCopy(nominal_determinant_, &nominal_determinant_value_);
   }
 
   static ClosedLoop FromConfig(const Config& c) {
@@ -247,13 +253,16 @@ class ClosedLoop {
     const TiltTerms<double>* plain = ws->tilt_plain;
     p.thrust_B = TiltTimes(tilt.thrust, plain ? &plain->thrust : nullptr, w);
     p.omega_B_dot = TiltTimes(tilt.torque_per_inertia, plain ? &plain->torque_per_inertia : nullptr,
-                              w);                          // (4)
-    p.acceleration = p.R_WB * p.thrust_B / vehicle_.mass;  // (1)
-    p.acceleration[2] -= vehicle_.gravity;
+                              w);  // (4)
+    Acceleration(p.R_WB, p.thrust_B, vehicle_, plain_model_ ? &plain_vehicle_ : nullptr,
+                 &p.acceleration);  // (1)
 
     reference_.At(t, &ws->reference);
-    ComputeControl(vehicle_, control_, tilt, p, ws->reference, plain, &ws->control);
-    ws->decoupling_margin = abs(ws->control.determinant) / nominal_determinant_;
+    ComputeControl(vehicle_, control_, tilt, p, ws->reference, plain, factors_,
+                   plain_factors_ ? &plain_factor_values_ : nullptr, &ws->control);
+    ws->decoupling_margin =
+        Quotient(abs(ws->control.determinant), nominal_determinant_,
+                 plain_nominal_determinant_ ? &nominal_determinant_value_ : nullptr);
     const ValueType<T> slack = Value(ws->control.decoupler_slack);  // std::min's choice:
     ws->min_decoupler_slack =
         Select(slack < ws->min_decoupler_slack, slack, ws->min_decoupler_slack);
@@ -490,8 +499,25 @@ class ClosedLoop {
     const Vec3<T> thrust_B = TiltTimes(terms->thrust, plain ? &plain->thrust : nullptr, w);
     ws->plant_omega_B_dot =
         TiltTimes(terms->torque_per_inertia, plain ? &plain->torque_per_inertia : nullptr, w);
-    ws->plant_acceleration = ws->plant.R_WB * thrust_B / plant_.body.mass;
-    ws->plant_acceleration[2] -= plant_.body.gravity;
+    Acceleration(ws->plant.R_WB, thrust_B, plant_.body,
+                 plain_plant_terms_ ? &plain_plant_.body : nullptr, &ws->plant_acceleration);
+  }
+
+  // Eq. (1), P'' = R F(alpha) w / m - g e_z, with thrust_B = F(alpha) w. `plain` is the
+  // body's double copy when it carries no derivative (a Jet run's plain model), else null:
+  // a Jet divided by a double multiplies by the reciprocal as Jet / Jet does, so the same
+  // values for one multiplication per direction instead of three.
+  static void Acceleration(const Mat3<T>& r_wb, const Vec3<T>& thrust_B, const Vehicle<T>& body,
+                           const Vehicle<double>* plain, Vec3<T>* out) {
+    if constexpr (kTakesDoubleFactors<T>) {
+      if (plain) {
+        *out = r_wb * thrust_B / plain->mass;
+        (*out)[2] -= plain->gravity;
+        return;
+      }
+    }
+    *out = r_wb * thrust_B / body.mass;
+    (*out)[2] -= body.gravity;
   }
 
   // The largest servo rate and applied rotor acceleration over all evaluations.
@@ -537,7 +563,17 @@ class ClosedLoop {
   PlantTiltTerms<double> cached_plant_plain_[2];  // likewise, when plain_plant_terms_
   T ideal_tilt_rate_ = T(0);  // |alpha'| of the gait itself (reported for ideal servos)
   T nominal_determinant_;
-  // The controller's model and the gait as doubles, when they are plain (GaitTiltTerms).
+  // Its value, when it carries no derivative (a Jet run with a plain model): the margin is
+  // then a Jet divided by a double, the same value.
+  bool plain_nominal_determinant_ = false;
+  double nominal_determinant_value_ = 0.0;
+  // The control law's model factors, and their doubles when they carry no derivative.
+  ControlFactors<T> factors_;
+  bool plain_factors_ = false;
+  ControlFactors<double> plain_factor_values_;
+  // The controller's model, and with it the gait, as doubles, when they are plain
+  // (Acceleration; GaitTiltTerms).
+  bool plain_model_ = false;
   bool plain_tilt_ = false;
   Vehicle<double> plain_vehicle_;
   Gait<double> plain_gait_;

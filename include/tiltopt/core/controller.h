@@ -302,15 +302,42 @@ struct ControlOutput {
   T decoupler_slack = T(1);    // exact decoupler: ExactAttitude::slack (1 for the others)
 };
 
-// One evaluation of the control law. Delta U = v is solved by the branch-free block formula
-// of TiltTerms (no pivoting, so it works for any scalar); the determinant of Delta is
-// reported so the caller can stop a run that approaches a singularity. `plain`: tilt's
-// double values when it carries no derivative (TiltTimes), or null. Into *out in place (the
-// hot loop's workspace; a Jet constructed afresh is zeroed first).
-template <class T>
-void ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& k, const TiltTerms<T>& tilt,
-                    const PlantView<T>& x, const ReferencePoint<T>& ref,
-                    const TiltTerms<double>* plain, ControlOutput<T>* out) {
+// The scalars the control law takes from the model and the yaw reference: sin and cos of
+// psi_r, 1/g and 1/(m g) of (7)-(10), 1/m of the altitude row of (18). They change only with
+// the model, so the closed loop computes them once (Of), in T arithmetic as the law used
+// them (a Jet's inverse_g / m multiplies by 1/m, which rounds unlike the double quotient).
+template <class S>
+struct ControlFactors {
+  S yaw_sin, yaw_cos, inverse_g, inverse_mg, inverse_mass;
+
+  static ControlFactors Of(const Vehicle<S>& v, const ControllerParams<S>& k) {
+    ControlFactors f;
+    f.yaw_sin = k.yaw_reference_sin;
+    f.yaw_cos = k.yaw_reference_cos;
+    f.inverse_g = S(1) / v.gravity;
+    f.inverse_mg = f.inverse_g / v.mass;
+    f.inverse_mass = S(1) / v.mass;
+    return f;
+  }
+
+  // The values as doubles in *out; true when that loses nothing (each IsPlain): a Jet run
+  // whose model and yaw reference carry no derivative (a gain problem) then multiplies by
+  // the doubles (one multiplication per direction, not a Jet product), the same values.
+  bool PlainValues(ControlFactors<double>* out) const {
+    bool plain = tiltopt::PlainCopy(yaw_sin, &out->yaw_sin);
+    plain = tiltopt::PlainCopy(yaw_cos, &out->yaw_cos) && plain;
+    plain = tiltopt::PlainCopy(inverse_g, &out->inverse_g) && plain;
+    plain = tiltopt::PlainCopy(inverse_mg, &out->inverse_mg) && plain;
+    return tiltopt::PlainCopy(inverse_mass, &out->inverse_mass) && plain;
+  }
+};
+
+// One evaluation of the control law, with the factors f of scalar S (T, or double in a Jet
+// run whose factors carry no derivative); see ComputeControl.
+template <class T, class S>
+void ControlLaw(const Vehicle<T>& v, const ControllerParams<T>& k, const TiltTerms<T>& tilt,
+                const PlantView<T>& x, const ReferencePoint<T>& ref, const TiltTerms<double>* plain,
+                const ControlFactors<S>& f, ControlOutput<T>* out) {
   using std::abs;
   using std::atan2;
   using std::cos;
@@ -325,25 +352,25 @@ void ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& k, const Til
       k.position_k2.cwiseProduct(ref.position.template head<2>() - x.position.template head<2>());
 
   // Decoupler: (7)-(8), plus (F_Y, -F_X)/(m g) for the modified one (9)-(10), (29)-(30).
-  const T& s_psi = k.yaw_reference_sin;
-  const T& c_psi = k.yaw_reference_cos;
-  const T inverse_g = T(1) / v.gravity;
-  T phi_r = (accel_d[0] * s_psi - accel_d[1] * c_psi) * inverse_g;
-  T theta_r = (accel_d[0] * c_psi + accel_d[1] * s_psi) * inverse_g;
+  const S& s_psi = f.yaw_sin;
+  const S& c_psi = f.yaw_cos;
+  T phi_r = (accel_d[0] * s_psi - accel_d[1] * c_psi) * f.inverse_g;
+  T theta_r = (accel_d[0] * c_psi + accel_d[1] * s_psi) * f.inverse_g;
   if (k.decoupler == DecouplerType::kModified) {
-    const T inverse_mg = inverse_g / v.mass;
-    phi_r += tilt.hover_lateral_force[1] * inverse_mg;
-    theta_r -= tilt.hover_lateral_force[0] * inverse_mg;
+    phi_r += tilt.hover_lateral_force[1] * f.inverse_mg;
+    theta_r -= tilt.hover_lateral_force[0] * f.inverse_mg;
   }
   Vec3<T> attitude_reference_rate = Vec3<T>::Zero();  // zero for (7)-(11), as the paper
   out->decoupler_slack = T(1);
   if (k.decoupler == DecouplerType::kExact) {
-    const ExactAttitude<T> exact = ExactAttitudeReference(v, tilt, accel_d, s_psi, c_psi);
+    const T& s_yaw = k.yaw_reference_sin;
+    const T& c_yaw = k.yaw_reference_cos;
+    const ExactAttitude<T> exact = ExactAttitudeReference(v, tilt, accel_d, s_yaw, c_yaw);
     phi_r = exact.roll;
     theta_r = exact.pitch;
     out->decoupler_slack = exact.slack;
     attitude_reference_rate.template head<2>() =
-        ExactAttitudeReferenceRate(v, tilt, x, ref, k, accel_d, s_psi, c_psi);
+        ExactAttitudeReferenceRate(v, tilt, x, ref, k, accel_d, s_yaw, c_yaw);
   }
   out->attitude_reference << phi_r, theta_r;
 
@@ -364,7 +391,7 @@ void ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& k, const Til
 
   // Decoupling matrix and drift of (18): Delta = A diag(2|varpi|), w_i' = 2|varpi_i| varpi_i'
   // (16). Ma = [0 0 1] R omega^ F w / m (the alpha' = 0 assumption (17) drops the rest).
-  const Eigen::Matrix<T, 1, 3> r_row3 = x.R_WB.row(2) * (T(1) / v.mass);
+  const Eigen::Matrix<T, 1, 3> r_row3 = x.R_WB.row(2) * f.inverse_mass;
   const Vec4<T> a = TimesTilt(r_row3, tilt.thrust, plain ? &plain->thrust : nullptr).transpose();
   v_desired[3] -= r_row3.dot(x.omega_B.cross(x.thrust_B));
 
@@ -383,6 +410,23 @@ void ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& k, const Til
     det_delta *= two_abs_speed;
   }
   out->determinant = det_delta;
+}
+
+// One evaluation of the control law. Delta U = v is solved by the branch-free block formula
+// of TiltTerms (no pivoting, so it works for any scalar); the determinant of Delta is
+// reported so the caller can stop a run that approaches a singularity. `plain`: tilt's
+// double values when it carries no derivative (TiltTimes), or null; `plain_factors`:
+// `factors` as doubles when they carry none (ControlFactors::PlainValues), or null. Into *out
+// in place (the hot loop's workspace; a Jet constructed afresh is zeroed first).
+template <class T>
+void ComputeControl(const Vehicle<T>& v, const ControllerParams<T>& k, const TiltTerms<T>& tilt,
+                    const PlantView<T>& x, const ReferencePoint<T>& ref,
+                    const TiltTerms<double>* plain, const ControlFactors<T>& factors,
+                    const ControlFactors<double>* plain_factors, ControlOutput<T>* out) {
+  if constexpr (kTakesDoubleFactors<T>) {
+    if (plain_factors) return ControlLaw(v, k, tilt, x, ref, plain, *plain_factors, out);
+  }
+  ControlLaw(v, k, tilt, x, ref, plain, factors, out);
 }
 
 }  // namespace tiltopt

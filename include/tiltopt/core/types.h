@@ -114,6 +114,17 @@ template <class Time, class T>
 using TimeFactor =
     std::conditional_t<std::is_same_v<Time, double> && kTakesDoubleFactors<T>, double, T>;
 
+// x / d, with d's double copy `plain` when d carries no derivative (else null) and T takes
+// double factors: ceres' Jet / double multiplies by the reciprocal as Jet / Jet does, so the
+// same value for one multiplication per direction instead of three.
+template <class T>
+inline T Quotient(const T& x, const T& d, const double* plain) {
+  if constexpr (kTakesDoubleFactors<T>) {
+    if (plain) return x / *plain;
+  }
+  return x / d;
+}
+
 // c ? a : b. For a batch's LaneMask the choice is made lane by lane (lanes.h).
 template <class T>
 inline T Select(bool c, const T& a, const T& b) {
