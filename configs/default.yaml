@@ -95,3 +95,6 @@ output:
   trajectory: true              # write trajectory.csv
   interval: 0.01                # time between rows [s]; 0 = every step
   plot: true                    # write plot.png (gnuplot)
+  max_rows: 1000000             # most trajectory rows of one flight (about 360 MB of csv);
+                                # a flight that reaches it writes only its last row after
+                                # (summary.json: trajectory_truncated, and a warning)

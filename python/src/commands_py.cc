@@ -24,10 +24,6 @@
 namespace tiltopt::python {
 namespace {
 
-// The most trajectory rows simulate() keeps in memory (30 doubles each: 2.4 GB); the CLI
-// streams to disk instead.
-constexpr double kMaxTrajectoryRows = 1e7;
-
 py::object Json(const std::string& text) { return py::module_::import("json").attr("loads")(text); }
 
 // trajectory.csv's column names and units, from its header ("t[s]" -> "t", "s").
@@ -77,15 +73,6 @@ void BindSimulate(py::module_& m) {
       "simulate",
       [](const py::object& config, const py::object& set, bool trajectory) {
         const Config c = ResolveConfig(config, set);
-        if (trajectory) {
-          const double interval = c.output.interval > 0 ? c.output.interval : c.sim.step;
-          if (c.sim.duration / interval > kMaxTrajectoryRows) {
-            throw py::value_error(
-                "key 'output.interval': the trajectory would have more than 1e7 rows "
-                "(sim.duration / output.interval); raise output.interval or pass "
-                "trajectory=False");
-          }
-        }
         std::vector<std::array<double, io::kTrajectoryColumns>> rows;
         TrajectorySink sink;
         if (trajectory)
@@ -118,7 +105,9 @@ void BindSimulate(py::module_& m) {
       "Simulates one flight, as `tiltopt simulate` (without writing files).\n\n"
       "config: a tiltopt.Config, a dict, a YAML path, or None (the built-in defaults).\n"
       "set: overrides, a list of 'KEY=VALUE' or a dict, applied in order as --set.\n"
-      "trajectory: keep the trajectory (numpy arrays) in the result.\n\n"
+      "trajectory: keep the trajectory (numpy arrays) in the result, at most output.max_rows "
+      "rows (summary['trajectory_truncated'] when an adaptive run at every step, "
+      "output.interval 0, reached it).\n\n"
       "A diverged or singular run is a result with that status, not an exception; bad input "
       "raises ValueError with the command's message. The GIL is released while it runs; "
       "Ctrl-C stops it with KeyboardInterrupt, whose `result` is the run so far.");

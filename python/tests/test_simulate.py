@@ -64,6 +64,12 @@ def test_config_object_and_set():
 
 
 def test_trajectory_memory_is_bounded():
-    with pytest.raises(ValueError, match="output.interval"):
-        # 2e7 steps (within sim.max_steps = 1e8), a row each: past the module's 1e7 rows.
-        tiltopt.simulate(set=["sim.duration=1e5", "sim.max_steps=100000000", "output.interval=0"])
+    # At most output.max_rows rows: the first max_rows - 1 of the whole run's, then its end.
+    whole = tiltopt.simulate(set=["sim.duration=2", "sim.settle_time=0"])
+    assert whole.summary["trajectory_truncated"] is False
+    assert len(whole.trajectory["t"]) == 201  # 0, 0.01, ..., 2
+    r = tiltopt.simulate(set=["sim.duration=2", "sim.settle_time=0", "output.max_rows=10"])
+    assert r.summary["trajectory_truncated"] is True
+    assert list(r.trajectory["t"][:9]) == list(whole.trajectory["t"][:9])
+    assert r.trajectory["t"][-1] == r.summary["t_end"] == 2
+    assert len(r.trajectory["t"]) == 10

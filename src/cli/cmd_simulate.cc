@@ -118,6 +118,12 @@ int RunSimulate(const SimulateOptions& opts) {
 
   const RunSummary summary = Simulate(config, sink, InterruptGuard::flag());
 
+  if (summary.trajectory_truncated) {
+    PrintWarning(std::cerr, "the trajectory stops at output.max_rows (" +
+                                std::to_string(config.output.max_rows) +
+                                " rows), its last row at t_end; raise output.interval or "
+                                "output.max_rows");
+  }
   const ResultLog written = WriteSimulateResults(opts.out, config, summary, stream, &trajectory);
   PrintSummary(config, summary, opts.out, written.WrittenList(), written.plot_note());
 

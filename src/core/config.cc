@@ -137,13 +137,19 @@ int PeriodicBreakpointsPerPeriod(const GaitConfig& g) {
 // A run must be bounded: every setting that fixes a least number of steps is checked
 // against sim.max_steps before it starts. Each step of rk4 is about sim.step long; dopri5
 // never steps past sim.max_step; every half period of a cat trot is a breakpoint that ends
-// a step; trajectory rows are at most one per step, and one per output.interval.
+// a step; trajectory rows are at most one per step, and one per output.interval (and
+// Simulate() stops them at output.max_rows).
 void RequireBoundedWork(const Config& c, std::vector<ConfigIssue>* out) {
   const SimConfig& sim = c.sim;
-  if (sim.max_steps < 1) {
-    out->push_back({"sim.max_steps", "must be at least 1, got " + std::to_string(sim.max_steps)});
-    return;
-  }
+  const auto at_least = [out](const char* key, int value, int least) {
+    if (value >= least) return true;
+    out->push_back(
+        {key, "must be at least " + std::to_string(least) + ", got " + std::to_string(value)});
+    return false;
+  };
+  if (!at_least("sim.max_steps", sim.max_steps, 1)) return;
+  // Two rows at least: t = 0 and the end.
+  if (!at_least("output.max_rows", c.output.max_rows, 2)) return;
   if (!(sim.duration > 0.0) || !std::isfinite(sim.duration)) return;  // reported already
   const double limit = static_cast<double>(sim.max_steps);
   // `count` things of `what` per `length` seconds.

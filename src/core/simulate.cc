@@ -129,10 +129,19 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink,
   const double interval = config.output.interval;
   double next_sample = 0.0;
   double last_sample = -1.0;
+  // At most output.max_rows rows, the last one kept for t_end (the bound on a trajectory's
+  // disk and memory; an adaptive run's rows at every step are not known before it runs).
+  long rows = 0;
+  bool truncated = false;
   // Time spent in the sink (file output) is not the simulation's own wall time.
   std::chrono::steady_clock::duration sink_time{0};
   auto observer = [&](double t, const ClosedLoopState<double>& x) {
     if (!sink || t < next_sample - 1e-9 * std::max(1.0, t)) return;
+    if (rows >= config.output.max_rows - 1) {
+      truncated = true;
+      return;
+    }
+    ++rows;
     const TrajectorySample sample = MakeSample(model, t, x, &sample_ws);
     const auto sink_start = std::chrono::steady_clock::now();
     sink(sample);
@@ -154,6 +163,7 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink,
 
   RunSummary s = SummaryOf(r);
   s.wall_time_s = std::chrono::duration<double>(finish - start - sink_time).count();
+  s.trajectory_truncated = truncated;
   return s;
 }
 
@@ -188,7 +198,7 @@ void Transfer(Wire& w, RunSummary& s) {
       s.effort);
   w(s.min_decoupling_margin)(s.max_rotor_speed)(s.max_attitude)(s.max_tilt_rate);
   w(s.rotor_saturation_time)(s.max_rotor_acceleration)(s.wall_time_s);
-  w(s.rhs_evaluations)(s.steps)(s.rejected_steps);
+  w(s.rhs_evaluations)(s.steps)(s.rejected_steps)(s.trajectory_truncated);
 }
 
 }  // namespace tiltopt

@@ -311,6 +311,7 @@ std::string SummaryToJson(const RunSummary& s) {
       j[f.name] = Num(f.get(s));
     }
   }
+  j["trajectory_truncated"] = s.trajectory_truncated;
   Json units = Json::object();
   for (const std::string& key : SummaryMetricNames()) units[key] = MetricUnit(key);
   j["units"] = units;

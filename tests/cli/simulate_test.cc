@@ -337,6 +337,29 @@ TEST(SimulateRun, TrajectoryOffStillPlots) {
   EXPECT_THAT(TempFiles(dir), ::testing::IsEmpty());
 }
 
+// A flight that reaches output.max_rows writes no more rows but its last, says so on the
+// console and in summary.json.
+TEST(SimulateRun, TrajectoryRowsStopAtMaxRows) {
+  TempDir tmp;
+  const CommandResult cut = Tiltopt("simulate " + Short("2") +
+                                        " --set output.interval=0 --set output.max_rows=10"
+                                        " --set output.plot=false --out cut",
+                                    tmp.path());
+  ASSERT_EQ(cut.exit_code, 0) << Describe(cut);
+  EXPECT_THAT(cut.err, HasSubstr("output.max_rows (10 rows)"));
+  const nlohmann::json s = nlohmann::json::parse(ReadFile(tmp.Path("cut/summary.json")));
+  EXPECT_EQ(s["trajectory_truncated"], true);
+  const std::vector<std::string> lines = Lines(ReadFile(tmp.Path("cut/trajectory.csv")));
+  ASSERT_EQ(lines.size(), 11u);                // the header and 10 rows
+  EXPECT_EQ(lines.back().substr(0, 2), "2,");  // the last at t_end = 2 s
+
+  const CommandResult whole = Tiltopt("simulate " + Short("2") + " --out whole", tmp.path());
+  ASSERT_EQ(whole.exit_code, 0) << Describe(whole);
+  EXPECT_THAT(whole.err, Not(HasSubstr("max_rows")));
+  EXPECT_EQ(nlohmann::json::parse(ReadFile(tmp.Path("whole/summary.json")))["trajectory_truncated"],
+            false);
+}
+
 TEST(SimulateRun, PaperGainsDivergeEarlyExit1) {
   TempDir tmp;
   const CommandResult r = Tiltopt("simulate " + Short("5", "2.5") + " " + kPaperGains, tmp.path());

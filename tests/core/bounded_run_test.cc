@@ -124,6 +124,12 @@ TEST(Validate, SettingsThatNeedMoreThanMaxStepsAreRejected) {
   EXPECT_TRUE(HasIssue(c, "sim.step"));
   c.sim.max_steps = 0;
   EXPECT_TRUE(HasIssue(c, "sim.max_steps"));
+  // A trajectory has a row at t = 0 and one at the end.
+  Config rows;
+  rows.output.max_rows = 2;
+  EXPECT_TRUE(Validate(rows).empty());
+  rows.output.max_rows = 1;
+  EXPECT_TRUE(HasIssue(rows, "output.max_rows"));
 }
 
 TEST(RunClosedLoop, StepCapEndsTheRunWithAStatus) {

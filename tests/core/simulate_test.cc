@@ -103,6 +103,36 @@ TEST(Simulate, TrajectoryRowsFollowTheOutputInterval) {
   }
 }
 
+// A run gets a row at t = 0 and, writing every step (output.interval 0), one at each
+// accepted step's end: steps + 1 rows; on the 0.1 s grid, 21 over 2 s. Capped at
+// output.max_rows, the first max_rows - 1 of those rows are kept and the last row is the
+// run's end.
+TEST(Simulate, TrajectoryRowsStopAtMaxRows) {
+  for (const double interval : {0.0, 0.1}) {
+    SCOPED_TRACE(interval);
+    Config c;
+    c.sim.duration = 2.0;
+    c.sim.settle_time = 0.0;
+    c.output.interval = interval;
+    std::vector<double> all;
+    const RunSummary full = Simulate(c, [&](const TrajectorySample& r) { all.push_back(r.t); });
+    ASSERT_EQ(full.status, RunStatus::kOk);
+    EXPECT_EQ(static_cast<long>(all.size()), interval > 0 ? 21 : full.steps + 1);
+    EXPECT_FALSE(full.trajectory_truncated);
+    ASSERT_GT(all.size(), 10u);
+
+    c.output.max_rows = 10;
+    std::vector<double> cut;
+    const RunSummary s = Simulate(c, [&](const TrajectorySample& r) { cut.push_back(r.t); });
+    EXPECT_TRUE(s.trajectory_truncated);
+    ASSERT_EQ(cut.size(), 10u);
+    for (size_t i = 0; i + 1 < cut.size(); ++i) EXPECT_EQ(cut[i], all[i]) << i;
+    EXPECT_EQ(cut.back(), 2.0);
+    EXPECT_EQ(s.t_end, 2.0);
+    EXPECT_EQ(s.ise, full.ise);  // the rows do not touch the run
+  }
+}
+
 // DOP853's trajectory rows come from its order-7 continuous extension: on the instant cat
 // trot's line flight (rtol = atol = 1e-6, steps up to 0.2 s) every row agrees with RK4 at
 // h = 0.2 ms (its own error about 3e-11 m, Integrator.DefaultsMatchAConvergedReference...)

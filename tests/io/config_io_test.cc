@@ -677,8 +677,8 @@ TEST(ConfigIo, ConfigKeysListsLeavesOnly) {
   EXPECT_EQ(std::adjacent_find(sorted.begin(), sorted.end()), sorted.end()) << "duplicate key";
   // 6 vehicle + 6 + 1 + 2 + 3 plant + 12 gait (type, rho, angles, waveform, pattern,
   // amplitude, period, switch_fraction, harmonics, bias, amplitudes, phases) + 2 + 3 + 3 + 2
-  // controller + 2 + 1 + 2 + 3 reference + 5 initial + 12 sim + 3 output, counted from config.h.
-  EXPECT_EQ(keys.size(), 68u);
+  // controller + 2 + 1 + 2 + 3 reference + 5 initial + 12 sim + 4 output, counted from config.h.
+  EXPECT_EQ(keys.size(), 69u);
 }
 
 TEST(ConfigIo, EveryKeyIsSettableBySet) {

@@ -70,7 +70,8 @@ TEST(Hardening, NonFiniteRejectedOnEveryNumericKey) {
     const bool list = node.IsSequence() || key == "gait.angles";  // angles: null by default
     double unused = 0;
     const bool scalar = node.IsScalar() && YAML::convert<double>::decode(node, unused) &&
-                        key != "sim.max_steps";  // an integer: .nan is a type error there
+                        key != "sim.max_steps" &&
+                        key != "output.max_rows";  // integers: .nan is a type error there
     if (!list && !scalar) continue;
     ++numeric;
     const size_t n = key == "gait.angles" ? 4 : node.size();

@@ -389,12 +389,19 @@ struct OutputConfig {
   bool trajectory = true;  // write trajectory.csv
   double interval = 0.01;  // s between trajectory rows (0: every integrator step)
   bool plot = true;        // write plot.png where gnuplot is installed
+  // Bound on the rows of one flight's trajectory (about 360 bytes each in trajectory.csv, 290
+  // in Python's arrays): a flight that reaches it writes no more rows but the last, at t_end
+  // (summary.json's trajectory_truncated, and a warning). Checked when the flight runs, not
+  // by Validate(): only `simulate` writes rows, and an adaptive run's steps are not known.
+  int max_rows = 1000000;
 
   template <class Archive>
   void Serialize(Archive* a) {
     a->Visit("trajectory", &trajectory, "write trajectory.csv");
     a->Visit("interval", &interval, "time between trajectory rows [s], 0 = every step");
     a->Visit("plot", &plot, "write plot.png (needs gnuplot)");
+    a->Visit("max_rows", &max_rows,
+             "most trajectory rows of one flight; beyond: only the last row, at the end");
   }
 };
 
@@ -433,8 +440,9 @@ struct ConfigIssue {
 
 // Checks impossible values: any non-finite number (first, alone: the other checks would only
 // echo it), non-positive mass, inertia, period, duration, step; |amplitude| >= pi/2;
-// sim.max_attitude >= pi/2; and runs that would need more than sim.max_steps steps (rk4
-// step, adaptive max_step, gait period, output interval against sim.duration). Returns every
+// sim.max_attitude >= pi/2; output.max_rows < 2 (t = 0 and the end); and runs that would
+// need more than sim.max_steps steps (rk4 step, adaptive max_step, gait period, output
+// interval against sim.duration). Returns every
 // issue found, in key order; empty when the config is valid.
 std::vector<ConfigIssue> Validate(const Config& config);
 

@@ -53,6 +53,9 @@ struct RunSummary {
   long rhs_evaluations = 0;
   long steps = 0;           // accepted steps
   long rejected_steps = 0;  // dop853, dopri5 only
+  // Simulate()'s sink reached output.max_rows rows before t_end: the rows stopped there
+  // but the last, at t_end.
+  bool trajectory_truncated = false;
 };
 
 // One row of trajectory.csv (sampled every output.interval). Every field is zero until set
@@ -79,7 +82,8 @@ struct TrajectorySample {
 using TrajectorySink = std::function<void(const TrajectorySample&)>;
 
 // Runs the flight described by `config` (which must be valid, see Validate()). `sink`, when
-// set, receives a sample at t = 0, every output.interval, and at t_end. Raising *stop ends
+// set, receives a sample at t = 0, every output.interval, and at t_end, at most
+// output.max_rows in all (RunSummary::trajectory_truncated). Raising *stop ends
 // the run early with status kInterrupted.
 RunSummary Simulate(const Config& config, const TrajectorySink& sink = nullptr,
                     const std::atomic<bool>* stop = nullptr);
