@@ -132,13 +132,15 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink,
   // At most output.max_rows rows, the last one kept for t_end (the bound on a trajectory's
   // disk and memory; an adaptive run's rows at every step are not known before it runs).
   long rows = 0;
-  bool truncated = false;
+  long over = 0;         // rows due after the first max_rows - 1 (their count, once past one)
+  double last_over = 0;  // the time of the last of them
   // Time spent in the sink (file output) is not the simulation's own wall time.
   std::chrono::steady_clock::duration sink_time{0};
   auto observer = [&](double t, const ClosedLoopState<double>& x) {
     if (!sink || t < next_sample - 1e-9 * std::max(1.0, t)) return;
     if (rows >= config.output.max_rows - 1) {
-      truncated = true;
+      ++over;
+      last_over = t;
       return;
     }
     ++rows;
@@ -157,13 +159,13 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink,
   const auto start = std::chrono::steady_clock::now();
   const RunResult<double> r = RunClosedLoop(model, x0, options, observer);
   const auto finish = std::chrono::steady_clock::now();
-  if (sink && r.t_end != last_sample && r.final_state.allFinite()) {
-    sink(MakeSample(model, r.t_end, r.final_state, &sample_ws));
-  }
+  const bool final_row = sink && r.t_end != last_sample && r.final_state.allFinite();
+  if (final_row) sink(MakeSample(model, r.t_end, r.final_state, &sample_ws));
 
   RunSummary s = SummaryOf(r);
   s.wall_time_s = std::chrono::duration<double>(finish - start - sink_time).count();
-  s.trajectory_truncated = truncated;
+  // Nothing was lost when the one row over the quota is the end, written just above.
+  s.trajectory_truncated = over > 1 || (over == 1 && (last_over != r.t_end || !final_row));
   return s;
 }
 

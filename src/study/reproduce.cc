@@ -833,6 +833,12 @@ bool WriteReproduction(const Reproduction& r, const std::string& dir, std::strin
     plot("fig4.png", Fig4Plot(csv_path("fig4.csv")));
   }
   for (const ErrorSeries& s : r.series) {
+    for (int d = 0; d < kNumDecouplers; ++d) {
+      if (!s.run[d].trajectory_truncated) continue;
+      warnings->push_back(s.figure + ": the " + kDecouplers[d] +
+                          " decoupler's curve stops at output.max_rows rows, then jumps to "
+                          "its end; raise output.max_rows");
+    }
     if (!write(s.figure + ".csv", SeriesCsv(s))) return false;
     plot(s.figure + ".png", SeriesPlot(s, csv_path(s.figure + ".csv")));
   }

@@ -12,6 +12,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
+using ::testing::Not;
 using tiltopt::testing::CommandResult;
 using tiltopt::testing::Describe;
 using tiltopt::testing::ReadFile;
@@ -38,6 +39,7 @@ TEST(ReproduceCommand, WritesReportCsvsAndPlots) {
   EXPECT_THAT(report, HasSubstr("| 1 | The modified decoupler reduces the setpoint"));
   EXPECT_THAT(report, HasSubstr("## Settings"));
   EXPECT_THAT(r.out, HasSubstr("claims hold under these settings"));
+  EXPECT_THAT(r.err, Not(HasSubstr("max_rows")));
   // Fig. 4: fifteen rows after the header (A1-A5, B1-B5, and C1-C5 of the exact decoupler).
   const std::string fig4 = ReadFile(tmp.Path("out/fig4.csv"));
   EXPECT_EQ(std::count(fig4.begin(), fig4.end(), '\n'), 16);
@@ -52,6 +54,19 @@ TEST(ReproduceCommand, RefusesAnEarlierReportWithoutForce) {
   EXPECT_THAT(again.err, HasSubstr("--force"));
   EXPECT_EQ(ReadFile(tmp.Path("out/REPORT.md")), before);
   EXPECT_EQ(Tiltopt(Args("--force"), tmp.path()).exit_code, 0);
+}
+
+// A figure's curve cut at output.max_rows is named: the line flights are 100 s with a row
+// every 0.05 s (ReproduceOptions::series_interval), 2001 rows (0, 0.05, ..., 100).
+TEST(ReproduceCommand, ACurveCutAtMaxRowsIsNamed) {
+  TempDir tmp;
+  const CommandResult r = Tiltopt(Args("--set output.max_rows=2000"), tmp.path());
+  ASSERT_EQ(r.exit_code, 0) << Describe(r);
+  EXPECT_THAT(r.err,
+              HasSubstr("fig5: the conventional decoupler's curve stops at output.max_rows"));
+  const CommandResult whole = Tiltopt(Args("--set output.max_rows=2001 --force"), tmp.path());
+  ASSERT_EQ(whole.exit_code, 0) << Describe(whole);
+  EXPECT_THAT(whole.err, Not(HasSubstr("max_rows")));
 }
 
 TEST(ReproduceCommand, BadOverrideExits2AndWritesNothing) {

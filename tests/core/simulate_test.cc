@@ -121,6 +121,13 @@ TEST(Simulate, TrajectoryRowsStopAtMaxRows) {
     EXPECT_FALSE(full.trajectory_truncated);
     ASSERT_GT(all.size(), 10u);
 
+    // Exactly as many rows as the run has: nothing is cut.
+    c.output.max_rows = static_cast<int>(all.size());
+    std::vector<double> fit;
+    const RunSummary fits = Simulate(c, [&](const TrajectorySample& r) { fit.push_back(r.t); });
+    EXPECT_FALSE(fits.trajectory_truncated);
+    EXPECT_EQ(fit, all);
+
     c.output.max_rows = 10;
     std::vector<double> cut;
     const RunSummary s = Simulate(c, [&](const TrajectorySample& r) { cut.push_back(r.t); });
