@@ -106,8 +106,7 @@ void BindSimulate(py::module_& m) {
       "config: a tiltopt.Config, a dict, a YAML path, or None (the built-in defaults).\n"
       "set: overrides, a list of 'KEY=VALUE' or a dict, applied in order as --set.\n"
       "trajectory: keep the trajectory (numpy arrays) in the result, at most output.max_rows "
-      "rows (summary['trajectory_truncated'] when an adaptive run at every step, "
-      "output.interval 0, reached it).\n\n"
+      "rows (summary['trajectory_truncated'] when the run reached it).\n\n"
       "A diverged or singular run is a result with that status, not an exception; bad input "
       "raises ValueError with the command's message. The GIL is released while it runs; "
       "Ctrl-C stops it with KeyboardInterrupt, whose `result` is the run so far.");

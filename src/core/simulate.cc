@@ -132,7 +132,7 @@ RunSummary Simulate(const Config& config, const TrajectorySink& sink,
   // At most output.max_rows rows, the last one kept for t_end (the bound on a trajectory's
   // disk and memory; an adaptive run's rows at every step are not known before it runs).
   long rows = 0;
-  long over = 0;         // rows due after the first max_rows - 1 (their count, once past one)
+  long over = 0;         // calls past the first max_rows - 1 rows (more than one: rows lost)
   double last_over = 0;  // the time of the last of them
   // Time spent in the sink (file output) is not the simulation's own wall time.
   std::chrono::steady_clock::duration sink_time{0};

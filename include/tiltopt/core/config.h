@@ -392,7 +392,8 @@ struct OutputConfig {
   // Bound on the rows of one flight's trajectory (about 360 bytes each in trajectory.csv, 290
   // in Python's arrays): a flight that reaches it writes no more rows but the last, at t_end
   // (summary.json's trajectory_truncated, and a warning). Checked when the flight runs, not
-  // by Validate(): only `simulate` writes rows, and an adaptive run's steps are not known.
+  // by Validate(): only `simulate` and `reproduce` keep rows, and an adaptive run's steps
+  // are not known before it runs.
   int max_rows = 1000000;
 
   template <class Archive>
