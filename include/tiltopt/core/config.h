@@ -443,8 +443,8 @@ struct ConfigIssue {
 // echo it), non-positive mass, inertia, period, duration, step; |amplitude| >= pi/2;
 // sim.max_attitude >= pi/2; output.max_rows < 2 (t = 0 and the end); and runs that would
 // need more than sim.max_steps steps (rk4 step, adaptive max_step, gait period, output
-// interval against sim.duration). Returns every
-// issue found, in key order; empty when the config is valid.
+// interval against sim.duration). Returns every issue found, in key order; empty when the
+// config is valid.
 std::vector<ConfigIssue> Validate(const Config& config);
 
 // Convenience: true when Validate() finds nothing; otherwise *why (if given) lists the issues.
