@@ -80,14 +80,17 @@ target_link_libraries(tiltopt_opt PUBLIC tiltopt_core PRIVATE Ceres::ceres tilto
 # of a Jet<double, 4> run was one such call. Raised for the files that instantiate the closed
 # loop: on Jets here, on double in core's simulate.cc (callgrind, 100 s line flight,
 # continuous cat trot, dopri5: Jet<4> 788M -> 389M instructions, Jet<16> 3262M -> 1375M;
-# double 79M -> 75M). Not in the sanitizer build: with ASan's instrumentation, limits like
-# these had tiltrotor_problem.cc's compile past 6 GB and 16 CPU minutes, unfinished.
+# double 79M -> 75M), and on Lanes in core's plant_batch.cc (the lockstep batches; 16
+# plants, 10 s, 4 x Lanes<4>: 191M -> 163M instructions). Not in the sanitizer build: with
+# ASan's instrumentation, limits like these had tiltrotor_problem.cc's compile past 6 GB and
+# 16 CPU minutes, unfinished.
 set(TILTOPT_INLINE_OPTIONS "")
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND NOT TILTOPT_SANITIZE)
   set(TILTOPT_INLINE_OPTIONS --param=max-inline-insns-single=2000
       --param=max-inline-insns-auto=500 --param=inline-unit-growth=500
       --param=large-function-growth=2000 --param=large-stack-frame-growth=2000)
-  set_source_files_properties(src/opt/tiltrotor_problem.cc src/core/simulate.cc PROPERTIES
+  set_source_files_properties(src/opt/tiltrotor_problem.cc src/core/simulate.cc
+                              src/core/plant_batch.cc PROPERTIES
                               COMPILE_OPTIONS "${TILTOPT_INLINE_OPTIONS}")
 endif()
 
@@ -256,6 +259,9 @@ if(TILTOPT_BUILD_BENCHMARKS)
     # Its runs are compiled as the library's (see tiltopt_opt).
     target_compile_options(bench_kernel PRIVATE ${TILTOPT_INLINE_OPTIONS})
     add_dependencies(bench_kernel tiltopt)  # its memory row runs the command
+  endif()
+  if(TARGET bench_batched)
+    target_compile_options(bench_batched PRIVATE ${TILTOPT_INLINE_OPTIONS})  # as plant_batch.cc
   endif()
 endif()
 

@@ -3,8 +3,8 @@
 // measured in the same run: the three sides interleaved, thread CPU time, medians. Then the
 // Monte Carlo of `tiltopt sensitivity` (study::ComputeMonteCarlo) on the default config with
 // rk4 and on the line, default plant distributions, one thread, with and without lockstep
-// batches, and the same drawn plants through RunBatchedRk4 at two widths (--mc-samples 0:
-// skipped).
+// batches (kPlantLanes wide, plant_batch.h), and the same drawn plants through RunBatchedRk4
+// at two other widths (--mc-samples 0: skipped).
 //
 //   build/bench_batched [--reps N] [--duration S] [--mc-samples N]
 #include <time.h>
@@ -159,6 +159,7 @@ int Main(int argc, char** argv) {
       {"16 batched, Lanes<16>", [&] { sink += Checksum(RunBatchedRk4<16>(c, plants, options)); }},
       {"16 batched, 2 x Lanes<8>", [&] { sink += Checksum(RunBatchedRk4<8>(c, plants, options)); }},
       {"16 batched, 4 x Lanes<4>", [&] { sink += Checksum(RunBatchedRk4<4>(c, plants, options)); }},
+      {"16 batched, 8 x Lanes<2>", [&] { sink += Checksum(RunBatchedRk4<2>(c, plants, options)); }},
   };
   const std::vector<double> times = MedianTimes(sides, reps, &ThreadSeconds);
   const double nominal = times[0], one_by_one = times[1];

@@ -111,21 +111,26 @@ TEST(Batched, AVehicleIsPlainOnlyWhileItsLanesAgree) {
   EXPECT_FALSE(PlainVehicle(v, &out));
 }
 
-// 9 plants in batches of 4 (the last one padded), every gait and the three decouplers: each
-// lane's result is its unbatched run's, and some lanes fail while the others go on.
+// 9 plants in batches of 2 (the library's kPlantLanes) and of 4, the last one padded, every
+// gait and the three decouplers: each lane's result is its unbatched run's, and some lanes
+// fail while the others go on.
 TEST(Batched, EachLaneIsItsUnbatchedRunBitForBit) {
+  static_assert(kPlantLanes == 2, "test the width RunSampledPlants uses");
   int failed = 0, ok = 0;
   for (const char* gait : {"fixed", "cat_trot_instant", "cat_trot_continuous", "periodic"}) {
     for (const char* decoupler : {"conventional", "modified", "exact"}) {
       const Config c = LineConfig(gait, decoupler);
       const std::vector<PlantConfig> plants = SampledPlants(c);
-      const std::vector<RunResult<double>> batched =
-          RunBatchedRk4<4>(c, plants, RunOptions::FromConfig(c.sim));
-      ASSERT_EQ(batched.size(), plants.size());
+      const RunOptions options = RunOptions::FromConfig(c.sim);
+      const std::vector<RunResult<double>> by2 = RunBatchedRk4<2>(c, plants, options);
+      const std::vector<RunResult<double>> by4 = RunBatchedRk4<4>(c, plants, options);
+      ASSERT_EQ(by2.size(), plants.size());
+      ASSERT_EQ(by4.size(), plants.size());
       for (size_t i = 0; i < plants.size(); ++i) {
         SCOPED_TRACE(std::string(gait) + " " + decoupler + " plant " + std::to_string(i));
         const RunResult<double> alone = Unbatched(c, plants[i]);
-        ExpectSameResult(batched[i], alone);
+        ExpectSameResult(by2[i], alone);
+        ExpectSameResult(by4[i], alone);
         (alone.status == RunStatus::kOk ? ok : failed) += 1;
       }
     }
@@ -174,9 +179,9 @@ TEST(PlantBatch, OnlyPlantKeysWithRk4MayBatch) {
   EXPECT_FALSE(CanBatchPlants(dopri5, {"plant.mass"}));
 }
 
-// RunSampledPlants: 11 plants (a batch of 8 and one of 3), some of them failing at different
-// instants while the others fly on, each its own unbatched run; then the same with a lagging
-// servo in one plant, which a batch cannot hold next to ideal ones, and with dopri5, which
+// RunSampledPlants: 11 plants (batches of kPlantLanes, the last one short), some of them failing at
+// different instants while the others fly on, each its own unbatched run; then the same with a
+// lagging servo in one plant, which a batch cannot hold next to ideal ones, and with dopri5, which
 // a batch cannot take: those run one by one, with the same results.
 TEST(PlantBatch, EachPlantGetsItsOwnRunBatchedOrNot) {
   Config c = LineConfig("cat_trot_continuous", "modified");

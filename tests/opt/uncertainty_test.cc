@@ -571,7 +571,7 @@ double SummaryValue(const RunSummary& s, const std::string& m) {
 bool SameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
 // Held-out plants of plant.* keys with rk4 run in lockstep batches of sampled plants: the
-// nominal and 13 held-out plants (a batch of 8 and one of 6) at the fragile point, some of
+// nominal and 13 held-out plants (in batches of kPlantLanes) at the fragile point, some of
 // which lose a rotor mid-run. Each run's status and every metric is Simulate()'s of its
 // config, computed here, bit for bit (tolerance zero: a lockstep lane performs its unbatched
 // run's IEEE operations in the same order); the same for 1 and 2 threads.

@@ -426,8 +426,8 @@ int ExpectSamplesAreTheirSimulations(const Config& c, const MonteCarloResult& r)
 }
 
 // The plant keys' Monte Carlo with rk4 runs in lockstep batches (CanBatchPlants): 13
-// samples (a batch of 8 and one of 5), a wide plant mass so that some fail mid-run inside a
-// batch whose other lanes fly on; the same samples for 1 and 2 threads.
+// samples (batches of kPlantLanes, the last one short), a wide plant mass so that some fail mid-run
+// inside a batch whose other lanes fly on; the same samples for 1 and 2 threads.
 TEST(Sensitivity, MonteCarloOfSampledPlantsInLockstepIsEachSamplesOwnRun) {
   Config c = LineContinuous();
   c.sim.integrator = "rk4";

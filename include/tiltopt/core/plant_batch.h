@@ -13,10 +13,10 @@
 namespace tiltopt {
 
 // The lanes of one lockstep batch, and so the consecutive samples one job of a batch of
-// sampled plants runs together. bench_batched's widths 4 and 8 are within its noise of each
-// other on the Monte Carlo's plants, and 2 x Lanes<8> was the portable build's fastest on
-// 16 line plants (README, "Batched runs of sampled plants").
-inline constexpr int kPlantLanes = 8;
+// sampled plants runs together. 2 (a value one SSE2 register): with plant_batch.cc compiled
+// under the raised inlining limits (CMakeLists.txt), the portable build's fastest width on
+// the Monte Carlo's plants and on 16 line plants (README, "Batched runs of sampled plants").
+inline constexpr int kPlantLanes = 2;
 
 // True when runs of `config` that differ only in the values of `keys` may run in lockstep:
 // every key is a plant.* key (so only config.plant differs between the runs) and
