@@ -5,7 +5,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <vector>
+
+#include "tiltopt/core/simulation.h"
 
 namespace tiltopt {
 namespace {
@@ -45,6 +48,50 @@ TEST(Simulate, DecouplingMarginThresholdStopsTheRunAsSingular) {
   EXPECT_EQ(s.status, RunStatus::kSingular);
   EXPECT_LE(s.t_end, c.sim.step + 1e-12);  // detected on the first step
   EXPECT_LT(s.min_decoupling_margin, 0.9);
+}
+
+// The check after every step (ClosedLoopRun::AfterStep) takes AllFinite for allFinite():
+// against std::isfinite entry by entry (the definition), a state-sized vector with one entry
+// at a time set to each special value, and all entries at DBL_MAX (whose sum overflows).
+TEST(Simulate, AllFiniteIsEveryEntryFinite) {
+  using Vec = Eigen::Matrix<double, StateIndex::kSize, 1>;
+  const double inf = std::numeric_limits<double>::infinity();
+  const double values[] = {inf,
+                           -inf,
+                           std::numeric_limits<double>::quiet_NaN(),
+                           -0.0,
+                           0.0,
+                           std::numeric_limits<double>::denorm_min(),
+                           1e308,
+                           -std::numeric_limits<double>::max()};
+  for (int i = 0; i < StateIndex::kSize; ++i) {
+    for (double v : values) {
+      Vec x = Vec::LinSpaced(-3.0, 5.0);
+      x[i] = v;
+      bool expected = true;
+      for (int k = 0; k < StateIndex::kSize; ++k) expected = expected && std::isfinite(x[k]);
+      EXPECT_EQ(AllFinite(x), expected) << "entry " << i << " = " << v;
+    }
+  }
+  const Vec largest = Vec::Constant(std::numeric_limits<double>::max());
+  EXPECT_TRUE(AllFinite(largest));
+}
+
+// A state that is not finite stops the run at once, as diverged for that cause, and the run
+// reports the last accepted state: here an infinite initial velocity, which no other check
+// would see (every comparison with NaN is false, so the run would fly on to the end).
+TEST(Simulate, ANonFiniteStateStopsTheRun) {
+  Config c;
+  c.sim.integrator = "rk4";
+  const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
+  ClosedLoopState<double> x0 = model.InitialState(c.initial);
+  x0[StateIndex::kVelocity] = std::numeric_limits<double>::infinity();
+  const RunResult<double> r = RunClosedLoop(model, x0, RunOptions::FromConfig(c.sim),
+                                            [](double, const ClosedLoopState<double>&) {});
+  EXPECT_EQ(r.status, RunStatus::kDiverged);
+  EXPECT_EQ(r.cause.rfind("non-finite state", 0), 0u) << r.cause;
+  EXPECT_EQ(r.t_end, 0.0);
+  EXPECT_EQ(r.final_state[StateIndex::kVelocity], x0[StateIndex::kVelocity]);
 }
 
 TEST(Simulate, RunStatusNames) {

@@ -425,7 +425,7 @@ class ClosedLoopRun {
 
   // Per-step bookkeeping on double values; returns false when the run must stop.
   bool AfterStep(double t_new, const T& t_new_value, const State& x_new) {
-    const bool finite = Values(x_new).allFinite();
+    const bool finite = AllFinite(Values(x_new));
     const bool trim_exists = ws_.min_decoupler_slack > 0.0;  // the exact decoupler's
     r_.min_decoupling_margin = std::min(r_.min_decoupling_margin, ws_.min_margin);
     // A step that went through a singular decoupling matrix (or produced a non-finite state)
