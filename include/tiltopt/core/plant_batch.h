@@ -13,7 +13,7 @@
 namespace tiltopt {
 
 // The lanes of one lockstep batch, and so the consecutive samples one job of a batch of
-// sampled plants runs together. 2 (a value one SSE2 register): with plant_batch.cc compiled
+// sampled plants runs together. 2 (each value one SSE2 register): with plant_batch.cc compiled
 // under the raised inlining limits (CMakeLists.txt), the portable build's fastest width on
 // the Monte Carlo's plants and on 16 line plants (README, "Batched runs of sampled plants").
 inline constexpr int kPlantLanes = 2;

@@ -160,8 +160,8 @@ inline Eigen::Matrix<double, R, C> Values(const Eigen::Matrix<T, R, C>& m) {
   return m.unaryExpr([](const T& x) { return Value(x); });
 }
 // m.allFinite() in a few vectorized operations: 0 * inf and 0 * NaN are NaN, 0 * x is 0 for
-// every finite x (callgrind: 2.3 % of a plain rk4 run's instructions, 2.7 % of a batch's,
-// in ClosedLoopRun's check after every step).
+// every finite x. In ClosedLoopRun's check after every step it saves 2.3 % of a plain rk4
+// run's instructions and 2.7 % of a batch's (callgrind).
 template <int R, int C>
 inline bool AllFinite(const Eigen::Matrix<double, R, C>& m) {
   return !std::isnan((m * 0.0).sum());
