@@ -4,10 +4,12 @@
 //
 //   build/bench_robust --benchmark_counters_tabular=true
 //
-// BM_RobustEvaluation/samples:N/gradients:G/jobs:J: counters ratio = time(robust) /
-// time(nominal) (N + 1 on one thread if the runs cost the same as the nominal one; the goal
-// is well under it on several threads), per_run = ratio / (N + 1). G = 1: with the AD
-// gradient (Jets through every run), as SLSQP and Ipopt evaluate.
+// BM_RobustEvaluation/samples:N/gradients:G/jobs:J/lockstep:L: counters ratio =
+// time(robust) / time(nominal) (N + 1 on one thread if the runs cost the same as the nominal
+// one; the goal is well under it), per_run = ratio / (N + 1). G = 1: with the AD gradient
+// (Jets through every run), as SLSQP and Ipopt evaluate; G = 0: values only, the runs in
+// lockstep batches of sampled plants (L = 1, the default) or each by itself (L = 0,
+// TiltrotorProblem::set_batch_plants(false)). Jet runs are never batched.
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -49,6 +51,7 @@ void BM_RobustEvaluation(benchmark::State& state) {
       LoadDefault({"uncertainty.samples=" + std::to_string(samples)}).spec);
   nominal.set_jobs(jobs);
   robust.set_jobs(jobs);
+  robust.set_batch_plants(state.range(3) != 0);
   double t_nominal = 0.0, t_robust = 0.0;
   for (auto _ : state) {
     t_nominal += Seconds(nominal, gradients);
@@ -58,9 +61,16 @@ void BM_RobustEvaluation(benchmark::State& state) {
   state.counters["per_run"] = t_robust / t_nominal / (samples + 1);
   state.counters["nominal_ms"] = 1e3 * t_nominal / static_cast<double>(state.iterations());
 }
+void RobustArgs(benchmark::internal::Benchmark* b) {
+  for (int jobs : {1, 2}) {
+    for (int samples : {8, 16}) {
+      b->Args({samples, 0, jobs, 1})->Args({samples, 0, jobs, 0})->Args({samples, 1, jobs, 1});
+    }
+  }
+}
 BENCHMARK(BM_RobustEvaluation)
-    ->ArgNames({"samples", "gradients", "jobs"})
-    ->ArgsProduct({{8, 16}, {0, 1}, {1, 2}})
+    ->ArgNames({"samples", "gradients", "jobs", "lockstep"})
+    ->Apply(RobustArgs)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

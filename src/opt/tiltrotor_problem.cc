@@ -8,6 +8,7 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <type_traits>
 
@@ -276,7 +277,7 @@ class HealthTracker {
 
   // t as a T: the step end moves with the gait period, and the margin with it. The margin
   // at (t, x) is a by-product of the right-hand side there: an rk4 step from x hands its
-  // first stage's workspace to StepStart; a point no step starts from (adaptive, the last)
+  // first stage's margin to StepStart; a point no step starts from (adaptive, the last)
   // gets an evaluation of its own when the next point comes or the run ends, so the soft
   // minimum sees the same margins in the same order either way.
   void operator()(const T& t, const ClosedLoopState<T>& x) {
@@ -287,9 +288,9 @@ class HealthTracker {
     AddRotors(x);
     AddAttitude(x);
   }
-  void StepStart(const ClosedLoopWorkspace<T>& ws) {
+  void StepStart(const T& decoupling_margin) {
     if (!pending_) return;  // (a step from a state already counted: none today)
-    decoupling_.Add(ws.decoupling_margin);
+    decoupling_.Add(decoupling_margin);
     pending_ = false;
   }
 
@@ -930,12 +931,12 @@ HealthSettings HealthOf(const ProblemSpec& spec, int scenario, const Config& c) 
 }
 
 // Whether the double runs of an evaluation may go in lockstep batches of sampled plants:
-// no observer (the health rows observe every step end), the samples differ in plant.* keys
-// alone, rk4 in every scenario, and every draw has a value (a NaN plant value is no plant a
-// batch was tested on: then all run sample by sample, as before).
+// the samples differ in plant.* keys alone, rk4 in every scenario, and every draw has a
+// value (a NaN plant value is no plant a batch was tested on: then all run sample by sample,
+// as before).
 bool BatchesPlants(const TiltrotorProblem& problem, const std::vector<Config>& configs) {
   const ProblemSpec& spec = problem.spec();
-  if (spec.constraints.run_ok || spec.uncertainty.samples == 0) return false;
+  if (!problem.batch_plants() || spec.uncertainty.samples == 0) return false;
   std::vector<std::string> keys;
   for (const Distribution& d : spec.uncertainty.distributions) keys.push_back(d.key);
   for (size_t s = 0; s < configs.size(); ++s) {
@@ -949,26 +950,58 @@ bool BatchesPlants(const TiltrotorProblem& problem, const std::vector<Config>& c
   return true;
 }
 
+// The outcomes of one scenario's samples [first, last) run in lockstep (RunSampledPlants),
+// each with its health rows when the problem has them (a tracker per sample, on a model of
+// its own built as the batch builds its lane's).
+std::vector<ScenarioOutcome<double>> RunPlantGroup(const TiltrotorProblem& problem,
+                                                   const Config& scenario, int s, int first,
+                                                   int last,
+                                                   const std::vector<std::string>& metrics) {
+  const ProblemSpec& spec = problem.spec();
+  std::vector<Config> samples;
+  std::vector<PlantConfig> plants;
+  for (int i = first; i < last; ++i) {
+    samples.push_back(SampleConfig(spec, scenario, problem.sample_values()[s], i));
+    plants.push_back(samples.back().plant);
+  }
+  std::vector<ScenarioOutcome<double>> out;
+  if (!spec.constraints.run_ok) {
+    for (const RunResult<double>& r : RunSampledPlants(scenario, plants, problem.stop())) {
+      out.push_back(OutcomeOf(r, scenario, metrics));
+    }
+    return out;
+  }
+  std::vector<std::unique_ptr<ClosedLoop<double>>> models;
+  std::vector<HealthTracker<double>> trackers;
+  trackers.reserve(samples.size());
+  for (const Config& c : samples) {
+    models.push_back(std::make_unique<ClosedLoop<double>>(ClosedLoop<double>::FromConfig(c)));
+    trackers.emplace_back(*models.back(), HealthOf(spec, s, c));
+  }
+  const std::vector<RunResult<double>> runs =
+      RunSampledPlants(scenario, plants, &trackers, problem.stop());
+  for (size_t i = 0; i < runs.size(); ++i) {
+    out.push_back(OutcomeOf(runs[i], samples[i], metrics));
+    trackers[i].Finish(runs[i], samples[i].sim.duration, &out.back());
+  }
+  return out;
+}
+
 // RunAllSamples' double runs in lockstep (BatchesPlants): the nominal and sampled plants of
 // each scenario in groups of kPlantLanes, a group one job of the threads.
 std::vector<std::vector<ScenarioOutcome<double>>> RunPlantGroups(
     const TiltrotorProblem& problem, const std::vector<Config>& configs,
     const std::vector<std::string>& metrics) {
-  const ProblemSpec& spec = problem.spec();
-  const int per_scenario = spec.uncertainty.samples + 1;
+  const int per_scenario = problem.spec().uncertainty.samples + 1;
   const int groups = (per_scenario + kPlantLanes - 1) / kPlantLanes;
   std::vector<std::vector<ScenarioOutcome<double>>> out(
       configs.size(), std::vector<ScenarioOutcome<double>>(per_scenario));
   ForEachRun(static_cast<int>(configs.size()) * groups, problem.jobs(), [&](int k) {
     const int s = k / groups, first = k % groups * kPlantLanes;
     const int last = std::min(per_scenario, first + kPlantLanes);
-    std::vector<PlantConfig> plants;
-    for (int i = first; i < last; ++i) {
-      plants.push_back(SampleConfig(spec, configs[s], problem.sample_values()[s], i).plant);
-    }
-    const std::vector<RunResult<double>> runs =
-        RunSampledPlants(configs[s], plants, problem.stop());
-    for (int i = first; i < last; ++i) out[s][i] = OutcomeOf(runs[i - first], configs[s], metrics);
+    std::vector<ScenarioOutcome<double>> group =
+        RunPlantGroup(problem, configs[s], s, first, last, metrics);
+    for (int i = first; i < last; ++i) out[s][i] = std::move(group[i - first]);
   });
   return out;
 }

@@ -15,6 +15,7 @@
 
 #include <cstring>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "tiltopt/core/closed_loop.h"
@@ -155,6 +156,60 @@ TEST(Batched, ServoPlantsMatchTheirUnbatchedRuns) {
     SCOPED_TRACE("plant " + std::to_string(i));
     ExpectSameResult(batched[i], Unbatched(c, plants[i]));
   }
+}
+
+// Every call a run's observer gets, in order: 'x' for a state (t, then each entry), 'm' for
+// a step start's decoupling margin (ObservesStepStart), as bits.
+struct Recorder {
+  std::vector<std::pair<char, uint64_t>> calls;
+  void operator()(double t, const ClosedLoopState<double>& x) {
+    calls.emplace_back('x', Bits(t));
+    for (int i = 0; i < StateIndex::kSize; ++i) calls.emplace_back('x', Bits(x[i]));
+  }
+  void StepStart(const double& decoupling_margin) {
+    calls.emplace_back('m', Bits(decoupling_margin));
+  }
+};
+
+void ExpectSameCalls(const Recorder& batched, const Recorder& alone) {
+  ASSERT_EQ(batched.calls.size(), alone.calls.size());
+  for (size_t k = 0; k < alone.calls.size(); ++k) {
+    ASSERT_EQ(batched.calls[k], alone.calls[k]) << "call entry " << k;
+  }
+}
+
+// A lane's observer sees what it would as RunClosedLoop's observer of that plant's run: the
+// same calls in the same order with the same bits, each rk4 step's first-stage margin
+// included (the run-health rows of a robust problem are built from them). Plants with
+// lagging servos of different time constants (so that the lanes' tilt angles, and with them
+// their decoupling margins, differ) and the failing set of SampledPlants, through
+// RunSampledPlants (batches of kPlantLanes) and RunBatchedRk4<4>.
+TEST(Batched, EachLanesObserverSeesWhatItWouldInItsOwnRun) {
+  const Config c = LineConfig("cat_trot_continuous", "modified");
+  std::vector<PlantConfig> servo_plants(5);
+  for (size_t i = 0; i < servo_plants.size(); ++i) {
+    servo_plants[i].servo.time_constant = 0.01 + 0.01 * static_cast<double>(i);
+    servo_plants[i].mass = c.vehicle.mass * (1.0 + 0.02 * static_cast<double>(i));
+  }
+  int margins = 0;
+  for (const std::vector<PlantConfig>& plants : {servo_plants, SampledPlants(c)}) {
+    std::vector<Recorder> by_lanes(plants.size()), by4(plants.size());
+    const std::vector<RunResult<double>> runs = RunSampledPlants(c, plants, &by_lanes);
+    RunBatchedRk4<4>(c, plants, RunOptions::FromConfig(c.sim), &by4);
+    for (size_t i = 0; i < plants.size(); ++i) {
+      SCOPED_TRACE("plant " + std::to_string(i));
+      Config ci = c;
+      ci.plant = plants[i];
+      const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(ci);
+      Recorder alone;
+      ExpectSameResult(runs[i], RunClosedLoop(model, model.InitialState(ci.initial),
+                                              RunOptions::FromConfig(ci.sim), alone));
+      ExpectSameCalls(by_lanes[i], alone);
+      ExpectSameCalls(by4[i], alone);
+      for (const auto& call : alone.calls) margins += call.first == 'm';
+    }
+  }
+  EXPECT_GT(margins, 10000);  // a step start's margin for each of the runs' steps
 }
 
 TEST(Batched, RejectsWhatItCannotBatch) {

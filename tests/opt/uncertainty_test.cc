@@ -622,14 +622,51 @@ TEST(Verification, HeldOutPlantsInLockstepAreEachPlantsOwnRun) {
   EXPECT_LT(failed_mid_run, 13);
 }
 
+// A double evaluation with the run-health rows, its samples of plant.* keys under rk4 in
+// lockstep batches (each lane's rows from its own tracker, fed the lane's first-stage margins):
+// the objective and every constraint row are those of the evaluation that runs each sample
+// by itself, bit for bit (tolerance zero: a lane performs its unbatched run's IEEE
+// operations in the same order, and its tracker sees the same margins in the same order), at
+// the fragile point where some plants lose a rotor mid-run, with the attitude row too, for
+// 1 and 2 threads and an odd sample count (a batch with an empty lane).
+TEST(RunHealth, RowsOfSampledPlantsInLockstepAreEachPlantsOwn) {
+  ProblemSpec spec = FragileSpec(13);
+  spec.uncertainty.seed = 99;
+  spec.uncertainty.distributions = DefaultPlantDistributions();
+  spec.constraints.max_attitude = 0.5;
+  // Every step end of every sample counts in the rows (their soft minima over a run's steps
+  // and over the samples; at the default width the worst failing sample alone would).
+  spec.constraints.smoothing = 1.0;
+  TiltrotorProblem batched(spec), by_one(spec);
+  by_one.set_batch_plants(false);
+  const Eigen::VectorXd x = batched.initial_point();
+  const std::vector<std::vector<TiltrotorProblem::SampleRun>> runs = by_one.SampleRunsAt(x);
+  int failed_mid_run = 0;
+  for (const TiltrotorProblem::SampleRun& r : runs[0]) failed_mid_run += r.status != "ok";
+  ASSERT_GT(failed_mid_run, 0) << "the fragile point must lose some plants mid-run";
+  ASSERT_LT(failed_mid_run, 14);
+  const Evaluation expected = by_one.Evaluate(x, false);
+  ASSERT_EQ(expected.constraints.size(), batched.num_constraints());
+  for (int jobs : {1, 2}) {
+    batched.set_jobs(jobs);
+    const Evaluation e = batched.Evaluate(x, false);
+    EXPECT_EQ(e.ok, expected.ok);
+    EXPECT_TRUE(SameBits(e.objective, expected.objective)) << e.objective;
+    for (int i = 0; i < batched.num_constraints(); ++i) {
+      EXPECT_TRUE(SameBits(e.constraints[i], expected.constraints[i]))
+          << jobs << " " << batched.constraint_names()[i] << ": " << e.constraints[i] << " vs "
+          << expected.constraints[i];
+    }
+  }
+}
+
 // A raised stop (a signal) ends every run of an evaluation and of a verification at its first
 // step, whether the samples run one by one (vehicle.* keys) or in lockstep (plant.* keys under
 // rk4), so that a stop does not wait for N simulations; without it, these plants fly ok.
 TEST(Stop, EndsEveryRunOfAnEvaluationAndOfAVerification) {
   ProblemSpec by_one = RobustSpec(3);  // vehicle.* keys: one run per sample
   ProblemSpec lockstep = RobustSpec(3);
-  lockstep.uncertainty.distributions = DefaultPlantDistributions();
-  lockstep.constraints.run_ok = false;  // no health rows to observe (BatchesPlants)
+  lockstep.uncertainty.distributions = DefaultPlantDistributions();  // with the health rows
   for (const ProblemSpec& spec : {by_one, lockstep}) {
     TiltrotorProblem p(spec);
     const Eigen::VectorXd x = p.initial_point();

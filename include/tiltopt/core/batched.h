@@ -76,19 +76,24 @@ Plant<Lanes<N>> GatherPlants(const std::vector<Plant<double>>& plants) {
   return b;
 }
 
+// The observer of a run that observes nothing.
+struct NoRunObserver {
+  void operator()(double, const ClosedLoopState<double>&) const {}
+};
+
 namespace internal {
 
 // One batch of up to N plants in lockstep (RunBatchedRk4 below). Build it, call Run() once.
-template <int N>
+template <int N, class Observer>
 class LockstepBatch {
  public:
   using Batch = Lanes<N>;
-  using Observer = void (*)(double, const ClosedLoopState<double>&);
   using LaneRun = ClosedLoopRun<double, Observer>;
 
-  // Lanes past plants.size() repeat its last plant (their results are dropped).
+  // Lanes past plants.size() repeat its last plant (their results are dropped); observers[i]
+  // is plant i's.
   LockstepBatch(const Config& config, const std::vector<PlantConfig>& plants,
-                const RunOptions& options)
+                const RunOptions& options, Observer* observers)
       : options_(options), lanes_(static_cast<int>(plants.size())) {
     std::vector<Plant<double>> lane_plants;
     for (int i = 0; i < N; ++i) {
@@ -99,7 +104,8 @@ class LockstepBatch {
       SetLane(&x_, i, models_.back()->InitialState(c.initial));
     }
     for (int i = 0; i < lanes_; ++i) {
-      runs_.push_back(std::make_unique<LaneRun>(*models_[i], LaneOf(x_, i), options_, observer_));
+      runs_.push_back(
+          std::make_unique<LaneRun>(*models_[i], LaneOf(x_, i), options_, observers[i]));
     }
     model_ = std::make_unique<ClosedLoop<Batch>>(
         Vehicle<Batch>::FromConfig(config.vehicle), Gait<Batch>::FromConfig(config.gait),
@@ -133,9 +139,17 @@ class LockstepBatch {
   }
 
   // One rk4 step of every lane from t (the unbatched run's call), each lane then handed to
-  // its run. A stopped lane goes on from its last state (finite numbers, never read).
+  // its run, its first stage's margin before the step (Rk4Piece's hook). A stopped lane goes
+  // on from its last state (finite numbers, never read).
   void Step(double t, double t_next) {
-    Rk4Step(*model_, t, t_next - t, x_, &x_new_, &ws_, &stages_);
+    const auto step_start = [this](const ClosedLoopWorkspace<Batch>& ws) {
+      if constexpr (ObservesStepStart<double, Observer>::value) {
+        for (int j = 0; j < lanes_; ++j) {
+          if (runs_[j]->running()) runs_[j]->StepStart(LaneOf(ws.decoupling_margin, j));
+        }
+      }
+    };
+    Rk4Step(*model_, t, t_next - t, x_, &x_new_, &ws_, &stages_, step_start);
     model_->Project(&x_new_);
     for (int j = 0; j < lanes_; ++j) {
       LaneRun& run = *runs_[j];
@@ -148,11 +162,8 @@ class LockstepBatch {
     std::swap(x_, x_new_);
   }
 
-  static void NoObserver(double, const ClosedLoopState<double>&) {}
-
   const RunOptions& options_;
   const int lanes_;
-  Observer observer_ = &NoObserver;
   std::vector<std::unique_ptr<ClosedLoop<double>>> models_;  // each lane's unbatched model
   std::vector<std::unique_ptr<LaneRun>> runs_;
   std::unique_ptr<ClosedLoop<Batch>> model_;
@@ -164,27 +175,44 @@ class LockstepBatch {
 
 }  // namespace internal
 
-// RunClosedLoop(model_i, x0_i, options) for each plant i, where model_i and x0_i are those
-// of `config` with config.plant = plants[i], in lockstep batches of N lanes: results[i] is
-// that run's result (the same numbers bit for bit). Fixed-step rk4 only (an adaptive step
-// would differ per lane); throws std::invalid_argument for another integrator, or plants of
-// one batch with and without ideal servos.
-template <int N>
+// RunClosedLoop(model_i, x0_i, options, (*observers)[i]) for each plant i, where model_i and
+// x0_i are those of `config` with config.plant = plants[i], in lockstep batches of N lanes:
+// results[i] is that run's result (the same numbers bit for bit), and observer i sees what it
+// would in that run (the same calls with the same values, StepStart's included). Fixed-step
+// rk4 only (an adaptive step would differ per lane); throws std::invalid_argument for another
+// integrator, plants of one batch with and without ideal servos, or another number of
+// observers than of plants.
+template <int N, class Observer>
 std::vector<RunResult<double>> RunBatchedRk4(const Config& config,
                                              const std::vector<PlantConfig>& plants,
-                                             const RunOptions& options) {
+                                             const RunOptions& options,
+                                             std::vector<Observer>* observers) {
   if (options.integrator != IntegratorType::kRk4) {
     throw std::invalid_argument("batched runs take fixed-step rk4 steps (sim.integrator: rk4)");
+  }
+  if (observers->size() != plants.size()) {
+    throw std::invalid_argument("a batch needs one observer per plant");
   }
   std::vector<RunResult<double>> results;
   for (size_t first = 0; first < plants.size(); first += N) {
     const size_t last = std::min(plants.size(), first + N);
     const std::vector<PlantConfig> batch(plants.begin() + first, plants.begin() + last);
-    for (auto& r : internal::LockstepBatch<N>(config, batch, options).Run()) {
+    for (auto& r :
+         internal::LockstepBatch<N, Observer>(config, batch, options, observers->data() + first)
+             .Run()) {
       results.push_back(std::move(r));
     }
   }
   return results;
+}
+
+// The same without observers.
+template <int N>
+std::vector<RunResult<double>> RunBatchedRk4(const Config& config,
+                                             const std::vector<PlantConfig>& plants,
+                                             const RunOptions& options) {
+  std::vector<NoRunObserver> none(plants.size());
+  return RunBatchedRk4<N>(config, plants, options, &none);
 }
 
 }  // namespace tiltopt

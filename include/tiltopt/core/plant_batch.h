@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "tiltopt/core/batched.h"
 #include "tiltopt/core/config.h"
 #include "tiltopt/core/simulation.h"
 
@@ -23,11 +24,37 @@ inline constexpr int kPlantLanes = 2;
 // sim.integrator is rk4 (a batch takes the same fixed steps in every lane).
 bool CanBatchPlants(const Config& config, const std::vector<std::string>& keys);
 
+// Whether the plants' servos are all ideal or all not (a batch's servo states are the same
+// for every lane), with config's vehicle.
+bool SameServos(const Config& config, const std::vector<PlantConfig>& plants);
+
 // For each i, RunClosedLoop of `config` with config.plant = plants[i] (that config's model,
-// initial state and RunOptions::FromConfig(config.sim), no observer). In lockstep batches of
-// kPlantLanes (RunBatchedRk4) when the integrator is rk4 and the plants' servos are all
-// ideal or all not (a batch's servo states are the same for every lane), else one by one.
-// `stop`, when raised, ends every run at its next step (RunOptions::stop).
+// initial state and RunOptions::FromConfig(config.sim)) and the observer (*observers)[i]. In
+// lockstep batches of kPlantLanes (RunBatchedRk4) when the integrator is rk4 and SameServos,
+// else one by one; either way each observer sees what it would in its own run. `stop`, when
+// raised, ends every run at its next step (RunOptions::stop).
+template <class Observer>
+std::vector<RunResult<double>> RunSampledPlants(const Config& config,
+                                                const std::vector<PlantConfig>& plants,
+                                                std::vector<Observer>* observers,
+                                                const std::atomic<bool>* stop = nullptr) {
+  RunOptions options = RunOptions::FromConfig(config.sim);
+  options.stop = stop;
+  if (options.integrator == IntegratorType::kRk4 && SameServos(config, plants)) {
+    return RunBatchedRk4<kPlantLanes>(config, plants, options, observers);
+  }
+  std::vector<RunResult<double>> results;
+  for (size_t i = 0; i < plants.size(); ++i) {
+    Config c = config;
+    c.plant = plants[i];
+    const ClosedLoop<double> model = ClosedLoop<double>::FromConfig(c);
+    results.push_back(
+        RunClosedLoop(model, model.InitialState(c.initial), options, (*observers)[i]));
+  }
+  return results;
+}
+
+// The same without observers (instantiated in plant_batch.cc, under the raised limits).
 std::vector<RunResult<double>> RunSampledPlants(const Config& config,
                                                 const std::vector<PlantConfig>& plants,
                                                 const std::atomic<bool>* stop = nullptr);

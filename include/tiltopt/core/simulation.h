@@ -63,15 +63,17 @@ struct ObservedTime {
   }
 };
 
-// Whether an observer of RunClosedLoop has StepStart(const ClosedLoopWorkspace<T>&): rk4
-// steps call it with the workspace of their first stage, f(t, x) at the state the observer
-// was last called on (adaptive steps do not call it).
+// Whether an observer of RunClosedLoop has StepStart(const T& decoupling_margin): rk4 steps
+// call it with the decoupling margin of their first stage, f(t, x) at the state the observer
+// was last called on (adaptive steps do not call it). Only the margin, not the workspace: it
+// is what a lane of a lockstep batch (batched.h) can hand its run at no cost.
 template <class T, class Observer, class = void>
 struct ObservesStepStart : std::false_type {};
 template <class T, class Observer>
-struct ObservesStepStart<T, Observer,
-                         std::void_t<decltype(std::declval<Observer&>().StepStart(
-                             std::declval<const ClosedLoopWorkspace<T>&>()))>> : std::true_type {};
+struct ObservesStepStart<
+    T, Observer,
+    std::void_t<decltype(std::declval<Observer&>().StepStart(std::declval<const T&>()))>>
+    : std::true_type {};
 
 template <class T>
 struct RunResult {
@@ -380,15 +382,17 @@ class ClosedLoopRun {
   }
 
   // A lockstep batch (batched.h) takes rk4 steps itself, for all its runs at once, and hands
-  // each run its lane of each step: Start(), then TakeStep() while running(), then Result().
-  // A step goes through the checks and bookkeeping of a step of Rk4Piece, with the monitors
-  // the lane's evaluations left in `lane` (VisitMonitors).
+  // each run its lane of each step: Start(), then StepStart() and TakeStep() while running(),
+  // then Result(). A step goes through the checks and bookkeeping of a step of Rk4Piece, with
+  // the monitors the lane's evaluations left in `lane` (VisitMonitors).
   void Start() {
     Observe();
     running_ = AfterStep(0.0, t_value_, x_);
   }
   bool running() const { return running_; }
   const State& state() const { return x_; }
+  // The decoupling margin of the step's first stage in this lane (Rk4Piece's hook).
+  void StepStart(const T& decoupling_margin) { ObserveStepStart(decoupling_margin); }
   void TakeStep(double t_next, const State& x_next, const ClosedLoopWorkspace<T>& lane) {
     static_assert(std::is_same_v<T, double>, "a batch's lanes are double runs");
     if (!(running_ = MayContinue())) return;
@@ -411,8 +415,8 @@ class ClosedLoopRun {
   }
 
   void Observe() { observer_(ObservedTime<T, State, Observer>::Of(t_, t_value_), x_); }
-  void ObserveStepStart([[maybe_unused]] const ClosedLoopWorkspace<T>& ws) {
-    if constexpr (ObservesStepStart<T, Observer>::value) observer_.StepStart(ws);
+  void ObserveStepStart([[maybe_unused]] const T& decoupling_margin) {
+    if constexpr (ObservesStepStart<T, Observer>::value) observer_.StepStart(decoupling_margin);
   }
 
   // The step to (t_next, x_new_) is accepted: it becomes the current state.
@@ -560,7 +564,9 @@ class ClosedLoopRun {
       const double t_next = grid.At(i);
       const T t_next_value =
           (i == n) ? t_break_value : t0_value + T(static_cast<double>(i)) * h_value;
-      const auto observe = [this](const ClosedLoopWorkspace<T>& ws) { ObserveStepStart(ws); };
+      const auto observe = [this](const ClosedLoopWorkspace<T>& ws) {
+        ObserveStepStart(ws.decoupling_margin);
+      };
       if (plain_times) {  // the same values as the T times below, in double
         Rk4Step(model_, Value(t_value_), Value(t_next_value) - Value(t_value_), x_, &x_new_, &ws_,
                 &stages4_, observe);
@@ -748,7 +754,7 @@ class ClosedLoopRun {
 // and with dopri5 or dop853 and opt.sample_interval > 0 also at the interval's multiples in
 // between;
 // the observer may evaluate the model itself if it needs controller diagnostics, or, with
-// a StepStart member (ObservesStepStart), read those of each rk4 step's first stage. t is a
+// a StepStart member (ObservesStepStart), read the margin of each rk4 step's first stage. t is a
 // T when the observer takes one (see ObservedTime), else a double.
 //
 // Times are carried twice: as doubles, for every decision (breakpoints, step counts,

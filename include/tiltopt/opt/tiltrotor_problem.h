@@ -176,6 +176,11 @@ class TiltrotorProblem : public Problem {
   // results do not depend on it.
   void set_jobs(int jobs) { jobs_ = jobs; }
   int jobs() const { return jobs_; }
+  // Whether double runs of sampled plant.* keys under rk4 may go in lockstep batches
+  // (RunSampledPlants, core/plant_batch.h; the default). The results are the same bit for bit
+  // either way; false runs each sample by itself (tests and benchmarks compare the two).
+  void set_batch_plants(bool batch) { batch_plants_ = batch; }
+  bool batch_plants() const { return batch_plants_; }
   // Raised (a signal handler, as SolverOptions::stop): every run of an evaluation in progress
   // ends at its next step with status interrupted, so that a stop does not wait for a whole
   // evaluation. Such an evaluation's values are meaningless; the solver adapters drop it.
@@ -193,6 +198,7 @@ class TiltrotorProblem : public Problem {
   std::vector<std::string> constraint_names_;
   std::vector<std::vector<std::vector<double>>> sample_values_;
   int jobs_ = 0;
+  bool batch_plants_ = true;
   const std::atomic<bool>* stop_ = nullptr;
 };
 
