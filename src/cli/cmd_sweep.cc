@@ -190,9 +190,13 @@ int RunSweepCommand(const SweepOptions& opts) {
   const auto start = std::chrono::steady_clock::now();
   {
     ProgressLine progress("sweep", "points", static_cast<int>(points.size()));
+    // Points in lockstep have no wall time of their own: a sweep that reports it runs each
+    // point by itself.
+    const std::vector<std::string> csv = CsvMetrics(plot_metrics);
+    const bool timed = std::find(csv.begin(), csv.end(), "wall_time_s") != csv.end();
     study::RunSweep(
         &points, opts.jobs, [&progress](int done, int failed) { progress.Update(done, failed); },
-        InterruptGuard::flag());
+        InterruptGuard::flag(), !timed);
     progress.Finish();
   }
   const double wall =

@@ -10,6 +10,9 @@
 #include <set>
 
 #include "tiltopt/core/batch.h"
+#include "tiltopt/core/plant_batch.h"
+#include "tiltopt/core/simulation.h"
+#include "tiltopt/io/config_io.h"
 #include "tiltopt/io/results.h"
 
 namespace tiltopt::study {
@@ -269,26 +272,80 @@ std::string DescribeSweepError(const io::ConfigError& error,
   return e.ToString();
 }
 
+namespace {
+
+// The summary of a point whose run threw (not expected: faults are statuses); one bad point
+// must not end the sweep.
+RunSummary ExceptionSummary(const std::exception& e) {
+  RunSummary s;
+  s.status = RunStatus::kDiverged;
+  s.cause = std::string("exception: ") + e.what();
+  return s;
+}
+
+// A point's config as text with its plant reset: equal for two points whose configs differ
+// in their plants alone.
+std::string WithoutPlant(Config c) {
+  c.plant = PlantConfig();
+  return io::ConfigToYaml(c);
+}
+
+// Whether the points may fly in lockstep batches of sampled plants (RunSampledPlants): rk4,
+// and every point's config the first one's but for its plant (every swept key a plant.* key).
+bool PlantsOnly(const std::vector<SweepPoint>& points) {
+  if (points.empty()) return false;
+  const Config& first = points[0].config;
+  if (ParseIntegratorType(first.sim.integrator) != IntegratorType::kRk4) return false;
+  const std::string text = WithoutPlant(first);
+  for (const SweepPoint& p : points) {
+    if (WithoutPlant(p.config) != text) return false;
+  }
+  return true;
+}
+
+// The summaries of points [first, last), their plants in lockstep on the first one's config.
+std::vector<RunSummary> RunPlantGroup(const std::vector<SweepPoint>& points, int first, int last,
+                                      const std::atomic<bool>* stop) {
+  std::vector<PlantConfig> plants;
+  for (int i = first; i < last; ++i) plants.push_back(points[i].config.plant);
+  std::vector<RunSummary> out;
+  try {
+    for (const RunResult<double>& r : RunSampledPlants(points[first].config, plants, stop)) {
+      out.push_back(SummaryOf(r));
+    }
+  } catch (const std::exception& e) {
+    out.assign(last - first, ExceptionSummary(e));
+  }
+  return out;
+}
+
+}  // namespace
+
 void RunSweep(std::vector<SweepPoint>* points, int jobs,
               const std::function<void(int done, int failed)>& on_done,
-              const std::atomic<bool>* stop) {
-  const std::vector<RunSummary> summaries = RunBatch<RunSummary>(
-      static_cast<int>(points->size()), jobs,
-      [points, stop](int i) {
-        Config config = (*points)[i].config;
-        config.output.trajectory = false;
-        try {
-          return Simulate(config, nullptr, stop);
-        } catch (const std::exception& e) {
-          // Not expected (faults are statuses); one bad point must not end the sweep.
-          RunSummary s;
-          s.status = RunStatus::kDiverged;
-          s.cause = std::string("exception: ") + e.what();
-          return s;
-        }
-      },
-      CountingFailures<RunSummary>(on_done,
-                                   [](const RunSummary& s) { return s.status != RunStatus::kOk; }));
+              const std::atomic<bool>* stop, bool lockstep) {
+  const int n = static_cast<int>(points->size());
+  const auto counting = CountingFailures<RunSummary>(
+      on_done, [](const RunSummary& s) { return s.status != RunStatus::kOk; });
+  const std::vector<RunSummary> summaries =
+      lockstep && PlantsOnly(*points) ? RunBatchInGroups<RunSummary>(
+                                            n, kPlantLanes, jobs,
+                                            [points, stop](int first, int last) {
+                                              return RunPlantGroup(*points, first, last, stop);
+                                            },
+                                            counting)
+                                      : RunBatch<RunSummary>(
+                                            n, jobs,
+                                            [points, stop](int i) {
+                                              Config config = (*points)[i].config;
+                                              config.output.trajectory = false;
+                                              try {
+                                                return Simulate(config, nullptr, stop);
+                                              } catch (const std::exception& e) {
+                                                return ExceptionSummary(e);
+                                              }
+                                            },
+                                            counting);
   for (size_t i = 0; i < points->size(); ++i) (*points)[i].summary = summaries[i];
 }
 

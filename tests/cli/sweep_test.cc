@@ -98,6 +98,29 @@ TEST(SweepCommand, FailedPointIsARow) {
   EXPECT_THAT(csv[2], StartsWith("\"[10,10,1]\",diverged,0.4"));
 }
 
+// A sweep of a plant.* key under rk4 flies its points in lockstep, whose lanes have no wall
+// time of their own; asked for wall_time_s, the sweep flies each point by itself and reports
+// every point's (nonzero) time, with the same deterministic columns.
+TEST(SweepCommand, WallTimeOfAPlantSweepIsEachPointsOwn) {
+  TempDir tmp;
+  const std::string args =
+      "--set sim.integrator=rk4 --param plant.mass=0.4,0.45,0.5 --jobs 1 --out ";
+  const CommandResult plain = Sweep(args + "plain", tmp.path());
+  ASSERT_EQ(plain.exit_code, 0) << Describe(plain);
+  const CommandResult timed = Sweep(args + "timed --metric wall_time_s", tmp.path());
+  ASSERT_EQ(timed.exit_code, 0) << Describe(timed);
+  const std::vector<std::string> a = Lines(ReadFile(tmp.Path("plain/sweep.csv")));
+  const std::vector<std::string> b = Lines(ReadFile(tmp.Path("timed/sweep.csv")));
+  ASSERT_EQ(a.size(), 4u);
+  ASSERT_EQ(b.size(), 4u);
+  EXPECT_EQ(b[0], a[0] + ",wall_time_s");
+  for (size_t i = 1; i < b.size(); ++i) {
+    const size_t comma = b[i].rfind(',');
+    EXPECT_EQ(b[i].substr(0, comma), a[i]);  // the same runs
+    EXPECT_GT(std::stod(b[i].substr(comma + 1)), 0.0) << b[i];
+  }
+}
+
 TEST(SweepCommand, BadSpecExits2AndWritesNothing) {
   TempDir tmp;
   for (const char* param : {"gait.period=0.5:0:6", "gait.period=1:2",

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstring>
 #include <filesystem>
 #include <sstream>
 #include <string>
@@ -262,6 +263,70 @@ TEST(SweepRun, ParallelCsvEqualsSerialByteForByte) {
   // The runs did happen, and differ between points (so equality is not vacuous).
   EXPECT_EQ(serial[0].summary.t_end, 2.0);
   EXPECT_NE(serial[0].summary.sup_error, serial[1].summary.sup_error);
+}
+
+bool SameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+// Every deterministic field of two summaries, bit for bit (all but wall_time_s).
+void ExpectSameSummary(const RunSummary& a, const RunSummary& b) {
+  EXPECT_EQ(a.status, b.status);
+  EXPECT_EQ(a.cause, b.cause);
+  EXPECT_EQ(a.steps, b.steps);
+  EXPECT_EQ(a.rhs_evaluations, b.rhs_evaluations);
+  for (int k = 0; k < 3; ++k) EXPECT_TRUE(SameBits(a.final_error[k], b.final_error[k])) << k;
+  const double RunSummary::*fields[] = {&RunSummary::t_end,
+                                        &RunSummary::sup_error,
+                                        &RunSummary::soft_sup_error,
+                                        &RunSummary::ise,
+                                        &RunSummary::iae,
+                                        &RunSummary::effort,
+                                        &RunSummary::min_decoupling_margin,
+                                        &RunSummary::max_rotor_speed,
+                                        &RunSummary::max_attitude,
+                                        &RunSummary::max_tilt_rate,
+                                        &RunSummary::rotor_saturation_time,
+                                        &RunSummary::max_rotor_acceleration};
+  for (const auto f : fields) EXPECT_TRUE(SameBits(a.*f, b.*f)) << a.*f << " vs " << b.*f;
+}
+
+// A sweep of plant.* keys under rk4 flies its points in lockstep batches (their wall_time_s
+// is zero: a lane has no time of its own), each point's summary that of its own run bit for
+// bit (tolerance zero, as core.Batched.*): against the same sweep run point by point
+// (Simulate), 1 and 2 threads, an odd count of points (a half-empty batch) and a plant that
+// fails mid-run next to one that flies on. A sweep of another key, or with lockstep off, runs point by point.
+TEST(SweepRun, PlantSweepsInLockstepAreEachPointsOwnRun) {
+  // Rotor acceleration limits that engage; at 700 rad/s^2 the run diverges at 0.66 s.
+  const std::vector<SweepParameter> params = {
+      Param("plant.rotor.max_acceleration=2000,1000,700,1500,3000")};
+  std::vector<std::string> overrides = kShort;
+  overrides.push_back("sim.integrator=rk4");
+  overrides.push_back("reference.type=line");
+  overrides.push_back("gait.type=cat_trot_continuous");
+  overrides.push_back("plant.mass=0.45");
+  std::vector<SweepPoint> by_point;
+  io::ConfigError error;
+  ASSERT_TRUE(ExpandSweep("", overrides, params, &by_point, &error)) << error.ToString();
+  ASSERT_EQ(by_point.size(), 5u);
+  RunSweep(&by_point, 1, nullptr, nullptr, /*lockstep=*/false);
+  int failed_mid_run = 0;
+  for (const SweepPoint& p : by_point) {
+    EXPECT_GT(p.summary.wall_time_s, 0.0);
+    failed_mid_run += p.summary.status != RunStatus::kOk && p.summary.t_end > 0.0;
+  }
+  EXPECT_EQ(failed_mid_run, 1);
+  for (int jobs : {1, 2}) {
+    std::vector<SweepPoint> lockstep = by_point;
+    RunSweep(&lockstep, jobs);
+    for (size_t i = 0; i < lockstep.size(); ++i) {
+      SCOPED_TRACE("point " + std::to_string(i) + ", jobs " + std::to_string(jobs));
+      EXPECT_EQ(lockstep[i].summary.wall_time_s, 0.0);
+      ExpectSameSummary(lockstep[i].summary, by_point[i].summary);
+    }
+  }
+  std::vector<SweepPoint> periods;
+  ASSERT_TRUE(ExpandSweep("", overrides, {Param("gait.period=1,2")}, &periods, &error));
+  RunSweep(&periods, 1);
+  for (const SweepPoint& p : periods) EXPECT_GT(p.summary.wall_time_s, 0.0);
 }
 
 TEST(SweepRun, FailedPointsAreRows) {

@@ -54,10 +54,14 @@ std::string DescribeSweepError(const io::ConfigError& error,
 // Simulates every point on `jobs` threads (<= 0: all cores), without trajectory output.
 // `on_done(done, failed)` is called after each point (serialized). Never throws; a diverged
 // or singular point keeps its status in its summary. Raising *stop ends every run at once
-// (status interrupted).
+// (status interrupted). With `lockstep`, points whose configs differ in their plants alone
+// (every swept key a plant.* key) under rk4 fly in lockstep batches of kPlantLanes
+// (RunSampledPlants, core/plant_batch.h): the same summaries bit for bit, but wall_time_s,
+// which is zero for them (a lane has no time of its own; a sweep that reports it passes
+// false).
 void RunSweep(std::vector<SweepPoint>* points, int jobs,
               const std::function<void(int done, int failed)>& on_done = nullptr,
-              const std::atomic<bool>* stop = nullptr);
+              const std::atomic<bool>* stop = nullptr, bool lockstep = true);
 
 // Metric names a sweep can report, as in summary.json. "final_error" gives three columns
 // final_error_x, final_error_y, final_error_z. The default set excludes wall_time_s, which
