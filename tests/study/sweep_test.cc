@@ -293,7 +293,8 @@ void ExpectSameSummary(const RunSummary& a, const RunSummary& b) {
 // is zero: a lane has no time of its own), each point's summary that of its own run bit for
 // bit (tolerance zero, as core.Batched.*): against the same sweep run point by point
 // (Simulate), 1 and 2 threads, an odd count of points (a half-empty batch) and a plant that
-// fails mid-run next to one that flies on. A sweep of another key, or with lockstep off, runs point by point.
+// fails mid-run next to one that flies on. A sweep of another key, or with lockstep off,
+// runs point by point.
 TEST(SweepRun, PlantSweepsInLockstepAreEachPointsOwnRun) {
   // Rotor acceleration limits that engage; at 700 rad/s^2 the run diverges at 0.66 s.
   const std::vector<SweepParameter> params = {
