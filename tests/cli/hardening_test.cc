@@ -40,20 +40,29 @@ using Json = nlohmann::json;
 // Starts `args` in the background in `cwd`, waits until DIR/.tiltopt.lock exists (the
 // command's handlers are installed by then), sends `signals` (e.g. "TERM" or "INT INT") and
 // prints the exit code.
+// With min_cpu_ticks > 0, the signals also wait until the process has used that many clock
+// ticks of CPU time (utime + stime in /proc/PID/stat, all its threads): a point in its own
+// progress, whatever the load, rather than in wall time.
 CommandResult RunAndSignal(const std::string& args, const std::string& out_dir,
-                           const std::string& signals, const std::string& cwd) {
+                           const std::string& signals, const std::string& cwd,
+                           int min_cpu_ticks = 0) {
   std::string kills;
   for (size_t begin = 0; begin < signals.size();) {
     const size_t end = std::min(signals.find(' ', begin), signals.size());
     kills += "kill -" + signals.substr(begin, end - begin) + " $pid; ";
     begin = end + 1;
   }
+  const std::string alive = " && kill -0 $pid 2>/dev/null; do sleep 0.01; done; ";
+  const std::string cpu_wait =
+      min_cpu_ticks > 0 ? "while [ \"$(awk '{print $14 + $15}' /proc/$pid/stat 2>/dev/null || "
+                          "echo 0)\" -lt " +
+                              std::to_string(min_cpu_ticks) + " ]" + alive
+                        : "";
   const std::string command = ShellQuote(TILTOPT_BINARY) + " " + args +
                               " >log.out 2>log.err & pid=$!; "
                               "while [ ! -e " +
-                              ShellQuote(out_dir + "/.tiltopt.lock") +
-                              " ] && kill -0 $pid 2>/dev/null; do sleep 0.01; done; " + kills +
-                              "wait $pid; echo $?";
+                              ShellQuote(out_dir + "/.tiltopt.lock") + " ]" + alive + cpu_wait +
+                              kills + "wait $pid; echo $?";
   return RunCommand(command, cwd);
 }
 
@@ -103,11 +112,15 @@ TEST(Signals, OptimizeTreatsSigtermLikeSigint) {
 // A signal during an evaluation ends its simulations at once: the default problem's first
 // evaluation flies 17 plants for 40000 s each (with AD: hours), so the command can only
 // finish promptly if it stops inside it. That evaluation is dropped (no history row), and the
-// best point's report flights end interrupted too.
+// best point's report flights end interrupted too. The signal waits for 0.3 s of the
+// command's CPU time (the set-up before the first evaluation takes milliseconds): sent as
+// soon as the lock file appeared, it once came before the first start under a loaded machine.
 TEST(Signals, OptimizeStopsInsideAnEvaluation) {
   TempDir tmp;
-  const CommandResult r =
-      RunAndSignal("optimize --set config.sim.duration=40000 --out out", "out", "TERM", tmp.path());
+  const long ticks = sysconf(_SC_CLK_TCK);
+  ASSERT_GT(ticks, 0);
+  const CommandResult r = RunAndSignal("optimize --set config.sim.duration=40000 --out out", "out",
+                                       "TERM", tmp.path(), static_cast<int>(0.3 * ticks) + 1);
   EXPECT_EQ(r.out, "143\n") << Describe(r) << ReadFile(tmp.Path("log.err"));
   const Json s = ReadJson(tmp.Path("out/summary.json"));
   EXPECT_EQ(s["status"], "interrupted");
