@@ -142,7 +142,7 @@ class LockstepBatch {
   // its run, its first stage's margin before the step (Rk4Piece's hook). A stopped lane goes
   // on from its last state (finite numbers, never read).
   void Step(double t, double t_next) {
-    const auto step_start = [this](const ClosedLoopWorkspace<Batch>& ws) {
+    const auto step_start = [&](const ClosedLoopWorkspace<Batch>& ws) {
       if constexpr (ObservesStepStart<double, Observer>::value) {
         for (int j = 0; j < lanes_; ++j) {
           if (runs_[j]->running()) runs_[j]->StepStart(LaneOf(ws.decoupling_margin, j));
