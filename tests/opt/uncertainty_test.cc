@@ -641,10 +641,10 @@ TEST(RunHealth, RowsOfSampledPlantsInLockstepAreEachPlantsOwn) {
   by_one.set_batch_plants(false);
   const Eigen::VectorXd x = batched.initial_point();
   const std::vector<std::vector<TiltrotorProblem::SampleRun>> runs = by_one.SampleRunsAt(x);
-  int failed_mid_run = 0;
-  for (const TiltrotorProblem::SampleRun& r : runs[0]) failed_mid_run += r.status != "ok";
-  ASSERT_GT(failed_mid_run, 0) << "the fragile point must lose some plants mid-run";
-  ASSERT_LT(failed_mid_run, 14);
+  int failed = 0;
+  for (const TiltrotorProblem::SampleRun& r : runs[0]) failed += r.status != "ok";
+  ASSERT_GT(failed, 0) << "the fragile point must lose some plants";
+  ASSERT_LT(failed, 14);
   const Evaluation expected = by_one.Evaluate(x, false);
   ASSERT_EQ(expected.constraints.size(), batched.num_constraints());
   for (int jobs : {1, 2}) {
