@@ -153,6 +153,19 @@ std::vector<study::SweepParameter> SweepParameters(const py::dict& params) {
   return out;
 }
 
+// Rows of one sweep (dicts with the same keys, at least one) as a numpy record array.
+py::object RecordArray(const py::list& rows) {
+  const py::module_ numpy = py::module_::import("numpy");
+  py::list arrays, names;
+  for (const auto& [key, first] : rows[0].cast<py::dict>()) {
+    py::list column;
+    for (const py::handle& row : rows) column.append(row[key]);
+    arrays.append(numpy.attr("asarray")(column));
+    names.append(key);
+  }
+  return numpy.attr("rec").attr("fromarrays")(arrays, py::arg("names") = names);
+}
+
 void BindSweep(py::module_& m) {
   m.def(
       "sweep",
@@ -177,18 +190,10 @@ void BindSweep(py::module_& m) {
         if (!study::ExpandSweep(path, overrides, parameters, &points, &error)) {
           throw py::value_error(study::DescribeSweepError(error, parameters));
         }
+        // Ctrl-C stops every running point at its next step, and the points not yet started
+        // at their first: each ends 'interrupted' (points that had ended keep their rows).
         Interruptible run;
-        run.Run([&] {
-          // In batches, so that Ctrl-C stops the sweep within one batch.
-          const int batch = 4 * EffectiveJobs(jobs, static_cast<int>(points.size()));
-          for (size_t begin = 0; begin < points.size() && !run.stop().load(); begin += batch) {
-            const size_t end = std::min(points.size(), begin + batch);
-            std::vector<study::SweepPoint> slice(points.begin() + begin, points.begin() + end);
-            study::RunSweep(&slice, jobs);
-            std::move(slice.begin(), slice.end(), points.begin() + begin);
-          }
-        });
-        if (run.interrupted()) run.Reraise();
+        run.Run([&] { study::RunSweep(&points, jobs, nullptr, &run.stop()); });
 
         const std::vector<std::string> columns =
             study::SweepMetricColumns(study::DefaultSweepMetrics());
@@ -205,16 +210,9 @@ void BindSweep(py::module_& m) {
           }
           rows.append(row);
         }
+        if (run.interrupted()) run.Reraise("result", as_array ? RecordArray(rows) : py::object(rows));
         if (!as_array) return py::object(rows);
-        const py::module_ numpy = py::module_::import("numpy");
-        py::list arrays, names;
-        for (const auto& [key, first] : rows[0].cast<py::dict>()) {
-          py::list column;
-          for (const py::handle& row : rows) column.append(row[key]);
-          arrays.append(numpy.attr("asarray")(column));
-          names.append(key);
-        }
-        return numpy.attr("rec").attr("fromarrays")(arrays, py::arg("names") = names);
+        return RecordArray(rows);
       },
       py::arg("config") = py::none(), py::kw_only(), py::arg("params"), py::arg("set") = py::none(),
       py::arg("jobs") = 0, py::arg("as_array") = false,
@@ -225,7 +223,9 @@ void BindSweep(py::module_& m) {
       "jobs: threads (0: one per hardware thread); the rows do not depend on it.\n"
       "Returns the rows of sweep.csv: a list of dicts (the swept keys' values, 'status', "
       "every summary metric but wall_time_s), or with as_array=True a numpy record array. A "
-      "diverged point is a row; bad input raises ValueError with the command's message.");
+      "diverged point is a row; bad input raises ValueError with the command's message. "
+      "Ctrl-C stops every point at its next step and raises KeyboardInterrupt, with the rows "
+      "so far as its `result` (the points it stopped: status 'interrupted').");
 }
 
 std::string Fspath(const py::object& path) { return PathArgument(path); }
@@ -531,8 +531,10 @@ void BindSensitivity(py::module_& m) {
         study::LocalSensitivity local_result;
         std::vector<study::ParameterSweep> sweep_result;
         study::MonteCarloResult mc_result;
+        // Ctrl-C ends every run of the analysis at its next step; what they had found is
+        // then meaningless (SensitivityOptions::stop), so the KeyboardInterrupt carries none.
         Interruptible run;
-        // The analyses have no stop of their own: Ctrl-C takes effect between them.
+        o.stop = &run.stop();
         run.Run([&] {
           if (local && !run.stop()) local_result = study::ComputeLocal(c, o);
           if (sweeps && !run.stop()) sweep_result = study::ComputeSweeps(c, o);

@@ -26,3 +26,16 @@ def test_sweep_raises_and_the_next_sweep_runs():
     points = tiltopt.sweep(set=["sim.duration=1", "sim.settle_time=0"],
                            params={"gait.rho": [0.0, 0.3]}, jobs=2)
     assert len(points) == 2
+
+
+def test_sweep_stops_inside_its_points_and_keeps_their_rows():
+    # Two points of DURATION s each, one per thread: uninterrupted, each would end ok at
+    # t_end = DURATION. Stopped inside them, each ends 'interrupted' before its duration.
+    caught = interrupt_from_a_python_thread(lambda: tiltopt.sweep(
+        set=[f"sim.duration={DURATION}", "sim.settle_time=0", "sim.integrator=rk4"],
+        params={"gait.rho": [0.1, 0.2]}, jobs=2))
+    rows = caught.result
+    assert [row["gait.rho"] for row in rows] == [0.1, 0.2]
+    for row in rows:
+        assert row["status"] == "interrupted", row["status"]
+        assert 0.0 <= row["t_end"] < DURATION, row["t_end"]
