@@ -210,7 +210,8 @@ void BindSweep(py::module_& m) {
           }
           rows.append(row);
         }
-        if (run.interrupted()) run.Reraise("result", as_array ? RecordArray(rows) : py::object(rows));
+        if (run.interrupted())
+          run.Reraise("result", as_array ? RecordArray(rows) : py::object(rows));
         if (!as_array) return py::object(rows);
         return RecordArray(rows);
       },
