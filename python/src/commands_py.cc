@@ -565,7 +565,8 @@ void BindSensitivity(py::module_& m) {
       "differences, elasticity, hessian, eigen-decomposition: numpy arrays with a row per "
       "metric or parameter), 'sweeps' (per parameter: values, status, metrics, boundaries "
       "'any', 'run', 'conditions' as (down, up)) and 'monte_carlo' (values, metrics, status, "
-      "stats per metric), each None when skipped. Ctrl-C ends every run at once and raises KeyboardInterrupt.");
+      "stats per metric), each None when skipped. Ctrl-C ends every run at once and raises "
+      "KeyboardInterrupt.");
 }
 
 }  // namespace
