@@ -4,6 +4,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -553,32 +554,93 @@ struct PointEval {
   RunSummary summary;  // of the run, when one was made
 };
 
+// (20) and (35)-(40) of a point's config c into *pe (and *sample, when given).
+void CheckPoint(const Config& c, PointEval* pe, SweepSample* sample) {
+  const ConditionVerdict v = Conditions(c);
+  pe->cond_ok = v.invertibility && v.routh;
+  pe->cond_cause = v.cause;
+  if (sample) {
+    sample->invertibility = v.invertibility;
+    sample->routh = v.routh;
+  }
+}
+
+// A point's run, its summary s and status (SimulateChecked's), into *pe (and *sample).
+void RecordPointRun(const RunSummary& s, const std::string& status, PointEval* pe,
+                    SweepSample* sample) {
+  pe->summary = s;
+  pe->run_ok = status == "ok";
+  pe->run_cause = status + (s.cause.empty() ? "" : " (" + s.cause + ")");
+  if (sample) {
+    sample->status = status;
+    sample->cause = pe->run_ok ? "" : pe->run_cause;
+  }
+}
+
 PointEval EvaluatePoint(const Config& base, const std::string& key, double value, bool run,
                         bool conditions, const std::atomic<bool>* stop, SweepSample* sample) {
   PointEval pe;
   Config c = base;
   opt::SetConfigParameter(&c, key, value);
-  if (conditions) {
-    const ConditionVerdict v = Conditions(c);
-    pe.cond_ok = v.invertibility && v.routh;
-    pe.cond_cause = v.cause;
-    if (sample) {
-      sample->invertibility = v.invertibility;
-      sample->routh = v.routh;
-    }
-  }
+  if (conditions) CheckPoint(c, &pe, sample);
   if (run) {
     std::string status;
     const RunSummary s = SimulateChecked(c, stop, &status);
-    pe.summary = s;
-    pe.run_ok = status == "ok";
-    pe.run_cause = status + (s.cause.empty() ? "" : " (" + s.cause + ")");
-    if (sample) {
-      sample->status = status;
-      sample->cause = pe.run_ok ? "" : pe.run_cause;
-    }
+    RecordPointRun(s, status, &pe, sample);
   }
   return pe;
+}
+
+// The swept samples *samples of one plant.* key under rk4 (CanBatchPlants), as EvaluatePoint
+// gives each with run and conditions: the valid ones fly in lockstep, each with its plant.
+std::vector<PointEval> EvaluatePlantPoints(const Config& base, const std::string& key,
+                                           const std::atomic<bool>* stop,
+                                           std::vector<SweepSample>* samples) {
+  std::vector<PointEval> out(samples->size());
+  std::vector<PlantConfig> plants;
+  std::vector<size_t> flown;  // the samples behind plants
+  for (size_t i = 0; i < samples->size(); ++i) {
+    Config c = base;
+    opt::SetConfigParameter(&c, key, (*samples)[i].value);
+    CheckPoint(c, &out[i], &(*samples)[i]);
+    std::string why;
+    if (!IsValid(c, &why)) {  // as SimulateChecked
+      RunSummary invalid;
+      invalid.cause = why;
+      RecordPointRun(invalid, "invalid", &out[i], &(*samples)[i]);
+      continue;
+    }
+    plants.push_back(c.plant);
+    flown.push_back(i);
+  }
+  const std::vector<RunResult<double>> results = RunSampledPlants(base, plants, stop);
+  for (size_t j = 0; j < flown.size(); ++j) {
+    const RunSummary s = SummaryOf(results[j]);
+    RecordPointRun(s, RunStatusName(s.status), &out[flown[j]], &(*samples)[flown[j]]);
+  }
+  return out;
+}
+
+// Swept samples [first, last) of s with their runs, conditions and metrics: in lockstep
+// when last - first > 1 (EvaluatePlantPoints), else by EvaluatePoint.
+std::vector<SweepSample> SweptSamples(const Config& config, const ParameterSweep& s, int first,
+                                      int last, const SensitivityOptions& o) {
+  std::vector<SweepSample> samples(s.samples.begin() + first, s.samples.begin() + last);
+  std::vector<PointEval> evals;
+  if (last - first > 1) {
+    evals = EvaluatePlantPoints(config, s.param, o.stop, &samples);
+  } else {
+    evals.push_back(
+        EvaluatePoint(config, s.param, samples[0].value, true, true, o.stop, &samples[0]));
+  }
+  for (size_t i = 0; i < samples.size(); ++i) {
+    samples[i].metrics.assign(o.metrics.size(), kNaN);
+    if (!evals[i].run_ok) continue;
+    for (size_t k = 0; k < o.metrics.size(); ++k) {
+      samples[i].metrics[k] = SummaryMetric(evals[i].summary, o.metrics[k]);
+    }
+  }
+  return samples;
 }
 
 // The boundaries of one parameter in one direction (0 down, 1 up): walking outward from
@@ -677,10 +739,17 @@ std::vector<ParameterSweep> ComputeSweeps(const Config& config, const Sensitivit
       s.samples.push_back(sample);
     }
   }
-  // Flat list of (param, sample) so every point runs in parallel.
-  std::vector<std::pair<int, int>> work;
+  // The swept points in parallel, a job each, or for a plant.* key under rk4 a job of up to
+  // kPlantLanes consecutive points in lockstep: (param, first, last).
+  std::vector<std::array<int, 3>> work;
+  int points = 0;
   for (int j = 0; j < np; ++j) {
-    for (int i = 0; i < static_cast<int>(sweeps[j].samples.size()); ++i) work.push_back({j, i});
+    const int n = static_cast<int>(sweeps[j].samples.size());
+    const bool lockstep = o.batch_plants && CanBatchPlants(config, {sweeps[j].param});
+    for (int i = 0; i < n; i += lockstep ? kPlantLanes : 1) {
+      work.push_back({j, i, lockstep ? std::min(n, i + kPlantLanes) : i + 1});
+    }
+    points += n;
   }
   // The swept points first, then the boundary searches: one progress count.
   int failed = 0, offset = 0;
@@ -688,27 +757,25 @@ std::vector<ParameterSweep> ComputeSweeps(const Config& config, const Sensitivit
     if (!good) ++failed;
     if (progress) progress(offset + done, failed);
   };
-  const std::vector<SweepSample> swept = RunBatch<SweepSample>(
+  // Points done, scaled across ranks as RunBatch scales its jobs (RunBatchInGroups' count).
+  long long jobs_here = 0, points_here = 0;  // RunBatch calls on_done one at a time
+  const std::vector<std::vector<SweepSample>> swept = RunBatch<std::vector<SweepSample>>(
       static_cast<int>(work.size()), o.jobs,
-      [&](int w) {
-        const ParameterSweep& s = sweeps[work[w].first];
-        SweepSample sample = s.samples[work[w].second];
-        const PointEval pe =
-            EvaluatePoint(config, s.param, sample.value, true, true, o.stop, &sample);
-        sample.metrics.assign(o.metrics.size(), kNaN);
-        if (pe.run_ok) {
-          for (size_t k = 0; k < o.metrics.size(); ++k) {
-            sample.metrics[k] = SummaryMetric(pe.summary, o.metrics[k]);
-          }
-        }
-        return sample;
-      },
-      std::function<void(int, const SweepSample&)>(
-          [&](int done, const SweepSample& sample) { report(done, sample.good()); }));
+      [&](int w) { return SweptSamples(config, sweeps[work[w][0]], work[w][1], work[w][2], o); },
+      std::function<void(int, const std::vector<SweepSample>&)>(
+          [&](int jobs_done, const std::vector<SweepSample>& samples) {
+            ++jobs_here;
+            for (const SweepSample& sample : samples) {
+              ++points_here;
+              report(static_cast<int>(
+                         std::min<long long>(points, points_here * jobs_done / jobs_here)),
+                     sample.good());
+            }
+          }));
   for (size_t w = 0; w < work.size(); ++w) {
-    sweeps[work[w].first].samples[work[w].second] = swept[w];
+    std::copy(swept[w].begin(), swept[w].end(), sweeps[work[w][0]].samples.begin() + work[w][1]);
   }
-  offset = static_cast<int>(work.size());
+  offset = points;
 
   // Boundaries: one task per (param, direction), each walking outward from the nominal
   // and bisecting the first bracket of each criterion.

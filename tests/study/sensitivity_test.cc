@@ -464,6 +464,60 @@ TEST(Sensitivity, MonteCarloOfSampledPlantsInLockstepIsEachSamplesOwnRun) {
   }
 }
 
+// The one-at-a-time sweeps of plant.* keys under rk4 fly their points in lockstep pairs:
+// every swept point's status, cause, conditions and metrics, and every boundary, are those of
+// the same sweep flown point by point (batch_plants = false, each point its own Simulate),
+// bit for bit (tolerance zero: a lane is its own run, core.Batched.*), for 1 and 2 threads.
+// 9 points per key, so the last pair is a single point; plant.mass down to -80 % makes
+// plants that fail mid-run beside ones that fly, in the same pairs.
+TEST(Sensitivity, SweepsOfPlantKeysInLockstepAreEachPointsOwnRun) {
+  Config c = LineContinuous();
+  c.sim.integrator = "rk4";
+  SensitivityOptions o;
+  o.params = {"plant.mass", "plant.arm_length"};
+  o.metrics = SensitivityMetricNames();
+  o.span = 0.8;
+  o.sweep_points = 9;
+  std::string error;
+  ASSERT_TRUE(ResolveSensitivityOptions(c, &o, &error)) << error;
+  ASSERT_TRUE(CanBatchPlants(c, o.params));
+  o.batch_plants = false;
+  const std::vector<ParameterSweep> by_point = ComputeSweeps(c, o);
+  int failed = 0, flown = 0;
+  for (const ParameterSweep& s : by_point) {
+    for (const SweepSample& p : s.samples) (p.status == "ok" ? flown : failed) += 1;
+  }
+  ASSERT_GT(failed, 0) << "some swept plants must fail";
+  ASSERT_GT(flown, failed);
+  o.batch_plants = true;
+  for (int jobs : {1, 2}) {
+    SCOPED_TRACE("jobs " + std::to_string(jobs));
+    o.jobs = jobs;
+    const std::vector<ParameterSweep> lockstep = ComputeSweeps(c, o);
+    ASSERT_EQ(lockstep.size(), by_point.size());
+    for (size_t j = 0; j < by_point.size(); ++j) {
+      const ParameterSweep &a = lockstep[j], &b = by_point[j];
+      ASSERT_EQ(a.samples.size(), b.samples.size());
+      for (size_t i = 0; i < a.samples.size(); ++i) {
+        SCOPED_TRACE(b.param + " = " + std::to_string(b.samples[i].value));
+        EXPECT_EQ(a.samples[i].status, b.samples[i].status);
+        EXPECT_EQ(a.samples[i].cause, b.samples[i].cause);
+        EXPECT_EQ(a.samples[i].invertibility, b.samples[i].invertibility);
+        EXPECT_EQ(a.samples[i].routh, b.samples[i].routh);
+        ASSERT_EQ(a.samples[i].metrics.size(), o.metrics.size());
+        for (size_t k = 0; k < o.metrics.size(); ++k) {
+          EXPECT_TRUE(SameBits(a.samples[i].metrics[k], b.samples[i].metrics[k])) << o.metrics[k];
+        }
+      }
+      for (int dir = 0; dir < 2; ++dir) {
+        EXPECT_EQ(a.any[dir].found, b.any[dir].found);
+        EXPECT_TRUE(SameBits(a.any[dir].value, b.any[dir].value));
+        EXPECT_EQ(a.any[dir].cause, b.any[dir].cause);
+      }
+    }
+  }
+}
+
 // What cannot run in lockstep runs sample by sample, with the same meaning: a key outside
 // plant.* (the controller's model changes too) and dopri5 (adaptive steps per sample).
 TEST(Sensitivity, MonteCarloFallsBackToOneRunPerSample) {

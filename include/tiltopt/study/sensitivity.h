@@ -52,8 +52,9 @@ struct SensitivityOptions {
   int jobs = 0;  // threads (0: one per hardware thread)
   // Empty: DefaultDistributions() (normal_rel:0.05 on the plant's vehicle parameters).
   std::vector<Distribution> distributions;
-  // The Monte Carlo's samples in lockstep batches where they can be (ComputeMonteCarlo);
-  // false: one run per sample. The same results either way (for timing both paths).
+  // The Monte Carlo's samples (ComputeMonteCarlo) and the swept points of a plant.* key
+  // (ComputeSweeps) in lockstep batches where they can be; false: one run per sample or
+  // point. The same results either way (for timing both paths).
   bool batch_plants = true;
   // Raising *stop (SIGINT in the command) ends every run at once; the results are then
   // meaningless and the caller discards them.
