@@ -231,7 +231,7 @@ if(TILTOPT_BUILD_TESTS)
   if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
     set(TILTOPT_TEST_HAVE_MPI 1)
   endif()
-  foreach(case sweep_same sensitivity_same optimize_same reproduce_same bad_input rank_dies
+  foreach(case sweep_same sensitivity_same sensitivity_plants_same optimize_same reproduce_same bad_input rank_dies
           interrupted optimize_interrupted)
     add_test(NAME mpi.${case}
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tests/mpi/mpi_test.sh ${case}

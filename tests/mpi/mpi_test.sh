@@ -96,6 +96,10 @@ case $case_name in
       --set output.plot=false ;;
   sensitivity_same)
     compare "" sensitivity --points 5 --samples 31 --seed 7 ;;
+  sensitivity_plants_same)
+    # rk4 and plant.* keys: the swept points and the Monte Carlo's samples in lockstep groups.
+    compare "" sensitivity --set sim.integrator=rk4 --set sim.duration=10 --set sim.settle_time=2 \
+      --params plant.mass,controller.attitude.k1[0] --span 0.8 --points 7 --samples 31 --seed 7 ;;
   optimize_same)
     # The default problem cut to 4 sampled plants, 40 held-out ones and 20 s flights: the
     # subject is how starts and samples are shared between ranks, which this keeps (3 starts
