@@ -739,6 +739,12 @@ std::vector<ParameterSweep> ComputeSweeps(const Config& config, const Sensitivit
       s.samples.push_back(sample);
     }
   }
+  // Every parameter written at its nominal value, so that each stays there while another
+  // moves, as in the local part's problem (LocalProblem): a plant.* parameter whose key was
+  // unset (following its vehicle.* value) is pinned, and its vehicle.* key then moves the
+  // controller's model alone.
+  Config base = config;
+  for (const ParameterSweep& s : sweeps) opt::SetConfigParameter(&base, s.param, s.nominal);
   // The swept points in parallel, a job each, or for a plant.* key under rk4 a job of up to
   // kPlantLanes consecutive points in lockstep: (param, first, last).
   std::vector<std::array<int, 3>> work;
@@ -761,7 +767,7 @@ std::vector<ParameterSweep> ComputeSweeps(const Config& config, const Sensitivit
   long long jobs_here = 0, points_here = 0;  // RunBatch calls on_done one at a time
   const std::vector<std::vector<SweepSample>> swept = RunBatch<std::vector<SweepSample>>(
       static_cast<int>(work.size()), o.jobs,
-      [&](int w) { return SweptSamples(config, sweeps[work[w][0]], work[w][1], work[w][2], o); },
+      [&](int w) { return SweptSamples(base, sweeps[work[w][0]], work[w][1], work[w][2], o); },
       std::function<void(int, const std::vector<SweepSample>&)>(
           [&](int jobs_done, const std::vector<SweepSample>& samples) {
             ++jobs_here;
@@ -780,7 +786,7 @@ std::vector<ParameterSweep> ComputeSweeps(const Config& config, const Sensitivit
   // Boundaries: one task per (param, direction), each walking outward from the nominal
   // and bisecting the first bracket of each criterion.
   const std::vector<BoundarySearch> searches = RunBatch<BoundarySearch>(
-      2 * np, o.jobs, [&](int t) { return SearchBoundaries(config, sweeps[t / 2], t % 2, o.stop); },
+      2 * np, o.jobs, [&](int t) { return SearchBoundaries(base, sweeps[t / 2], t % 2, o.stop); },
       std::function<void(int, const BoundarySearch&)>(
           [&](int done, const BoundarySearch&) { report(done, true); }));
   for (int t = 0; t < 2 * np; ++t) {

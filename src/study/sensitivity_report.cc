@@ -444,7 +444,10 @@ void ReportSweeps(const SensitivityOptions& o, const std::vector<ParameterSweep>
      << " points; `sweep_*.csv`). A margin is where, going outward from the nominal value, "
         "the run first stops being ok or (20) / (35)-(40) first fail, refined by 20 "
         "bisection steps ([margins.csv](margins.csv) also has the run and the conditions "
-        "separately); `> span` when nothing fails within the span.\n\n"
+        "separately); `> span` when nothing fails within the span. A `plant.*` parameter "
+        "moves the simulated vehicle alone; a `vehicle.*` one moves the controller's model "
+        "and, unless its `plant.*` key is set in config.yaml or is a parameter too (then held "
+        "at its nominal value), the plant with it: a matched controller.\n\n"
      << "| parameter | nominal | margin down | fails below by | margin up | fails above by |\n"
      << "|---|---|---|---|---|---|\n";
   for (const ParameterSweep& s : *sweeps) {

@@ -518,6 +518,43 @@ TEST(Sensitivity, SweepsOfPlantKeysInLockstepAreEachPointsOwnRun) {
   }
 }
 
+// One at a time means the other parameters stay at their nominal values. With vehicle.mass
+// and plant.mass both swept on a config whose plant.mass is unset (it follows vehicle.mass),
+// the vehicle.mass sweep moves the controller's model alone, plant.mass held at 0.429, as the
+// local part's partial derivative does; alone, vehicle.mass moves both (a matched
+// controller). Each point's ise against Simulate of the config built here (tolerance zero:
+// the same run); the two meanings differ by far more than rounding (checked).
+TEST(Sensitivity, SweptVehicleKeyHoldsItsPlantKeyWhenThatIsAParameterToo) {
+  Config c = LineContinuous();
+  ASSERT_FALSE(c.plant.mass.has_value());
+  SensitivityOptions o;
+  o.metrics = {"ise"};
+  o.span = 0.2;
+  o.sweep_points = 3;
+  std::string error;
+  for (bool with_plant : {true, false}) {
+    SCOPED_TRACE(with_plant ? "vehicle.mass and plant.mass" : "vehicle.mass alone");
+    o.params = with_plant ? std::vector<std::string>{"vehicle.mass", "plant.mass"}
+                          : std::vector<std::string>{"vehicle.mass"};
+    ASSERT_TRUE(ResolveSensitivityOptions(c, &o, &error)) << error;
+    const std::vector<ParameterSweep> s = ComputeSweeps(c, o);
+    for (const SweepSample& p : s[0].samples) {
+      SCOPED_TRACE("vehicle.mass = " + std::to_string(p.value));
+      Config moved = c;
+      moved.vehicle.mass = p.value;
+      Config model_only = moved;
+      model_only.plant.mass = c.vehicle.mass;
+      const double expected = Simulate(with_plant ? model_only : moved, nullptr).ise;
+      const double other = Simulate(with_plant ? moved : model_only, nullptr).ise;
+      ASSERT_EQ(p.status, "ok");
+      EXPECT_TRUE(SameBits(p.metrics[0], expected)) << p.metrics[0] << " vs " << expected;
+      if (std::abs(p.value - c.vehicle.mass) > 1e-3 * c.vehicle.mass) {  // not the middle point
+        EXPECT_GT(std::abs(expected - other), 1e-3 * expected);
+      }
+    }
+  }
+}
+
 // What cannot run in lockstep runs sample by sample, with the same meaning: a key outside
 // plant.* (the controller's model changes too) and dopri5 (adaptive steps per sample).
 TEST(Sensitivity, MonteCarloFallsBackToOneRunPerSample) {
