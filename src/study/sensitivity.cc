@@ -716,13 +716,10 @@ BoundarySearch SearchBoundaries(const Config& config, const ParameterSweep& s, i
   return r;
 }
 
-}  // namespace
-
-std::vector<ParameterSweep> ComputeSweeps(const Config& config, const SensitivityOptions& o,
-                                          const SensitivityProgress& progress) {
-  const int np = static_cast<int>(o.params.size());
-  std::vector<ParameterSweep> sweeps(np);
-  for (int j = 0; j < np; ++j) {
+// Each parameter's nominal value and swept values (not yet run).
+std::vector<ParameterSweep> SweepGrid(const Config& config, const SensitivityOptions& o) {
+  std::vector<ParameterSweep> sweeps(o.params.size());
+  for (size_t j = 0; j < o.params.size(); ++j) {
     ParameterSweep& s = sweeps[j];
     s.param = o.params[j];
     GetConfigParameter(config, s.param, &s.nominal);
@@ -739,6 +736,15 @@ std::vector<ParameterSweep> ComputeSweeps(const Config& config, const Sensitivit
       s.samples.push_back(sample);
     }
   }
+  return sweeps;
+}
+
+}  // namespace
+
+std::vector<ParameterSweep> ComputeSweeps(const Config& config, const SensitivityOptions& o,
+                                          const SensitivityProgress& progress) {
+  const int np = static_cast<int>(o.params.size());
+  std::vector<ParameterSweep> sweeps = SweepGrid(config, o);
   // Every parameter written at its nominal value, so that each stays there while another
   // moves, as in the local part's problem (LocalProblem): a plant.* parameter whose key was
   // unset (following its vehicle.* value) is pinned, and its vehicle.* key then moves the
