@@ -9,7 +9,6 @@
 #include <sstream>
 
 #include "bindings.h"
-#include "tiltopt/core/batch.h"
 #include "tiltopt/core/conditions.h"
 #include "tiltopt/core/simulate.h"
 #include "tiltopt/io/optimize_results.h"

@@ -119,18 +119,25 @@ ConditionVerdict Conditions(const Config& config) {
   return v;
 }
 
+// True when the loader's rules reject config; *s is then a summary of no run, its cause why.
+bool Invalid(const Config& config, RunSummary* s) {
+  std::string why;
+  if (IsValid(config, &why)) return false;
+  *s = RunSummary();
+  s->cause = why;
+  return true;
+}
+
 // Simulates a config (already with the parameter written in); "invalid" when the loader's
 // rules reject it, so the sweep records it instead of simulating nonsense.
 RunSummary SimulateChecked(const Config& config, const std::atomic<bool>* stop,
                            std::string* status) {
-  std::string why;
-  if (!IsValid(config, &why)) {
-    RunSummary s;
-    s.cause = why;
+  RunSummary s;
+  if (Invalid(config, &s)) {
     *status = "invalid";
     return s;
   }
-  RunSummary s = Simulate(config, nullptr, stop);
+  s = Simulate(config, nullptr, stop);
   *status = RunStatusName(s.status);
   return s;
 }
@@ -603,10 +610,8 @@ std::vector<PointEval> EvaluatePlantPoints(const Config& base, const std::string
     Config c = base;
     opt::SetConfigParameter(&c, key, (*samples)[i].value);
     CheckPoint(c, &out[i], &(*samples)[i]);
-    std::string why;
-    if (!IsValid(c, &why)) {  // as SimulateChecked
-      RunSummary invalid;
-      invalid.cause = why;
+    RunSummary invalid;
+    if (Invalid(c, &invalid)) {  // as SimulateChecked
       RecordPointRun(invalid, "invalid", &out[i], &(*samples)[i]);
       continue;
     }
