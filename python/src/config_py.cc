@@ -493,10 +493,42 @@ void BindSection(py::module_& m) {
       });
 }
 
+PyConfig CopyOf(const PyConfig& c) { return PyConfig{std::make_shared<Config>(*c.config)}; }
+
+// tiltopt.Config as a value: copies, equality by content and pickling (as YAML).
+void BindConfigValue(py::class_<PyConfig>& config) {
+  config.def("copy", CopyOf, "An independent copy.")
+      .def("__copy__", CopyOf)
+      .def("__deepcopy__", [](const PyConfig& c, const py::object&) { return CopyOf(c); })
+      .def("__eq__",
+           [](const PyConfig& a, const PyConfig& b) {
+             return io::ConfigToYaml(*a.config) == io::ConfigToYaml(*b.config);
+           })
+      .def("__repr__",
+           [](const PyConfig& c) {
+             const Config& k = *c.config;
+             return "<tiltopt.Config gait.type=" + k.gait.type +
+                    " controller.decoupler=" + k.controller.decoupler +
+                    " reference.type=" + k.reference.type + "; to_yaml() shows every key>";
+           })
+      .def(py::pickle([](const PyConfig& c) { return io::ConfigToYaml(*c.config); },
+                      [](const std::string& yaml) {
+                        Config loaded;
+                        io::ConfigError error;
+                        if (!io::LoadConfigFromString(yaml, "<pickle>", {}, &loaded, &error)) {
+                          ThrowConfigError(error);
+                        }
+                        return PyConfig{std::make_shared<Config>(loaded)};
+                      }));
+  // __eq__ without __hash__: configs are mutable, so unhashable.
+  config.attr("__hash__") = py::none();
+}
+
 // tiltopt.Config: attribute access by the keys of the one list (config.h Serialize), dicts,
-// YAML, copies and pickling.
+// YAML, overrides and validation; then its value semantics (BindConfigValue).
 void BindConfigClass(py::module_& m) {
-  py::class_<PyConfig>(m, "Config", ConfigDoc().c_str())
+  py::class_<PyConfig> config(m, "Config", ConfigDoc().c_str());
+  config
       .def(py::init([] { return PyConfig{std::make_shared<Config>()}; }),
            "The built-in defaults (configs/default.yaml).")
       .def("__getattr__", [](const PyConfig& c,
@@ -527,15 +559,6 @@ void BindConfigClass(py::module_& m) {
           "like a file: missing keys keep their defaults; unknown keys, wrong types and "
           "impossible values raise ValueError.")
       .def(
-          "copy", [](const PyConfig& c) { return PyConfig{std::make_shared<Config>(*c.config)}; },
-          "An independent copy.")
-      .def("__copy__",
-           [](const PyConfig& c) { return PyConfig{std::make_shared<Config>(*c.config)}; })
-      .def("__deepcopy__",
-           [](const PyConfig& c, const py::object&) {
-             return PyConfig{std::make_shared<Config>(*c.config)};
-           })
-      .def(
           "set",
           [](const PyConfig& c, const py::object& set) {
             io::ConfigError error;
@@ -552,29 +575,8 @@ void BindConfigClass(py::module_& m) {
             io::ConfigError error;
             if (!io::ValidateConfig(*c.config, &error)) ThrowConfigError(error);
           },
-          "Raises ValueError naming the first impossible value (what simulate would reject).")
-      .def("__eq__",
-           [](const PyConfig& a, const PyConfig& b) {
-             return io::ConfigToYaml(*a.config) == io::ConfigToYaml(*b.config);
-           })
-      .def("__repr__",
-           [](const PyConfig& c) {
-             const Config& k = *c.config;
-             return "<tiltopt.Config gait.type=" + k.gait.type +
-                    " controller.decoupler=" + k.controller.decoupler +
-                    " reference.type=" + k.reference.type + "; to_yaml() shows every key>";
-           })
-      .def(py::pickle([](const PyConfig& c) { return io::ConfigToYaml(*c.config); },
-                      [](const std::string& yaml) {
-                        Config config;
-                        io::ConfigError error;
-                        if (!io::LoadConfigFromString(yaml, "<pickle>", {}, &config, &error)) {
-                          ThrowConfigError(error);
-                        }
-                        return PyConfig{std::make_shared<Config>(config)};
-                      }));
-  // __eq__ without __hash__: configs are mutable, so unhashable.
-  m.attr("Config").attr("__hash__") = py::none();
+          "Raises ValueError naming the first impossible value (what simulate would reject).");
+  BindConfigValue(config);
 }
 
 void BindConfig(py::module_& m) {
