@@ -230,15 +230,9 @@ class ClosedLoop {
   void Derivative(const Time& t, double t_select, const State& x, State* xdot,
                   ClosedLoopWorkspace<T>* ws) const {
     using std::abs;
-    using std::sqrt;
     PlantView<T>& p = ws->plant;
-    p.position = x.template segment<3>(StateIndex::kPosition);
-    p.velocity = x.template segment<3>(StateIndex::kVelocity);
     const Vec4<T> q = x.template segment<4>(StateIndex::kQuaternion);
-    p.R_WB = RotationFromQuaternion(q);
-    p.roll_pitch = RollPitchFromRotation(p.R_WB);
-    p.omega_B = x.template segment<3>(StateIndex::kOmega);
-    p.rotor_speed = x.template segment<4>(StateIndex::kRotorSpeed);
+    ReadState(x, q, &p);
 
     const TiltTerms<T>& tilt = TiltAt(t, t_select, x, ws);
     ws->alpha = tilt.alpha;
@@ -301,16 +295,32 @@ class ClosedLoop {
     xdot->template segment<4>(StateIndex::kRotorSpeed) = *rotor_acceleration;
     xdot->template segment<4>(StateIndex::kTilt) = ws->tilt_rate;
     (*xdot)[StateIndex::kSaturationTime] = Select(rotor_limited, T(1.0), T(0.0));
+    CostRates(t_select, ws->reference.position - p.position, *rotor_acceleration, xdot);
+  }
 
-    // Cost integrands, switched on by the piece selector so that settle_time (a breakpoint
-    // of the integration) starts the window exactly.
+  // The plant's position, velocity, attitude (R_WB from the unit quaternion q, and its roll
+  // and pitch), body rates and rotor speeds from the state.
+  static void ReadState(const State& x, const Vec4<T>& q, PlantView<T>* p) {
+    p->position = x.template segment<3>(StateIndex::kPosition);
+    p->velocity = x.template segment<3>(StateIndex::kVelocity);
+    p->R_WB = RotationFromQuaternion(q);
+    p->roll_pitch = RollPitchFromRotation(p->R_WB);
+    p->omega_B = x.template segment<3>(StateIndex::kOmega);
+    p->rotor_speed = x.template segment<4>(StateIndex::kRotorSpeed);
+  }
+
+  // The cost integrands of the position error e and the rotor accelerations, switched on by
+  // the piece selector so that settle_time (a breakpoint of the integration) starts the
+  // window exactly.
+  void CostRates(double t_select, const Vec3<T>& e, const Vec4<T>& rotor_acceleration,
+                 State* xdot) const {
+    using std::sqrt;
     const double in_window = t_select >= settle_time_ ? 1.0 : 0.0;
-    const Vec3<T> e = ws->reference.position - p.position;
     const T e2 = e.squaredNorm();
     (*xdot)[StateIndex::kIse] = in_window * e2;
     // sqrt has an infinite derivative at 0; |e| = 0 exactly only at a perfect start.
     (*xdot)[StateIndex::kIae] = in_window * sqrt(e2 + T(1e-300));
-    (*xdot)[StateIndex::kEffort] = in_window * rotor_acceleration->squaredNorm();
+    (*xdot)[StateIndex::kEffort] = in_window * rotor_acceleration.squaredNorm();
   }
 
   // Projection after an accepted step: keep q a unit quaternion (the ODE preserves |q|; the
