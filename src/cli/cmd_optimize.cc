@@ -327,8 +327,9 @@ void RegisterOptimize(CLI::App& app, CommandRunner* selected) {
       ->capture_default_str();
   sub->add_flag("--force,-f", opts->force, "overwrite results already in the output directory");
   sub->add_option("--jobs,-j", opts->jobs,
-                  "threads for the multi-start runs (0: one per core); the results do not "
-                  "depend on it")
+                  "threads (0: one per core) for the multi-start's starts, each start's "
+                  "sampled plants and the held-out verification; the results do not depend "
+                  "on it")
       ->type_name("N")
       ->check(JobsCount())
       ->capture_default_str();

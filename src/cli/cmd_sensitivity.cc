@@ -166,7 +166,8 @@ void RegisterSensitivity(CLI::App& app, CommandRunner* selected) {
       "sensitivity",
       "How fragile a design is: AD gradients, elasticities and the Hessian's poorly "
       "determined directions; one-at-a-time sweeps with stability and invertibility margins; "
-      "Monte Carlo over uncertain vehicle parameters; writes REPORT.md, CSVs and plots");
+      "Monte Carlo over uncertain plant parameters (the controller keeps its model); writes "
+      "REPORT.md, CSVs and plots");
   AddConfigOptions(sub, &opts->config);
   AddListOption(sub, "--params", &opts->params,
                 "parameters as config dot paths, comma-separated (default: the attitude, "
@@ -202,8 +203,9 @@ void RegisterSensitivity(CLI::App& app, CommandRunner* selected) {
   sub->add_option("--dist", opts->dists,
                   "distribution of an uncertain parameter: KEY=normal:MEAN:SD, "
                   "KEY=uniform:LO:HI or KEY=normal_rel:SD_FRACTION; repeatable, replaces the "
-                  "default (normal_rel:0.05 on mass, inertia, thrust and drag coefficients, "
-                  "arm length)")
+                  "default (normal_rel:0.05 on plant.mass, plant.inertia[0..2], "
+                  "plant.thrust_coefficient, plant.drag_coefficient and plant.arm_length: the "
+                  "flown vehicle, not the controller's model)")
       ->type_name("KEY=SPEC")
       ->allow_extra_args(false);
   sub->add_option("--jobs,-j", opts->jobs, "parallel runs (0: one per hardware thread)")
