@@ -16,6 +16,7 @@
 #include "tiltopt/io/results.h"
 #include "tiltopt/opt/multistart.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
+#include "tiltopt/opt/verification.h"
 #include "tiltopt/solvers/solvers.h"
 #include "tiltopt/study/sensitivity.h"
 #include "tiltopt/study/sweep.h"
@@ -312,19 +313,26 @@ OptimizeResult Optimize(const py::object& problem, const py::object& set, int jo
   const std::vector<std::string> files = io::OptimizeResultFiles(loaded.spec);
   if (!dir.empty()) PrepareDirOrRaise(dir, force, files);
 
-  const opt::TiltrotorProblem tiltrotor(loaded.spec);
+  opt::TiltrotorProblem tiltrotor(loaded.spec);
+  tiltrotor.set_jobs(opt::EvaluationJobs(jobs, loaded.multistart));
   const std::unique_ptr<opt::Solver> solver = solvers::MakeSolver(loaded.backend);
   Interruptible run;
   opt::SolverOptions options = loaded.solver;
   options.stop = &run.stop();
+  tiltrotor.set_stop(&run.stop());  // an evaluation's runs stop at once too
   opt::MultiStartResult result;
   std::vector<RunSummary> at_best;
   Eigen::VectorXd x;
+  opt::Verification verification;
   run.Run([&] {
     result = opt::RunMultiStart(tiltrotor, *solver, options, loaded.multistart, jobs);
     x = io::ReportedPoint(result);
     if (x.size() > 0) at_best = tiltrotor.SimulateAt(x);
+    bool interrupted = false;
+    verification =
+        opt::VerifyAfterSolve(tiltrotor, loaded.verify, x, jobs, &result.summary, &interrupted);
   });
+  const opt::Verification* verified = verification.samples > 0 ? &verification : nullptr;
 
   bool written_ok = true;
   std::string why;
@@ -332,16 +340,23 @@ OptimizeResult Optimize(const py::object& problem, const py::object& set, int jo
     std::vector<std::string> written;
     std::string plot_note;
     written_ok = io::WriteOptimizeResults(dir, loaded, tiltrotor, result, at_best, &written,
-                                          &plot_note, &why);
+                                          &plot_note, &why, verified);
     if (written_ok) io::RemoveStaleResults(dir, files, written);
   }
   OptimizeResult r;
   r.status = opt::TerminationStatusName(result.summary.status);
   r.feasible = result.summary.feasible;
-  r.summary = Json(io::OptimizeSummaryJson(loaded, tiltrotor, result, at_best));
+  r.summary = Json(io::OptimizeSummaryJson(loaded, tiltrotor, result, at_best, verified));
   r.best_config = x.size() > 0 ? NewConfig(tiltrotor.ConfigsAt(x)[0]) : py::none();
   r.history = HistoryColumns(tiltrotor, result);
   if (run.interrupted()) run.Reraise("result", py::cast(r));
+  // As the command's WARNING line: a design less robust than its start, or one that flies
+  // only through the problem's integration error.
+  if (verified != nullptr && !verification.warning.empty() &&
+      PyErr_WarnEx(PyExc_RuntimeWarning, ("tiltopt.optimize: " + verification.warning).c_str(),
+                   1) != 0) {
+    throw py::error_already_set();
+  }
   if (!written_ok) {
     PyErr_SetString(PyExc_OSError, why.c_str());
     throw py::error_already_set();
@@ -380,13 +395,20 @@ void BindOptimize(py::module_& m) {
         "(the built-in problems/default.yaml); a relative `base:` in a dict is taken from the "
         "working directory.\n"
         "set: problem overrides by dot path, e.g. ['solver.max_evaluations=20'].\n"
-        "jobs: threads for the multi-start runs (0: one per core); results do not depend on it.\n"
+        "jobs: threads (0: one per core) for the multi-start's starts, each start's sampled plants "
+        "and "
+        "the held-out verification; results do not depend on it.\n"
         "out: a directory for best.yaml, history.csv, summary.json, convergence.png (refused if "
         "it holds results, unless force=True).\n"
+        "After the solve, as the command, it flies the initial and the best point on the "
+        "problem's held-out plants (verify:) and both nominal flights under the reference "
+        "integrator: summary['verification'] (absent with verify.samples: 0); a RuntimeWarning "
+        "when the best point is less robust than the initial one or flies only through the "
+        "problem's integration error (summary['verification']['warning']).\n"
         "Returns an OptimizeResult, which unpacks as (summary, best_config); its .history holds "
-        "every evaluation (history.csv's columns). Ctrl-C stops at the "
-        "next evaluation: out is written with the best point so far and KeyboardInterrupt is "
-        "raised with that OptimizeResult as its .result.");
+        "every evaluation (history.csv's columns). Ctrl-C stops the solver and the runs of its "
+        "evaluation at once: out is written with the best point so far (no held-out flights) "
+        "and KeyboardInterrupt is raised with that OptimizeResult as its .result.");
 }
 
 py::dict BoundaryDict(const study::Boundary& b) {

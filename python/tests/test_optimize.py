@@ -28,6 +28,15 @@ PROBLEM = {
 }
 
 
+def without_timings(d):
+    """A summary.json without its wall times (the only entries that differ between runs)."""
+    if isinstance(d, dict):
+        return {k: without_timings(v) for k, v in d.items() if k != "wall_time_s"}
+    if isinstance(d, list):
+        return [without_timings(v) for v in d]
+    return d
+
+
 def test_equals_the_clis_summary_json(tmp_path):
     run_cli("optimize", *sum((["--set", s] for s in SHORT), []), "--out", tmp_path / "cli")
     expected = read_json(tmp_path / "cli" / "summary.json")
@@ -36,9 +45,11 @@ def test_equals_the_clis_summary_json(tmp_path):
     def results(d):
         return sorted(n for n in os.listdir(d) if not n.startswith("."))
     assert results(tmp_path / "py") == results(tmp_path / "cli")
-    # Results do not depend on the thread count (multistart.h): equal but the timings.
-    for key in ("best_objective", "initial_objective", "status", "evaluations", "parameters"):
-        assert summary[key] == expected[key], key
+    # Results do not depend on the thread count (multistart.h): equal but the timings, the
+    # held-out verification on the problem's verify.samples plants included.
+    assert without_timings(summary) == without_timings(expected)
+    assert summary["verification"]["samples"] == 4
+    assert without_timings(read_json(tmp_path / "py" / "summary.json")) == without_timings(expected)
     # best_config is best.yaml: simulating it gives the best point's objective (ise).
     assert isinstance(best, tiltopt.Config)
     cli_best = tiltopt.load_config(tmp_path / "cli" / "best.yaml")
@@ -65,6 +76,9 @@ def test_history_is_the_clis_history_csv(tmp_path):
             assert [float(v) for v in column] == [float(v) for v in expected], name
 
 
+# PROBLEM's 12 COBYLA evaluations on the nominal plant alone end on a point less robust than
+# its start (the RuntimeWarning); what this test checks is the dict and the refused out.
+@pytest.mark.filterwarnings("ignore:tiltopt.optimize:RuntimeWarning")
 def test_problem_as_a_dict_and_refused_out(tmp_path):
     r = tiltopt.optimize(PROBLEM, jobs=1, out=tmp_path)
     assert r.status in ("converged", "max_evaluations")
@@ -100,3 +114,24 @@ def test_ctrl_c_keeps_the_best_point(tmp_path):
     assert isinstance(result.best_config, tiltopt.Config)
     assert read_json(tmp_path / "summary.json")["best_objective"] == result.summary["best_objective"]
     assert tiltopt.load_config(tmp_path / "best.yaml") == result.best_config
+    # Interrupted: no held-out flights, as the command.
+    assert "verification" not in result.summary
+
+
+def test_warns_when_the_design_flies_only_through_its_integration_error(tmp_path):
+    # rk4 at h = 25 ms, one evaluation: the best point is the initial one, and its nominal ise
+    # under the reference integrator (dopri5 at rtol = atol = 3e-7, steps up to 0.05 s;
+    # verification.h) differs from the problem's own by more than 1 % (checked below by two
+    # simulations of the test's own), so the command prints a WARNING and Python warns.
+    coarse = ["solver.max_evaluations=1", "config.sim.duration=10", "config.sim.settle_time=5",
+              "uncertainty.samples=0", "verify.samples=2", "config.sim.step=0.025"]
+    with pytest.warns(RuntimeWarning, match="integration error is part of its result") as w:
+        summary, best = tiltopt.optimize(set=coarse, jobs=1, out=tmp_path / "py")
+    assert str(w[0].message) == "tiltopt.optimize: " + summary["verification"]["warning"]
+    cli = run_cli("optimize", *sum((["--set", s] for s in coarse), []), "--out", tmp_path / "cli")
+    assert "WARNING      " + summary["verification"]["warning"] in cli.stdout
+    posed = tiltopt.simulate(best, trajectory=False).summary["ise"]
+    refined = tiltopt.simulate(best, trajectory=False, set=[
+        "sim.integrator=dopri5", "sim.rtol=3e-7", "sim.atol=3e-7", "sim.max_step=0.05"]).summary["ise"]
+    assert posed == pytest.approx(summary["best_objective"], rel=1e-12)
+    assert abs(refined / posed - 1) > 0.01

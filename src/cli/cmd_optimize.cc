@@ -197,26 +197,21 @@ opt::MultiStartResult Solve(const opt::TiltrotorProblem& problem, const opt::Sol
   return result;
 }
 
-// The held-out flights of the initial and the best point (none when interrupted, without a
-// point, or with verify.samples: 0).
+// The held-out flights of the initial and the best point (VerifyAfterSolve), with a status
+// line.
 opt::Verification Verify(const opt::TiltrotorProblem& problem, const opt::UncertaintySpec& verify,
-                         const Eigen::VectorXd& x, bool interrupted, int jobs, StatusLine* status) {
-  opt::Verification verification;
-  verification.samples = 0;
-  if (interrupted || x.size() == 0 || verify.samples <= 0) return verification;
-  if (status->enabled()) {
+                         const Eigen::VectorXd& x, int jobs, opt::SolverSummary* summary,
+                         bool* interrupted, StatusLine* status) {
+  const bool flies = !InterruptGuard::interrupted() && x.size() > 0 && verify.samples > 0;
+  if (flies && status->enabled()) {
     status->Update("[optimize] verifying on " + std::to_string(verify.samples) +
                    " held-out plants");
   }
-  verification = opt::VerifyOnHeldOutPlants(problem, verify, problem.initial_point(), x, jobs);
-  if (InterruptGuard::interrupted()) {  // its runs were cut short: nothing to report
-    if (status->enabled()) status->Finish("[optimize] verification interrupted");
-    opt::Verification none;
-    none.samples = 0;
-    return none;
+  const opt::Verification v = opt::VerifyAfterSolve(problem, verify, x, jobs, summary, interrupted);
+  if (flies && status->enabled()) {
+    status->Finish(*interrupted ? "[optimize] verification interrupted" : "[optimize] verified");
   }
-  if (status->enabled()) status->Finish("[optimize] verified");
-  return verification;
+  return v;
 }
 
 // The exit code: interrupted (the best point so far written), an output error, no feasible
@@ -261,8 +256,7 @@ int RunOptimize(const OptimizeOptions& opts) {
   opt::TiltrotorProblem problem(loaded.spec);
   // Threads: the starts run in parallel, and each evaluation runs its scenarios x sampled
   // plants in parallel on what the starts leave over.
-  const int threads = EffectiveJobs(opts.jobs, 1 << 20);
-  problem.set_jobs(std::max(1, threads / std::min(loaded.multistart, threads)));
+  problem.set_jobs(opt::EvaluationJobs(opts.jobs, loaded.multistart));
   opt::SolverOptions options = loaded.solver;
   options.stop = InterruptGuard::flag();
   problem.set_stop(InterruptGuard::flag());  // an evaluation's runs stop at once too
@@ -274,17 +268,11 @@ int RunOptimize(const OptimizeOptions& opts) {
   const Eigen::VectorXd x = io::ReportedPoint(result);
   const std::vector<RunSummary> at_best =
       x.size() > 0 ? problem.SimulateAt(x) : std::vector<RunSummary>();
-  const bool solve_interrupted = InterruptGuard::interrupted() ||
-                                 result.summary.status == opt::TerminationStatus::kInterrupted;
-  const opt::Verification verification =
-      Verify(problem, loaded.verify, x, solve_interrupted, opts.jobs, &status);
   // A signal after the solver's last evaluation (during the held-out flights, say) still
   // makes the results those of an interrupted run.
-  const bool interrupted = solve_interrupted || InterruptGuard::interrupted();
-  if (interrupted && !solve_interrupted) {
-    result.summary.status = opt::TerminationStatus::kInterrupted;
-    result.summary.message += "; interrupted after the solve (no held-out flights)";
-  }
+  bool interrupted = false;
+  const opt::Verification verification =
+      Verify(problem, loaded.verify, x, opts.jobs, &result.summary, &interrupted, &status);
   std::vector<std::string> written;
   std::string plot_note, error;
   const bool io_ok =

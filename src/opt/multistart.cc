@@ -162,4 +162,9 @@ MultiStartResult RunMultiStart(const Problem& problem, const Solver& solver,
   return result;
 }
 
+int EvaluationJobs(int jobs, int starts) {
+  const int threads = EffectiveJobs(jobs, 1 << 20);
+  return std::max(1, threads / std::min(std::max(starts, 1), threads));
+}
+
 }  // namespace tiltopt::opt

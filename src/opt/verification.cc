@@ -195,4 +195,24 @@ Verification VerifyOnHeldOutPlants(const TiltrotorProblem& problem, const Uncert
   return v;
 }
 
+Verification VerifyAfterSolve(const TiltrotorProblem& problem, const UncertaintySpec& verify,
+                              const Eigen::VectorXd& x, int jobs, SolverSummary* summary,
+                              bool* interrupted) {
+  const auto stopped = [&] {
+    return problem.stop() != nullptr && problem.stop()->load(std::memory_order_relaxed);
+  };
+  const bool solver_interrupted = summary->status == TerminationStatus::kInterrupted;
+  Verification v;
+  if (!solver_interrupted && !stopped() && x.size() > 0 && verify.samples > 0) {
+    v = VerifyOnHeldOutPlants(problem, verify, problem.initial_point(), x, jobs);
+  }
+  *interrupted = solver_interrupted || stopped();
+  if (!*interrupted) return v;
+  if (!solver_interrupted) {  // a stop the solver did not see (after or in its last evaluation)
+    summary->status = TerminationStatus::kInterrupted;
+    summary->message += "; interrupted after the solve (no held-out flights)";
+  }
+  return Verification();  // cut short, or not made: nothing to report
+}
+
 }  // namespace tiltopt::opt

@@ -691,5 +691,52 @@ TEST(Stop, EndsEveryRunOfAnEvaluationAndOfAVerification) {
   }
 }
 
+// What `optimize` (the command and the Python module) runs after the solve: the held-out
+// flights of the initial and the reported point, unless there is no point, verify.samples
+// is 0, or the run was interrupted (the solver's status, or a raised stop the solver did not
+// see, which then marks the summary interrupted).
+TEST(Verification, AfterASolveUnlessInterruptedOrWithoutAPoint) {
+  const TiltrotorProblem p(RobustSpec(0));
+  UncertaintySpec verify = RobustSpec(3).uncertainty;
+  verify.seed = 7;
+  const Eigen::VectorXd x = p.initial_point();
+  SolverSummary converged;
+  converged.status = TerminationStatus::kConverged;
+  converged.message = "done";
+
+  SolverSummary s = converged;
+  bool interrupted = true;
+  Verification v = VerifyAfterSolve(p, verify, x, 1, &s, &interrupted);
+  EXPECT_FALSE(interrupted);
+  EXPECT_EQ(v.samples, 3);
+  EXPECT_EQ(v.best.ok, 3);  // these plants fly at the initial point (Stop test above)
+  EXPECT_EQ(s.status, TerminationStatus::kConverged);
+  EXPECT_EQ(s.message, "done");
+
+  v = VerifyAfterSolve(p, verify, Eigen::VectorXd(), 1, &s, &interrupted);  // no point
+  EXPECT_EQ(v.samples, 0);
+  EXPECT_FALSE(interrupted);
+  UncertaintySpec off = verify;
+  off.samples = 0;
+  EXPECT_EQ(VerifyAfterSolve(p, off, x, 1, &s, &interrupted).samples, 0);
+  EXPECT_FALSE(interrupted);
+  EXPECT_EQ(s.status, TerminationStatus::kConverged);
+
+  s.status = TerminationStatus::kInterrupted;  // the solver saw the stop
+  s.message = "stopped";
+  EXPECT_EQ(VerifyAfterSolve(p, verify, x, 1, &s, &interrupted).samples, 0);
+  EXPECT_TRUE(interrupted);
+  EXPECT_EQ(s.message, "stopped");
+
+  TiltrotorProblem signalled(RobustSpec(0));  // a stop after the solver's last evaluation
+  std::atomic<bool> stop{true};
+  signalled.set_stop(&stop);
+  s = converged;
+  EXPECT_EQ(VerifyAfterSolve(signalled, verify, x, 1, &s, &interrupted).samples, 0);
+  EXPECT_TRUE(interrupted);
+  EXPECT_EQ(s.status, TerminationStatus::kInterrupted);
+  EXPECT_EQ(s.message, "done; interrupted after the solve (no held-out flights)");
+}
+
 }  // namespace
 }  // namespace tiltopt::opt

@@ -66,6 +66,11 @@ MultiStartResult RunMultiStart(const Problem& problem, const Solver& solver,
                                const MultiStartObserver& observer = nullptr,
                                const Eigen::VectorXd* x0 = nullptr);
 
+// The threads each start's evaluations get (a problem's set_jobs: its scenarios x sampled
+// plants) when `starts` starts share `jobs` threads (<= 0: all cores): what the starts
+// leave over, at least one.
+int EvaluationJobs(int jobs, int starts);
+
 // The best-of rule across starts (as BestPointTracker within one): a feasible best point
 // beats an infeasible one; among feasible ones the lower objective wins, among infeasible
 // ones the lower violation. True when `a` is strictly better than `b` (so ties keep the

@@ -80,6 +80,17 @@ Verification VerifyOnHeldOutPlants(const TiltrotorProblem& problem, const Uncert
                                    const Eigen::VectorXd& x_initial, const Eigen::VectorXd& x_best,
                                    int jobs);
 
+// The verification `optimize` makes after a solve, shared by the command and the Python
+// module: VerifyOnHeldOutPlants of the problem's initial point and the reported point x, or
+// none (samples 0) without a point, with verify.samples 0, or when the run was interrupted.
+// *interrupted: the solver's status says so, or problem.stop() was raised by the end (during
+// the solve, after it, or during the flights, whose runs it cut short); when the solver's
+// status did not say so, it becomes kInterrupted and its message says the held-out flights
+// were not made.
+Verification VerifyAfterSolve(const TiltrotorProblem& problem, const UncertaintySpec& verify,
+                              const Eigen::VectorXd& x, int jobs, SolverSummary* summary,
+                              bool* interrupted);
+
 // Linear interpolation between order statistics of sorted (non-empty) values, q in [0, 1].
 double Percentile(const std::vector<double>& sorted, double q);
 
