@@ -293,11 +293,13 @@ io::OptimizationProblem LoadProblemArgument(const py::object& problem, const py:
   return loaded;
 }
 
-// The output directory made ready (io::PrepareOutputDir): ValueError when it holds results
-// and not force, OSError when it cannot be made.
-void PrepareDirOrRaise(const std::string& dir, bool force, const std::vector<std::string>& files) {
+// The output directory claimed as the command claims it (io::OutputDirClaim: refused, made,
+// locked): ValueError when it holds results and not force, or another tiltopt writes there;
+// OSError when it cannot be made.
+void ClaimDirOrRaise(const std::string& dir, bool force, const std::vector<std::string>& files,
+                     io::OutputDirClaim* claim) {
   std::string why;
-  const io::OutputDirStatus status = io::PrepareOutputDir(dir, force, files, &why);
+  const io::OutputDirStatus status = claim->Claim(dir, force, files, &why);
   if (status == io::OutputDirStatus::kRefused) throw py::value_error(why);
   if (status == io::OutputDirStatus::kFailed) {
     PyErr_SetString(PyExc_OSError, why.c_str());
@@ -310,8 +312,13 @@ OptimizeResult Optimize(const py::object& problem, const py::object& set, int jo
                         const py::object& out, bool force) {
   const io::OptimizationProblem loaded = LoadProblemArgument(problem, set);
   const std::string dir = Fspath(out);
-  const std::vector<std::string> files = io::OptimizeResultFiles(loaded.spec);
-  if (!dir.empty()) PrepareDirOrRaise(dir, force, files);
+  // With what an earlier run recorded there (another problem's best_SCENARIO.yaml): refused
+  // without force, removed with it.
+  const std::vector<std::string> files =
+      dir.empty() ? std::vector<std::string>()
+                  : io::WithEarlierResults(dir, io::OptimizeResultFiles(loaded.spec));
+  io::OutputDirClaim claim;  // released as this returns or raises
+  if (!dir.empty()) ClaimDirOrRaise(dir, force, files, &claim);
 
   opt::TiltrotorProblem tiltrotor(loaded.spec);
   tiltrotor.set_jobs(opt::EvaluationJobs(jobs, loaded.multistart));
@@ -341,7 +348,14 @@ OptimizeResult Optimize(const py::object& problem, const py::object& set, int jo
     std::string plot_note;
     written_ok = io::WriteOptimizeResults(dir, loaded, tiltrotor, result, at_best, &written,
                                           &plot_note, &why, verified);
-    if (written_ok) io::RemoveStaleResults(dir, files, written);
+    if (written_ok) {
+      io::RemoveStaleResults(dir, files, written);
+      std::string unrecorded;  // a warning, as the command's: the results are written
+      if (!io::WriteResultManifest(dir, written, &unrecorded) &&
+          PyErr_WarnEx(PyExc_RuntimeWarning, unrecorded.c_str(), 1) != 0) {
+        throw py::error_already_set();
+      }
+    }
   }
   OptimizeResult r;
   r.status = opt::TerminationStatusName(result.summary.status);

@@ -135,3 +135,23 @@ def test_warns_when_the_design_flies_only_through_its_integration_error(tmp_path
         "sim.integrator=dopri5", "sim.rtol=3e-7", "sim.atol=3e-7", "sim.max_step=0.05"]).summary["ise"]
     assert posed == pytest.approx(summary["best_objective"], rel=1e-12)
     assert abs(refined / posed - 1) > 0.01
+
+
+def test_claims_its_out_as_the_command(tmp_path):
+    # Another tiltopt (here this test, holding the flock the command takes) writes into the
+    # directory: refused, nothing written; the lock file is the holder's.
+    import fcntl
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    with open(busy / ".tiltopt.lock", "w") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(ValueError, match="another tiltopt"):
+            tiltopt.optimize(set=SHORT, jobs=1, out=busy)
+    assert sorted(os.listdir(busy)) == [".tiltopt.lock"]
+    # A run records what it wrote (for the next run's --force), and leaves no lock file.
+    out = tmp_path / "out"
+    tiltopt.optimize(set=SHORT, jobs=1, out=out)
+    with open(out / ".tiltopt-results") as f:
+        recorded = sorted(f.read().split())
+    assert recorded == sorted(n for n in os.listdir(out) if not n.startswith("."))
+    assert not (out / ".tiltopt.lock").exists()

@@ -243,7 +243,7 @@ int RunOptimize(const OptimizeOptions& opts) {
   // With what an earlier run recorded (the best_SCENARIO.yaml of another problem's
   // scenarios): refused without --force, removed with it.
   const std::vector<std::string> files =
-      WithEarlierResults(opts.out, io::OptimizeResultFiles(loaded.spec));
+      io::WithEarlierResults(opts.out, io::OptimizeResultFiles(loaded.spec));
   // From here on SIGINT/SIGTERM stop the solvers at their next evaluation; the best point
   // so far is written, and further signals wait until it is. (Installed before the output
   // directory is touched, so that nothing there can be left by a signal.)

@@ -31,7 +31,7 @@ std::vector<std::string> ReproduceFiles(const std::string& dir) {
     names.push_back("fig" + std::to_string(f) + ".csv");
     names.push_back("fig" + std::to_string(f) + ".png");
   }
-  return WithEarlierResults(dir, names);
+  return io::WithEarlierResults(dir, names);
 }
 
 // The `names` present in `dir`, "a, b, c".

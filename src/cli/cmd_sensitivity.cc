@@ -65,7 +65,7 @@ bool ResolveOptions(const SensitivityCommandOptions& opts, const Config& config,
 // not analysed now would pass for this report's.
 int PrepareOutput(const SensitivityCommandOptions& opts) {
   const std::vector<std::string> files =
-      WithEarlierResults(opts.out, study::SensitivityResultFiles());
+      io::WithEarlierResults(opts.out, study::SensitivityResultFiles());
   if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, files, std::cerr);
       code != kExitOk) {
     return code;

@@ -58,7 +58,7 @@ void PrintSummary(const Config& c, const RunSummary& s, const std::string& dir,
 ResultLog WriteSimulateResults(const std::string& dir, const Config& config,
                                const RunSummary& summary, bool streamed,
                                io::TrajectoryWriter* trajectory) {
-  ResultLog log(dir, WithEarlierResults(dir, io::ResultFileNames()));
+  ResultLog log(dir, io::WithEarlierResults(dir, io::ResultFileNames()));
   std::string error;
   log.Record(io::WriteSummary(dir, summary, &error), io::kSummaryFile, error);
   log.Record(io::WriteConfigYaml(dir, config,
@@ -99,7 +99,7 @@ int RunSimulate(const SimulateOptions& opts) {
   InterruptGuard interrupt;
   std::string error;
   if (const int code = PrepareOutputDirOrReport(
-          opts.out, opts.force, WithEarlierResults(opts.out, io::ResultFileNames()), std::cerr);
+          opts.out, opts.force, io::WithEarlierResults(opts.out, io::ResultFileNames()), std::cerr);
       code != kExitOk) {
     return code;
   }

@@ -100,7 +100,7 @@ ResultLog WriteSweepResults(const SweepOptions& opts, const Config& base,
                             const std::vector<study::SweepParameter>& params,
                             const std::vector<study::SweepPoint>& points,
                             const std::vector<std::string>& plot_metrics) {
-  ResultLog log(opts.out, WithEarlierResults(opts.out, SweepResultFiles()));
+  ResultLog log(opts.out, io::WithEarlierResults(opts.out, SweepResultFiles()));
   std::string error;
   namespace fs = std::filesystem;
   log.Record(io::WriteFileAtomic((fs::path(opts.out) / kSweepCsv).string(),
@@ -182,7 +182,7 @@ int RunSweepCommand(const SweepOptions& opts) {
   // written waits until they are (see signals.h).
   InterruptGuard interrupt;
   if (const int code = PrepareOutputDirOrReport(
-          opts.out, opts.force, WithEarlierResults(opts.out, SweepResultFiles()), std::cerr);
+          opts.out, opts.force, io::WithEarlierResults(opts.out, SweepResultFiles()), std::cerr);
       code != kExitOk) {
     return code;
   }

@@ -39,24 +39,9 @@ bool LoadConfigOrReport(const ConfigOptions& options, Config* config, std::ostre
 namespace {
 
 // Held from PrepareOutputDirOrReport to ReleaseOutputDir or the end of the process (one
-// output directory per command); the kernel drops it when the process exits, however it
-// exits.
-io::OutputDirLock g_output_lock;
-// The directories PrepareOutputDirOrReport created for the output, innermost first.
-std::vector<std::string> g_created_dirs;
-
-// `dir` and those of its parents that do not exist yet, innermost first.
-std::vector<std::string> MissingDirs(const std::string& dir) {
-  namespace fs = std::filesystem;
-  std::vector<std::string> missing;
-  std::error_code ec;
-  for (fs::path p = fs::path(dir).lexically_normal(); !p.empty() && !fs::exists(p, ec) && !ec;
-       p = p.parent_path()) {
-    missing.push_back(p.string());
-    if (p == p.parent_path()) break;
-  }
-  return missing;
-}
+// output directory per command); the kernel drops its lock when the process exits, however
+// it exits.
+io::OutputDirClaim g_output_dir;
 
 int Report(io::OutputDirStatus status, const std::string& error, std::ostream& err) {
   switch (status) {
@@ -74,22 +59,8 @@ int Report(io::OutputDirStatus status, const std::string& error, std::ostream& e
 
 int PrepareHere(const std::string& dir, bool force, const std::vector<std::string>& result_files,
                 std::ostream& err) {
-  const auto prepare = [&](std::string* error) {
-    return result_files.empty() ? io::PrepareOutputDir(dir, force, error)
-                                : io::PrepareOutputDir(dir, force, result_files, error);
-  };
   std::string error;
-  const std::vector<std::string> missing = MissingDirs(dir);
-  // Refused before the lock file is made, so that a refusal writes nothing; checked again
-  // under the lock, since results may have arrived in between.
-  io::OutputDirStatus status = prepare(&error);
-  if (status == io::OutputDirStatus::kReady) g_created_dirs = missing;
-  if (status == io::OutputDirStatus::kReady) status = g_output_lock.Acquire(dir, &error);
-  if (status == io::OutputDirStatus::kReady) status = prepare(&error);
-  if (status != io::OutputDirStatus::kReady) return Report(status, error, err);
-  // Under the lock no other tiltopt writes here: any temporary is a leftover.
-  io::RemoveTempFiles(dir);
-  return kExitOk;
+  return Report(g_output_dir.Claim(dir, force, result_files, &error), error, err);
 }
 
 }  // namespace
@@ -100,7 +71,7 @@ int PrepareOutputDirOrReport(const std::string& dir, bool force,
   return FromRoot(IsRootProcess() ? PrepareHere(dir, force, result_files, err) : kExitOk);
 }
 
-void ReleaseOutputDir() { g_output_lock.ReleaseAndTidy(g_created_dirs); }
+void ReleaseOutputDir() { g_output_dir.Release(); }
 
 CLI::Validator Count(const std::string& expected, size_t max_digits) {
   return CLI::Validator(
@@ -124,14 +95,6 @@ CLI::Validator PositiveFinite() {
                    : "expected a positive number, got '" + text + "'";
       },
       "T > 0");
-}
-
-std::vector<std::string> WithEarlierResults(const std::string& dir,
-                                            std::vector<std::string> files) {
-  for (const std::string& name : io::ReadResultManifest(dir)) {
-    if (std::find(files.begin(), files.end(), name) == files.end()) files.push_back(name);
-  }
-  return files;
 }
 
 void RecordResults(const std::string& dir, const std::vector<std::string>& written) {

@@ -127,11 +127,6 @@ CLI::Option* AddListOption(CLI::App* app, const std::string& name, std::vector<T
       ->default_str(shown.str());
 }
 
-// `files` plus the results an earlier run recorded in `dir` (io::ReadResultManifest): its
-// per-parameter, per-metric or per-scenario files (e.g. sweep_vehicle.mass.csv), which must
-// not be overwritten, or left to pass for this run's, without --force either.
-std::vector<std::string> WithEarlierResults(const std::string& dir, std::vector<std::string> files);
-
 // Records `written` as the results in `dir` (io::WriteResultManifest); a failure is a
 // warning (the results themselves are written).
 void RecordResults(const std::string& dir, const std::vector<std::string>& written);
@@ -139,7 +134,7 @@ void RecordResults(const std::string& dir, const std::vector<std::string>& writt
 // The result files a command writes into its output directory: which were written, whether
 // every write succeeded, and, once all did, the removal of the files of an earlier run that
 // this one did not rewrite (with --force, a stale plot or trajectory would pass for ours).
-// `names` should come through WithEarlierResults.
+// `names` should come through io::WithEarlierResults.
 class ResultLog {
  public:
   ResultLog(std::string dir, std::vector<std::string> names)

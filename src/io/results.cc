@@ -170,6 +170,41 @@ void OutputDirLock::ReleaseAndTidy(const std::vector<std::string>& created) {
 
 namespace {
 
+// `dir` and those of its parents that do not exist yet, innermost first.
+std::vector<std::string> MissingDirs(const std::string& dir) {
+  std::vector<std::string> missing;
+  std::error_code ec;
+  for (fs::path p = fs::path(dir).lexically_normal(); !p.empty() && !fs::exists(p, ec) && !ec;
+       p = p.parent_path()) {
+    missing.push_back(p.string());
+    if (p == p.parent_path()) break;
+  }
+  return missing;
+}
+
+}  // namespace
+
+OutputDirStatus OutputDirClaim::Claim(const std::string& dir, bool force,
+                                      const std::vector<std::string>& result_files,
+                                      std::string* error) {
+  const auto prepare = [&] {
+    return result_files.empty() ? PrepareOutputDir(dir, force, error)
+                                : PrepareOutputDir(dir, force, result_files, error);
+  };
+  const std::vector<std::string> missing = MissingDirs(dir);
+  // Refused before the lock file is made, so that a refusal writes nothing; checked again
+  // under the lock, since results may have arrived in between.
+  OutputDirStatus status = prepare();
+  if (status == OutputDirStatus::kReady) created_ = missing;
+  if (status == OutputDirStatus::kReady) status = lock_.Acquire(dir, error);
+  if (status == OutputDirStatus::kReady) status = prepare();
+  // Under the lock no other tiltopt writes here: any temporary is a leftover.
+  if (status == OutputDirStatus::kReady) RemoveTempFiles(dir);
+  return status;
+}
+
+namespace {
+
 // Whether `fd` is the file now at `path` (not one that ReleaseAndTidy unlinked after we
 // opened it).
 bool IsFileAt(int fd, const std::string& path) {
@@ -395,6 +430,14 @@ bool WriteResultManifest(const std::string& dir, const std::vector<std::string>&
   std::string text;
   for (const std::string& name : written) text += name + "\n";
   return WriteFileAtomic((fs::path(dir) / kResultManifestFile).string(), text, error);
+}
+
+std::vector<std::string> WithEarlierResults(const std::string& dir,
+                                            std::vector<std::string> files) {
+  for (const std::string& name : ReadResultManifest(dir)) {
+    if (std::find(files.begin(), files.end(), name) == files.end()) files.push_back(name);
+  }
+  return files;
 }
 
 bool WriteConfigYamlFile(const std::string& path, const Config& config, const std::string& header,

@@ -86,6 +86,28 @@ class OutputDirLock {
   std::string dir_;
 };
 
+// A command's claim on its output directory, made the same way by the command line and the
+// Python module: Claim refuses (unless `force`) a directory that holds any of
+// `result_files` (empty: ResultFileNames()) before it makes anything, then makes the
+// directory with its parents, locks it (OutputDirLock), checks again under the lock (results
+// may have arrived in between) and removes the temporaries a killed run left. Release (or
+// the destructor) drops the lock and removes the directories Claim made, if they are empty.
+class OutputDirClaim {
+ public:
+  OutputDirClaim() = default;
+  ~OutputDirClaim() { Release(); }
+  OutputDirClaim(const OutputDirClaim&) = delete;
+  OutputDirClaim& operator=(const OutputDirClaim&) = delete;
+
+  OutputDirStatus Claim(const std::string& dir, bool force,
+                        const std::vector<std::string>& result_files, std::string* error);
+  void Release() { lock_.ReleaseAndTidy(created_); }
+
+ private:
+  OutputDirLock lock_;
+  std::vector<std::string> created_;  // innermost first
+};
+
 // Writes `contents` to a temporary file next to `path`, flushes it to disk and renames it
 // to `path`. On failure removes the temporary, leaves `path` as it was and fills *error.
 bool WriteFileAtomic(const std::string& path, const std::string& contents, std::string* error);
@@ -125,6 +147,10 @@ inline constexpr char kResultManifestFile[] = ".tiltopt-results";
 std::vector<std::string> ReadResultManifest(const std::string& dir);
 bool WriteResultManifest(const std::string& dir, const std::vector<std::string>& written,
                          std::string* error);
+// `files` plus the results an earlier run recorded in `dir` (ReadResultManifest): its
+// per-parameter, per-metric or per-scenario files (e.g. sweep_vehicle.mass.csv), which must
+// not be overwritten, or left to pass for this run's, without force either.
+std::vector<std::string> WithEarlierResults(const std::string& dir, std::vector<std::string> files);
 
 // A config file at `path` (e.g. best.yaml): `header` (each line prefixed with "# ")
 // followed by ConfigToYaml(config); WriteConfigYaml writes DIR/config.yaml.
