@@ -251,20 +251,24 @@ std::string OptimizeSummaryJson(const OptimizationProblem& loaded,
   Json scenarios = Json::object();
   for (size_t i = 0; i < at_best.size() && i < problem.spec().scenarios.size(); ++i) {
     const RunSummary& r = at_best[i];
+    // An interrupted run's report flight stopped where the signal found it (often at t = 0):
+    // its metrics say nothing of the design (`tiltopt simulate best.yaml` gives them).
+    const bool flown = r.status != RunStatus::kInterrupted;
+    const auto metric = [&](double v) { return flown ? Num(v) : Json(nullptr); };
     Json m;
     m["status"] = RunStatusName(r.status);
     m["t_end"] = Num(r.t_end);
-    m["sup_error"] = Num(r.sup_error);
-    m["soft_sup_error"] = Num(r.soft_sup_error);
-    m["ise"] = Num(r.ise);
-    m["iae"] = Num(r.iae);
-    m["effort"] = Num(r.effort);
-    m["final_error"] = Num(r.final_error.norm());
-    m["min_decoupling_margin"] = Num(r.min_decoupling_margin);
-    m["max_rotor_speed"] = Num(r.max_rotor_speed);
-    m["max_tilt_rate"] = Num(r.max_tilt_rate);
-    m["rotor_saturation_time"] = Num(r.rotor_saturation_time);
-    m["max_rotor_acceleration"] = Num(r.max_rotor_acceleration);
+    m["sup_error"] = metric(r.sup_error);
+    m["soft_sup_error"] = metric(r.soft_sup_error);
+    m["ise"] = metric(r.ise);
+    m["iae"] = metric(r.iae);
+    m["effort"] = metric(r.effort);
+    m["final_error"] = metric(r.final_error.norm());
+    m["min_decoupling_margin"] = metric(r.min_decoupling_margin);
+    m["max_rotor_speed"] = metric(r.max_rotor_speed);
+    m["max_tilt_rate"] = metric(r.max_tilt_rate);
+    m["rotor_saturation_time"] = metric(r.rotor_saturation_time);
+    m["max_rotor_acceleration"] = metric(r.max_rotor_acceleration);
     scenarios[problem.spec().scenarios[i].name] = m;
   }
   j["scenarios"] = scenarios;

@@ -126,6 +126,9 @@ TEST(Signals, OptimizeStopsInsideAnEvaluation) {
   EXPECT_EQ(s["status"], "interrupted");
   EXPECT_THAT(s["message"].get<std::string>(), HasSubstr("during the start point's evaluation"));
   EXPECT_EQ(s["scenarios"]["line"]["status"], "interrupted");
+  // Its metrics are of no flight (it stopped at once): null, not the zeros of an empty run.
+  EXPECT_TRUE(s["scenarios"]["line"]["ise"].is_null());
+  EXPECT_TRUE(s["scenarios"]["line"]["max_rotor_speed"].is_null());
   EXPECT_EQ(Lines(ReadFile(tmp.Path("out/history.csv"))).size(), 1u);  // the header only
   EXPECT_EQ(TempFiles(tmp.Path("out")), std::vector<std::string>{});
 }
