@@ -244,8 +244,8 @@ int RunOptimize(const OptimizeOptions& opts) {
   // scenarios): refused without --force, removed with it.
   const std::vector<std::string> files =
       io::WithEarlierResults(opts.out, io::OptimizeResultFiles(loaded.spec));
-  // From here on SIGINT/SIGTERM stop the solvers at their next evaluation; the best point
-  // so far is written, and further signals wait until it is. (Installed before the output
+  // From here on SIGINT/SIGTERM stop the solvers and the runs of their evaluation at once; the best
+  // point so far is written, and further signals wait until it is. (Installed before the output
   // directory is touched, so that nothing there can be left by a signal.)
   InterruptGuard interrupt;
   if (const int code = PrepareOutputDirOrReport(opts.out, opts.force, files, std::cerr);
