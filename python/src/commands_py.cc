@@ -18,6 +18,7 @@
 #include "tiltopt/opt/tiltrotor_problem.h"
 #include "tiltopt/opt/verification.h"
 #include "tiltopt/solvers/solvers.h"
+#include "tiltopt/study/optimize.h"
 #include "tiltopt/study/sensitivity.h"
 #include "tiltopt/study/sweep.h"
 
@@ -307,7 +308,7 @@ void ClaimDirOrRaise(const std::string& dir, bool force, const std::vector<std::
   }
 }
 
-// tiltopt.optimize: RunMultiStart as the command runs it, with Ctrl-C and the GIL released.
+// tiltopt.optimize: the command's run (study::OptimizeRun), with Ctrl-C and the GIL released.
 OptimizeResult Optimize(const py::object& problem, const py::object& set, int jobs,
                         const py::object& out, bool force) {
   const io::OptimizationProblem loaded = LoadProblemArgument(problem, set);
@@ -320,59 +321,40 @@ OptimizeResult Optimize(const py::object& problem, const py::object& set, int jo
   io::OutputDirClaim claim;  // released as this returns or raises
   if (!dir.empty()) ClaimDirOrRaise(dir, force, files, &claim);
 
-  opt::TiltrotorProblem tiltrotor(loaded.spec);
-  tiltrotor.set_jobs(opt::EvaluationJobs(jobs, loaded.multistart));
   const std::unique_ptr<opt::Solver> solver = solvers::MakeSolver(loaded.backend);
-  Interruptible run;
-  opt::SolverOptions options = loaded.solver;
-  options.stop = &run.stop();
-  tiltrotor.set_stop(&run.stop());  // an evaluation's runs stop at once too
-  opt::MultiStartResult result;
-  std::vector<RunSummary> at_best;
-  Eigen::VectorXd x;
-  opt::Verification verification;
-  run.Run([&] {
-    result = opt::RunMultiStart(tiltrotor, *solver, options, loaded.multistart, jobs);
-    x = io::ReportedPoint(result);
-    if (x.size() > 0) at_best = tiltrotor.SimulateAt(x);
-    bool interrupted = false;
-    verification =
-        opt::VerifyAfterSolve(tiltrotor, loaded.verify, x, jobs, &result.summary, &interrupted);
+  Interruptible interruptible;
+  study::OptimizeRun run(loaded, jobs, &interruptible.stop());
+  interruptible.Run([&] {
+    run.Solve(*solver);
+    run.Finish();
   });
-  const opt::Verification* verified = verification.samples > 0 ? &verification : nullptr;
-
-  bool written_ok = true;
-  std::string why;
+  study::OptimizeFiles files_out;
   if (!dir.empty()) {
-    std::vector<std::string> written;
-    std::string plot_note;
-    written_ok = io::WriteOptimizeResults(dir, loaded, tiltrotor, result, at_best, &written,
-                                          &plot_note, &why, verified);
-    if (written_ok) {
-      io::RemoveStaleResults(dir, files, written);
-      std::string unrecorded;  // a warning, as the command's: the results are written
-      if (!io::WriteResultManifest(dir, written, &unrecorded) &&
-          PyErr_WarnEx(PyExc_RuntimeWarning, unrecorded.c_str(), 1) != 0) {
-        throw py::error_already_set();
-      }
+    files_out = run.Write(dir, files);
+    // A warning, as the command's: the results are written.
+    if (!files_out.unrecorded.empty() &&
+        PyErr_WarnEx(PyExc_RuntimeWarning, files_out.unrecorded.c_str(), 1) != 0) {
+      throw py::error_already_set();
     }
   }
+  const opt::Verification* verified = run.verification();
   OptimizeResult r;
-  r.status = opt::TerminationStatusName(result.summary.status);
-  r.feasible = result.summary.feasible;
-  r.summary = Json(io::OptimizeSummaryJson(loaded, tiltrotor, result, at_best, verified));
-  r.best_config = x.size() > 0 ? NewConfig(tiltrotor.ConfigsAt(x)[0]) : py::none();
-  r.history = HistoryColumns(tiltrotor, result);
-  if (run.interrupted()) run.Reraise("result", py::cast(r));
+  r.status = opt::TerminationStatusName(run.result().summary.status);
+  r.feasible = run.result().summary.feasible;
+  r.summary = Json(run.SummaryJson());
+  r.best_config =
+      run.point().size() > 0 ? NewConfig(run.problem().ConfigsAt(run.point())[0]) : py::none();
+  r.history = HistoryColumns(run.problem(), run.result());
+  if (interruptible.interrupted()) interruptible.Reraise("result", py::cast(r));
   // As the command's WARNING line: a design less robust than its start, or one that flies
   // only through the problem's integration error.
-  if (verified != nullptr && !verification.warning.empty() &&
-      PyErr_WarnEx(PyExc_RuntimeWarning, ("tiltopt.optimize: " + verification.warning).c_str(),
-                   1) != 0) {
+  if (verified != nullptr && !verified->warning.empty() &&
+      PyErr_WarnEx(PyExc_RuntimeWarning, ("tiltopt.optimize: " + verified->warning).c_str(), 1) !=
+          0) {
     throw py::error_already_set();
   }
-  if (!written_ok) {
-    PyErr_SetString(PyExc_OSError, why.c_str());
+  if (!files_out.ok) {
+    PyErr_SetString(PyExc_OSError, files_out.error.c_str());
     throw py::error_already_set();
   }
   return r;

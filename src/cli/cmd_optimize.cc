@@ -3,15 +3,11 @@
 // problems/default.yaml) with the solver of its solver block, multi-start in parallel, and
 // writes best.yaml, history.csv, summary.json and convergence.png to DIR.
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <csignal>
-#include <cstdio>
-#include <filesystem>
 #include <iostream>
 #include <memory>
-#include <set>
 #include <string>
 #include <vector>
 
@@ -19,7 +15,7 @@
 #include "common.h"
 #include "progress.h"
 #include "signals.h"
-#include "tiltopt/core/batch.h"
+#include "tiltopt/core/batch.h"  // IsRootProcess
 #include "tiltopt/io/optimize_results.h"
 #include "tiltopt/io/problem_io.h"
 #include "tiltopt/io/results.h"
@@ -27,6 +23,7 @@
 #include "tiltopt/opt/tiltrotor_problem.h"
 #include "tiltopt/opt/verification.h"
 #include "tiltopt/solvers/solvers.h"
+#include "tiltopt/study/optimize.h"
 
 namespace tiltopt::cli {
 namespace {
@@ -45,9 +42,11 @@ std::string Percent(double before, double after) {
          Fmt(100.0 * (after - before) / before, 3) + " %)";
 }
 
-void PrintSummary(const io::OptimizationProblem& loaded, const opt::TiltrotorProblem& problem,
-                  const opt::MultiStartResult& result, const std::string& dir,
-                  const std::string& files, const std::string& plot_note) {
+void PrintSummary(const study::OptimizeRun& run, const std::string& dir, const std::string& files,
+                  const std::string& plot_note) {
+  const io::OptimizationProblem& loaded = run.loaded();
+  const opt::TiltrotorProblem& problem = run.problem();
+  const opt::MultiStartResult& result = run.result();
   const opt::SolverSummary& s = result.summary;
   std::cout << "problem      " << loaded.source << "\n"
             << "solver       " << s.solver << " " << s.algorithm << "\n"
@@ -56,7 +55,7 @@ void PrintSummary(const io::OptimizationProblem& loaded, const opt::TiltrotorPro
             << "message      " << s.message << "\n"
             << "objective    " << Fmt(s.initial_objective, 8) << " -> " << Fmt(s.best_objective, 8)
             << Percent(s.initial_objective, s.best_objective) << "\n";
-  const Eigen::VectorXd x = io::ReportedPoint(result);
+  const Eigen::VectorXd& x = run.point();
   if (x.size() == problem.num_variables()) {
     const Eigen::VectorXd values = problem.ParameterValues(x);
     for (int i = 0; i < problem.num_variables(); ++i) {
@@ -123,12 +122,13 @@ std::string IntegrationLine(const opt::IntegrationPoint& p) {
   return text;
 }
 
-void PrintVerification(const opt::Verification& v, bool interrupted) {
-  if (v.samples <= 0) {
+void PrintVerification(const opt::Verification* verified, bool interrupted) {
+  if (verified == nullptr) {
     std::cout << "held-out     "
               << (interrupted ? "skipped (interrupted)" : "off (verify.samples: 0)") << "\n";
     return;
   }
+  const opt::Verification& v = *verified;
   std::cout << "held-out     " << v.samples << " plants (seed " << v.seed << ")\n"
             << "  initial    " << HeldOutLine(v.initial, v.samples) << "\n"
             << "  best       " << HeldOutLine(v.best, v.samples) << "\n";
@@ -164,10 +164,8 @@ bool LoadProblemAndSolver(const OptimizeOptions& opts, io::OptimizationProblem* 
 // Every start of the multi-start, with a status line over every evaluation of every start,
 // whatever the thread (the runner serializes the observer), through one tracker of the
 // best point across starts.
-opt::MultiStartResult Solve(const opt::TiltrotorProblem& problem, const opt::Solver& solver,
-                            const opt::SolverOptions& options, int starts, int jobs,
-                            StatusLine* status) {
-  opt::BestPointTracker tracker(problem, options.constraint_tol);
+void Solve(const opt::Solver& solver, StatusLine* status, study::OptimizeRun* run) {
+  opt::BestPointTracker tracker(run->problem(), run->loaded().solver.constraint_tol);
   int evaluations = 0;
   const auto start = std::chrono::steady_clock::now();
   const auto line = [&](const char* prefix) {
@@ -189,29 +187,27 @@ opt::MultiStartResult Solve(const opt::TiltrotorProblem& problem, const opt::Sol
     tracker.Offer(x, e);
     if (status->Due()) status->Update(line(""));
   };
-  const opt::MultiStartResult result = opt::RunMultiStart(problem, solver, options, starts, jobs,
-                                                          status->enabled() ? observer : nullptr);
+  run->Solve(solver, status->enabled() ? observer : nullptr);
   const bool interrupted = InterruptGuard::interrupted() ||
-                           result.summary.status == opt::TerminationStatus::kInterrupted;
+                           run->result().summary.status == opt::TerminationStatus::kInterrupted;
   if (status->enabled()) status->Finish(line(interrupted ? "interrupted: " : "done: "));
-  return result;
 }
 
-// The held-out flights of the initial and the best point (VerifyAfterSolve), with a status
-// line.
-opt::Verification Verify(const opt::TiltrotorProblem& problem, const opt::UncertaintySpec& verify,
-                         const Eigen::VectorXd& x, int jobs, opt::SolverSummary* summary,
-                         bool* interrupted, StatusLine* status) {
-  const bool flies = !InterruptGuard::interrupted() && x.size() > 0 && verify.samples > 0;
-  if (flies && status->enabled()) {
-    status->Update("[optimize] verifying on " + std::to_string(verify.samples) +
-                   " held-out plants");
+// The report flights and the held-out verification (OptimizeRun::Finish), with a status
+// line while the held-out plants fly.
+void Finish(StatusLine* status, study::OptimizeRun* run) {
+  bool flew = false;
+  run->Finish([&] {
+    flew = true;
+    if (status->enabled()) {
+      status->Update("[optimize] verifying on " + std::to_string(run->loaded().verify.samples) +
+                     " held-out plants");
+    }
+  });
+  if (flew && status->enabled()) {
+    status->Finish(run->interrupted() ? "[optimize] verification interrupted"
+                                      : "[optimize] verified");
   }
-  const opt::Verification v = opt::VerifyAfterSolve(problem, verify, x, jobs, summary, interrupted);
-  if (flies && status->enabled()) {
-    status->Finish(*interrupted ? "[optimize] verification interrupted" : "[optimize] verified");
-  }
-  return v;
 }
 
 // The exit code: interrupted (the best point so far written), an output error, no feasible
@@ -253,44 +249,21 @@ int RunOptimize(const OptimizeOptions& opts) {
     return code;
   }
 
-  opt::TiltrotorProblem problem(loaded.spec);
-  // Threads: the starts run in parallel, and each evaluation runs its scenarios x sampled
-  // plants in parallel on what the starts leave over.
-  problem.set_jobs(opt::EvaluationJobs(opts.jobs, loaded.multistart));
-  opt::SolverOptions options = loaded.solver;
-  options.stop = InterruptGuard::flag();
-  problem.set_stop(InterruptGuard::flag());  // an evaluation's runs stop at once too
+  study::OptimizeRun run(loaded, opts.jobs, InterruptGuard::flag());
   StatusLine status;
-  opt::MultiStartResult result =
-      Solve(problem, *solver, options, loaded.multistart, opts.jobs, &status);
+  Solve(*solver, &status, &run);
   if (!IsRootProcess()) return kExitOk;  // rank 0 writes and reports for all ranks
 
-  const Eigen::VectorXd x = io::ReportedPoint(result);
-  const std::vector<RunSummary> at_best =
-      x.size() > 0 ? problem.SimulateAt(x) : std::vector<RunSummary>();
-  // A signal after the solver's last evaluation (during the held-out flights, say) still
-  // makes the results those of an interrupted run.
-  bool interrupted = false;
-  const opt::Verification verification =
-      Verify(problem, loaded.verify, x, opts.jobs, &result.summary, &interrupted, &status);
-  std::vector<std::string> written;
-  std::string plot_note, error;
-  const bool io_ok =
-      io::WriteOptimizeResults(opts.out, loaded, problem, result, at_best, &written, &plot_note,
-                               &error, verification.samples > 0 ? &verification : nullptr);
-  if (!io_ok) PrintError(std::cerr, error);
-  // With --force, files of an earlier run this one did not rewrite (say, its plot) would
-  // pass for ours.
-  if (io_ok) {
-    io::RemoveStaleResults(opts.out, files, written);
-    RecordResults(opts.out, written);
-  }
+  Finish(&status, &run);
+  const study::OptimizeFiles out = run.Write(opts.out, files);
+  if (!out.ok) PrintError(std::cerr, out.error);
+  if (!out.unrecorded.empty()) PrintWarning(std::cerr, out.unrecorded);
   std::string file_list;
-  for (const std::string& name : written) file_list += (file_list.empty() ? "" : ", ") + name;
-  PrintSummary(loaded, problem, result, opts.out, file_list, plot_note);
-  PrintVerification(verification, interrupted);
+  for (const std::string& name : out.written) file_list += (file_list.empty() ? "" : ", ") + name;
+  PrintSummary(run, opts.out, file_list, out.plot_note);
+  PrintVerification(run.verification(), run.interrupted());
   std::cout.flush();
-  return ExitCode(result, interrupted, io_ok);
+  return ExitCode(run.result(), run.interrupted(), out.ok);
 }
 
 }  // namespace

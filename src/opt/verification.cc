@@ -197,13 +197,14 @@ Verification VerifyOnHeldOutPlants(const TiltrotorProblem& problem, const Uncert
 
 Verification VerifyAfterSolve(const TiltrotorProblem& problem, const UncertaintySpec& verify,
                               const Eigen::VectorXd& x, int jobs, SolverSummary* summary,
-                              bool* interrupted) {
+                              bool* interrupted, const std::function<void()>& flying) {
   const auto stopped = [&] {
     return problem.stop() != nullptr && problem.stop()->load(std::memory_order_relaxed);
   };
   const bool solver_interrupted = summary->status == TerminationStatus::kInterrupted;
   Verification v;
   if (!solver_interrupted && !stopped() && x.size() > 0 && verify.samples > 0) {
+    if (flying) flying();
     v = VerifyOnHeldOutPlants(problem, verify, problem.initial_point(), x, jobs);
   }
   *interrupted = solver_interrupted || stopped();

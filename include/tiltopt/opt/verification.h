@@ -7,6 +7,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -86,10 +87,10 @@ Verification VerifyOnHeldOutPlants(const TiltrotorProblem& problem, const Uncert
 // *interrupted: the solver's status says so, or problem.stop() was raised by the end (during
 // the solve, after it, or during the flights, whose runs it cut short); when the solver's
 // status did not say so, it becomes kInterrupted and its message says the held-out flights
-// were not made.
+// were not made. `flying` (optional) is called just before the flights, when they are made.
 Verification VerifyAfterSolve(const TiltrotorProblem& problem, const UncertaintySpec& verify,
                               const Eigen::VectorXd& x, int jobs, SolverSummary* summary,
-                              bool* interrupted);
+                              bool* interrupted, const std::function<void()>& flying = nullptr);
 
 // Linear interpolation between order statistics of sorted (non-empty) values, q in [0, 1].
 double Percentile(const std::vector<double>& sorted, double q);
