@@ -474,11 +474,25 @@ class ClosedLoop {
       if (plain_tilt_) {
         assert(IsPlain(t));
         ws->tilt_scratch_plain = terms(plain_vehicle_, plain_gait_, Shared(t));
-        ws->tilt_scratch_plain.CastTo(&ws->tilt_scratch);
+        PromotePlainTilt(ws->tilt_scratch_plain, &ws->tilt_scratch);
         return;
       }
     }
     ws->tilt_scratch = terms(vehicle_, gait_, t);
+  }
+
+  // A plain tilt's double terms as T (GaitTiltTerms, CacheTilt). A Jet run multiplies by the
+  // double copies (ws->tilt_plain, TiltTimes) and reads as Jets only the angles, their trig
+  // (the plant's terms of a sampled plant) and (F_X, F_Y) of (11), so only those are
+  // promoted (a Jet<16> run spent 11 % of its time promoting the rest); the exact decoupler
+  // reads the terms whole (ExactAttitudeReference), and a batch's Lanes take no double
+  // factors.
+  void PromotePlainTilt(const TiltTerms<double>& plain, TiltTerms<T>* out) const {
+    if (kTakesDoubleFactors<T> && control_.decoupler != DecouplerType::kExact) {
+      plain.CastAnglesTo(out);
+    } else {
+      plain.CastTo(out);
+    }
   }
 
   // The plant's (1) and (4) at the actual tilt tilt.alpha (= ws->alpha), into the workspace.
@@ -499,7 +513,7 @@ class ClosedLoop {
       if (plain_now) {
         ws->plant_scratch_plain =
             PlantTiltTerms<double>::Compute(plain_plant_, ws->tilt_plain->trig);
-        ws->plant_scratch_plain.CastTo(&ws->plant_scratch);
+        ws->plant_scratch.MarkUnread();  // TiltTimes below takes the double terms
       } else {
         ws->plant_scratch = PlantTiltTerms<T>::Compute(plant_, tilt.trig);
       }
@@ -548,7 +562,7 @@ class ClosedLoop {
   void CacheTilt(int k, const Vec4<T>& alpha) {
     if (kTakesDoubleFactors<T> && plain_tilt_) {
       cached_plain_[k] = TiltTerms<double>::Compute(plain_vehicle_, SharedValues(alpha));
-      cached_plain_[k].CastTo(&cached_[k]);
+      PromotePlainTilt(cached_plain_[k], &cached_[k]);
     } else {
       cached_[k] = TiltTerms<T>::Compute(vehicle_, alpha);
     }

@@ -11,6 +11,7 @@
 
 #include <Eigen/LU>  // 3x3 inverse and determinant
 #include <cmath>
+#include <limits>
 #include <string>
 #include <type_traits>
 
@@ -151,6 +152,24 @@ struct TiltTerms {
     r->right_inverse = right_inverse.template cast<U>();
     r->last_row_cofactors = last_row_cofactors.template cast<U>();
     r->hover_lateral_force = hover_lateral_force.template cast<U>();
+  }
+  // Only the angles, their sines and cosines and (F_X, F_Y) in scalar U into *r: what a run
+  // that multiplies by the double terms (TiltTimes) still reads as U, unless its decoupler
+  // is the exact one (ClosedLoop::PromotePlainTilt). The other terms of *r are left as they
+  // were: without NDEBUG (the sanitizer build) they are set to NaN, so that a reader shows.
+  template <class U>
+  void CastAnglesTo(TiltTerms<U>* r) const {
+    r->alpha = alpha.template cast<U>();
+    r->trig.s = trig.s.template cast<U>();
+    r->trig.c = trig.c.template cast<U>();
+    r->hover_lateral_force = hover_lateral_force.template cast<U>();
+#ifndef NDEBUG
+    const U nan(std::numeric_limits<double>::quiet_NaN());
+    r->thrust.setConstant(nan);
+    r->torque_per_inertia.setConstant(nan);
+    r->right_inverse.setConstant(nan);
+    r->last_row_cofactors.setConstant(nan);
+#endif
   }
 };
 

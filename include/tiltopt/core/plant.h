@@ -141,6 +141,16 @@ struct PlantTiltTerms {
     r->thrust = thrust.template cast<U>();
     r->torque_per_inertia = torque_per_inertia.template cast<U>();
   }
+  // Terms a run leaves unread because it multiplies by their double copies (a Jet run,
+  // TiltTimes), left as they were: without NDEBUG (the sanitizer build) set to NaN, so that
+  // a reader shows.
+  void MarkUnread() {
+#ifndef NDEBUG
+    const T nan(std::numeric_limits<double>::quiet_NaN());
+    thrust.setConstant(nan);
+    torque_per_inertia.setConstant(nan);
+#endif
+  }
 };
 
 }  // namespace tiltopt
