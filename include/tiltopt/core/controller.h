@@ -142,16 +142,14 @@ struct TiltTerms {
 
   // The same terms in scalar U into *r (for terms computed in double: U's promotion of each),
   // in place: the hot loop's scratch is not a fresh Jet, which would be zeroed first.
+  // CastAnglesTo, then the other terms.
   template <class U>
   void CastTo(TiltTerms<U>* r) const {
-    r->alpha = alpha.template cast<U>();
-    r->trig.s = trig.s.template cast<U>();
-    r->trig.c = trig.c.template cast<U>();
+    CastAnglesTo(r);
     r->thrust = thrust.template cast<U>();
     r->torque_per_inertia = torque_per_inertia.template cast<U>();
     r->right_inverse = right_inverse.template cast<U>();
     r->last_row_cofactors = last_row_cofactors.template cast<U>();
-    r->hover_lateral_force = hover_lateral_force.template cast<U>();
   }
   // Only the angles, their sines and cosines and (F_X, F_Y) in scalar U into *r: what a run
   // that multiplies by the double terms (TiltTimes) still reads as U, unless its decoupler
