@@ -490,6 +490,7 @@ class ClosedLoop {
   void PromotePlainTilt(const TiltTerms<double>& plain, TiltTerms<T>* out) const {
     if (kTakesDoubleFactors<T> && control_.decoupler != DecouplerType::kExact) {
       plain.CastAnglesTo(out);
+      out->MarkProductTermsUnread();
     } else {
       plain.CastTo(out);
     }

@@ -142,7 +142,6 @@ struct TiltTerms {
 
   // The same terms in scalar U into *r (for terms computed in double: U's promotion of each),
   // in place: the hot loop's scratch is not a fresh Jet, which would be zeroed first.
-  // CastAnglesTo, then the other terms.
   template <class U>
   void CastTo(TiltTerms<U>* r) const {
     CastAnglesTo(r);
@@ -151,22 +150,26 @@ struct TiltTerms {
     r->right_inverse = right_inverse.template cast<U>();
     r->last_row_cofactors = last_row_cofactors.template cast<U>();
   }
-  // Only the angles, their sines and cosines and (F_X, F_Y) in scalar U into *r: what a run
-  // that multiplies by the double terms (TiltTimes) still reads as U, unless its decoupler
-  // is the exact one (ClosedLoop::PromotePlainTilt). The other terms of *r are left as they
-  // were: without NDEBUG (the sanitizer build) they are set to NaN, so that a reader shows.
+  // Only the angles, their sines and cosines and (F_X, F_Y) of (11) in scalar U into *r:
+  // what a run that multiplies by the double terms (TiltTimes) still reads as U
+  // (ClosedLoop::PromotePlainTilt).
   template <class U>
   void CastAnglesTo(TiltTerms<U>* r) const {
     r->alpha = alpha.template cast<U>();
     r->trig.s = trig.s.template cast<U>();
     r->trig.c = trig.c.template cast<U>();
     r->hover_lateral_force = hover_lateral_force.template cast<U>();
+  }
+  // The products' terms, which a run that multiplies by their double copies leaves unread
+  // (after CastAnglesTo), left as they were: without NDEBUG (the sanitizer build) set to NaN,
+  // so that a reader shows (as PlantTiltTerms::MarkUnread).
+  void MarkProductTermsUnread() {
 #ifndef NDEBUG
-    const U nan(std::numeric_limits<double>::quiet_NaN());
-    r->thrust.setConstant(nan);
-    r->torque_per_inertia.setConstant(nan);
-    r->right_inverse.setConstant(nan);
-    r->last_row_cofactors.setConstant(nan);
+    const T nan(std::numeric_limits<double>::quiet_NaN());
+    thrust.setConstant(nan);
+    torque_per_inertia.setConstant(nan);
+    right_inverse.setConstant(nan);
+    last_row_cofactors.setConstant(nan);
 #endif
   }
 };
