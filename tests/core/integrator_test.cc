@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "tiltopt/core/simulation.h"
 
@@ -208,7 +209,7 @@ struct ScalarOde {
     (*ydot)[0] = y[0] * std::cos(t);
     ++*evaluations;
   }
-  int ErrorNormSize() const { return 1; }
+  int MovingStates() const { return 1; }
 };
 
 // dense_error(h, theta, &at_end): a continuous extension's error at t0 + theta h inside one
@@ -335,6 +336,65 @@ TEST(Integrator, Dop853DenseOutputIsSeventhOrderInsideTheStep) {
     return dense.At(theta)[0] - exact(t0 + theta * h);
   };
   ExpectErrorOrderInsideTheStep(dense_error, 0.4, 8.0, 1.0);
+}
+
+// y0' = y1, y1' = -y0 cos t, and a third state that never moves (as an ideal plant's servo
+// angles): with MovingStates() = 2 the steps copy it.
+struct OdeWithAConstant {
+  using State = Eigen::Vector3d;
+  int moving = 3;
+  void Derivative(double t, double, const State& y, State* ydot, int*) const {
+    *ydot << y[1], -y[0] * std::cos(t), 0.0;
+  }
+  int MovingStates() const { return moving; }
+};
+
+// A step over the moving states only is the whole step: the same bits in every state, the
+// constant one copied even into a state vector that held NaNs (the stages and the result of
+// a previous step are reused storage); the error norm covers the moving states alone. For
+// rk4, dopri5 and dop853.
+TEST(Integrator, AStepCopiesTheStatesThatDoNotMove) {
+  const double t = 0.3, h = 0.25, nan = std::numeric_limits<double>::quiet_NaN();
+  const OdeWithAConstant::State y(1.0, 0.5, 0.7);
+  int unused = 0;
+  const auto step = [&](int moving, double* norm) {
+    OdeWithAConstant ode;
+    ode.moving = moving;
+    OdeWithAConstant::State next = OdeWithAConstant::State::Constant(nan);
+    Rk4Stages<OdeWithAConstant::State> rk4;
+    rk4.x_stage.setConstant(nan);
+    Rk4Step(ode, t, h, y, &next, &unused, &rk4);
+    Eigen::Matrix<double, 3, 3> out;
+    out.col(0) = next;
+    Dopri5Stages<OdeWithAConstant::State> dopri5;
+    dopri5.x_stage.setConstant(nan);
+    ode.Derivative(t, t, y, &dopri5.k1, &unused);
+    next.setConstant(nan);
+    norm[0] = Dopri5Step(ode, t, h, y, &dopri5, &next, &unused, 1e-6, 1e-6);
+    out.col(1) = next;
+    Dop853Stages<OdeWithAConstant::State> dop853;
+    dop853.x_stage.setConstant(nan);
+    dop853.slope.setConstant(nan);
+    ode.Derivative(t, t, y, &dop853.k1, &unused);
+    next.setConstant(nan);
+    norm[1] = Dop853Step(ode, t, h, y, &dop853, &next, &unused, 1e-6, 1e-6);
+    out.col(2) = next;
+    EXPECT_EQ(dop853.slope[2], 0.0);  // the dense output reads it
+    return out;
+  };
+  double norm_all[2], norm_moving[2];
+  const Eigen::Matrix<double, 3, 3> all = step(3, norm_all), moving = step(2, norm_moving);
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_EQ(moving(2, c), 0.7) << "integrator " << c;
+    for (int r = 0; r < 3; ++r) EXPECT_EQ(moving(r, c), all(r, c)) << r << ", " << c;
+  }
+  EXPECT_NE(all(0, 0), y[0]);  // the moving states did move
+  // Both norms are root means over the states they cover, and the constant one adds a zero
+  // error: leaving it out scales them by sqrt(3 / 2) (to rounding, 1e-14).
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_GT(norm_all[i], 0.0);
+    EXPECT_NEAR(norm_moving[i], std::sqrt(1.5) * norm_all[i], 1e-14 * norm_all[i]) << i;
+  }
 }
 
 // c's flight from its initial state with its own sim settings, no observer.

@@ -27,7 +27,7 @@ struct LinearOde {
     (*xdot)[2] = x[2] * S(-0.5);
     ++*evaluations;
   }
-  int ErrorNormSize() const { return 3; }
+  int MovingStates() const { return 3; }
 };
 
 constexpr double kRtol = 1e-6, kAtol = 1e-6;

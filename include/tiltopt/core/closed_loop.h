@@ -341,9 +341,10 @@ class ClosedLoop {
     x->template segment<4>(StateIndex::kRotorSpeed) = speed;
   }
 
-  // How many leading states the adaptive error norm covers: the servo and saturation states
-  // only when they move, so that an ideal plant takes today's steps exactly.
-  int ErrorNormSize() const {
+  // How many leading states move (integrator.h): the servo and saturation states only with
+  // lagging servos or rotor limits. Ideal ones stay constant, out of the steps' sums and of
+  // the adaptive error norm (so an ideal plant takes the steps of the paper's model).
+  int MovingStates() const {
     return plant_.ideal_servo && !plant_.rotor_limits ? StateIndex::kModelSize : StateIndex::kSize;
   }
 

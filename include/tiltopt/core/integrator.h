@@ -1,7 +1,8 @@
 // Explicit Runge-Kutta steps over any system with
 //   void Derivative(double t, double t_select, const State& x, State* xdot, Workspace* ws) const
-// and, for the embedded error estimate, int ErrorNormSize() const (the leading states whose
-// error counts; trailing states that never move stay out of the norm).
+// and int MovingStates() const: the leading states that move. The trailing ones have a zero
+// derivative (an ideal plant's servo angles and saturation time): a step copies them and
+// leaves them out of the embedded error estimate.
 // `t_select` is the step's midpoint: piecewise-smooth right-hand sides (the instant-switch
 // gait) use it to evaluate every stage of a step on the same piece. Callers end steps at the
 // system's breakpoints, so each step integrates a smooth function and keeps full order.
@@ -22,6 +23,16 @@ struct NoStageHook {
   template <class Workspace>
   void operator()(const Workspace&) const {}
 };
+
+// *out = x + h * increment on the first `moving` states; the rest, whose derivatives are zero,
+// keep x's values (x + h 0). Five constant states of 25 were a fifth of each stage's sums
+// (each Jet direction of each state).
+template <class State, class Factor, class Increment>
+void Advance(const State& x, const Factor& h, const Increment& increment, int moving, State* out) {
+  const int rest = static_cast<int>(x.size()) - moving;
+  out->head(moving).noalias() = x.head(moving) + h * increment.head(moving);
+  out->tail(rest) = x.tail(rest);
+}
 
 // The stages of one rk4 step and the state each is evaluated at, kept by the caller from
 // step to step: a ceres::Jet state constructed afresh is zeroed first, each of them every step.
@@ -44,15 +55,16 @@ void Rk4Step(const System& sys, const Time& t, const Time& h, const State& x, St
   const Factor half_h(0.5 * h), full_h(h), sixth_h(WithValue(Factor(h / 6.0), Value(h) / 6.0));
   State &k1 = stages->k1, &k2 = stages->k2, &k3 = stages->k3, &k4 = stages->k4,
         &x_stage = stages->x_stage;
+  const int n = sys.MovingStates();
   sys.Derivative(t, t_select, x, &k1, ws);
   after_first_stage(*ws);
-  x_stage.noalias() = x + half_h * k1;
+  Advance(x, half_h, k1, n, &x_stage);
   sys.Derivative(t + 0.5 * h, t_select, x_stage, &k2, ws);
-  x_stage.noalias() = x + half_h * k2;
+  Advance(x, half_h, k2, n, &x_stage);
   sys.Derivative(t + 0.5 * h, t_select, x_stage, &k3, ws);
-  x_stage.noalias() = x + full_h * k3;
+  Advance(x, full_h, k3, n, &x_stage);
   sys.Derivative(t + h, t_select, x_stage, &k4, ws);
-  x_next->noalias() = x + sixth_h * (k1 + Factor(2) * (k2 + k3) + k4);
+  Advance(x, sixth_h, k1 + Factor(2) * (k2 + k3) + k4, n, x_next);
 }
 
 // The seven stages of one Dormand-Prince step. k1 = f(t, x) is an input (first same as
@@ -92,23 +104,23 @@ double Dopri5Step(const System& sys, const Time& t, const Time& h, const State& 
   // The tableau's coefficients stay doubles: a ceres::Jet times a double costs one
   // multiplication per direction, a Jet times a Jet(double) three, for the same values.
   State& x_stage = stages->x_stage;
-  x_stage.noalias() = x + h * (a21 * k1);
+  const int n = sys.MovingStates();
+  Advance(x, h, a21 * k1, n, &x_stage);
   sys.Derivative(WithValue(t + h / 5.0, Value(t) + Value(h) / 5.0), ts, x_stage, &k2, ws);
-  x_stage.noalias() = x + h * (a31 * k1 + a32 * k2);
+  Advance(x, h, a31 * k1 + a32 * k2, n, &x_stage);
   sys.Derivative(t + 0.3 * h, ts, x_stage, &k3, ws);
-  x_stage.noalias() = x + h * (a41 * k1 + a42 * k2 + a43 * k3);
+  Advance(x, h, a41 * k1 + a42 * k2 + a43 * k3, n, &x_stage);
   sys.Derivative(t + 0.8 * h, ts, x_stage, &k4, ws);
-  x_stage.noalias() = x + h * (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4);
+  Advance(x, h, a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4, n, &x_stage);
   sys.Derivative(t + 8.0 / 9.0 * h, ts, x_stage, &k5, ws);
-  x_stage.noalias() = x + h * (a61 * k1 + a62 * k2 + a63 * k3 + a64 * k4 + a65 * k5);
+  Advance(x, h, a61 * k1 + a62 * k2 + a63 * k3 + a64 * k4 + a65 * k5, n, &x_stage);
   sys.Derivative(t + h, ts, x_stage, &k6, ws);
-  x_next->noalias() = x + h * (b1 * k1 + b3 * k3 + b4 * k4 + b5 * k5 + b6 * k6);
+  Advance(x, h, b1 * k1 + b3 * k3 + b4 * k4 + b5 * k5 + b6 * k6, n, x_next);
   sys.Derivative(t + h, ts, *x_next, &k7, ws);
   // The error estimate only decides acceptance and the next step: on the double values (the
   // same arithmetic as a Jet's value part, so the same bits), no derivative work.
   const double hv = Value(h);
   double sum = 0.0;
-  const int n = sys.ErrorNormSize();
   for (int i = 0; i < n; ++i) {
     const double err = hv * (e1 * Value(k1[i]) + e3 * Value(k3[i]) + e4 * Value(k4[i]) +
                              e5 * Value(k5[i]) + e6 * Value(k6[i]) + e7 * Value(k7[i]));
@@ -268,8 +280,9 @@ double Dop853Step(const System& sys, const Time& t, const Time& h, const State& 
                   Dop853Stages<State>* k, State* x_next, Workspace* ws, double rtol, double atol) {
   using D = Dop853Tableau;
   const double ts = Value(t) + 0.5 * Value(h);
+  const int n = sys.MovingStates();
   const auto stage = [&](double c, const auto& increment, State* out) {
-    k->x_stage.noalias() = x + h * increment;
+    Advance(x, h, increment, n, &k->x_stage);
     sys.Derivative(t + c * h, ts, k->x_stage, out, ws);
   };
   stage(D::c2, D::a21 * k->k1, &k->k2);
@@ -297,12 +310,13 @@ double Dop853Step(const System& sys, const Time& t, const Time& h, const State& 
             D::a128 * k->k8 + D::a129 * k->k9 + D::a1210 * k->k10 + D::a1211 * k->k11,
         &k->k12);
   State& slope = k->slope;
-  slope.noalias() = D::b1 * k->k1 + D::b6 * k->k6 + D::b7 * k->k7 + D::b8 * k->k8 + D::b9 * k->k9 +
-                    D::b10 * k->k10 + D::b11 * k->k11 + D::b12 * k->k12;
-  x_next->noalias() = x + h * slope;
+  slope.head(n).noalias() = (D::b1 * k->k1 + D::b6 * k->k6 + D::b7 * k->k7 + D::b8 * k->k8 +
+                             D::b9 * k->k9 + D::b10 * k->k10 + D::b11 * k->k11 + D::b12 * k->k12)
+                                .head(n);
+  slope.tail(slope.size() - n).setZero();
+  Advance(x, h, slope, n, x_next);
   sys.Derivative(t + h, ts, *x_next, &k->k13, ws);
   // dop853's norm: |h| sum5 / sqrt(n (sum5 + 0.01 sum3)), on the double values.
-  const int n = sys.ErrorNormSize();
   double sum3 = 0.0, sum5 = 0.0;
   for (int i = 0; i < n; ++i) {
     const double slope_i = Value(slope[i]);
