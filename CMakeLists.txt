@@ -81,14 +81,19 @@ target_link_libraries(tiltopt_opt PUBLIC tiltopt_core PRIVATE Ceres::ceres tilto
 # loop: on Jets here, on double in core's simulate.cc (callgrind, 100 s line flight,
 # continuous cat trot, dopri5: Jet<4> 788M -> 389M instructions, Jet<16> 3262M -> 1375M;
 # double 79M -> 75M), and on Lanes in core's plant_batch.cc (the lockstep batches; 16
-# plants, 10 s, 4 x Lanes<4>: 191M -> 163M instructions). Not in the sanitizer build: with
-# ASan's instrumentation, limits like these had tiltrotor_problem.cc's compile past 6 GB and
-# 16 CPU minutes, unfinished.
+# plants, 10 s, 4 x Lanes<4>: 191M -> 163M instructions). And no "large function" limit: a
+# function past large-function-insns (2700 by default) may grow by large-function-growth
+# only, and a Jet run's step loop is past it, so that a little more code in it (the stage
+# sums of integrator.h's Advance) left its Jet<16> sums out of line again (rk4, 100 s line
+# flight: 1074M -> 1152M instructions; with the limit at 100000, 996M). Not in the
+# sanitizer build: with ASan's instrumentation, limits like these had tiltrotor_problem.cc's
+# compile past 6 GB and 16 CPU minutes, unfinished.
 set(TILTOPT_INLINE_OPTIONS "")
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND NOT TILTOPT_SANITIZE)
   set(TILTOPT_INLINE_OPTIONS --param=max-inline-insns-single=2000
       --param=max-inline-insns-auto=500 --param=inline-unit-growth=500
-      --param=large-function-growth=2000 --param=large-stack-frame-growth=2000)
+      --param=large-function-growth=2000 --param=large-function-insns=100000
+      --param=large-stack-frame-growth=2000)
   set_source_files_properties(src/opt/tiltrotor_problem.cc src/core/simulate.cc
                               src/core/plant_batch.cc PROPERTIES
                               COMPILE_OPTIONS "${TILTOPT_INLINE_OPTIONS}")

@@ -254,7 +254,6 @@ TEST(AutoDiff, TiltCacheChangesNeitherValuesNorDerivatives) {
       ClosedLoopWorkspace<Dual> fresh;
       m->Derivative(t, ts, x, dx, &fresh);
     }
-    int MovingStates() const { return m->MovingStates(); }
   } uncached{&model};
   ClosedLoopState<Dual> x = model.InitialState(c.initial), y = x, x_next, y_next;
   ClosedLoopWorkspace<Dual> shared, unused;

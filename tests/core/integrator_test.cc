@@ -349,10 +349,10 @@ struct OdeWithAConstant {
   int MovingStates() const { return moving; }
 };
 
-// A step over the moving states only is the whole step: the same bits in every state, the
-// constant one copied even into a state vector that held NaNs (the stages and the result of
-// a previous step are reused storage); the error norm covers the moving states alone. For
-// rk4, dopri5 and dop853.
+// The error norm covers the moving states alone, and the states that do not move keep their
+// values, also in state vectors that held NaNs (reused storage). For rk4, dopri5 and dop853
+// on doubles, which sum every state (a Jet step copies the constant ones:
+// opt.JetIntegrator.AJetStepCopiesTheStatesThatDoNotMove).
 TEST(Integrator, AStepCopiesTheStatesThatDoNotMove) {
   const double t = 0.3, h = 0.25, nan = std::numeric_limits<double>::quiet_NaN();
   const OdeWithAConstant::State y(1.0, 0.5, 0.7);

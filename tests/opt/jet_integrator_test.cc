@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "tiltopt/core/integrator.h"
 
@@ -95,6 +96,59 @@ TEST(JetIntegrator, Dopri5StepOnJetsMatchesTheDoubleStepAndItsLinearization) {
   for (int i = 0; i < 3; ++i) {
     EXPECT_NEAR(x_next[i].v[3], (ahead[i] - behind[i]) / (2.0 * delta), 1e-8) << i;
   }
+}
+
+// x0' = x1, x1' = -x0 cos t on Jets, and a third state that never moves (as an ideal
+// plant's servo angles): with MovingStates() = 2 the Dormand-Prince steps copy it.
+struct JetOdeWithAConstant {
+  using State = Eigen::Matrix<Jet, 3, 1>;
+  int moving = 3;
+  void Derivative(double t, double, const State& x, State* xdot, int*) const {
+    (*xdot)[0] = x[1];
+    (*xdot)[1] = -x[0] * std::cos(t);
+    (*xdot)[2] = Jet(0.0);
+  }
+  int MovingStates() const { return moving; }
+};
+
+// A Jet step that sums the moving states only (integrator.h's Advance) is the whole step:
+// the same values and derivatives in every state, the constant one copied even into state
+// vectors that held NaNs (the stages and the result of a previous step are reused storage).
+TEST(JetIntegrator, AJetStepCopiesTheStatesThatDoNotMove) {
+  const double t = 0.3, h = 0.25, nan = std::numeric_limits<double>::quiet_NaN();
+  JetOdeWithAConstant::State x;
+  for (int i = 0; i < 3; ++i) x[i] = Jet(1.0 - 0.3 * i, i);  // 1, 0.7, 0.4: own directions
+  Jet garbage(nan);
+  garbage.v.setConstant(nan);
+  int unused = 0;
+  const auto step = [&](int moving) {
+    JetOdeWithAConstant ode;
+    ode.moving = moving;
+    Eigen::Matrix<Jet, 3, 2> out;
+    JetOdeWithAConstant::State next = JetOdeWithAConstant::State::Constant(garbage);
+    Dopri5Stages<JetOdeWithAConstant::State> dopri5;
+    dopri5.x_stage.setConstant(garbage);
+    ode.Derivative(t, t, x, &dopri5.k1, &unused);
+    Dopri5Step(ode, t, h, x, &dopri5, &next, &unused, kRtol, kAtol);
+    out.col(0) = next;
+    Dop853Stages<JetOdeWithAConstant::State> dop853;
+    dop853.x_stage.setConstant(garbage);
+    ode.Derivative(t, t, x, &dop853.k1, &unused);
+    next.setConstant(garbage);
+    Dop853Step(ode, t, h, x, &dop853, &next, &unused, kRtol, kAtol);
+    out.col(1) = next;
+    return out;
+  };
+  const Eigen::Matrix<Jet, 3, 2> all = step(3), moving = step(2);
+  for (int c = 0; c < 2; ++c) {
+    EXPECT_EQ(moving(2, c).a, x[2].a) << "integrator " << c;
+    EXPECT_EQ(moving(2, c).v, x[2].v) << "integrator " << c;
+    for (int r = 0; r < 3; ++r) {
+      EXPECT_EQ(moving(r, c).a, all(r, c).a) << r << ", " << c;
+      EXPECT_EQ(moving(r, c).v, all(r, c).v) << r << ", " << c;
+    }
+  }
+  EXPECT_NE(all(0, 0).a, x[0].a);  // the moving states did move
 }
 
 }  // namespace

@@ -342,8 +342,8 @@ class ClosedLoop {
   }
 
   // How many leading states move (integrator.h): the servo and saturation states only with
-  // lagging servos or rotor limits. Ideal ones stay constant, out of the steps' sums and of
-  // the adaptive error norm (so an ideal plant takes the steps of the paper's model).
+  // lagging servos or rotor limits. Ideal ones stay constant, out of the adaptive steps' sums
+  // and error norm (so an ideal plant takes the steps of the paper's model).
   int MovingStates() const {
     return plant_.ideal_servo && !plant_.rotor_limits ? StateIndex::kModelSize : StateIndex::kSize;
   }

@@ -1,8 +1,8 @@
 // Explicit Runge-Kutta steps over any system with
 //   void Derivative(double t, double t_select, const State& x, State* xdot, Workspace* ws) const
 // and int MovingStates() const: the leading states that move. The trailing ones have a zero
-// derivative (an ideal plant's servo angles and saturation time): a step copies them and
-// leaves them out of the embedded error estimate.
+// derivative (an ideal plant's servo angles and saturation time): the Dormand-Prince steps
+// copy them (Advance) and leave them out of the embedded error estimate.
 // `t_select` is the step's midpoint: piecewise-smooth right-hand sides (the instant-switch
 // gait) use it to evaluate every stage of a step on the same piece. Callers end steps at the
 // system's breakpoints, so each step integrates a smooth function and keeps full order.
@@ -24,14 +24,20 @@ struct NoStageHook {
   void operator()(const Workspace&) const {}
 };
 
-// *out = x + h * increment on the first `moving` states; the rest, whose derivatives are zero,
-// keep x's values (x + h 0). Five constant states of 25 were a fifth of each stage's sums
-// (each Jet direction of each state).
+// *out = x + h * increment. A Jet state sums only the first `moving` states; the rest, whose
+// derivatives are zero, keep x's values (x + h 0): in the Dormand-Prince stages, which sum up
+// to twelve terms, five constant states of 25 were 4 % of a dop853 Jet run's instructions.
+// Doubles (and a batch's Lanes) take the whole fixed-size sum, unrolled in Eigen's packets,
+// which a run-time head is not. Rk4 sums its one or four terms over the whole state, where
+// the run-time head cost more than it saved (a Jet<8> run +14 % instructions).
 template <class State, class Factor, class Increment>
 void Advance(const State& x, const Factor& h, const Increment& increment, int moving, State* out) {
-  const int rest = static_cast<int>(x.size()) - moving;
-  out->head(moving).noalias() = x.head(moving) + h * increment.head(moving);
-  out->tail(rest) = x.tail(rest);
+  if constexpr (kTakesDoubleFactors<typename State::Scalar>) {
+    out->head(moving).noalias() = x.head(moving) + h * increment.head(moving);
+    for (int i = moving; i < x.size(); ++i) (*out)[i] = x[i];
+  } else {
+    out->noalias() = x + h * increment;
+  }
 }
 
 // The stages of one rk4 step and the state each is evaluated at, kept by the caller from
@@ -55,16 +61,15 @@ void Rk4Step(const System& sys, const Time& t, const Time& h, const State& x, St
   const Factor half_h(0.5 * h), full_h(h), sixth_h(WithValue(Factor(h / 6.0), Value(h) / 6.0));
   State &k1 = stages->k1, &k2 = stages->k2, &k3 = stages->k3, &k4 = stages->k4,
         &x_stage = stages->x_stage;
-  const int n = sys.MovingStates();
   sys.Derivative(t, t_select, x, &k1, ws);
   after_first_stage(*ws);
-  Advance(x, half_h, k1, n, &x_stage);
+  x_stage.noalias() = x + half_h * k1;
   sys.Derivative(t + 0.5 * h, t_select, x_stage, &k2, ws);
-  Advance(x, half_h, k2, n, &x_stage);
+  x_stage.noalias() = x + half_h * k2;
   sys.Derivative(t + 0.5 * h, t_select, x_stage, &k3, ws);
-  Advance(x, full_h, k3, n, &x_stage);
+  x_stage.noalias() = x + full_h * k3;
   sys.Derivative(t + h, t_select, x_stage, &k4, ws);
-  Advance(x, sixth_h, k1 + Factor(2) * (k2 + k3) + k4, n, x_next);
+  x_next->noalias() = x + sixth_h * (k1 + Factor(2) * (k2 + k3) + k4);
 }
 
 // The seven stages of one Dormand-Prince step. k1 = f(t, x) is an input (first same as
@@ -310,10 +315,8 @@ double Dop853Step(const System& sys, const Time& t, const Time& h, const State& 
             D::a128 * k->k8 + D::a129 * k->k9 + D::a1210 * k->k10 + D::a1211 * k->k11,
         &k->k12);
   State& slope = k->slope;
-  slope.head(n).noalias() = (D::b1 * k->k1 + D::b6 * k->k6 + D::b7 * k->k7 + D::b8 * k->k8 +
-                             D::b9 * k->k9 + D::b10 * k->k10 + D::b11 * k->k11 + D::b12 * k->k12)
-                                .head(n);
-  slope.tail(slope.size() - n).setZero();
+  slope.noalias() = D::b1 * k->k1 + D::b6 * k->k6 + D::b7 * k->k7 + D::b8 * k->k8 + D::b9 * k->k9 +
+                    D::b10 * k->k10 + D::b11 * k->k11 + D::b12 * k->k12;
   Advance(x, h, slope, n, x_next);
   sys.Derivative(t + h, ts, *x_next, &k->k13, ws);
   // dop853's norm: |h| sum5 / sqrt(n (sum5 + 0.01 sum3)), on the double values.

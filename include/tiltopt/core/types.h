@@ -181,16 +181,23 @@ inline T WithValue(const T& x, double v) {
 }
 
 // atan2 for any scalar. For double, x > 0 (the usual case: small yaw errors) takes atan(y / x),
-// which is the same angle at about a third of glibc's atan2 cost; other scalars (ceres::Jet)
-// use their own atan2. A math-library shortcut, not a branch of the model.
+// which is the same angle at about a third of glibc's atan2 cost. A Jet (members a and v, as
+// ScalarTraits reads them) takes that angle, where ceres' atan2 calls glibc's atan2, and its
+// derivative (x dy - y dx) / (x^2 + y^2) as ceres computes it, the same bits. Other
+// scalars use their own atan2 (a batch's Lanes, lanes.h, the double one per lane). A
+// math-library shortcut, not a branch of the model.
 template <class T>
 inline T Atan2(const T& y, const T& x) {
-  using std::atan2;
-  return atan2(y, x);
-}
-template <>
-inline double Atan2(const double& y, const double& x) {
-  return x > 0.0 ? std::atan(y / x) : std::atan2(y, x);
+  if constexpr (std::is_same_v<T, double>) {
+    return x > 0.0 ? std::atan(y / x) : std::atan2(y, x);
+  } else if constexpr (kTakesDoubleFactors<T>) {
+    T angle(Atan2(y.a, x.a));
+    angle.v = (x.a * y.v - y.a * x.v) * (1.0 / (x.a * x.a + y.a * y.a));
+    return angle;
+  } else {
+    using std::atan2;
+    return atan2(y, x);
+  }
 }
 
 // Skew-symmetric matrix: Hat(a) * b == a.cross(b) (the "hat" of eq. (6)).
