@@ -342,8 +342,9 @@ class ClosedLoop {
   }
 
   // How many leading states move (integrator.h): the servo and saturation states only with
-  // lagging servos or rotor limits. Ideal ones stay constant, out of the adaptive steps' sums
-  // and error norm (so an ideal plant takes the steps of the paper's model).
+  // lagging servos or rotor limits. Ideal ones stay constant: out of the adaptive error norm
+  // (so an ideal plant takes the steps of the paper's model) and of a Jet state's
+  // Dormand-Prince sums (integrator.h's Advance).
   int MovingStates() const {
     return plant_.ideal_servo && !plant_.rotor_limits ? StateIndex::kModelSize : StateIndex::kSize;
   }
