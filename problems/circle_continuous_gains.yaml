@@ -69,11 +69,11 @@ solver:
   ftol_rel: 1e-6
   xtol_rel: 1e-6
   constraint_tol: 1e-5  # as default.yaml: SLSQP ends within a few 1e-6 of its active bounds
-  max_evaluations: 400  # SLSQP converges in 18; Ipopt needed 328 (README, shipped problems)
+  max_evaluations: 400  # SLSQP converges in 18; Ipopt's slowest end was after 328
   seed: 1
   # Ipopt only (SLSQP ignores these): its acceptable-level stop; see problems/README.md.
   acceptable_tol: 1e-2
-  acceptable_iter: 4
+  acceptable_iter: 2  # its stationary stretch lasts 3-4 iterations, then it walks off
   acceptable_obj_change_tol: 1e-6
   acceptable_constr_viol_tol: 1e-5
   multistart: 1
