@@ -261,6 +261,34 @@ TEST(OptimizeCommand, IpoptConvergesOnTheGaitShapeProblem) {
   EXPECT_NEAR(s["best_objective"].get<double>(), 0.0617676, 1e-5 * 0.0617676);
 }
 
+// Ipopt on the robust circle (circle_continuous_gains.yaml, its acceptable-level keys as
+// shipped; the held-out run off). It never meets its tol there: its sampled plant 4 fails
+// next to ok points 4e-6 relative away, and after a stationary stretch of a few iterations
+// it walks along the damping bound into them (problems/README.md). The file's acceptable
+// keys end the stretch: converged_acceptable (measured 2026-12-25: Solved_To_Acceptable_Level
+// after 86 evaluations, 29.4027 -> 16.5345) within the 400-evaluation budget, feasible, and
+// at least 30 % below the initial objective (Ipopt 43.8 %, SLSQP's robust result 37.4 %).
+// With the file's former acceptable_iter 4 it ran to the budget (max_evaluations, a stretch
+// of three iterations) and this test fails. Ipopt's path moves with the last digits of the
+// gradients, so a change that moves them can fail it too: the README's table then needs
+// re-measuring (scripts/shipped_problems.sh).
+TEST(OptimizeCommand, IpoptEndsAtTheAcceptableLevelOnTheCircleProblem) {
+  TempDir tmp;
+  const std::string file =
+      (fs::path(TILTOPT_SOURCE_DIR) / "problems" / "circle_continuous_gains.yaml").string();
+  const CommandResult r =
+      Tiltopt("optimize " + ShellQuote(file) +
+                  " --set solver.backend=ipopt --set verify.samples=0 --out out",
+              tmp.path());
+  ASSERT_EQ(r.exit_code, 0) << Describe(r);
+  const Json s = ReadJson(tmp.Path("out/summary.json"));
+  EXPECT_THAT(s["status"].get<std::string>(), ::testing::AnyOf("converged", "converged_acceptable"))
+      << s["message"];
+  EXPECT_TRUE(s["feasible"].get<bool>());
+  EXPECT_LT(s["evaluations"].get<int>(), 400);
+  EXPECT_LE(s["best_objective"].get<double>(), 0.7 * s["initial_objective"].get<double>());
+}
+
 // The shipped robust gain problems besides the default one, each as shipped (its own solver,
 // budget and 200 held-out plants): it converges (exit 0) to a feasible point at least 20 %
 // below the initial objective (measured: circle 37.4 %, all references 29.0 %), and the
