@@ -15,6 +15,7 @@ PACKAGES=(
   python3-dev python3-pybind11 python3-numpy python3-pytest python3-matplotlib
   clang libclang-rt-14-dev
   libopenmpi-dev openmpi-bin
+  time  # /usr/bin/time: scripts/shipped_problems.sh and the README's measurements
 )
 
 missing=()

@@ -35,6 +35,12 @@ for p in "${problems[@]}"; do
     rc=0
     /usr/bin/time -f "%e %U %S" -o "$run.time" build/tiltopt optimize "problems/$p.yaml" \
       "${args[@]}" --jobs 2 --out "$run" >"$run.log" 2>&1 || rc=$?
+    # Ctrl-C or SIGTERM: tiltopt ends the run with its results (status interrupted, exit 130
+    # or 143); the script stops there instead of going on with the next run.
+    if [[ $rc -eq 130 || $rc -eq 143 ]]; then
+      echo "$0: interrupted during $p.$solver (results so far in $out)" >&2
+      exit "$rc"
+    fi
     /usr/bin/python3 - "$run" "$p" "$solver" "$rc" <<'EOF'
 import json, sys
 run, problem, solver, rc = sys.argv[1:]

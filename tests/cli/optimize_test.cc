@@ -29,6 +29,11 @@ using tiltopt::testing::Tiltopt;
 using tiltopt::testing::WriteFile;
 using Json = nlohmann::json;
 
+// A shipped problem's file, problems/NAME.yaml, quoted for a command line.
+std::string ShippedProblemArg(const std::string& name) {
+  return ShellQuote((fs::path(TILTOPT_SOURCE_DIR) / "problems" / (name + ".yaml")).string());
+}
+
 // Bad problem files: exit 2, the file, line and key named, nothing written.
 struct BadProblem {
   const char* name;
@@ -221,10 +226,8 @@ TEST(OptimizeCommand, IpoptConvergesOnTheDefaultProblem) {
 // converged_acceptable, exit 0, with the feasible best point.
 TEST(OptimizeCommand, IpoptAcceptableLevelIsReportedAndExitsZero) {
   TempDir tmp;
-  const std::string file =
-      (fs::path(TILTOPT_SOURCE_DIR) / "problems" / "gait_tilt_rate.yaml").string();
   const CommandResult r =
-      Tiltopt("optimize " + ShellQuote(file) +
+      Tiltopt("optimize " + ShippedProblemArg("gait_tilt_rate") +
                   " --set solver.backend=ipopt --set solver.multistart=1"
                   " --set solver.ftol_rel=1e-30 --set solver.acceptable_tol=1e-2"
                   " --set solver.acceptable_iter=3 --set verify.samples=0"
@@ -247,8 +250,7 @@ TEST(OptimizeCommand, IpoptAcceptableLevelIsReportedAndExitsZero) {
 // evaluations and never converges: it stops at this test's 60-evaluation budget.
 TEST(OptimizeCommand, IpoptConvergesOnTheGaitShapeProblem) {
   TempDir tmp;
-  const std::string file = (fs::path(TILTOPT_SOURCE_DIR) / "problems" / "gait_shape.yaml").string();
-  const CommandResult r = Tiltopt("optimize " + ShellQuote(file) +
+  const CommandResult r = Tiltopt("optimize " + ShippedProblemArg("gait_shape") +
                                       " --set solver.backend=ipopt --set solver.multistart=1"
                                       " --set solver.max_evaluations=60 --set verify.samples=0"
                                       " --out out",
@@ -274,10 +276,8 @@ TEST(OptimizeCommand, IpoptConvergesOnTheGaitShapeProblem) {
 // re-measuring (scripts/shipped_problems.sh).
 TEST(OptimizeCommand, IpoptEndsAtTheAcceptableLevelOnTheCircleProblem) {
   TempDir tmp;
-  const std::string file =
-      (fs::path(TILTOPT_SOURCE_DIR) / "problems" / "circle_continuous_gains.yaml").string();
   const CommandResult r =
-      Tiltopt("optimize " + ShellQuote(file) +
+      Tiltopt("optimize " + ShippedProblemArg("circle_continuous_gains") +
                   " --set solver.backend=ipopt --set verify.samples=0 --out out",
               tmp.path());
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
@@ -300,9 +300,8 @@ class ShippedGainProblem : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(ShippedGainProblem, ConvergesAndIsAsRobustAsItsStart) {
   TempDir tmp;
-  const std::string file =
-      (fs::path(TILTOPT_SOURCE_DIR) / "problems" / (GetParam() + ".yaml")).string();
-  const CommandResult r = Tiltopt("optimize " + ShellQuote(file) + " --out out", tmp.path());
+  const CommandResult r =
+      Tiltopt("optimize " + ShippedProblemArg(GetParam()) + " --out out", tmp.path());
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
   const Json s = ReadJson(tmp.Path("out/summary.json"));
   ASSERT_TRUE(s.is_object());
@@ -453,10 +452,8 @@ class GradientCheckShippedProblem : public ::testing::TestWithParam<std::string>
 
 TEST_P(GradientCheckShippedProblem, AdMatchesCentralDifferences) {
   TempDir tmp;
-  const std::string file =
-      (fs::path(TILTOPT_SOURCE_DIR) / "problems" / (GetParam() + ".yaml")).string();
   const CommandResult r =
-      Tiltopt("gradient-check " + ShellQuote(file) + " --tolerance 1e-4", tmp.path());
+      Tiltopt("gradient-check " + ShippedProblemArg(GetParam()) + " --tolerance 1e-4", tmp.path());
   EXPECT_EQ(r.exit_code, 0) << Describe(r);
   EXPECT_THAT(r.out, HasSubstr("PASS")) << Describe(r);
 }

@@ -1,8 +1,8 @@
 // Explicit Runge-Kutta steps over any system with
 //   void Derivative(double t, double t_select, const State& x, State* xdot, Workspace* ws) const
 // and int MovingStates() const: the leading states that move. The trailing ones have a zero
-// derivative (an ideal plant's servo angles and saturation time): the Dormand-Prince steps
-// copy them (Advance) and leave them out of the embedded error estimate.
+// derivative (an ideal plant's servo angles and saturation time): they stay out of the
+// embedded error estimate, and a Jet state's Dormand-Prince steps copy them (Advance).
 // `t_select` is the step's midpoint: piecewise-smooth right-hand sides (the instant-switch
 // gait) use it to evaluate every stage of a step on the same piece. Callers end steps at the
 // system's breakpoints, so each step integrates a smooth function and keeps full order.
