@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -242,26 +243,56 @@ TEST(OptimizeCommand, IpoptAcceptableLevelIsReportedAndExitsZero) {
   EXPECT_LT(s["evaluations"].get<int>(), 80);
 }
 
-// Ipopt on gait_shape.yaml from its initial point (start 0; the held-out run off): it
-// converges (measured: Solve_Succeeded in 25 evaluations) to the best known 0.0617676 m
-// (every converged start of Ipopt, SLSQP and COBYLA, README), within 1e-5 relative of it
-// (Ipopt's tol 1e-8 on a flat optimum; the starts agree to 3e-8). With the objective back
-// at sup_error (its tie at the optimum is a kink) Ipopt reaches 0.061275 after 21
-// evaluations and never converges: it stops at this test's 60-evaluation budget.
-TEST(OptimizeCommand, IpoptConvergesOnTheGaitShapeProblem) {
+// The two gradient solvers on the two gait problems, from each problem's first start (the
+// held-out run off): each converges, exit 0, to a feasible point within 1e-5 relative of the
+// problem's best known value (README: every converged start of Ipopt, SLSQP and COBYLA ends
+// there; the solvers' tolerances, ftol_rel 1e-6 and Ipopt's tol 1e-8, on optima this flat
+// put their ends within 3e-8 relative of each other). Measured 2026-12-25: gait_tilt_rate
+// SLSQP FTOL_REACHED in 8 evaluations, Ipopt Solve_Succeeded in 16; gait_shape SLSQP
+// FTOL_REACHED in 10, Ipopt Solve_Succeeded in 25. With gait_shape's objective back at
+// sup_error (its tie at the optimum is a kink) Ipopt reaches 0.061275 after 21 evaluations
+// and never converges: it stops at this test's 60-evaluation budget.
+struct GaitProblemRun {
+  const char* problem;
+  const char* solver;  // the test's name
+  const char* solver_args;
+  double best_known;
+};
+
+void PrintTo(const GaitProblemRun& run, std::ostream* os) {
+  *os << run.problem << " with " << run.solver;
+}
+
+class GradientSolverOnGaitProblem : public ::testing::TestWithParam<GaitProblemRun> {};
+
+TEST_P(GradientSolverOnGaitProblem, ConvergesToTheBestKnownValue) {
+  const GaitProblemRun& run = GetParam();
   TempDir tmp;
-  const CommandResult r = Tiltopt("optimize " + ShippedProblemArg("gait_shape") +
-                                      " --set solver.backend=ipopt --set solver.multistart=1"
-                                      " --set solver.max_evaluations=60 --set verify.samples=0"
-                                      " --out out",
-                                  tmp.path());
+  const CommandResult r =
+      Tiltopt("optimize " + ShippedProblemArg(run.problem) + " " + run.solver_args +
+                  " --set solver.multistart=1"
+                  " --set solver.max_evaluations=60 --set verify.samples=0"
+                  " --out out",
+              tmp.path());
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
   const Json s = ReadJson(tmp.Path("out/summary.json"));
   EXPECT_EQ(s["status"], "converged") << s["message"];
-  EXPECT_EQ(s["message"], "Solve_Succeeded");
   EXPECT_TRUE(s["feasible"].get<bool>());
-  EXPECT_NEAR(s["best_objective"].get<double>(), 0.0617676, 1e-5 * 0.0617676);
+  EXPECT_NEAR(s["best_objective"].get<double>(), run.best_known, 1e-5 * run.best_known);
 }
+
+constexpr char kSlsqp[] = "--set solver.backend=nlopt --set solver.algorithm=slsqp";
+constexpr char kIpopt[] = "--set solver.backend=ipopt";
+
+INSTANTIATE_TEST_SUITE_P(
+    Runs, GradientSolverOnGaitProblem,
+    ::testing::Values(GaitProblemRun{"gait_tilt_rate", "Slsqp", kSlsqp, 0.0284653},
+                      GaitProblemRun{"gait_tilt_rate", "Ipopt", kIpopt, 0.0284653},
+                      GaitProblemRun{"gait_shape", "Slsqp", kSlsqp, 0.0617676},
+                      GaitProblemRun{"gait_shape", "Ipopt", kIpopt, 0.0617676}),
+    [](const ::testing::TestParamInfo<GaitProblemRun>& info) {
+      return std::string(info.param.problem) + "_" + info.param.solver;
+    });
 
 // Ipopt on the robust circle (circle_continuous_gains.yaml, its acceptable-level keys as
 // shipped; the held-out run off). It never meets its tol there: its sampled plant 4 fails
