@@ -85,8 +85,14 @@ void PrintSummary(const study::OptimizeRun& run, const std::string& dir, const s
     }
     std::cout << "constraints  ";
     if (violated.empty()) {
+      // A solver ends on an active bound up to its tolerance: a negative slack is still a
+      // satisfied row, and the line says why.
       std::cout << "all " << names.size() << " satisfied; tightest " << names[tightest]
-                << " (slack " << Fmt(slack_min, 4) << ")\n";
+                << " (slack " << Fmt(slack_min, 4)
+                << (slack_min < 0
+                        ? ", within solver.constraint_tol " + Fmt(loaded.solver.constraint_tol, 4)
+                        : std::string())
+                << ")\n";
     } else {
       std::cout << "violated: " << violated << "\n";
     }

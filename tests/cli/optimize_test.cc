@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <ostream>
 #include <string>
@@ -134,17 +135,37 @@ TEST(OptimizeCommand, DefaultProblemIsThirtyPercentBetterAndAsRobust) {
   EXPECT_EQ(s["solver"], "nlopt");
   EXPECT_EQ(s["algorithm"], "slsqp");
   EXPECT_EQ(s["status"], "converged");
+  std::map<std::string, double> slacks;
   for (const auto& [name, value] : s["constraints"].items()) {
     ASSERT_TRUE(value.is_number()) << name;
     const Json& bounds = s["constraint_bounds"][name];
+    double slack = INFINITY;
     if (bounds[0].is_number()) {
       // The problem's solver.constraint_tol (1e-5) on the active rows.
       EXPECT_GE(value.get<double>(), bounds[0].get<double>() - 1e-5) << name;
+      slack = value.get<double>() - bounds[0].get<double>();
     }
     if (bounds[1].is_number()) {
       EXPECT_LE(value.get<double>(), bounds[1].get<double>()) << name;
+      slack = std::min(slack, bounds[1].get<double>() - value.get<double>());
     }
+    slacks[name] = slack;
   }
+  // The console names a tightest row (roll and pitch tie: their gains are tied); a negative
+  // slack (SLSQP ends on the damping bound from below, measured -2.4e-6) is said to be within
+  // the tolerance, a positive one is not.
+  double tightest_slack = INFINITY;
+  for (const auto& [name, slack] : slacks) tightest_slack = std::min(tightest_slack, slack);
+  const std::string prefix = "all 30 satisfied; tightest ";
+  const size_t at = r.out.find(prefix);
+  ASSERT_NE(at, std::string::npos) << r.out;
+  const size_t name_begin = at + prefix.size();
+  const std::string printed = r.out.substr(name_begin, r.out.find(' ', name_begin) - name_begin);
+  ASSERT_EQ(slacks.count(printed), 1u) << printed;
+  EXPECT_EQ(slacks[printed], tightest_slack) << printed;
+  EXPECT_EQ(r.out.find("within solver.constraint_tol 1e-05)") != std::string::npos,
+            tightest_slack < 0)
+      << r.out;
   // Two run-health rows, the rotor-acceleration bound, (20), 20 Routh rows ((35)-(38) on
   // four axes, (39)-(40) on two) and 6 pole damping rows.
   EXPECT_EQ(s["constraints"].size(), 30u);
