@@ -425,6 +425,7 @@ py::dict LocalDict(const study::LocalSensitivity& l) {
   d["gradient"] = l.gradient_ad;
   d["by_differences"] = l.by_differences;
   d["gradient_fd"] = l.gradient_fd;
+  d["fd_resolution"] = l.fd_resolution;
   d["relative_error"] = l.relative_error;
   d["elasticity"] = l.elasticity;
   d["hessian"] = l.hessian;

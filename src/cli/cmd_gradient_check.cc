@@ -13,6 +13,7 @@
 #include "common.h"
 #include "tiltopt/io/config_io.h"
 #include "tiltopt/io/problem_io.h"
+#include "tiltopt/opt/derivative_check.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
 #include "tiltopt/solvers/solvers.h"
 
@@ -25,26 +26,6 @@ struct GradientCheckOptions {
   std::string at = "initial";
   double tolerance = 1e-4;
 };
-
-// The relative rounding noise of a value computed by one simulation, ~100 ulps (seen: the
-// decoupling rows of the setpoint and circle flights, whose derivatives with respect to the
-// position gains are ~1e-9, differ from their central differences by ~1 ulp of the value
-// over h): a central difference over 2h cannot resolve derivatives closer than
-// kValueNoise |value| / h.
-constexpr double kValueNoise = 1e-14;
-
-// The part of |ad - fd| beyond `resolution` (what the central difference resolves, above),
-// over max(|fd|, 1e-8 * scale), scale the largest derivative magnitude of the row: relative
-// where the derivative is sizeable, and a derivative that is zero up to rounding (next to
-// others 1e8 times larger, or below the differences' resolution) is not blown up into a huge
-// relative error.
-double RelativeError(double ad, double fd, double scale, double resolution) {
-  if (!std::isfinite(ad) || !std::isfinite(fd)) return opt::kInfinity;
-  const double excess = std::max(0.0, std::abs(ad - fd) - resolution);
-  const double denominator = std::max(std::abs(fd), 1e-8 * scale);
-  if (denominator == 0.0) return excess == 0.0 ? 0.0 : opt::kInfinity;
-  return excess / denominator;
-}
 
 // The parameter values of the config at `--at` into *values; false after printing why.
 bool ValuesFromConfig(const GradientCheckOptions& opts, const opt::ProblemSpec& spec,
@@ -83,7 +64,7 @@ struct Comparison {
   // finite_difference_step * max(1, |x_j|).
   double Resolution(double value, int j) const {
     const double h = spec.finite_difference_step * std::max(1.0, std::abs(x[j]));
-    return kValueNoise * std::abs(value) / h * PerUnit(j);
+    return opt::kValueNoise * std::abs(value) / h * PerUnit(j);
   }
   // The relative error of each entry of an AD row against its FD row (d/dp), on the row's
   // scale; the largest, and where, into *worst / *worst_j.
@@ -97,7 +78,8 @@ struct Comparison {
     *worst = 0.0;
     *worst_j = 0;
     for (int j = 0; j < ad.size(); ++j) {
-      rel[j] = RelativeError(ad[j] * PerUnit(j), fd[j] * PerUnit(j), scale, Resolution(value, j));
+      rel[j] =
+          opt::RelativeError(ad[j] * PerUnit(j), fd[j] * PerUnit(j), scale, Resolution(value, j));
       if (rel[j] > *worst) {
         *worst = rel[j];
         *worst_j = j;

@@ -20,6 +20,7 @@
 #include "tiltopt/core/plant_batch.h"
 #include "tiltopt/io/config_io.h"
 #include "tiltopt/io/results.h"
+#include "tiltopt/opt/derivative_check.h"
 #include "tiltopt/opt/tiltrotor_problem.h"
 #include "tiltopt/opt/verification.h"
 
@@ -417,10 +418,14 @@ LocalRuns RunLocal(const opt::TiltrotorProblem& problem, const Eigen::VectorXd& 
   return runs;
 }
 
-// gradient_ad from the nominal AD run, gradient_fd from central differences. The period of
-// the periodic gait also places the integration breakpoints, which one AD run does not see
-// (they are not carried as the scalar type): its gradient_ad column comes from differences
-// with h_fd instead, checked against h_hess, and the report says so (by_differences).
+// gradient_ad from the nominal AD run, gradient_fd from central differences, and in
+// fd_resolution each entry's own spread: its distance from the central difference with
+// h_hess (the Hessian's runs, whose metric values are the same simulation's) plus the
+// rounding of a difference over h_fd (opt::kValueNoise); LocalErrorsAndElasticities widens
+// it to the row's. The period of the periodic gait also places the integration breakpoints,
+// which one AD run does not see (they are not carried as the scalar type): its gradient_ad
+// column comes from differences with h_fd instead, checked against h_hess, and the report
+// says so (by_differences).
 void LocalGradients(const LocalRuns& runs, const Config& config, const SensitivityOptions& o,
                     const Eigen::VectorXd& h_fd, const Eigen::VectorXd& h_hess,
                     LocalSensitivity* r) {
@@ -429,6 +434,7 @@ void LocalGradients(const LocalRuns& runs, const Config& config, const Sensitivi
   r->gradient_ad = -runs.Nominal().constraint_jacobian.topRows(nm);
   r->by_differences.assign(n, false);
   r->gradient_fd.resize(nm, n);
+  r->fd_resolution.resize(nm, n);
   r->fd_steps = h_fd.transpose();
   auto difference = [&](const opt::Evaluation& em, const opt::Evaluation& ep, int k, double h) {
     return (em.ok && ep.ok) ? -(ep.constraints[k] - em.constraints[k]) / (2 * h) : kNaN;
@@ -436,37 +442,58 @@ void LocalGradients(const LocalRuns& runs, const Config& config, const Sensitivi
   for (int j = 0; j < n; ++j) {
     r->by_differences[j] = DifferencedParameter(config, o.params[j]);
     for (int k = 0; k < nm; ++k) {
+      const double fd_small = difference(runs.FdMinus(j), runs.FdPlus(j), k, h_fd[j]);
+      const double fd_large = difference(runs.HessMinus(j), runs.HessPlus(j), k, h_hess[j]);
+      const double rounding = opt::kValueNoise * std::abs(r->metric_values[k]) / h_fd[j];
       if (r->by_differences[j]) {
-        r->gradient_ad(k, j) = difference(runs.FdMinus(j), runs.FdPlus(j), k, h_fd[j]);
-        r->gradient_fd(k, j) = difference(runs.HessMinus(j), runs.HessPlus(j), k, h_hess[j]);
+        r->gradient_ad(k, j) = fd_small;
+        r->gradient_fd(k, j) = fd_large;
+        r->fd_resolution(k, j) = rounding;
       } else {
-        r->gradient_fd(k, j) = difference(runs.FdMinus(j), runs.FdPlus(j), k, h_fd[j]);
+        r->gradient_fd(k, j) = fd_small;
+        // A failed run at x +- h_hess leaves the rounding alone: the check as strict as it gets.
+        r->fd_resolution(k, j) =
+            rounding + (std::isfinite(fd_large) ? std::abs(fd_small - fd_large) : 0.0);
       }
     }
     if (r->by_differences[j]) r->fd_steps(0, j) = h_hess[j];
   }
 }
 
-// relative_error (see the header) and elasticity, from the gradients.
+// fd_resolution widened to its row's, then relative_error (see the header) and elasticity.
+// With h = 1e-6 |p| a difference resolves the same in elasticity units (d/dp |p|) for every
+// parameter: the simulation's own noise in the metric over 2e-6. So the row's largest spread
+// (in those units, over the AD columns) stands for all its entries. Under rk4 it is the
+// rounding, ~1e-8 |m|; an adaptive integrator's step choices jitter the metrics far more
+// (the default config under dop853: spreads up to 2e-4 of the row's largest derivative),
+// and an entry whose derivative is zero then differences to ~1e-7 where AD says 1e-11.
 void LocalErrorsAndElasticities(const Eigen::VectorXd& x, LocalSensitivity* r) {
   const Eigen::Index n = x.size(), nm = r->gradient_ad.rows();
   r->relative_error.resize(nm, n);
   r->max_relative_error = Eigen::VectorXd::Zero(nm);
   r->elasticity.resize(nm, n);
+  auto magnitude = [&](Eigen::Index j) { return x[j] == 0 ? 1.0 : std::abs(x[j]); };
   for (Eigen::Index k = 0; k < nm; ++k) {
-    double scale = 0.0;
+    double scale = 0.0, row_resolution = 0.0;
     for (Eigen::Index j = 0; j < n; ++j) {
       scale = std::max(scale, std::abs(r->gradient_fd(k, j) * x[j]));
+      if (!r->by_differences[j]) {
+        row_resolution = std::max(row_resolution, r->fd_resolution(k, j) * magnitude(j));
+      }
     }
     for (Eigen::Index j = 0; j < n; ++j) {
-      const double p = x[j] == 0 ? 1.0 : std::abs(x[j]);
-      const double denom = std::max(std::abs(r->gradient_fd(k, j)) * p, 1e-8 * scale);
-      const double e =
-          denom > 0 ? std::abs(r->gradient_ad(k, j) - r->gradient_fd(k, j)) * p / denom : 0.0;
+      const double p = magnitude(j);
+      r->fd_resolution(k, j) = std::max(r->fd_resolution(k, j), row_resolution / p);
+      const double ad = r->gradient_ad(k, j), fd = r->gradient_fd(k, j);
+      // A failed difference run leaves the entry unchecked: NaN, which the row's largest
+      // error then shows too.
+      const double e = std::isfinite(ad) && std::isfinite(fd)
+                           ? opt::RelativeError(ad * p, fd * p, scale, r->fd_resolution(k, j) * p)
+                           : kNaN;
       r->relative_error(k, j) = e;
       if (!(e <= r->max_relative_error[k])) r->max_relative_error[k] = e;  // NaN propagates
       const double m = r->metric_values[k];
-      r->elasticity(k, j) = m != 0 ? x[j] / m * r->gradient_ad(k, j) : kNaN;
+      r->elasticity(k, j) = m != 0 ? x[j] / m * ad : kNaN;
     }
   }
 }

@@ -65,14 +65,14 @@ std::string DistributionText(const Distribution& d) { return d.key + "=" + d.spe
 std::string GradientsCsv(const LocalSensitivity& l) {
   std::ostringstream o;
   o << "param,value,metric,metric_value,d_metric_d_param_ad,d_metric_d_param_fd,fd_step,"
-       "rel_error,elasticity,method\n";
+       "fd_resolution,rel_error,elasticity,method\n";
   for (size_t j = 0; j < l.params.size(); ++j) {
     for (size_t k = 0; k < l.metrics.size(); ++k) {
       o << l.params[j] << "," << Num(l.values[j]) << "," << l.metrics[k] << ","
         << Num(l.metric_values[k]) << "," << Num(l.gradient_ad(k, j)) << ","
         << Num(l.gradient_fd(k, j)) << "," << Num(l.fd_steps(0, j)) << ","
-        << Num(l.relative_error(k, j)) << "," << Num(l.elasticity(k, j)) << ","
-        << (l.by_differences[j] ? "differences" : "ad") << "\n";
+        << Num(l.fd_resolution(k, j)) << "," << Num(l.relative_error(k, j)) << ","
+        << Num(l.elasticity(k, j)) << "," << (l.by_differences[j] ? "differences" : "ad") << "\n";
     }
   }
   return o.str();
@@ -385,20 +385,23 @@ void ReportLocal(const LocalSensitivity* l, const std::vector<std::string>& pngs
     md << "The nominal run did not end ok (" << l->status << "): no local analysis.\n\n";
   } else {
     md << "Gradients by forward-mode AD through the simulation; `fd` by central differences "
-          "of the same simulation (h = 1e-6 |p|); `rel. err.` = |ad - fd| |p| / "
-          "max(|fd p|, 1e-8 max over the row); elasticity = p / m dm/dp. Every number in "
-          "[gradients.csv](gradients.csv).\n\n";
+          "of the same simulation (h = 1e-6 |p|); `fd res.` = r, what that difference "
+          "resolves: the row's largest distance, in units of d/dp |p|, from the difference "
+          "with h = 1e-4 |p|, plus the rounding 1e-14 |m| / h (an adaptive integrator's step "
+          "choices make it far larger than the rounding); `rel. err.` = max(0, |ad - fd| - r) |p| "
+          "/ max(|fd p|, 1e-8 max over the row), as in `tiltopt gradient-check`; elasticity = "
+          "p / m dm/dp. Every number in [gradients.csv](gradients.csv).\n\n";
     for (size_t k = 0; k < l->metrics.size(); ++k) {
       md << "### " << l->metrics[k] << " = " << Short(l->metric_values[k], 6) << " "
          << io::MetricUnit(l->metrics[k]) << " (largest rel. err. "
          << Short(l->max_relative_error[k], 2) << ")\n\n"
-         << "| parameter | value | d/dp (AD) | d/dp (fd) | rel. err. | elasticity |\n"
-         << "|---|---|---|---|---|---|\n";
+         << "| parameter | value | d/dp (AD) | d/dp (fd) | fd res. | rel. err. | elasticity |\n"
+         << "|---|---|---|---|---|---|---|\n";
       for (size_t j = 0; j < l->params.size(); ++j) {
         md << "| " << Cell(l->params[j]) << (l->by_differences[j] ? " (*)" : "") << " | "
            << Short(l->values[j], 6) << " | " << Short(l->gradient_ad(k, j), 6) << " | "
-           << Short(l->gradient_fd(k, j), 6) << " | " << Short(l->relative_error(k, j), 2) << " | "
-           << Short(l->elasticity(k, j)) << " |\n";
+           << Short(l->gradient_fd(k, j), 6) << " | " << Short(l->fd_resolution(k, j), 2) << " | "
+           << Short(l->relative_error(k, j), 2) << " | " << Short(l->elasticity(k, j)) << " |\n";
       }
       md << "\n";
     }

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -59,7 +60,8 @@ struct Case {
 
 // AD gradients and elasticities against central differences of Simulate computed here,
 // independently of TiltrotorProblem. The AD derivative is exact for the discretized flight
-// (same RK4 grid), so the only error is the difference's: with h = 1e-4 |p| the truncation
+// (the same steps: the adaptive step control reads values only), so the only error is the
+// difference's: with h = 1e-4 |p| the truncation
 // error is ~(1e-4)^2 relative and the rounding ~1e-16 / 1e-4 = 1e-12 relative, so 1e-5 (of
 // the largest |dm/dp p| of the metric, plus 1e-5 of the entry itself) leaves room for large
 // third derivatives without letting a wrong derivative (off by far more) pass.
@@ -121,6 +123,52 @@ TEST(Sensitivity, GradientsAndElasticitiesMatchDifferencesOfSimulate) {
     EXPECT_TRUE(l.hessian.isApprox(l.hessian.transpose()));
     const Eigen::MatrixXd vtv = l.eigenvectors.transpose() * l.eigenvectors;
     EXPECT_TRUE(vtv.isApprox(Eigen::MatrixXd::Identity(vtv.rows(), vtv.cols()), 1e-10));
+  }
+}
+
+// The report's difference check under the default config's adaptive integrator (dop853,
+// 100 s setpoint): its step choices jitter the metrics, and an entry whose derivative is zero
+// differences to ~1e-7 where AD says ~1e-11. Measured with the former rule, |ad - fd| |p| /
+// max(|fd p|, 1e-8 of the row), those entries read 1.0-1.1. With the difference's resolution
+// subtracted every entry is below 1e-2, while the check still resolves the row's real
+// derivative (position k2, elasticity -0.84) to 1e-3 of itself and AD matches an independent
+// central difference of Simulate there (h = 1e-4 |p|: jitter / h ~ 1e-6 relative, so 1e-4).
+// Under rk4 (a fixed grid: a smooth function of p) the resolution stays at the rounding
+// level, at most 1e-6 of the row's largest entry: the check is as strict as before there.
+TEST(Sensitivity, DifferenceCheckSubtractsOnlyWhatTheDifferenceCannotResolve) {
+  SensitivityOptions o;
+  o.params = {"controller.attitude.k1[0]", "controller.altitude.k2", "controller.position.k2[0]",
+              "vehicle.mass", "vehicle.thrust_coefficient"};
+  o.metrics = {"sup_error", "ise"};
+  o.jobs = 2;
+  for (const char* integrator : {"dop853", "rk4"}) {
+    SCOPED_TRACE(integrator);
+    Config c;
+    c.sim.integrator = integrator;
+    std::string error;
+    ASSERT_TRUE(ResolveSensitivityOptions(c, &o, &error)) << error;
+    const LocalSensitivity l = ComputeLocal(c, o);
+    ASSERT_TRUE(l.ok) << l.status;
+    for (size_t k = 0; k < o.metrics.size(); ++k) {
+      double row_scale = 0.0;
+      for (size_t j = 0; j < o.params.size(); ++j) {
+        row_scale = std::max(row_scale, std::abs(l.gradient_fd(k, j) * l.values[j]));
+      }
+      for (size_t j = 0; j < o.params.size(); ++j) {
+        EXPECT_LT(l.relative_error(k, j), 1e-2) << o.metrics[k] << " / " << o.params[j];
+        if (std::string(integrator) == "rk4") {
+          EXPECT_LE(l.fd_resolution(k, j) * std::abs(l.values[j]), 1e-6 * row_scale)
+              << o.metrics[k] << " / " << o.params[j];
+        }
+      }
+      const int jp = 2;  // controller.position.k2[0]
+      EXPECT_LE(l.fd_resolution(k, jp), 1e-3 * std::abs(l.gradient_fd(k, jp))) << o.metrics[k];
+      const double p = l.values[jp], h = 1e-4 * p;
+      const double fd = (Metric(c, o.params[jp], p + h, o.metrics[k]) -
+                         Metric(c, o.params[jp], p - h, o.metrics[k])) /
+                        (2 * h);
+      EXPECT_NEAR(l.gradient_ad(k, jp), fd, 1e-4 * std::abs(fd)) << o.metrics[k];
+    }
   }
 }
 

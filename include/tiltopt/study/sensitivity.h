@@ -102,6 +102,7 @@ struct LocalSensitivity {
   // periodic gait, whose switch instants set the integration grid, see ComputeLocal).
   std::vector<bool> by_differences;
   Eigen::MatrixXd gradient_fd;            // the same by central differences of the simulation
+  Eigen::MatrixXd fd_resolution;          // (metric, param): what gradient_fd resolves, d/dp
   Eigen::MatrixXd fd_steps;               // (1, param): the difference step used
   Eigen::MatrixXd relative_error;         // (metric, param), see ComputeLocal
   Eigen::VectorXd max_relative_error;     // per metric
@@ -117,8 +118,13 @@ struct LocalSensitivity {
 // Gradients from one AD run (opt::TiltrotorProblem with one MetricBound {m, upper 0} per
 // metric: its constraint row is -m and its Jacobian row -dm/dp). The check differences the
 // same problem's Evaluate() with h = 1e-6 |p| (not EvaluateFiniteDifference's 1e-6 max(1,
-// |x|), which is larger than K_f = 8e-6 itself). relative_error = |ad - fd| |p| /
-// max(|fd p|, 1e-8 max_j |fd_j p_j|): in elasticity units, so comparable across params.
+// |x|), which is larger than K_f = 8e-6 itself). relative_error = max(0, |ad - fd| - r) |p| /
+// max(|fd p|, 1e-8 max_j |fd_j p_j|) (opt::RelativeError): in elasticity units, so
+// comparable across params; r = fd_resolution, what the difference resolves: the largest
+// over the row (in elasticity units) of each entry's spread against the difference with
+// h = 1e-4 |p|, plus the rounding 1e-14 |m| / h, so that an entry the check cannot resolve
+// (a zero derivative under an adaptive integrator's jitter) is not reported as an error of
+// AD.
 // Hessian: central differences of the AD objective gradient with h = 1e-4 |p|.
 // A cat trot's period is exact by AD too: its breakpoints k T/2 and the steps that divide
 // each span are carried as the scalar type. Exception: gait.period of the periodic gait
