@@ -14,6 +14,7 @@
 #include <random>
 #include <set>
 #include <utility>
+#include <vector>
 
 #include "tiltopt/core/batch.h"
 #include "tiltopt/core/conditions.h"
@@ -462,11 +463,15 @@ void LocalGradients(const LocalRuns& runs, const Config& config, const Sensitivi
 
 // fd_resolution widened to its row's, then relative_error (see the header) and elasticity.
 // With h = 1e-6 |p| a difference resolves the same in elasticity units (d/dp |p|) for every
-// parameter: the simulation's own noise in the metric over 2e-6. So the row's largest spread
-// (in those units, over the AD columns) stands for all its entries. Under rk4 it is the
-// rounding, ~1e-8 |m|; an adaptive integrator's step choices jitter the metrics far more
-// (the default config under dop853: spreads up to 2e-4 of the row's largest derivative),
-// and an entry whose derivative is zero then differences to ~1e-7 where AD says 1e-11.
+// parameter: the simulation's own noise in the metric over 2e-6. So the row's median spread
+// (in those units, over the AD columns) stands for every entry whose own is smaller; the
+// median, not the largest, because one spread can be the larger step's alone (the paper's
+// line flight, conventional decoupler, under dop853: K_f's spread on ise is 5 % of its
+// derivative, which AD and the smaller step give alike to 1e-6). Under rk4 the spreads are
+// the rounding, ~1e-8 |m|; an adaptive integrator's step choices jitter the metrics far
+// more (the default config under dop853: spreads up to 5e-4 of the row's largest
+// derivative), and an entry whose derivative is zero then differences to ~1e-7 where AD says
+// 1e-11.
 void LocalErrorsAndElasticities(const Eigen::VectorXd& x, LocalSensitivity* r) {
   const Eigen::Index n = x.size(), nm = r->gradient_ad.rows();
   r->relative_error.resize(nm, n);
@@ -474,12 +479,18 @@ void LocalErrorsAndElasticities(const Eigen::VectorXd& x, LocalSensitivity* r) {
   r->elasticity.resize(nm, n);
   auto magnitude = [&](Eigen::Index j) { return x[j] == 0 ? 1.0 : std::abs(x[j]); };
   for (Eigen::Index k = 0; k < nm; ++k) {
-    double scale = 0.0, row_resolution = 0.0;
+    double scale = 0.0;
+    std::vector<double> spreads;  // in elasticity units, the finite ones of the AD columns
     for (Eigen::Index j = 0; j < n; ++j) {
       scale = std::max(scale, std::abs(r->gradient_fd(k, j) * x[j]));
-      if (!r->by_differences[j]) {
-        row_resolution = std::max(row_resolution, r->fd_resolution(k, j) * magnitude(j));
-      }
+      const double spread = r->fd_resolution(k, j) * magnitude(j);
+      if (!r->by_differences[j] && std::isfinite(spread)) spreads.push_back(spread);
+    }
+    double row_resolution = 0.0;
+    if (!spreads.empty()) {
+      const auto middle = spreads.begin() + spreads.size() / 2;
+      std::nth_element(spreads.begin(), middle, spreads.end());
+      row_resolution = *middle;
     }
     for (Eigen::Index j = 0; j < n; ++j) {
       const double p = magnitude(j);

@@ -386,9 +386,10 @@ void ReportLocal(const LocalSensitivity* l, const std::vector<std::string>& pngs
   } else {
     md << "Gradients by forward-mode AD through the simulation; `fd` by central differences "
           "of the same simulation (h = 1e-6 |p|); `fd res.` = r, what that difference "
-          "resolves: the row's largest distance, in units of d/dp |p|, from the difference "
-          "with h = 1e-4 |p|, plus the rounding 1e-14 |m| / h (an adaptive integrator's step "
-          "choices make it far larger than the rounding); `rel. err.` = max(0, |ad - fd| - r) |p| "
+          "resolves: its distance from the difference with h = 1e-4 |p|, at least the row's "
+          "median of them in units of d/dp |p|, plus the rounding 1e-14 |m| / h (an adaptive "
+          "integrator's step choices make it far larger than the rounding); `rel. err.` = "
+          "max(0, |ad - fd| - r) |p| "
           "/ max(|fd p|, 1e-8 max over the row), as in `tiltopt gradient-check`; elasticity = "
           "p / m dm/dp. Every number in [gradients.csv](gradients.csv).\n\n";
     for (size_t k = 0; k < l->metrics.size(); ++k) {

@@ -130,7 +130,9 @@ TEST(Sensitivity, GradientsAndElasticitiesMatchDifferencesOfSimulate) {
 // 100 s setpoint): its step choices jitter the metrics, and an entry whose derivative is zero
 // differences to ~1e-7 where AD says ~1e-11. Measured with the former rule, |ad - fd| |p| /
 // max(|fd p|, 1e-8 of the row), those entries read 1.0-1.1. With the difference's resolution
-// subtracted every entry is below 1e-2, while the check still resolves the row's real
+// subtracted every entry here is below 1e-2 (measured at most 5.1e-3; the jitter is not the
+// same at the two steps, so a resolution estimated from them is good to a factor of a few),
+// while the check still resolves the row's real
 // derivative (position k2, elasticity -0.84) to 1e-3 of itself and AD matches an independent
 // central difference of Simulate there (h = 1e-4 |p|: jitter / h ~ 1e-6 relative, so 1e-4).
 // Under rk4 (a fixed grid: a smooth function of p) the resolution stays at the rounding

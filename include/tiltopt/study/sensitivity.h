@@ -120,9 +120,9 @@ struct LocalSensitivity {
 // same problem's Evaluate() with h = 1e-6 |p| (not EvaluateFiniteDifference's 1e-6 max(1,
 // |x|), which is larger than K_f = 8e-6 itself). relative_error = max(0, |ad - fd| - r) |p| /
 // max(|fd p|, 1e-8 max_j |fd_j p_j|) (opt::RelativeError): in elasticity units, so
-// comparable across params; r = fd_resolution, what the difference resolves: the largest
-// over the row (in elasticity units) of each entry's spread against the difference with
-// h = 1e-4 |p|, plus the rounding 1e-14 |m| / h, so that an entry the check cannot resolve
+// comparable across params; r = fd_resolution, what the difference resolves: the entry's
+// spread against the difference with h = 1e-4 |p| plus the rounding 1e-14 |m| / h, at least
+// the row's median spread (in elasticity units), so that an entry the check cannot resolve
 // (a zero derivative under an adaptive integrator's jitter) is not reported as an error of
 // AD.
 // Hessian: central differences of the AD objective gradient with h = 1e-4 |p|.
