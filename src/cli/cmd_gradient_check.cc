@@ -197,7 +197,8 @@ void RegisterGradientCheck(CLI::App& app, CommandRunner* selected) {
       ->type_name("initial|FILE")
       ->capture_default_str();
   sub->add_option("--tolerance", opts->tolerance,
-                  "largest accepted relative error |ad - fd| / max(|fd|, 1e-8 * row scale)")
+                  "largest accepted relative error max(0, |ad - fd| - r) / max(|fd|, 1e-8 * row "
+                  "scale), r = 1e-14 |value| / h the central difference's rounding")
       ->check(PositiveFinite())
       ->capture_default_str();
   sub->footer(
