@@ -130,6 +130,18 @@ double PrintConstraintTable(const Comparison& c, const std::vector<std::string>&
   return worst;
 }
 
+// The scenarios that integrate with an adaptive pair, named for a note: their step sequence
+// moves with the parameters, so a central difference carries jumps at the tolerance level
+// and AD differentiates the steps taken (problems/README.md, "Fixed steps").
+std::string AdaptiveScenarios(const opt::ProblemSpec& spec) {
+  std::string names;
+  for (const opt::ScenarioSpec& s : spec.scenarios) {
+    if (s.config.sim.integrator == "rk4") continue;
+    names += (names.empty() ? "'" : ", '") + s.name + "' (" + s.config.sim.integrator + ")";
+  }
+  return names;
+}
+
 int RunGradientCheck(const GradientCheckOptions& opts) {
   io::OptimizationProblem loaded;
   io::ConfigError error;
@@ -174,6 +186,15 @@ int RunGradientCheck(const GradientCheckOptions& opts) {
   const bool pass = worst < opts.tolerance;
   std::printf("\nmax relative error %s (tolerance %s): %s\n", Fmt(worst, 3).c_str(),
               Fmt(opts.tolerance, 3).c_str(), pass ? "PASS" : "FAIL");
+  const std::string adaptive = AdaptiveScenarios(loaded.spec);
+  if (!adaptive.empty()) {
+    std::printf(
+        "note: scenario %s integrates with adaptive steps, which move with the parameters: "
+        "its central differences jump at the tolerance level and AD differentiates the steps "
+        "taken, so the two need not agree; the shipped problems set sim.integrator: rk4 "
+        "(problems/README.md, \"Fixed steps\")\n",
+        adaptive.c_str());
+  }
   return pass ? kExitOk : kExitFailed;
 }
 

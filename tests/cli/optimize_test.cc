@@ -473,9 +473,21 @@ TEST(GradientCheckCommand, DefaultProblemPasses) {
   EXPECT_EQ(r.exit_code, 0) << Describe(r);
   EXPECT_THAT(r.out, HasSubstr("attitude_k1_rp"));
   EXPECT_THAT(r.out, HasSubstr("PASS"));
+  EXPECT_THAT(r.out, ::testing::Not(HasSubstr("adaptive steps")));  // rk4: no note
   // A tolerance no finite-difference gradient meets: the check can fail.
   const CommandResult strict = Tiltopt("gradient-check --tolerance 1e-300", tmp.path());
   EXPECT_EQ(strict.exit_code, 1) << Describe(strict);
+}
+
+// With an adaptive integrator the command says why AD and differences may disagree (on the
+// default problem under dop853 they do, by 2-3 % on the run-health rows, and it fails).
+TEST(GradientCheckCommand, AdaptiveIntegratorGetsANote) {
+  TempDir tmp;
+  const CommandResult r = Tiltopt(
+      "gradient-check --set config.sim.integrator=dop853 --set uncertainty.samples=0", tmp.path());
+  EXPECT_NE(r.exit_code, 2) << Describe(r);
+  EXPECT_THAT(r.out, HasSubstr("note: scenario 'line' (dop853) integrates with adaptive steps"))
+      << r.out;
 }
 
 // Every shipped problem (each file in problems/, so a new one is covered without editing
